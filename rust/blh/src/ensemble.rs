@@ -1,0 +1,390 @@
+//! Monte Carlo ensembles (SPEC §4): one execution path runs the samples `[a, b)` of an
+//! ensemble in parallel and hands each sample's outcome to a caller-supplied function
+//! (a sink), so full records, summaries with fits, or accumulators all share it.
+//!
+//! Reproducibility: sample i's parameters come from streams keyed by (seed, parameter
+//! name, i) (see [`crate::sampling`]); samples are independent and results are returned
+//! in index order, so any thread count and any chunking of the index range give the
+//! same bits.
+
+use crate::error::{BlhError, Result};
+use crate::fit::{FitOptions, SurfaceFit, fit_surface};
+use crate::integrate::{IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
+use crate::load::Load;
+use crate::model::BilinearHysteretic;
+use crate::params::{BlhParams, Parameter};
+use crate::sampling::{Distribution, TruncationMethod, stream};
+use rayon::prelude::*;
+use std::ops::Range;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Largest total size of per-sample arrays an ensemble call may allocate.
+pub const MEMORY_LIMIT_BYTES: u128 = 8 << 30;
+
+/// Where each sample's parameters come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParameterSource {
+    /// explicit parameters, sample i = element i
+    Explicit(Vec<BlhParams>),
+    /// `base` with the listed parameters drawn independently per sample
+    Random {
+        base: BlhParams,
+        random: Vec<(Parameter, Distribution)>,
+        seed: u64,
+    },
+}
+
+impl ParameterSource {
+    /// Number of samples available (None: any number).
+    pub fn len(&self) -> Option<usize> {
+        match self {
+            Self::Explicit(p) => Some(p.len()),
+            Self::Random { .. } => None,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == Some(0)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if let Self::Random { random, .. } = self {
+            for (i, (p, d)) in random.iter().enumerate() {
+                d.validate()?;
+                if random[..i].iter().any(|(q, _)| q == p) {
+                    return Err(BlhError::InvalidInput {
+                        name: "random",
+                        reason: format!("parameter {} is listed twice", p.name()),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Parameters of sample `index` (not validated: a bad draw is that sample's status).
+    pub fn params(&self, index: usize) -> Result<BlhParams> {
+        match self {
+            Self::Explicit(p) => p.get(index).copied().ok_or_else(|| BlhError::InvalidInput {
+                name: "range",
+                reason: format!("sample {index} is beyond the {} explicit parameter sets", p.len()),
+            }),
+            Self::Random { base, random, seed } => {
+                let mut out = *base;
+                for (p, d) in random {
+                    let mut rng = stream(*seed, p.name(), index as u64);
+                    out.set(*p, d.sample(&mut rng)?);
+                }
+                Ok(out)
+            }
+        }
+    }
+}
+
+/// The random parameters of the paper's case 1..=4 (Table 1): Gaussian, mean = nominal,
+/// CV = 0.5, truncated below at 1 % of the mean. Case 1: x_y; 2: k1; 3: k2; 4: all three.
+pub fn paper_case(
+    case: u32,
+    nominal: &BlhParams,
+    method: TruncationMethod,
+) -> Result<Vec<(Parameter, Distribution)>> {
+    let which: &[Parameter] = match case {
+        1 => &[Parameter::YieldDisplacement],
+        2 => &[Parameter::K1],
+        3 => &[Parameter::K2],
+        4 => &[Parameter::YieldDisplacement, Parameter::K1, Parameter::K2],
+        _ => {
+            return Err(BlhError::InvalidParameter {
+                name: "case",
+                value: f64::from(case),
+                allowed: "one of 1, 2, 3, 4",
+            });
+        }
+    };
+    which
+        .iter()
+        .map(|&p| Ok((p, Distribution::paper(nominal.get(p), 0.5, 0.01, method)?)))
+        .collect()
+}
+
+/// What went wrong with one sample (the ensemble itself goes on).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SampleStatus {
+    Ok,
+    /// drawing or validating the parameters failed
+    Parameters(BlhError),
+    /// the simulation failed (divergence, step or event limit)
+    Simulation(BlhError),
+    /// the record was fine but the restoring-force fit failed
+    Fit(BlhError),
+}
+
+impl SampleStatus {
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Self::Ok)
+    }
+    /// Stable integer code: 0 ok, 1 parameters, 2 simulation, 3 fit.
+    pub fn code(&self) -> u8 {
+        match self {
+            Self::Ok => 0,
+            Self::Parameters(_) => 1,
+            Self::Simulation(_) => 2,
+            Self::Fit(_) => 3,
+        }
+    }
+    pub fn error(&self) -> Option<&BlhError> {
+        match self {
+            Self::Ok => None,
+            Self::Parameters(e) | Self::Simulation(e) | Self::Fit(e) => Some(e),
+        }
+    }
+    /// Human-readable status ("ok" or the stage and the error).
+    pub fn message(&self) -> String {
+        match self {
+            Self::Ok => "ok".into(),
+            Self::Parameters(e) => format!("parameters: {e}"),
+            Self::Simulation(e) => format!("simulation: {e}"),
+            Self::Fit(e) => format!("fit: {e}"),
+        }
+    }
+}
+
+/// An ensemble of BLH oscillators under one load, ready to run any sub-range.
+#[derive(Debug)]
+pub struct Ensemble<'a> {
+    parameters: ParameterSource,
+    table: TabulatedLoad<'a>,
+    integrator: IntegratorOptions,
+}
+
+/// Outcome of one sample handed to a sink.
+#[derive(Debug)]
+pub struct SampleRun {
+    pub index: usize,
+    pub params: BlhParams,
+    /// the record, or why there is none
+    pub record: std::result::Result<Record, SampleStatus>,
+}
+
+impl<'a> Ensemble<'a> {
+    pub fn new(
+        parameters: ParameterSource,
+        load: &'a dyn Load,
+        grid: TimeGrid,
+        integrator: IntegratorOptions,
+    ) -> Result<Self> {
+        parameters.validate()?;
+        integrator.validate()?;
+        let table = TabulatedLoad::new(load, grid, integrator.substeps)?;
+        Ok(Self { parameters, table, integrator })
+    }
+
+    pub fn grid(&self) -> TimeGrid {
+        self.table.grid()
+    }
+    pub fn parameters(&self) -> &ParameterSource {
+        &self.parameters
+    }
+
+    /// Checks a sample range against the parameter source.
+    pub fn check_range(&self, range: &Range<usize>) -> Result<()> {
+        if range.start > range.end {
+            return Err(BlhError::InvalidInput {
+                name: "range",
+                reason: format!("start {} is after end {}", range.start, range.end),
+            });
+        }
+        if let Some(n) = self.parameters.len() {
+            if range.end > n {
+                return Err(BlhError::InvalidInput {
+                    name: "range",
+                    reason: format!("end {} exceeds the {} explicit parameter sets", range.end, n),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs one sample.
+    pub fn run_sample(&self, index: usize) -> SampleRun {
+        let params = match self.parameters.params(index) {
+            Ok(p) => p,
+            Err(e) => {
+                return SampleRun { index, params: BlhParams::default(), record: Err(SampleStatus::Parameters(e)) };
+            }
+        };
+        let record = match params.validate() {
+            Err(e) => Err(SampleStatus::Parameters(e)),
+            Ok(()) => {
+                let model = BilinearHysteretic::from_params(&params);
+                Oscillator { mass: params.mass, model: &model }
+                    .simulate(&self.table, &self.integrator)
+                    .map_err(SampleStatus::Simulation)
+            }
+        };
+        SampleRun { index, params, record }
+    }
+
+    /// Runs samples `range` on `n_threads` threads (0: all cores) and maps each through
+    /// `sink`; results come back in index order. `cancel`, when set by another thread,
+    /// stops the run with [`BlhError::Cancelled`]. A panic in any sample (a bug) is
+    /// caught and returned as [`BlhError::Internal`].
+    pub fn run<T, F>(&self, range: Range<usize>, n_threads: usize, cancel: Option<&AtomicBool>, sink: F) -> Result<Vec<T>>
+    where
+        T: Send,
+        F: Fn(SampleRun) -> T + Sync,
+    {
+        self.check_range(&range)?;
+        let cancelled = AtomicBool::new(false);
+        let work = |i: usize| -> Option<std::thread::Result<T>> {
+            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                cancelled.store(true, Ordering::Relaxed);
+                return None;
+            }
+            Some(catch_unwind(AssertUnwindSafe(|| {
+                test_hooks::maybe_panic(i);
+                sink(self.run_sample(i))
+            })))
+        };
+        let results: Vec<Option<std::thread::Result<T>>> =
+            with_threads(n_threads, || range.clone().into_par_iter().map(work).collect())?;
+        if cancelled.load(Ordering::Relaxed) {
+            return Err(BlhError::Cancelled);
+        }
+        results
+            .into_iter()
+            .map(|r| match r {
+                Some(Ok(t)) => Ok(t),
+                Some(Err(payload)) => Err(BlhError::Internal(panic_message(&payload))),
+                None => Err(BlhError::Cancelled),
+            })
+            .collect()
+    }
+}
+
+/// Per-sample result of [`summarize_sample`]: parameters, summaries, fit and status.
+#[derive(Debug, Clone)]
+pub struct SampleSummary {
+    pub index: usize,
+    pub params: BlhParams,
+    pub summary: Option<Summary>,
+    pub fit: Option<SurfaceFit>,
+    pub status: SampleStatus,
+    /// the full record, when asked for
+    pub record: Option<Record>,
+}
+
+/// The standard sink: summaries, the restoring-force fit (if `fit` is given) and,
+/// optionally, the record itself.
+pub fn summarize_sample(run: SampleRun, fit: Option<&FitOptions>, keep_record: bool) -> SampleSummary {
+    let SampleRun { index, params, record } = run;
+    match record {
+        Err(status) => SampleSummary { index, params, summary: None, fit: None, status, record: None },
+        Ok(rec) => {
+            let (fit, status) = match fit {
+                None => (None, SampleStatus::Ok),
+                Some(opts) => match fit_surface(&rec.x, &rec.v, &rec.r, opts) {
+                    Ok(f) => (Some(f), SampleStatus::Ok),
+                    Err(e) => (None, SampleStatus::Fit(e)),
+                },
+            };
+            SampleSummary {
+                index,
+                params,
+                summary: Some(rec.summary),
+                fit,
+                status,
+                record: keep_record.then_some(rec),
+            }
+        }
+    }
+}
+
+/// Refuses a request whose per-sample arrays would exceed [`MEMORY_LIMIT_BYTES`].
+pub fn check_memory(what: &'static str, n_samples: usize, bytes_per_sample: usize) -> Result<()> {
+    let bytes = n_samples as u128 * bytes_per_sample as u128;
+    if bytes > MEMORY_LIMIT_BYTES {
+        let gib = |b: u128| b as f64 / (1u64 << 30) as f64;
+        return Err(BlhError::MemoryLimit { what, bytes, gib: gib(bytes), limit_gib: gib(MEMORY_LIMIT_BYTES) });
+    }
+    Ok(())
+}
+
+fn panic_message(payload: &Box<dyn std::any::Any + Send>) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        format!("panic: {s}")
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        format!("panic: {s}")
+    } else {
+        "panic".into()
+    }
+}
+
+/// Resolves `n_threads` (0: all cores).
+pub fn resolve_threads(n_threads: usize) -> usize {
+    if n_threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        n_threads
+    }
+}
+
+static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+static FORKED: AtomicBool = AtomicBool::new(false);
+
+/// Runs `f` inside a cached local rayon pool of `n_threads` threads (never the global
+/// pool, so callers' own rayon use is unaffected).
+pub fn with_threads<R: Send>(n_threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
+    let n = resolve_threads(n_threads);
+    if n > 4096 {
+        return Err(BlhError::InvalidParameter { name: "n_threads", value: n as f64, allowed: "an integer in [0, 4096] (0: all cores)" });
+    }
+    let pool = {
+        let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+        if FORKED.swap(false, Ordering::SeqCst) {
+            // the pools' threads do not exist in a forked child: forget them, never join
+            for (_, p) in pools.drain(..) {
+                std::mem::forget(p);
+            }
+        }
+        match pools.iter().find(|(k, _)| *k == n) {
+            Some((_, p)) => p.clone(),
+            None => {
+                let p = Arc::new(
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(n)
+                        .thread_name(|i| format!("blh-{i}"))
+                        .build()
+                        .map_err(|e| BlhError::Internal(format!("thread pool: {e}")))?,
+                );
+                pools.push((n, p.clone()));
+                p
+            }
+        }
+    };
+    Ok(pool.install(f))
+}
+
+/// To be called in the child after `fork()`: the cached thread pools are abandoned and
+/// rebuilt on next use (their threads were not copied into the child).
+pub fn after_fork_in_child() {
+    FORKED.store(true, Ordering::SeqCst);
+}
+
+/// Test-only: make sample `index` panic inside the parallel run (usize::MAX: never).
+#[doc(hidden)]
+pub mod test_hooks {
+    use super::*;
+    static PANIC_AT: AtomicUsize = AtomicUsize::new(usize::MAX);
+    pub fn set_panic_at(index: Option<usize>) {
+        PANIC_AT.store(index.unwrap_or(usize::MAX), Ordering::SeqCst);
+    }
+    #[inline]
+    pub(crate) fn maybe_panic(i: usize) {
+        if PANIC_AT.load(Ordering::Relaxed) == i {
+            panic!("test hook: deliberate panic in sample {i}");
+        }
+    }
+}

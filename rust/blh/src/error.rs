@@ -1,0 +1,141 @@
+//! One error type for the whole crate, with structured fields so that callers (and the
+//! Python bindings) can tell a bad argument from a numerical failure without parsing text.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in `blh`. Each variant names what failed and, for bad
+/// arguments, the allowed range, so the message alone tells a user what to change.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum BlhError {
+    /// A scalar argument outside its allowed range (or not finite).
+    #[error("invalid {name} = {value}: must be {allowed}")]
+    InvalidParameter {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    /// An array or structured argument that cannot be used as given.
+    #[error("invalid {name}: {reason}")]
+    InvalidInput { name: &'static str, reason: String },
+    /// A sampled load asked for a time outside its record.
+    #[error(
+        "load does not cover the simulated span: the record spans [{start}, {end}] s but the simulation needs [0, {needed}] s"
+    )]
+    LoadCoverage { start: f64, end: f64, needed: f64 },
+    /// The restoring-force design matrix has lower rank than the number of coefficients.
+    #[error(
+        "rank-deficient design: rank {rank} < {n_coef} coefficients (the record does not excite every basis function; use rank_deficient = \"min_norm\" to accept a minimum-norm solution)"
+    )]
+    RankDeficient { rank: usize, n_coef: usize },
+    /// Fewer distinct points than coefficients.
+    #[error("too few points for the fit: {n_points} points for {n_coef} coefficients (need at least {n_coef})")]
+    TooFewPoints { n_points: usize, n_coef: usize },
+    /// A state whose range over the record is zero cannot be normalized.
+    #[error("zero range of {name} over the record (min = max = {value}): the record never moves in {name}, so it cannot be normalized to [-1, 1]")]
+    ZeroRange { name: &'static str, value: f64 },
+    /// Denormalizing a high-order fit would amplify rounding beyond use.
+    #[error(
+        "denormalization of orders {order_x} x {order_v} amplifies rounding by {amplification:.3e} (limit {limit:.1e}); use the Chebyshev or normalized form"
+    )]
+    Denormalization {
+        order_x: usize,
+        order_v: usize,
+        amplification: f64,
+        limit: f64,
+    },
+    /// The integrator hit its step budget (a guard against runaway work).
+    #[error("step limit of {limit} internal steps reached at t = {t} s (raise max_steps or the internal step)")]
+    StepLimit { limit: usize, t: f64 },
+    /// The integrator hit its event budget (a guard against event chatter).
+    #[error("event limit of {limit} regime switches reached at t = {t} s (raise max_events)")]
+    EventLimit { limit: usize, t: f64 },
+    /// The response left the allowed region or became non-finite.
+    #[error("response diverged at t = {t} s: {reason}")]
+    Diverged { t: f64, reason: String },
+    /// Rejection sampling would need too many draws.
+    #[error("rejection sampling of {name}: acceptance probability {acceptance:.3e} is below {minimum:.1e}; use the inverse-CDF method")]
+    AcceptanceTooLow {
+        name: &'static str,
+        acceptance: f64,
+        minimum: f64,
+    },
+    /// A request whose memory would be absurd, refused before allocating.
+    #[error("{what} would need {bytes} bytes ({gib:.1} GiB), more than the limit of {limit_gib:.1} GiB; use a summaries-only sink or a smaller range")]
+    MemoryLimit {
+        what: &'static str,
+        bytes: u128,
+        gib: f64,
+        limit_gib: f64,
+    },
+    /// The caller asked to stop.
+    #[error("cancelled")]
+    Cancelled,
+    /// A bug: a panic caught at the crate boundary.
+    #[error("internal error (please report): {0}")]
+    Internal(String),
+}
+
+impl BlhError {
+    /// True for errors caused by the caller's arguments (mapped to `ValueError` in Python).
+    pub fn is_argument_error(&self) -> bool {
+        matches!(
+            self,
+            Self::InvalidParameter { .. }
+                | Self::InvalidInput { .. }
+                | Self::LoadCoverage { .. }
+                | Self::MemoryLimit { .. }
+        )
+    }
+
+    /// Short machine-readable name of the variant (used for per-sample statuses).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::InvalidParameter { .. } => "invalid_parameter",
+            Self::InvalidInput { .. } => "invalid_input",
+            Self::LoadCoverage { .. } => "load_coverage",
+            Self::RankDeficient { .. } => "rank_deficient",
+            Self::TooFewPoints { .. } => "too_few_points",
+            Self::ZeroRange { .. } => "zero_range",
+            Self::Denormalization { .. } => "denormalization",
+            Self::StepLimit { .. } => "step_limit",
+            Self::EventLimit { .. } => "event_limit",
+            Self::Diverged { .. } => "diverged",
+            Self::AcceptanceTooLow { .. } => "acceptance_too_low",
+            Self::MemoryLimit { .. } => "memory_limit",
+            Self::Cancelled => "cancelled",
+            Self::Internal(_) => "internal",
+        }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, BlhError>;
+
+/// Checks that `value` is finite and satisfies `ok`; otherwise names the parameter and range.
+pub(crate) fn check(
+    name: &'static str,
+    value: f64,
+    ok: impl FnOnce(f64) -> bool,
+    allowed: &'static str,
+) -> Result<f64> {
+    if value.is_finite() && ok(value) {
+        Ok(value)
+    } else {
+        Err(BlhError::InvalidParameter {
+            name,
+            value,
+            allowed,
+        })
+    }
+}
+
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
+    check(name, value, |v| v > 0.0, "finite and > 0")
+}
+
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
+    check(name, value, |v| v >= 0.0, "finite and >= 0")
+}
+
+pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64> {
+    check(name, value, |_| true, "finite")
+}

@@ -1,0 +1,591 @@
+//! Masri-Caughey restoring-force identification (SPEC §5): a least-squares fit of
+//! `r(x, v)` on products of polynomials of the normalized states
+//! `u = (x - x_mid) / x_half`, `w = (v - v_mid) / v_half`,
+//!
+//! `rhat = sum_{i <= I, j <= J} C_ij B_i(u) B_j(w)`,
+//!
+//! with `B` Chebyshev polynomials of the first kind (default) or plain powers.
+//! Coefficients follow numpy's `chebvander2d` layout: row-major `(I + 1) x (J + 1)`,
+//! entry `[i * (J + 1) + j]` multiplies `B_i(u) B_j(w)`, so `C` can be checked with
+//! `numpy.polynomial.chebyshev.chebval2d(u, w, C)`.
+//!
+//! The design is solved by faer's column-pivoted Householder QR on unit-norm columns
+//! (never the normal equations); its rank is read from `|R_kk| / |R_00|`.
+
+use crate::error::{BlhError, Result, check};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::qr::col_pivoting;
+use faer::{Mat, Par};
+
+/// Highest polynomial order accepted per state (the power forms lose accuracy fast
+/// above it: converting T_n to powers multiplies coefficients by up to 2^(n-1)).
+pub const MAX_ORDER: usize = 10;
+
+/// Largest rounding amplification the denormalized power series may carry.
+pub const DENORMALIZATION_LIMIT: f64 = 1e10;
+
+/// One-dimensional polynomial family of the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Basis {
+    /// Chebyshev polynomials of the first kind T_n (the paper's choice)
+    Chebyshev,
+    /// plain powers u^n
+    Power,
+}
+
+impl Basis {
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "chebyshev" => Some(Self::Chebyshev),
+            "power" => Some(Self::Power),
+            _ => None,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Chebyshev => "chebyshev",
+            Self::Power => "power",
+        }
+    }
+
+    /// Values `B_0(u) .. B_order(u)` into `out`.
+    #[inline]
+    pub fn values(self, u: f64, out: &mut [f64]) {
+        if out.is_empty() {
+            return;
+        }
+        out[0] = 1.0;
+        if out.len() > 1 {
+            out[1] = u;
+        }
+        for n in 2..out.len() {
+            out[n] = match self {
+                Self::Chebyshev => 2.0 * u * out[n - 1] - out[n - 2],
+                Self::Power => u * out[n - 1],
+            };
+        }
+    }
+}
+
+/// What to do when the design matrix is rank deficient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RankPolicy {
+    /// return [`BlhError::RankDeficient`] naming the rank (default)
+    Error,
+    /// return the minimum-norm least-squares solution (truncated SVD) and report the rank
+    MinNorm,
+}
+
+/// The affine maps x -> u, v -> w onto [-1, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ranges {
+    pub x_mid: f64,
+    pub x_half: f64,
+    pub v_mid: f64,
+    pub v_half: f64,
+}
+
+impl Ranges {
+    /// The record's own ranges (SPEC §5).
+    pub fn from_data(x: &[f64], v: &[f64]) -> Result<Self> {
+        let (x_lo, x_hi) = min_max(x);
+        let (v_lo, v_hi) = min_max(v);
+        Self::from_bounds(x_lo, x_hi, v_lo, v_hi)
+    }
+
+    /// Ranges from explicit bounds [x_min, x_max] x [v_min, v_max].
+    pub fn from_bounds(x_min: f64, x_max: f64, v_min: f64, v_max: f64) -> Result<Self> {
+        for (name, value) in [("x_min", x_min), ("x_max", x_max), ("v_min", v_min), ("v_max", v_max)] {
+            check(name, value, |_| true, "finite")?;
+        }
+        let r = Self {
+            x_mid: 0.5 * (x_max + x_min),
+            x_half: 0.5 * (x_max - x_min),
+            v_mid: 0.5 * (v_max + v_min),
+            v_half: 0.5 * (v_max - v_min),
+        };
+        if !(r.x_half > 0.0) {
+            return Err(BlhError::ZeroRange { name: "x", value: x_min });
+        }
+        if !(r.v_half > 0.0) {
+            return Err(BlhError::ZeroRange { name: "v", value: v_min });
+        }
+        Ok(r)
+    }
+
+    #[inline]
+    pub fn normalize(&self, x: f64, v: f64) -> (f64, f64) {
+        ((x - self.x_mid) / self.x_half, (v - self.v_mid) / self.v_half)
+    }
+}
+
+fn min_max(a: &[f64]) -> (f64, f64) {
+    a.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)))
+}
+
+/// Options of [`fit_surface`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// order I in x (0..=MAX_ORDER)
+    pub order_x: usize,
+    /// order J in v (0..=MAX_ORDER)
+    pub order_v: usize,
+    pub basis: Basis,
+    /// normalization ranges; None: the record's own
+    pub ranges: Option<Ranges>,
+    pub rank_policy: RankPolicy,
+    /// relative threshold on |R_kk| / |R_00| (and on singular values for the min-norm
+    /// solution); None: n_points x machine epsilon, numpy's polyfit default
+    pub rcond: Option<f64>,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            order_x: 3,
+            order_v: 3,
+            basis: Basis::Chebyshev,
+            ranges: None,
+            rank_policy: RankPolicy::Error,
+            rcond: None,
+        }
+    }
+}
+
+impl FitOptions {
+    pub fn n_coef(&self) -> usize {
+        (self.order_x + 1) * (self.order_v + 1)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        for (name, o) in [("order_x", self.order_x), ("order_v", self.order_v)] {
+            if o > MAX_ORDER {
+                return Err(BlhError::InvalidParameter {
+                    name,
+                    value: o as f64,
+                    allowed: "an integer in [0, 10]",
+                });
+            }
+        }
+        if let Some(rc) = self.rcond {
+            check("rcond", rc, |r| (0.0..1.0).contains(&r), "finite and in [0, 1)")?;
+        }
+        Ok(())
+    }
+}
+
+/// Which of the three equivalent forms of the fitted surface to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Form {
+    /// C_ij on B_i(u) B_j(w) (the fitted basis; Chebyshev by default)
+    Fitted,
+    /// a'_kl on u^k w^l
+    NormalizedPower,
+    /// a_mn on x^m v^n in physical units
+    PhysicalPower,
+}
+
+/// A fitted restoring-force surface and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceFit {
+    pub basis: Basis,
+    pub order_x: usize,
+    pub order_v: usize,
+    /// coefficients in `basis`, row-major (order_x + 1) x (order_v + 1)
+    pub coefficients: Vec<f64>,
+    pub ranges: Ranges,
+    /// numerical rank of the design matrix
+    pub rank: usize,
+    /// 2-norm condition number of the design matrix (of its retained part for a
+    /// min-norm solution)
+    pub condition: f64,
+    /// singular values of the design matrix, descending
+    pub singular_values: Vec<f64>,
+    /// coefficient covariance sigma^2 (A^T A)^-1 (pseudo-inverse for min-norm),
+    /// row-major n_coef x n_coef, with sigma^2 the residual variance below
+    pub covariance: Vec<f64>,
+    /// residual variance sum((r - rhat)^2) / (n - n_coef)
+    pub residual_variance: f64,
+    /// mean((r - rhat)^2) / var(r)
+    pub nmse: f64,
+    /// sqrt(nmse), the paper's "normalized error"
+    pub eps: f64,
+    pub n_points: usize,
+    /// true when the min-norm solution of a rank-deficient design was returned
+    pub min_norm: bool,
+}
+
+/// Fits `r(x, v)` (all of length n) with [`FitOptions`].
+pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Result<SurfaceFit> {
+    options.validate()?;
+    let n = x.len();
+    for (name, a) in [("v", v), ("r", r)] {
+        if a.len() != n {
+            return Err(BlhError::InvalidInput {
+                name,
+                reason: format!("length {} differs from the length {} of x", a.len(), n),
+            });
+        }
+    }
+    for (name, a) in [("x", x), ("v", v), ("r", r)] {
+        if let Some(i) = a.iter().position(|c| !c.is_finite()) {
+            return Err(BlhError::InvalidInput {
+                name,
+                reason: format!("must be finite, but {name}[{i}] = {}", a[i]),
+            });
+        }
+    }
+    let p = options.n_coef();
+    if n <= p {
+        return Err(BlhError::TooFewPoints { n_points: n, n_coef: p + 1 });
+    }
+    let ranges = match options.ranges {
+        Some(r) => r,
+        None => Ranges::from_data(x, v)?,
+    };
+    let r_mean = r.iter().sum::<f64>() / n as f64;
+    let r_var = r.iter().map(|ri| (ri - r_mean).powi(2)).sum::<f64>() / n as f64;
+    if !(r_var > 0.0) {
+        return Err(BlhError::ZeroRange { name: "r", value: r[0] });
+    }
+
+    let (ix, iv) = (options.order_x + 1, options.order_v + 1);
+    // design matrix with unit-norm columns (numpy's polyfit habit)
+    let mut a = Mat::<f64>::zeros(n, p);
+    let mut bu = vec![0.0; ix];
+    let mut bw = vec![0.0; iv];
+    for row in 0..n {
+        let (u, w) = ranges.normalize(x[row], v[row]);
+        options.basis.values(u, &mut bu);
+        options.basis.values(w, &mut bw);
+        for i in 0..ix {
+            for j in 0..iv {
+                a[(row, i * iv + j)] = bu[i] * bw[j];
+            }
+        }
+    }
+    let mut scale = vec![0.0; p];
+    for (c, s) in scale.iter_mut().enumerate() {
+        let norm = (0..n).map(|row| a[(row, c)].powi(2)).sum::<f64>().sqrt();
+        *s = if norm > 0.0 { norm } else { 1.0 };
+        for row in 0..n {
+            a[(row, c)] /= *s;
+        }
+    }
+    let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
+
+    let solved = solve_pivoted_qr(&a, r, rcond)?;
+    let (y, rank, inv_gram_scaled, singular_values, min_norm) = match solved {
+        Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, s.singular_values, false),
+        other => {
+            let rank = other.map_or(0, |s| s.rank);
+            if options.rank_policy == RankPolicy::Error {
+                let distinct = count_distinct(x, v);
+                if distinct <= p {
+                    return Err(BlhError::TooFewPoints { n_points: distinct, n_coef: p + 1 });
+                }
+                return Err(BlhError::RankDeficient { rank, n_coef: p });
+            }
+            let s = solve_min_norm(&a, r, rcond)?;
+            (s.solution, s.rank, s.inverse_gram, s.singular_values, true)
+        }
+    };
+
+    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s).collect();
+    // residuals from the scaled design (the matrix that was solved)
+    let mut ssr = 0.0;
+    for row in 0..n {
+        let rhat: f64 = (0..p).map(|c| a[(row, c)] * y[c]).sum();
+        ssr += (r[row] - rhat).powi(2);
+    }
+    let residual_variance = ssr / (n - p) as f64;
+    let nmse = (ssr / n as f64) / r_var;
+    let mut covariance = vec![0.0; p * p];
+    for i in 0..p {
+        for j in 0..p {
+            covariance[i * p + j] = residual_variance * inv_gram_scaled[i * p + j] / (scale[i] * scale[j]);
+        }
+    }
+    // singular values of the unscaled design: recompute on A D (small p x p problem)
+    let sv_unscaled = unscaled_singular_values(&a, &scale)?;
+    let kept: Vec<f64> = sv_unscaled.iter().copied().take(rank).collect();
+    let condition = kept[0] / kept[kept.len() - 1];
+    let _ = singular_values;
+    Ok(SurfaceFit {
+        basis: options.basis,
+        order_x: options.order_x,
+        order_v: options.order_v,
+        coefficients,
+        ranges,
+        rank,
+        condition,
+        singular_values: sv_unscaled,
+        covariance,
+        residual_variance,
+        nmse,
+        eps: nmse.sqrt(),
+        n_points: n,
+        min_norm,
+    })
+}
+
+struct Solved {
+    solution: Vec<f64>,
+    rank: usize,
+    /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
+    inverse_gram: Vec<f64>,
+    singular_values: Vec<f64>,
+}
+
+/// Column-pivoted QR least squares. Returns None only if R_00 is zero (empty design).
+fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved>> {
+    let (n, p) = (a.nrows(), a.ncols());
+    let mut qr = a.clone();
+    let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, p);
+    let mut q_coeff = Mat::<f64>::zeros(block, p.min(n));
+    let mut perm = vec![0usize; p];
+    let mut perm_inv = vec![0usize; p];
+    let mut buf = MemBuffer::new(
+        col_pivoting::factor::qr_in_place_scratch::<usize, f64>(n, p, block, Par::Seq, Default::default())
+            .or(col_pivoting::solve::solve_lstsq_in_place_scratch::<usize, f64>(n, p, block, 1, Par::Seq)),
+    );
+    let (_, col_perm) = col_pivoting::factor::qr_in_place(
+        qr.as_mut(),
+        q_coeff.as_mut(),
+        &mut perm,
+        &mut perm_inv,
+        Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    );
+    let r00 = qr[(0, 0)].abs();
+    if !(r00 > 0.0) {
+        return Ok(None);
+    }
+    let rank = (0..p).take_while(|&k| qr[(k, k)].abs() > rcond * r00).count();
+    if rank < p {
+        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new(), singular_values: Vec::new() }));
+    }
+    let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
+    col_pivoting::solve::solve_lstsq_in_place(
+        qr.as_ref(),
+        q_coeff.as_ref(),
+        qr.as_ref(),
+        col_perm,
+        rhs.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+    );
+    let solution: Vec<f64> = (0..p).map(|i| rhs[(i, 0)]).collect();
+    // G = R^-1 (upper triangular, back substitution on the identity)
+    let mut g = vec![0.0; p * p];
+    for col in 0..p {
+        for row in (0..=col).rev() {
+            let mut s = if row == col { 1.0 } else { 0.0 };
+            for k in row + 1..=col {
+                s -= qr[(row, k)] * g[k * p + col];
+            }
+            g[row * p + col] = s / qr[(row, row)];
+        }
+    }
+    // A_s P = Q R  =>  (A_s^T A_s)^-1 = P G G^T P^T; perm[k] is the original column at k
+    let mut inverse_gram = vec![0.0; p * p];
+    for ka in 0..p {
+        for kb in 0..p {
+            let s: f64 = (ka.max(kb)..p).map(|k| g[ka * p + k] * g[kb * p + k]).sum();
+            inverse_gram[perm[ka] * p + perm[kb]] = s;
+        }
+    }
+    Ok(Some(Solved { solution, rank, inverse_gram, singular_values: Vec::new() }))
+}
+
+/// Minimum-norm solution by truncated SVD.
+fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Solved> {
+    let p = a.ncols();
+    let svd = a.thin_svd().map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?;
+    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    let (u, vmat) = (svd.U(), svd.V());
+    let tol = rcond * s[0];
+    let rank = s.iter().filter(|&&si| si > tol).count();
+    let mut solution = vec![0.0; p];
+    for k in 0..rank {
+        let ur: f64 = (0..a.nrows()).map(|i| u[(i, k)] * r[i]).sum();
+        for (j, sol) in solution.iter_mut().enumerate() {
+            *sol += vmat[(j, k)] * ur / s[k];
+        }
+    }
+    let mut inverse_gram = vec![0.0; p * p];
+    for i in 0..p {
+        for j in 0..p {
+            inverse_gram[i * p + j] = (0..rank).map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k])).sum();
+        }
+    }
+    Ok(Solved { solution, rank, inverse_gram, singular_values: s })
+}
+
+fn unscaled_singular_values(a_scaled: &Mat<f64>, scale: &[f64]) -> Result<Vec<f64>> {
+    let a = Mat::<f64>::from_fn(a_scaled.nrows(), a_scaled.ncols(), |i, j| a_scaled[(i, j)] * scale[j]);
+    a.singular_values().map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))
+}
+
+fn count_distinct(x: &[f64], v: &[f64]) -> usize {
+    let mut pts: Vec<(u64, u64)> = x.iter().zip(v).map(|(a, b)| (a.to_bits(), b.to_bits())).collect();
+    pts.sort_unstable();
+    pts.dedup();
+    pts.len()
+}
+
+/// Coefficients of u^k in the 1-D polynomials B_0..B_order, as a lower-triangular
+/// (order + 1)^2 row-major matrix `t[i][k]`.
+fn to_power_matrix(basis: Basis, order: usize) -> Vec<f64> {
+    let m = order + 1;
+    let mut t = vec![0.0; m * m];
+    for i in 0..m {
+        match basis {
+            Basis::Power => t[i * m + i] = 1.0,
+            Basis::Chebyshev => match i {
+                0 => t[0] = 1.0,
+                1 => t[m + 1] = 1.0,
+                _ => {
+                    for k in 0..=i {
+                        let from_prev = if k > 0 { 2.0 * t[(i - 1) * m + k - 1] } else { 0.0 };
+                        t[i * m + k] = from_prev - t[(i - 2) * m + k];
+                    }
+                }
+            },
+        }
+    }
+    t
+}
+
+/// Inverse of a unit-free lower-triangular matrix (forward substitution).
+fn invert_lower(t: &[f64], m: usize) -> Vec<f64> {
+    let mut s = vec![0.0; m * m];
+    for col in 0..m {
+        for row in col..m {
+            let mut acc = if row == col { 1.0 } else { 0.0 };
+            for k in col..row {
+                acc -= t[row * m + k] * s[k * m + col];
+            }
+            s[row * m + col] = acc / t[row * m + row];
+        }
+    }
+    s
+}
+
+/// `out[k][l] = sum_ij c[i][j] tx[i][k] tv[j][l]` for row-major square-per-axis matrices.
+fn transform_2d(c: &[f64], tx: &[f64], tv: &[f64], ix: usize, iv: usize) -> Vec<f64> {
+    let mut out = vec![0.0; ix * iv];
+    for i in 0..ix {
+        for j in 0..iv {
+            let cij = c[i * iv + j];
+            if cij == 0.0 {
+                continue;
+            }
+            for k in 0..ix {
+                let a = cij * tx[i * ix + k];
+                if a == 0.0 {
+                    continue;
+                }
+                for l in 0..iv {
+                    out[k * iv + l] += a * tv[j * iv + l];
+                }
+            }
+        }
+    }
+    out
+}
+
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+/// Matrix of the substitution u = alpha x + beta: `m[k][q]` is the coefficient of x^q in u^k.
+fn affine_power_matrix(alpha: f64, beta: f64, order: usize) -> Vec<f64> {
+    let m = order + 1;
+    let mut out = vec![0.0; m * m];
+    for k in 0..m {
+        for q in 0..=k {
+            out[k * m + q] = binomial(k, q) * alpha.powi(q as i32) * beta.powi((k - q) as i32);
+        }
+    }
+    out
+}
+
+impl SurfaceFit {
+    pub fn n_coef(&self) -> usize {
+        (self.order_x + 1) * (self.order_v + 1)
+    }
+
+    /// Chebyshev coefficients C_ij (converted if the fit used another basis).
+    pub fn chebyshev(&self) -> Vec<f64> {
+        match self.basis {
+            Basis::Chebyshev => self.coefficients.clone(),
+            Basis::Power => {
+                let (ix, iv) = (self.order_x + 1, self.order_v + 1);
+                let sx = invert_lower(&to_power_matrix(Basis::Chebyshev, self.order_x), ix);
+                let sv = invert_lower(&to_power_matrix(Basis::Chebyshev, self.order_v), iv);
+                transform_2d(&self.coefficients, &sx, &sv, ix, iv)
+            }
+        }
+    }
+
+    /// Normalized power series a'_kl on u^k w^l.
+    pub fn normalized_power_series(&self) -> Vec<f64> {
+        let (ix, iv) = (self.order_x + 1, self.order_v + 1);
+        let tx = to_power_matrix(self.basis, self.order_x);
+        let tv = to_power_matrix(self.basis, self.order_v);
+        transform_2d(&self.coefficients, &tx, &tv, ix, iv)
+    }
+
+    /// Rounding amplification of the physical form, (1 + |x_mid|/x_half)^I (1 + |v_mid|/v_half)^J.
+    pub fn denormalization_amplification(&self) -> f64 {
+        let r = &self.ranges;
+        (1.0 + (r.x_mid / r.x_half).abs()).powi(self.order_x as i32)
+            * (1.0 + (r.v_mid / r.v_half).abs()).powi(self.order_v as i32)
+    }
+
+    /// Physical power series a_mn on x^m v^n (SI units), refused with
+    /// [`BlhError::Denormalization`] when rounding would be amplified beyond
+    /// [`DENORMALIZATION_LIMIT`].
+    pub fn power_series(&self) -> Result<Vec<f64>> {
+        let amplification = self.denormalization_amplification();
+        if !(amplification <= DENORMALIZATION_LIMIT) {
+            return Err(BlhError::Denormalization {
+                order_x: self.order_x,
+                order_v: self.order_v,
+                amplification,
+                limit: DENORMALIZATION_LIMIT,
+            });
+        }
+        let (ix, iv) = (self.order_x + 1, self.order_v + 1);
+        let r = &self.ranges;
+        let mx = affine_power_matrix(1.0 / r.x_half, -r.x_mid / r.x_half, self.order_x);
+        let mv = affine_power_matrix(1.0 / r.v_half, -r.v_mid / r.v_half, self.order_v);
+        Ok(transform_2d(&self.normalized_power_series(), &mx, &mv, ix, iv))
+    }
+
+    /// rhat(x, v) from the fitted coefficients (any point; the fit is trusted on the ranges).
+    pub fn predict(&self, x: f64, v: f64) -> f64 {
+        let (u, w) = self.ranges.normalize(x, v);
+        evaluate(self.basis, &self.coefficients, self.order_x, self.order_v, u, w)
+    }
+}
+
+/// `sum_ij c[i][j] B_i(u) B_j(w)` for row-major coefficients.
+pub fn evaluate(basis: Basis, c: &[f64], order_x: usize, order_v: usize, u: f64, w: f64) -> f64 {
+    let (ix, iv) = (order_x + 1, order_v + 1);
+    let mut bu = [0.0; MAX_ORDER + 1];
+    let mut bw = [0.0; MAX_ORDER + 1];
+    basis.values(u, &mut bu[..ix]);
+    basis.values(w, &mut bw[..iv]);
+    let mut s = 0.0;
+    for i in 0..ix {
+        let mut row = 0.0;
+        for j in 0..iv {
+            row += c[i * iv + j] * bw[j];
+        }
+        s += row * bu[i];
+    }
+    s
+}

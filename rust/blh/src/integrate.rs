@@ -1,0 +1,518 @@
+//! Event-locating fixed-step RK4 for `m a + r(x, v, z) = f(t)` (SPEC §3).
+//!
+//! Inside one regime the right-hand side is smooth, so classical RK4 keeps its 4th order.
+//! When a step ends outside the regime (the law's guard turned positive), the crossing is
+//! located by root-finding on the step length: `h -> guard(RK4_h(y))` is the RK4
+//! continuous extension, itself 4th-order accurate, so the state at the event is as
+//! accurate as any step end. The integration restarts from the event in the new regime.
+//! Output is on the uniform grid `t_i = i dt`; each output interval is split into
+//! `substeps` internal steps, and steps also stop at the load's breakpoints.
+//! Energies are integrated as extra quadrature states with the motion.
+
+use crate::error::{BlhError, Result, positive};
+use crate::load::Load;
+use crate::model::{EventKind, RestoringForce};
+
+/// Uniform output grid `t_i = i dt`, `i = 0..=n_intervals`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeGrid {
+    dt: f64,
+    n_intervals: usize,
+}
+
+impl TimeGrid {
+    /// Largest memory the arrays of one record may take before a request is refused.
+    pub const MAX_SAMPLES: usize = 100_000_000;
+
+    /// A grid of step `dt` [s] over `[0, duration]` [s]; the last sample is at
+    /// `floor(duration / dt) dt` (within rounding of `duration` when it divides evenly).
+    pub fn new(duration: f64, dt: f64) -> Result<Self> {
+        positive("duration", duration)?;
+        positive("dt", dt)?;
+        if dt > duration {
+            return Err(BlhError::InvalidParameter {
+                name: "dt",
+                value: dt,
+                allowed: "finite, > 0 and <= duration (the output step cannot exceed the record)",
+            });
+        }
+        let ratio = duration / dt;
+        let n = (ratio + 1e-9 * ratio.max(1.0)).floor();
+        if n > Self::MAX_SAMPLES as f64 {
+            return Err(BlhError::MemoryLimit {
+                what: "the output grid (duration / dt samples)",
+                bytes: (n as u128) * 8 * 13,
+                gib: n * 8.0 * 13.0 / (1u64 << 30) as f64,
+                limit_gib: Self::MAX_SAMPLES as f64 * 8.0 * 13.0 / (1u64 << 30) as f64,
+            });
+        }
+        Ok(Self {
+            dt,
+            n_intervals: n as usize,
+        })
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// Number of output intervals (the record has one more sample).
+    pub fn n_intervals(&self) -> usize {
+        self.n_intervals
+    }
+    pub fn n_samples(&self) -> usize {
+        self.n_intervals + 1
+    }
+    /// Time of the last sample [s].
+    pub fn end(&self) -> f64 {
+        self.time(self.n_intervals)
+    }
+    #[inline]
+    pub fn time(&self, i: usize) -> f64 {
+        i as f64 * self.dt
+    }
+}
+
+/// Internal step control and guards.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegratorOptions {
+    /// RK4 steps per output interval (internal step h = dt / substeps).
+    pub substeps: usize,
+    /// Bound on internal steps per record (None: 10 x the regular steps + 100,000).
+    pub max_steps: Option<usize>,
+    /// Bound on regime switches per record (guards against chatter).
+    pub max_events: usize,
+}
+
+impl Default for IntegratorOptions {
+    /// `substeps = 4` keeps the reference case converged to better than 1e-6 relative at
+    /// dt = 0.01 s (see the convergence test and the README table).
+    fn default() -> Self {
+        Self {
+            substeps: 4,
+            max_steps: None,
+            max_events: 100_000,
+        }
+    }
+}
+
+impl IntegratorOptions {
+    pub fn validate(&self) -> Result<()> {
+        if self.substeps == 0 || self.substeps > 1_000_000 {
+            return Err(BlhError::InvalidParameter {
+                name: "substeps",
+                value: self.substeps as f64,
+                allowed: "an integer in [1, 1000000]",
+            });
+        }
+        if self.max_events == 0 {
+            return Err(BlhError::InvalidParameter {
+                name: "max_events",
+                value: 0.0,
+                allowed: "an integer >= 1",
+            });
+        }
+        if self.max_steps == Some(0) {
+            return Err(BlhError::InvalidParameter {
+                name: "max_steps",
+                value: 0.0,
+                allowed: "an integer >= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One regime switch located inside a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event {
+    /// time [s]
+    pub t: f64,
+    pub x: f64,
+    pub v: f64,
+    pub z: f64,
+    pub kind: EventKind,
+}
+
+/// Scalar summaries of a record (on the output grid unless said otherwise).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Summary {
+    pub x_rms: f64,
+    pub v_rms: f64,
+    pub r_rms: f64,
+    /// max |x| over the output samples and the event points (the turning points in
+    /// yield are events, so the true peak is not missed between samples)
+    pub peak_x: f64,
+    pub n_yield_events: usize,
+    pub n_events: usize,
+    /// input work of the load, integral of f v dt [J], at the end of the record
+    pub input_work: f64,
+    /// viscous dissipation [J]
+    pub viscous_energy: f64,
+    /// hysteretic dissipation [J]
+    pub hysteretic_energy: f64,
+    /// kinetic energy at the end [J]
+    pub kinetic_energy: f64,
+    /// energy stored in the element at the end [J]
+    pub stored_energy: f64,
+    /// internal RK4 steps taken
+    pub n_steps: usize,
+}
+
+impl Summary {
+    /// Input work minus everything it went into; zero up to integration error.
+    pub fn energy_residual(&self) -> f64 {
+        self.input_work
+            - self.kinetic_energy
+            - self.stored_energy
+            - self.viscous_energy
+            - self.hysteretic_energy
+    }
+}
+
+/// A simulated response on the output grid.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Record {
+    pub t: Vec<f64>,
+    /// displacement [m]
+    pub x: Vec<f64>,
+    /// velocity [m/s]
+    pub v: Vec<f64>,
+    /// acceleration [m/s^2]
+    pub a: Vec<f64>,
+    /// restoring force r = f - m a [N]
+    pub r: Vec<f64>,
+    /// load [N]
+    pub f: Vec<f64>,
+    /// internal variable (BLH: elastic deformation) [m]
+    pub z: Vec<f64>,
+    /// regime code at each sample (BLH: 0 elastic, +1 / -1 yielding)
+    pub regime: Vec<i8>,
+    /// cumulative input work [J]
+    pub input_work: Vec<f64>,
+    /// cumulative viscous dissipation [J]
+    pub viscous_energy: Vec<f64>,
+    /// cumulative hysteretic dissipation [J]
+    pub hysteretic_energy: Vec<f64>,
+    pub events: Vec<Event>,
+    pub summary: Summary,
+}
+
+const NSTATE: usize = 6;
+type State = [f64; NSTATE];
+
+/// The load on the regular internal nodes, tabulated once and shared by every sample of
+/// an ensemble, plus the breakpoints inside the record.
+#[derive(Debug)]
+pub struct TabulatedLoad<'a> {
+    load: &'a dyn Load,
+    grid: TimeGrid,
+    substeps: usize,
+    node: Vec<f64>,
+    mid: Vec<f64>,
+    breakpoints: Vec<f64>,
+}
+
+impl<'a> TabulatedLoad<'a> {
+    pub fn new(load: &'a dyn Load, grid: TimeGrid, substeps: usize) -> Result<Self> {
+        load.check_covers(grid.end())?;
+        let n_nodes = grid.n_intervals() * substeps + 1;
+        let node_time = |k: usize| node_time(&grid, substeps, k);
+        let node: Vec<f64> = (0..n_nodes).map(|k| load.force(node_time(k))).collect();
+        let mid: Vec<f64> = (0..n_nodes - 1)
+            .map(|k| {
+                let (t0, t1) = (node_time(k), node_time(k + 1));
+                load.force(t0 + 0.5 * (t1 - t0))
+            })
+            .collect();
+        if let Some(i) = node.iter().chain(mid.iter()).position(|f| !f.is_finite()) {
+            return Err(BlhError::InvalidInput {
+                name: "load",
+                reason: format!("the load is not finite at tabulation point {i}"),
+            });
+        }
+        let end = grid.end();
+        let breakpoints = load
+            .breakpoints()
+            .iter()
+            .copied()
+            .filter(|&b| b > 0.0 && b < end)
+            .collect();
+        Ok(Self {
+            load,
+            grid,
+            substeps,
+            node,
+            mid,
+            breakpoints,
+        })
+    }
+
+    pub fn grid(&self) -> TimeGrid {
+        self.grid
+    }
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+    #[inline]
+    fn force(&self, t: f64) -> f64 {
+        self.load.force(t)
+    }
+}
+
+#[inline]
+fn node_time(grid: &TimeGrid, substeps: usize, k: usize) -> f64 {
+    let (i, j) = (k / substeps, k % substeps);
+    if j == 0 {
+        grid.time(i)
+    } else {
+        grid.time(i) + j as f64 * (grid.dt() / substeps as f64)
+    }
+}
+
+/// An oscillator `m a + r = f` with a restoring-force law `M`.
+#[derive(Debug, Clone, Copy)]
+pub struct Oscillator<'m, M: RestoringForce> {
+    pub mass: f64,
+    pub model: &'m M,
+}
+
+impl<'m, M: RestoringForce> Oscillator<'m, M> {
+    #[inline]
+    fn derivative(&self, y: &State, regime: M::Regime, f: f64) -> State {
+        let fr = self.model.rates(y[0], y[1], y[2], regime);
+        [
+            y[1],
+            (f - fr.force) / self.mass,
+            fr.internal_rate,
+            f * y[1],
+            fr.viscous_power,
+            fr.hysteretic_power,
+        ]
+    }
+
+    /// One classical RK4 step of length h with the load at t, t + h/2, t + h.
+    #[inline]
+    fn rk4(&self, y: &State, regime: M::Regime, h: f64, f0: f64, fm: f64, f1: f64) -> State {
+        let k1 = self.derivative(y, regime, f0);
+        let k2 = self.derivative(&axpy(y, 0.5 * h, &k1), regime, fm);
+        let k3 = self.derivative(&axpy(y, 0.5 * h, &k2), regime, fm);
+        let k4 = self.derivative(&axpy(y, h, &k3), regime, f1);
+        let mut out = *y;
+        let h6 = h / 6.0;
+        for i in 0..NSTATE {
+            out[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        }
+        out
+    }
+
+    #[inline]
+    fn guard(&self, y: &State, regime: M::Regime) -> f64 {
+        self.model.guard(y[0], y[1], y[2], regime)
+    }
+
+    /// Simulates from rest over the tabulated load's grid.
+    pub fn simulate(&self, load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Result<Record> {
+        options.validate()?;
+        positive("mass", self.mass)?;
+        let grid = load.grid;
+        let s = load.substeps;
+        debug_assert_eq!(s, options.substeps);
+        let n_regular = grid.n_intervals() * s;
+        let max_steps = options.max_steps.unwrap_or(10 * n_regular + 100_000);
+        let n_out = grid.n_samples();
+
+        let mut rec = Record {
+            t: Vec::with_capacity(n_out),
+            x: Vec::with_capacity(n_out),
+            v: Vec::with_capacity(n_out),
+            a: Vec::with_capacity(n_out),
+            r: Vec::with_capacity(n_out),
+            f: Vec::with_capacity(n_out),
+            z: Vec::with_capacity(n_out),
+            regime: Vec::with_capacity(n_out),
+            input_work: Vec::with_capacity(n_out),
+            viscous_energy: Vec::with_capacity(n_out),
+            hysteretic_energy: Vec::with_capacity(n_out),
+            events: Vec::new(),
+            summary: Summary::default(),
+        };
+
+        let (mut regime, z0) = self.model.initial();
+        let mut y: State = [0.0, 0.0, z0, 0.0, 0.0, 0.0];
+        let mut t = 0.0;
+        let mut f_now = load.node[0];
+        let mut on_node = true;
+        let mut bp = load.breakpoints.iter().copied().peekable();
+        let mut n_steps = 0usize;
+        let mut n_yield = 0usize;
+        self.push_sample(&mut rec, 0.0, &y, regime, f_now);
+
+        for k in 0..n_regular {
+            let t_target = node_time(&grid, s, k + 1);
+            loop {
+                while bp.peek().is_some_and(|&b| b <= t) {
+                    bp.next();
+                }
+                let (t_stop, regular) = match bp.peek() {
+                    Some(&b) if b < t_target => (b, false),
+                    _ => (t_target, on_node),
+                };
+                let h = t_stop - t;
+                let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
+                let f_mid = if regular { load.mid[k] } else { load.force(t + 0.5 * h) };
+                let trial = self.rk4(&y, regime, h, f_now, f_mid, f_end);
+                n_steps += 1;
+                if n_steps > max_steps {
+                    return Err(BlhError::StepLimit { limit: max_steps, t });
+                }
+                if self.guard(&trial, regime) > 0.0 {
+                    let (h_ev, y_ev, f_ev) = self.locate_event(load, &y, regime, t, h, f_now, trial, f_end);
+                    y = y_ev;
+                    t += h_ev;
+                    f_now = f_ev;
+                    on_node = false;
+                    let (new_regime, kind) =
+                        self.model.switch(y[0], y[1], &mut y[2], regime, f_now, self.mass);
+                    regime = new_regime;
+                    if let Some(kind) = kind {
+                        if matches!(kind, EventKind::Yield(_)) {
+                            n_yield += 1;
+                        }
+                        rec.events.push(Event { t, x: y[0], v: y[1], z: y[2], kind });
+                        if rec.events.len() > options.max_events {
+                            return Err(BlhError::EventLimit { limit: options.max_events, t });
+                        }
+                    }
+                    continue;
+                }
+                y = trial;
+                t = t_stop;
+                f_now = f_end;
+                if t_stop == t_target {
+                    on_node = true;
+                    break;
+                }
+                on_node = false;
+            }
+            if (k + 1) % s == 0 {
+                let i = (k + 1) / s;
+                if !y.iter().all(|c| c.is_finite()) {
+                    return Err(BlhError::Diverged { t: grid.time(i), reason: "the state is not finite".into() });
+                }
+                if let Some(reason) = self.model.divergence(y[0], y[1]) {
+                    return Err(BlhError::Diverged { t: grid.time(i), reason });
+                }
+                self.push_sample(&mut rec, grid.time(i), &y, regime, f_now);
+            }
+        }
+        rec.summary = self.summarize(&rec, &y, n_steps, n_yield);
+        Ok(rec)
+    }
+
+    /// Root-finds the step length at which the guard crosses zero (Illinois variant of
+    /// regula falsi with a bisection safeguard). Returns the step length, the state just
+    /// past (or on) the crossing and the load there.
+    #[allow(clippy::too_many_arguments)]
+    fn locate_event(
+        &self,
+        load: &TabulatedLoad<'_>,
+        y: &State,
+        regime: M::Regime,
+        t: f64,
+        h: f64,
+        f0: f64,
+        trial: State,
+        f_end: f64,
+    ) -> (f64, State, f64) {
+        let (mut lo, mut g_lo) = (0.0, self.guard(y, regime).min(0.0));
+        let (mut hi, mut g_hi, mut y_hi, mut f_hi) = (h, self.guard(&trial, regime), trial, f_end);
+        if g_lo == 0.0 && self.guard(y, regime) > 0.0 {
+            return (0.0, *y, f0);
+        }
+        let tol = 4.0 * f64::EPSILON * (t.abs() + h);
+        let mut side = 0i8;
+        for _ in 0..200 {
+            if hi - lo <= tol {
+                break;
+            }
+            let mut m = hi - g_hi * (hi - lo) / (g_hi - g_lo);
+            if !(m > lo && m < hi) {
+                m = 0.5 * (lo + hi);
+            }
+            let f_m = load.force(t + m);
+            let y_m = self.rk4(y, regime, m, f0, load.force(t + 0.5 * m), f_m);
+            let g_m = self.guard(&y_m, regime);
+            if g_m >= 0.0 {
+                (hi, g_hi, y_hi, f_hi) = (m, g_m, y_m, f_m);
+                if side == 1 {
+                    g_lo *= 0.5;
+                }
+                side = 1;
+                if g_m == 0.0 {
+                    break;
+                }
+            } else {
+                (lo, g_lo) = (m, g_m);
+                if side == -1 {
+                    g_hi *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        (hi, y_hi, f_hi)
+    }
+
+    fn push_sample(&self, rec: &mut Record, t: f64, y: &State, regime: M::Regime, f: f64) {
+        let r = self.model.rates(y[0], y[1], y[2], regime).force;
+        rec.t.push(t);
+        rec.x.push(y[0]);
+        rec.v.push(y[1]);
+        rec.a.push((f - r) / self.mass);
+        rec.r.push(r);
+        rec.f.push(f);
+        rec.z.push(y[2]);
+        rec.regime.push(self.model.regime_code(regime));
+        rec.input_work.push(y[3]);
+        rec.viscous_energy.push(y[4]);
+        rec.hysteretic_energy.push(y[5]);
+    }
+
+    fn summarize(&self, rec: &Record, y: &State, n_steps: usize, n_yield: usize) -> Summary {
+        let peak_x = rec
+            .x
+            .iter()
+            .chain(rec.events.iter().map(|e| &e.x))
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        Summary {
+            x_rms: rms(&rec.x),
+            v_rms: rms(&rec.v),
+            r_rms: rms(&rec.r),
+            peak_x,
+            n_yield_events: n_yield,
+            n_events: rec.events.len(),
+            input_work: y[3],
+            viscous_energy: y[4],
+            hysteretic_energy: y[5],
+            kinetic_energy: 0.5 * self.mass * y[1] * y[1],
+            stored_energy: self.model.stored_energy(y[0], y[2]),
+            n_steps,
+        }
+    }
+}
+
+#[inline]
+fn axpy(y: &State, a: f64, k: &State) -> State {
+    let mut out = *y;
+    for i in 0..NSTATE {
+        out[i] += a * k[i];
+    }
+    out
+}
+
+/// Root mean square of a sequence (0 for an empty one).
+pub fn rms(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt()
+}

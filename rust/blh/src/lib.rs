@@ -1,0 +1,41 @@
+//! # blh — bilinear hysteretic oscillators, their uncertainty, and their identification
+//!
+//! The core of `blh-rs` (no Python in it): the damped bilinear hysteretic element and
+//! other restoring-force laws behind [`RestoringForce`], loads behind [`Load`], an
+//! event-locating RK4 integrator ([`Oscillator::simulate`]), reproducible Monte Carlo
+//! ensembles ([`ensemble`]) and the Masri-Caughey restoring-force fit
+//! ([`fit::fit_surface`]).
+
+pub mod ensemble;
+pub mod error;
+pub mod fit;
+pub mod integrate;
+pub mod load;
+pub mod model;
+pub mod params;
+pub mod sampling;
+
+pub use error::{BlhError, Result};
+pub use fit::{Basis, FitOptions, Form, RankPolicy, Ranges, SurfaceFit, fit_surface};
+pub use integrate::{Event, IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
+pub use load::{BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
+pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
+pub use params::{BlhParams, K0, Parameter};
+pub use sampling::{Distribution, TruncationMethod};
+
+/// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
+/// output step `dt` (the convenient entry point; ensembles tabulate the load once).
+pub fn simulate(
+    params: &BlhParams,
+    load: &dyn Load,
+    duration: f64,
+    dt: f64,
+    options: &IntegratorOptions,
+) -> Result<Record> {
+    params.validate()?;
+    options.validate()?;
+    let grid = TimeGrid::new(duration, dt)?;
+    let table = TabulatedLoad::new(load, grid, options.substeps)?;
+    let model = BilinearHysteretic::from_params(params);
+    Oscillator { mass: params.mass, model: &model }.simulate(&table, options)
+}

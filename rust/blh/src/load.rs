@@ -1,0 +1,295 @@
+//! External loads f(t) [N] (SPEC §2), behind one trait that new loads plug into.
+
+use crate::error::{BlhError, Result, finite, non_negative, positive};
+use crate::params::K0;
+use std::f64::consts::PI;
+use std::fmt::Debug;
+use std::sync::Arc;
+
+/// A deterministic force history f(t) [N].
+///
+/// The integrator evaluates `force` at arbitrary times inside `[0, duration]`, stops its
+/// steps at every `breakpoints()` time (where f is not smooth, e.g. the knots of a
+/// sampled record) so the integration order is kept, and refuses to run beyond `span()`.
+pub trait Load: Debug + Send + Sync {
+    /// f(t) [N].
+    fn force(&self, t: f64) -> f64;
+    /// Times where f or its derivatives jump, sorted ascending (default: none).
+    fn breakpoints(&self) -> &[f64] {
+        &[]
+    }
+    /// Interval [start, end] of times where `force` is defined (default: all t).
+    fn span(&self) -> (f64, f64) {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    }
+    /// Checks that the load covers the simulated interval [0, duration].
+    fn check_covers(&self, duration: f64) -> Result<()> {
+        let (start, end) = self.span();
+        // A record ending within rounding of the duration still covers it.
+        let slack = 1e-9 * duration.abs().max(1.0);
+        if start > slack || end < duration - slack {
+            return Err(BlhError::LoadCoverage {
+                start,
+                end,
+                needed: duration,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Phase law of a swept sine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SweepPhase {
+    /// Instantaneous frequency linear in t: phi = w_l t + (w_u - w_l) t^2 / (2 T_s).
+    Chirp,
+    /// "Frequency times time", phi = w(t) t with w(t) = w_l + (w_u - w_l) t / T_s. Its
+    /// instantaneous frequency rises twice as fast; it reproduces the paper's tables.
+    Paper,
+}
+
+impl SweepPhase {
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "chirp" => Some(Self::Chirp),
+            "paper" => Some(Self::Paper),
+            _ => None,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Chirp => "chirp",
+            Self::Paper => "paper",
+        }
+    }
+}
+
+/// Swept sine f(t) = f0 sin(phi(t)), the paper's load (SPEC §2). The phase law is
+/// applied as written for every t, also past the sweep period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweptSine {
+    /// amplitude f0 [N]
+    pub amplitude: f64,
+    /// starting circular frequency w_lower [rad/s]
+    pub omega_start: f64,
+    /// circular frequency reached after the sweep period, w_upper [rad/s]
+    pub omega_end: f64,
+    /// sweep period T_s [s]
+    pub sweep_period: f64,
+    pub phase: SweepPhase,
+}
+
+impl SweptSine {
+    pub fn new(
+        amplitude: f64,
+        omega_start: f64,
+        omega_end: f64,
+        sweep_period: f64,
+        phase: SweepPhase,
+    ) -> Result<Self> {
+        finite("amplitude", amplitude)?;
+        non_negative("omega_start", omega_start)?;
+        non_negative("omega_end", omega_end)?;
+        positive("sweep_period", sweep_period)?;
+        Ok(Self {
+            amplitude,
+            omega_start,
+            omega_end,
+            sweep_period,
+            phase,
+        })
+    }
+
+    /// The paper's sweep: f0 = 0.02 k0, 0.9 w_n to 1.1 w_n over T_s = 10 s, w_n = 2 pi,
+    /// with the given phase law (the paper preset uses [`SweepPhase::Paper`]).
+    pub fn paper(phase: SweepPhase) -> Self {
+        let wn = 2.0 * PI;
+        Self {
+            amplitude: 0.02 * K0,
+            omega_start: 0.9 * wn,
+            omega_end: 1.1 * wn,
+            sweep_period: 10.0,
+            phase,
+        }
+    }
+
+    /// phi(t) [rad].
+    #[inline]
+    pub fn phase_angle(&self, t: f64) -> f64 {
+        let rate = (self.omega_end - self.omega_start) / self.sweep_period;
+        match self.phase {
+            SweepPhase::Chirp => self.omega_start * t + 0.5 * rate * t * t,
+            SweepPhase::Paper => (self.omega_start + rate * t) * t,
+        }
+    }
+}
+
+impl Load for SweptSine {
+    #[inline]
+    fn force(&self, t: f64) -> f64 {
+        self.amplitude * self.phase_angle(t).sin()
+    }
+}
+
+/// Harmonic load f(t) = f0 sin(w t + phase).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Harmonic {
+    /// amplitude f0 [N]
+    pub amplitude: f64,
+    /// circular frequency w [rad/s]
+    pub omega: f64,
+    /// phase [rad]
+    pub phase: f64,
+}
+
+impl Harmonic {
+    pub fn new(amplitude: f64, omega: f64, phase: f64) -> Result<Self> {
+        finite("amplitude", amplitude)?;
+        non_negative("omega", omega)?;
+        finite("phase", phase)?;
+        Ok(Self {
+            amplitude,
+            omega,
+            phase,
+        })
+    }
+}
+
+impl Load for Harmonic {
+    #[inline]
+    fn force(&self, t: f64) -> f64 {
+        self.amplitude * (self.omega * t + self.phase).sin()
+    }
+}
+
+/// A sampled force record, linearly interpolated between its knots. The integrator stops
+/// at every knot, so the piecewise-linear load does not cost integration order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampledForce {
+    times: Vec<f64>,
+    values: Vec<f64>,
+}
+
+impl SampledForce {
+    /// `times` [s] strictly increasing and finite, `values` [N] finite, same length >= 2.
+    pub fn new(times: Vec<f64>, values: Vec<f64>) -> Result<Self> {
+        if times.len() != values.len() {
+            return Err(BlhError::InvalidInput {
+                name: "values",
+                reason: format!(
+                    "length {} differs from the length {} of times",
+                    values.len(),
+                    times.len()
+                ),
+            });
+        }
+        if times.len() < 2 {
+            return Err(BlhError::InvalidInput {
+                name: "times",
+                reason: format!("needs at least 2 samples, got {}", times.len()),
+            });
+        }
+        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+            return Err(BlhError::InvalidInput {
+                name: "times",
+                reason: format!("must be finite, but times[{i}] = {}", times[i]),
+            });
+        }
+        if let Some(i) = values.iter().position(|f| !f.is_finite()) {
+            return Err(BlhError::InvalidInput {
+                name: "values",
+                reason: format!("must be finite, but values[{i}] = {}", values[i]),
+            });
+        }
+        if let Some(i) = times.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(BlhError::InvalidInput {
+                name: "times",
+                reason: format!(
+                    "must be strictly increasing, but times[{}] = {} >= times[{}] = {}",
+                    i,
+                    times[i],
+                    i + 1,
+                    times[i + 1]
+                ),
+            });
+        }
+        Ok(Self { times, values })
+    }
+
+    /// A record sampled at a uniform step `dt` [s] starting at t = 0.
+    pub fn uniform(dt: f64, values: Vec<f64>) -> Result<Self> {
+        positive("dt", dt)?;
+        let times = (0..values.len()).map(|i| i as f64 * dt).collect();
+        Self::new(times, values)
+    }
+
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+}
+
+impl Load for SampledForce {
+    fn force(&self, t: f64) -> f64 {
+        let n = self.times.len();
+        // index of the segment [t_k, t_{k+1}] holding t (clamped to the end segments)
+        let k = match self.times.partition_point(|&tk| tk <= t) {
+            0 => 0,
+            p if p >= n => n - 2,
+            p => p - 1,
+        };
+        let (t0, t1) = (self.times[k], self.times[k + 1]);
+        let (f0, f1) = (self.values[k], self.values[k + 1]);
+        let s = (t - t0) / (t1 - t0);
+        f0 + s * (f1 - f0)
+    }
+    fn breakpoints(&self) -> &[f64] {
+        &self.times
+    }
+    fn span(&self) -> (f64, f64) {
+        (self.times[0], self.times[self.times.len() - 1])
+    }
+}
+
+/// Base excitation: the equivalent force f(t) = -m a_g(t) of a ground acceleration
+/// a_g(t) [m/s^2] acting on a mass m [kg] (relative coordinates).
+#[derive(Debug, Clone)]
+pub struct BaseExcitation {
+    pub mass: f64,
+    pub ground_acceleration: Arc<dyn Load>,
+}
+
+impl BaseExcitation {
+    pub fn new(mass: f64, ground_acceleration: Arc<dyn Load>) -> Result<Self> {
+        positive("mass", mass)?;
+        Ok(Self {
+            mass,
+            ground_acceleration,
+        })
+    }
+}
+
+impl Load for BaseExcitation {
+    #[inline]
+    fn force(&self, t: f64) -> f64 {
+        -self.mass * self.ground_acceleration.force(t)
+    }
+    fn breakpoints(&self) -> &[f64] {
+        self.ground_acceleration.breakpoints()
+    }
+    fn span(&self) -> (f64, f64) {
+        self.ground_acceleration.span()
+    }
+}
+
+/// No load at all (free vibration from rest stays at rest).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ZeroLoad;
+
+impl Load for ZeroLoad {
+    fn force(&self, _t: f64) -> f64 {
+        0.0
+    }
+}

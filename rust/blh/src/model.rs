@@ -1,0 +1,191 @@
+//! Restoring-force laws r(x, v, z) with a discrete regime: the extension point that the
+//! integrator is generic over. The BLH element lives here; identified polynomial models
+//! and other hysteretic laws implement the same trait.
+
+use crate::params::BlhParams;
+use std::fmt::Debug;
+
+/// What a restoring-force law returns at one state: the force and the rates of its
+/// internal variable and of the dissipated energies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceRates {
+    /// restoring force r [N]
+    pub force: f64,
+    /// dz/dt of the internal variable [m/s]
+    pub internal_rate: f64,
+    /// viscous dissipation rate c v^2 [W]
+    pub viscous_power: f64,
+    /// hysteretic dissipation rate [W]
+    pub hysteretic_power: f64,
+}
+
+/// Kind of a regime switch, kept with each event of a record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// elastic -> yielding in the positive (+1) or negative (-1) direction
+    Yield(i8),
+    /// yielding -> elastic (the velocity changed sign)
+    Unload,
+}
+
+impl EventKind {
+    /// +1 / -1 for yield, 0 for unloading (the code stored in records).
+    pub fn code(self) -> i8 {
+        match self {
+            Self::Yield(s) => s,
+            Self::Unload => 0,
+        }
+    }
+}
+
+/// A restoring-force law with a discrete regime, smooth inside each regime.
+///
+/// The integrator advances `(x, v, z)` with the law's rates inside one regime and
+/// watches [`guard`](Self::guard): when it turns positive the regime has been left, the
+/// integrator locates the crossing inside the step and calls [`switch`](Self::switch).
+pub trait RestoringForce: Debug + Send + Sync {
+    type Regime: Copy + PartialEq + Debug + Send + Sync;
+
+    /// Regime and internal variable at rest (x = v = 0).
+    fn initial(&self) -> (Self::Regime, f64);
+    /// Force and rates at `(x, v, z)` in `regime`.
+    fn rates(&self, x: f64, v: f64, z: f64, regime: Self::Regime) -> ForceRates;
+    /// Event function: <= 0 while the state belongs to `regime`, > 0 once it has left.
+    fn guard(&self, x: f64, v: f64, z: f64, regime: Self::Regime) -> f64;
+    /// The regime after the guard crossed zero at `(x, v, *z)`; may project `z` onto the
+    /// regime boundary. `force` is the load at that instant and `mass` the oscillator mass.
+    /// Returns the new regime and the event kind (None when the regime does not change).
+    fn switch(
+        &self,
+        x: f64,
+        v: f64,
+        z: &mut f64,
+        regime: Self::Regime,
+        force: f64,
+        mass: f64,
+    ) -> (Self::Regime, Option<EventKind>);
+    /// Potential energy stored in the element [J].
+    fn stored_energy(&self, x: f64, z: f64) -> f64;
+    /// Integer code of a regime for records (BLH: 0 elastic, +1 / -1 yielding).
+    fn regime_code(&self, regime: Self::Regime) -> i8;
+    /// A reason to stop if the state is outside where the law is valid (default: never).
+    fn divergence(&self, _x: f64, _v: f64) -> Option<String> {
+        None
+    }
+}
+
+/// Regime of the BLH element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BlhRegime {
+    Elastic,
+    /// yielding with z = sign * x_y, sign = +1 or -1
+    Yielding(i8),
+}
+
+/// The damped bilinear hysteretic element of SPEC §1 (kinematic hardening):
+///
+/// `r = k2 x + (k1 - k2) z + c v`, `z' = v` while elastic, `z' = 0` while yielding,
+/// `c = c1` elastic, `c = c2` yielding; yielding when `|z| = x_y` and `v z >= 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BilinearHysteretic {
+    pub yield_displacement: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub c1: f64,
+    pub c2: f64,
+}
+
+impl BilinearHysteretic {
+    pub fn from_params(p: &BlhParams) -> Self {
+        Self {
+            yield_displacement: p.yield_displacement,
+            k1: p.k1,
+            k2: p.k2,
+            c1: p.c1,
+            c2: p.c2,
+        }
+    }
+
+    #[inline]
+    fn elastic_force(&self, x: f64, v: f64, z: f64) -> f64 {
+        self.k2 * x + (self.k1 - self.k2) * z + self.c1 * v
+    }
+}
+
+impl RestoringForce for BilinearHysteretic {
+    type Regime = BlhRegime;
+
+    fn initial(&self) -> (BlhRegime, f64) {
+        (BlhRegime::Elastic, 0.0)
+    }
+
+    #[inline]
+    fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
+        let dk = self.k1 - self.k2;
+        match regime {
+            BlhRegime::Elastic => ForceRates {
+                force: self.k2 * x + dk * z + self.c1 * v,
+                internal_rate: v,
+                viscous_power: self.c1 * v * v,
+                hysteretic_power: 0.0,
+            },
+            BlhRegime::Yielding(_) => ForceRates {
+                force: self.k2 * x + dk * z + self.c2 * v,
+                internal_rate: 0.0,
+                viscous_power: self.c2 * v * v,
+                hysteretic_power: dk * z * v,
+            },
+        }
+    }
+
+    #[inline]
+    fn guard(&self, _x: f64, v: f64, z: f64, regime: BlhRegime) -> f64 {
+        match regime {
+            BlhRegime::Elastic => z.abs() - self.yield_displacement,
+            BlhRegime::Yielding(s) => -f64::from(s) * v,
+        }
+    }
+
+    fn switch(
+        &self,
+        x: f64,
+        v: f64,
+        z: &mut f64,
+        regime: BlhRegime,
+        force: f64,
+        mass: f64,
+    ) -> (BlhRegime, Option<EventKind>) {
+        match regime {
+            BlhRegime::Elastic => {
+                let s: i8 = if *z > 0.0 { 1 } else { -1 };
+                *z = f64::from(s) * self.yield_displacement;
+                let sf = f64::from(s);
+                // Moving outward: yield. A tangential touch (v = 0) yields only if the
+                // elastic acceleration pushes outward, so no event chatter at v = a = 0.
+                let outward = if v * sf != 0.0 {
+                    v * sf > 0.0
+                } else {
+                    sf * (force - self.elastic_force(x, v, *z)) / mass > 0.0
+                };
+                if outward {
+                    (BlhRegime::Yielding(s), Some(EventKind::Yield(s)))
+                } else {
+                    (BlhRegime::Elastic, None)
+                }
+            }
+            // The velocity changed sign while yielding: unloading, z stays at s x_y.
+            BlhRegime::Yielding(_) => (BlhRegime::Elastic, Some(EventKind::Unload)),
+        }
+    }
+
+    fn stored_energy(&self, x: f64, z: f64) -> f64 {
+        0.5 * self.k2 * x * x + 0.5 * (self.k1 - self.k2) * z * z
+    }
+
+    fn regime_code(&self, regime: BlhRegime) -> i8 {
+        match regime {
+            BlhRegime::Elastic => 0,
+            BlhRegime::Yielding(s) => s,
+        }
+    }
+}
