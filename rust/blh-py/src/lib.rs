@@ -1,1 +1,494 @@
+//! `blh_rs._core`: thin pyo3 bindings of the `blh` crate. Inputs are converted while
+//! attached (`convert`), heavy work runs detached from the interpreter in chunks so
+//! Ctrl-C is seen (`run_detached`), and errors become `blh_rs.exceptions` (`errors`).
 
+mod convert;
+mod errors;
+
+use blh::ensemble::{Ensemble, SampleStatus, check_memory, summarize_sample};
+use blh::fit::{Form, Ranges, Surface, evaluate};
+use blh::{BlhError, FitOptions, IntegratorOptions, RankPolicy, TimeGrid};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use errors::{PyBlhError, to_pyerr};
+
+/// Runs `f` detached from the interpreter; errors and caught panics become exceptions.
+fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> blh::Result<T> + Send) -> PyResult<T> {
+    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(t)) => Ok(t),
+        Ok(Err(e)) => Err(to_pyerr(py, &e)),
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "panic".into());
+            Err(to_pyerr(py, &BlhError::Internal(msg)))
+        }
+    }
+}
+
+fn integrator(substeps: usize, max_steps: Option<usize>, max_events: usize) -> IntegratorOptions {
+    IntegratorOptions { substeps, max_steps, max_events }
+}
+
+type Tuple6 = (f64, f64, f64, f64, f64, f64);
+
+/// Validates BLH parameters `(m, x_y, k1, k2, c1, c2)`; raises InvalidArgumentError.
+#[pyfunction]
+fn validate_params(p: Tuple6) -> Result<(), PyBlhError> {
+    Ok(convert::params(p).validate()?)
+}
+
+/// Validates a load spec (raises on bad fields).
+#[pyfunction]
+fn validate_load(spec: &Bound<'_, PyTuple>) -> PyResult<()> {
+    convert::load(spec).map(|_| ())
+}
+
+/// Exact (mean, std) of a distribution spec.
+#[pyfunction]
+fn distribution_moments(spec: &Bound<'_, PyTuple>) -> PyResult<(f64, f64)> {
+    Ok(convert::distribution(spec)?.moments())
+}
+
+/// f(t) of a load spec at the times `t`.
+#[pyfunction]
+fn evaluate_load<'py>(py: Python<'py>, spec: &Bound<'py, PyTuple>, t: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let load = convert::load(spec)?;
+    let t = convert::vec1(&t);
+    let out = run_detached(py, || Ok(t.iter().map(|&ti| load.force(ti)).collect::<Vec<f64>>()))?;
+    Ok(out.into_pyarray(py))
+}
+
+fn record_dict<'py>(py: Python<'py>, rec: blh::Record) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let s = rec.summary;
+    d.set_item("t", rec.t.into_pyarray(py))?;
+    d.set_item("x", rec.x.into_pyarray(py))?;
+    d.set_item("v", rec.v.into_pyarray(py))?;
+    d.set_item("a", rec.a.into_pyarray(py))?;
+    d.set_item("r", rec.r.into_pyarray(py))?;
+    d.set_item("f", rec.f.into_pyarray(py))?;
+    d.set_item("z", rec.z.into_pyarray(py))?;
+    d.set_item("regime", rec.regime.into_pyarray(py))?;
+    d.set_item("input_work", rec.input_work.into_pyarray(py))?;
+    d.set_item("viscous_energy", rec.viscous_energy.into_pyarray(py))?;
+    d.set_item("hysteretic_energy", rec.hysteretic_energy.into_pyarray(py))?;
+    let ev = &rec.events;
+    d.set_item("event_t", ev.iter().map(|e| e.t).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("event_x", ev.iter().map(|e| e.x).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("event_v", ev.iter().map(|e| e.v).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("event_z", ev.iter().map(|e| e.z).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("event_kind", ev.iter().map(|e| e.kind.code()).collect::<Vec<_>>().into_pyarray(py))?;
+    let sd = PyDict::new(py);
+    sd.set_item("x_rms", s.x_rms)?;
+    sd.set_item("v_rms", s.v_rms)?;
+    sd.set_item("r_rms", s.r_rms)?;
+    sd.set_item("peak_x", s.peak_x)?;
+    sd.set_item("n_yield_events", s.n_yield_events)?;
+    sd.set_item("n_events", s.n_events)?;
+    sd.set_item("input_work", s.input_work)?;
+    sd.set_item("viscous_energy", s.viscous_energy)?;
+    sd.set_item("hysteretic_energy", s.hysteretic_energy)?;
+    sd.set_item("kinetic_energy", s.kinetic_energy)?;
+    sd.set_item("stored_energy", s.stored_energy)?;
+    sd.set_item("n_steps", s.n_steps)?;
+    d.set_item("summary", sd)?;
+    Ok(d)
+}
+
+/// Simulates one BLH oscillator; returns a dict of arrays, events and summaries.
+#[pyfunction]
+#[pyo3(signature = (params, load, duration, dt, substeps, max_steps, max_events))]
+fn simulate<'py>(
+    py: Python<'py>,
+    params: Tuple6,
+    load: &Bound<'py, PyTuple>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = convert::params(params);
+    let load = convert::load(load)?;
+    let opts = integrator(substeps, max_steps, max_events);
+    let rec = run_detached(py, || blh::simulate(&p, &*load, duration, dt, &opts))?;
+    record_dict(py, rec)
+}
+
+fn ranges_tuple(r: &Ranges) -> (f64, f64, f64, f64) {
+    (r.x_mid, r.x_half, r.v_mid, r.v_half)
+}
+
+#[allow(clippy::type_complexity)]
+fn fit_options(
+    order: (usize, usize),
+    basis: &str,
+    bounds: Option<(f64, f64, f64, f64)>,
+    rank_policy: &str,
+    rcond: Option<f64>,
+) -> PyResult<FitOptions> {
+    let ranges = match bounds {
+        None => None,
+        Some((a, b, c, d)) => Some(Ranges::from_bounds(a, b, c, d).map_err(PyBlhError)?),
+    };
+    let rank_policy = match rank_policy {
+        "error" => RankPolicy::Error,
+        "min_norm" => RankPolicy::MinNorm,
+        other => {
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "rank_deficient",
+                reason: format!("unknown policy {other:?}: use \"error\" or \"min_norm\""),
+            })
+            .into());
+        }
+    };
+    let o = FitOptions { order_x: order.0, order_v: order.1, basis: convert::basis(basis)?, ranges, rank_policy, rcond };
+    o.validate().map_err(PyBlhError)?;
+    Ok(o)
+}
+
+/// Least-squares restoring-force fit; returns a dict with coefficients and diagnostics.
+#[pyfunction]
+#[pyo3(signature = (x, v, r, order, basis, bounds, rank_policy, rcond))]
+#[allow(clippy::too_many_arguments)]
+fn fit_surface<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    v: PyReadonlyArray1<'py, f64>,
+    r: PyReadonlyArray1<'py, f64>,
+    order: (usize, usize),
+    basis: &str,
+    bounds: Option<(f64, f64, f64, f64)>,
+    rank_policy: &str,
+    rcond: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = fit_options(order, basis, bounds, rank_policy, rcond)?;
+    let (x, v, r) = (convert::vec1(&x), convert::vec1(&v), convert::vec1(&r));
+    let fit = run_detached(py, || blh::fit_surface(&x, &v, &r, &opts))?;
+    let d = PyDict::new(py);
+    d.set_item("coefficients", fit.coefficients.clone().into_pyarray(py))?;
+    d.set_item("ranges", ranges_tuple(&fit.ranges))?;
+    d.set_item("rank", fit.rank)?;
+    d.set_item("condition", fit.condition)?;
+    d.set_item("singular_values", fit.singular_values.clone().into_pyarray(py))?;
+    d.set_item("covariance", fit.covariance.clone().into_pyarray(py))?;
+    d.set_item("residual_variance", fit.residual_variance)?;
+    d.set_item("nmse", fit.nmse)?;
+    d.set_item("eps", fit.eps)?;
+    d.set_item("n_points", fit.n_points)?;
+    d.set_item("min_norm", fit.min_norm)?;
+    Ok(d)
+}
+
+fn surface(coefficients: PyReadonlyArray1<'_, f64>, basis: &str, order: (usize, usize), ranges: (f64, f64, f64, f64)) -> PyResult<Surface> {
+    let r = Ranges { x_mid: ranges.0, x_half: ranges.1, v_mid: ranges.2, v_half: ranges.3 };
+    Ok(Surface::new(convert::basis(basis)?, order.0, order.1, convert::vec1(&coefficients), r).map_err(PyBlhError)?)
+}
+
+/// Coefficients of a surface in the requested form: "chebyshev", "normalized" or "physical".
+#[pyfunction]
+fn surface_form<'py>(
+    py: Python<'py>,
+    coefficients: PyReadonlyArray1<'py, f64>,
+    basis: &str,
+    order: (usize, usize),
+    ranges: (f64, f64, f64, f64),
+    form: &str,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let s = surface(coefficients, basis, order, ranges)?;
+    let out = match form {
+        "chebyshev" => s.chebyshev(),
+        "normalized" => s.normalized_power_series(),
+        "physical" => s.power_series().map_err(PyBlhError)?,
+        other => {
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "form",
+                reason: format!("unknown form {other:?}: use \"chebyshev\", \"normalized\" or \"physical\""),
+            })
+            .into());
+        }
+    };
+    Ok(out.into_pyarray(py))
+}
+
+/// rhat(x, v) of a surface from one of its forms.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn evaluate_surface<'py>(
+    py: Python<'py>,
+    coefficients: PyReadonlyArray1<'py, f64>,
+    basis: &str,
+    order: (usize, usize),
+    ranges: (f64, f64, f64, f64),
+    x: PyReadonlyArray1<'py, f64>,
+    v: PyReadonlyArray1<'py, f64>,
+    form: &str,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let s = surface(coefficients, basis, order, ranges)?;
+    let form = match form {
+        "chebyshev" | "fitted" => Form::Fitted,
+        "normalized" => Form::NormalizedPower,
+        "physical" => Form::PhysicalPower,
+        other => {
+            return Err(PyBlhError(BlhError::InvalidInput { name: "form", reason: format!("unknown form {other:?}") }).into());
+        }
+    };
+    let (x, v) = (convert::vec1(&x), convert::vec1(&v));
+    if x.len() != v.len() {
+        return Err(PyBlhError(BlhError::InvalidInput { name: "v", reason: format!("length {} differs from the length {} of x", v.len(), x.len()) }).into());
+    }
+    let out = run_detached(py, || {
+        let (coef, basis) = match form {
+            Form::Fitted => (s.coefficients.clone(), s.basis),
+            Form::NormalizedPower => (s.normalized_power_series(), blh::Basis::Power),
+            Form::PhysicalPower => (s.power_series()?, blh::Basis::Power),
+        };
+        Ok(x.iter()
+            .zip(&v)
+            .map(|(&xi, &vi)| {
+                let (u, w) = if form == Form::PhysicalPower { (xi, vi) } else { s.ranges.normalize(xi, vi) };
+                evaluate(basis, &coef, s.order_x, s.order_v, u, w)
+            })
+            .collect::<Vec<f64>>())
+    })?;
+    Ok(out.into_pyarray(py))
+}
+
+/// Parameters of samples [start, stop) of a parameter source: (params (n, 6), codes, messages).
+#[pyfunction]
+fn sample_parameters<'py>(
+    py: Python<'py>,
+    source: &Bound<'py, PyTuple>,
+    start: usize,
+    stop: usize,
+) -> PyResult<(Bound<'py, PyAny>, Vec<u8>, Vec<String>)> {
+    let src = convert::parameter_source(source)?;
+    src.validate().map_err(PyBlhError)?;
+    check_memory("the parameter array", stop.saturating_sub(start), 48).map_err(PyBlhError)?;
+    let rows = run_detached(py, || {
+        Ok((start..stop).map(|i| src.params(i).and_then(|p| p.validate().map(|_| p))).collect::<Vec<_>>())
+    })?;
+    let mut flat = Vec::with_capacity(rows.len() * 6);
+    let mut codes = Vec::with_capacity(rows.len());
+    let mut msgs = Vec::with_capacity(rows.len());
+    for r in rows {
+        match r {
+            Ok(p) => {
+                flat.extend(p.to_array());
+                codes.push(0);
+                msgs.push("ok".to_string());
+            }
+            Err(e) => {
+                flat.extend([f64::NAN; 6]);
+                codes.push(1);
+                msgs.push(format!("parameters: {e}"));
+            }
+        }
+    }
+    let n = codes.len();
+    let arr = Array2::from_shape_vec((n, 6), flat).expect("shape").into_pyarray(py).into_any();
+    Ok((arr, codes, msgs))
+}
+
+/// Everything one sample contributes to the ensemble arrays.
+struct Row {
+    params: [f64; 6],
+    status: SampleStatus,
+    summary: [f64; 12],
+    fit: Option<FitRow>,
+    record: Option<blh::Record>,
+}
+
+struct FitRow {
+    chebyshev: Vec<f64>,
+    normalized: Vec<f64>,
+    physical: Vec<f64>,
+    ranges: [f64; 4],
+    scalars: [f64; 4], // nmse, eps, rank, condition
+}
+
+const SUMMARY_NAMES: [&str; 12] = [
+    "x_rms",
+    "v_rms",
+    "r_rms",
+    "peak_x",
+    "n_yield_events",
+    "n_events",
+    "input_work",
+    "viscous_energy",
+    "hysteretic_energy",
+    "kinetic_energy",
+    "stored_energy",
+    "n_steps",
+];
+
+fn make_row(s: blh::ensemble::SampleSummary) -> Row {
+    let summary = s.summary.map_or([f64::NAN; 12], |m| {
+        [
+            m.x_rms,
+            m.v_rms,
+            m.r_rms,
+            m.peak_x,
+            m.n_yield_events as f64,
+            m.n_events as f64,
+            m.input_work,
+            m.viscous_energy,
+            m.hysteretic_energy,
+            m.kinetic_energy,
+            m.stored_energy,
+            m.n_steps as f64,
+        ]
+    });
+    let mut status = s.status;
+    let fit = s.fit.and_then(|f| match f.power_series() {
+        Ok(physical) => Some(FitRow {
+            chebyshev: f.chebyshev(),
+            normalized: f.normalized_power_series(),
+            physical,
+            ranges: [f.ranges.x_mid, f.ranges.x_half, f.ranges.v_mid, f.ranges.v_half],
+            scalars: [f.nmse, f.eps, f.rank as f64, f.condition],
+        }),
+        Err(e) => {
+            status = SampleStatus::Fit(e);
+            None
+        }
+    });
+    Row { params: s.params.to_array(), status, summary, fit, record: s.record }
+}
+
+fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound<'py, PyAny> {
+    Array2::from_shape_vec((n, m), flat).expect("shape").into_pyarray(py).into_any()
+}
+
+/// Runs samples [start, stop) of an ensemble; returns a dict of per-sample arrays.
+#[pyfunction]
+#[pyo3(signature = (source, load, duration, dt, substeps, max_steps, max_events, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None))]
+#[allow(clippy::too_many_arguments)]
+fn run_ensemble<'py>(
+    py: Python<'py>,
+    source: &Bound<'py, PyTuple>,
+    load: &Bound<'py, PyTuple>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+    start: usize,
+    stop: usize,
+    fit: Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>,
+    keep_records: bool,
+    n_threads: usize,
+    chunk_size: usize,
+    progress: Option<Bound<'py, PyAny>>,
+    test_panic_at: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let src = convert::parameter_source(source)?;
+    let load = convert::load(load)?;
+    let fit_opts = match &fit {
+        None => None,
+        Some((order, basis, bounds, policy, rcond)) => Some(fit_options(*order, basis, *bounds, policy, *rcond)?),
+    };
+    let opts = integrator(substeps, max_steps, max_events);
+    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
+    if start > stop {
+        return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
+    }
+    let n = stop - start;
+    // per-sample arrays always kept: params, summaries, fit forms
+    let p = fit_opts.map_or(0, |f| f.n_coef());
+    check_memory("the per-sample summaries", n, 8 * (6 + 12 + 3 * p + 8)).map_err(PyBlhError)?;
+    if keep_records {
+        check_memory("the records (n x samples x 6 arrays)", n, 8 * 6 * grid.n_samples()).map_err(PyBlhError)?;
+    }
+    let ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?.with_test_panic(test_panic_at);
+    let chunk = chunk_size.max(1);
+    let mut rows: Vec<Row> = Vec::with_capacity(n);
+    let mut a = start;
+    while a < stop {
+        let b = (a + chunk).min(stop);
+        let part = run_detached(py, || {
+            ens.run(a..b, n_threads, None, |s| make_row(summarize_sample(s, fit_opts.as_ref(), keep_records)))
+        })?;
+        rows.extend(part);
+        py.check_signals()?;
+        if let Some(cb) = &progress {
+            cb.call1((b - start, n))?;
+        }
+        a = b;
+    }
+
+    let d = PyDict::new(py);
+    d.set_item("params", flat_array(py, n, 6, rows.iter().flat_map(|r| r.params).collect()))?;
+    d.set_item("status", rows.iter().map(|r| r.status.code()).collect::<Vec<u8>>().into_pyarray(py))?;
+    d.set_item("messages", rows.iter().map(|r| r.status.message()).collect::<Vec<String>>())?;
+    for (k, name) in SUMMARY_NAMES.iter().enumerate() {
+        d.set_item(*name, rows.iter().map(|r| r.summary[k]).collect::<Vec<f64>>().into_pyarray(py))?;
+    }
+    if p > 0 {
+        let nan = vec![f64::NAN; p];
+        let pick = |f: fn(&FitRow) -> &Vec<f64>| -> Vec<f64> {
+            rows.iter().flat_map(|r| r.fit.as_ref().map_or(&nan, f).iter().copied()).collect()
+        };
+        d.set_item("chebyshev", flat_array(py, n, p, pick(|f| &f.chebyshev)))?;
+        d.set_item("normalized", flat_array(py, n, p, pick(|f| &f.normalized)))?;
+        d.set_item("physical", flat_array(py, n, p, pick(|f| &f.physical)))?;
+        d.set_item("ranges", flat_array(py, n, 4, rows.iter().flat_map(|r| r.fit.as_ref().map_or([f64::NAN; 4], |f| f.ranges)).collect()))?;
+        for (k, name) in ["nmse", "eps", "rank", "condition"].iter().enumerate() {
+            d.set_item(*name, rows.iter().map(|r| r.fit.as_ref().map_or(f64::NAN, |f| f.scalars[k])).collect::<Vec<f64>>().into_pyarray(py))?;
+        }
+    }
+    let t: Vec<f64> = (0..grid.n_samples()).map(|i| grid.time(i)).collect();
+    if keep_records {
+        let m = grid.n_samples();
+        let nan = vec![f64::NAN; m];
+        let pick = |f: fn(&blh::Record) -> &Vec<f64>| -> Vec<f64> {
+            rows.iter().flat_map(|r| r.record.as_ref().map_or(&nan, f).iter().copied()).collect()
+        };
+        d.set_item("x", flat_array(py, n, m, pick(|r| &r.x)))?;
+        d.set_item("v", flat_array(py, n, m, pick(|r| &r.v)))?;
+        d.set_item("a", flat_array(py, n, m, pick(|r| &r.a)))?;
+        d.set_item("r", flat_array(py, n, m, pick(|r| &r.r)))?;
+        d.set_item("z", flat_array(py, n, m, pick(|r| &r.z)))?;
+        let regime: Vec<i8> = rows.iter().flat_map(|r| r.record.as_ref().map_or(vec![0i8; m], |rec| rec.regime.clone())).collect();
+        d.set_item("regime", Array2::from_shape_vec((n, m), regime).expect("shape").into_pyarray(py))?;
+    }
+    let f: Vec<f64> = t.iter().map(|&ti| load.force(ti)).collect();
+    d.set_item("f", f.into_pyarray(py))?;
+    d.set_item("t", t.into_pyarray(py))?;
+    Ok(d)
+}
+
+/// Forget the cached thread pools in a forked child (their threads were not copied).
+#[pyfunction]
+fn _after_fork_in_child() {
+    blh::ensemble::after_fork_in_child();
+}
+
+/// Native core of blh_rs (see the `blh` Rust crate).
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("RNG_ALGORITHM", blh::sampling::RNG_ALGORITHM)?;
+    m.add("MAX_ORDER", blh::fit::MAX_ORDER)?;
+    m.add("K0", blh::K0)?;
+    m.add("SUMMARY_NAMES", SUMMARY_NAMES.to_vec())?;
+    m.add_function(wrap_pyfunction!(validate_params, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_load, m)?)?;
+    m.add_function(wrap_pyfunction!(distribution_moments, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_load, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(surface_form, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(run_ensemble, m)?)?;
+    m.add_function(wrap_pyfunction!(_after_fork_in_child, m)?)?;
+    Ok(())
+}

@@ -17,7 +17,7 @@ use crate::sampling::{Distribution, TruncationMethod, stream};
 use rayon::prelude::*;
 use std::ops::Range;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Largest total size of per-sample arrays an ensemble call may allocate.
@@ -157,6 +157,7 @@ pub struct Ensemble<'a> {
     parameters: ParameterSource,
     table: TabulatedLoad<'a>,
     integrator: IntegratorOptions,
+    panic_at: Option<usize>,
 }
 
 /// Outcome of one sample handed to a sink.
@@ -178,7 +179,14 @@ impl<'a> Ensemble<'a> {
         parameters.validate()?;
         integrator.validate()?;
         let table = TabulatedLoad::new(load, grid, integrator.substeps)?;
-        Ok(Self { parameters, table, integrator })
+        Ok(Self { parameters, table, integrator, panic_at: None })
+    }
+
+    /// Test-only: make sample `index` panic inside the parallel run.
+    #[doc(hidden)]
+    pub fn with_test_panic(mut self, index: Option<usize>) -> Self {
+        self.panic_at = index;
+        self
     }
 
     pub fn grid(&self) -> TimeGrid {
@@ -244,7 +252,9 @@ impl<'a> Ensemble<'a> {
                 return None;
             }
             Some(catch_unwind(AssertUnwindSafe(|| {
-                test_hooks::maybe_panic(i);
+                if self.panic_at == Some(i) {
+                    panic!("test hook: deliberate panic in sample {i}");
+                }
                 sink(self.run_sample(i))
             })))
         };
@@ -371,20 +381,4 @@ pub fn with_threads<R: Send>(n_threads: usize, f: impl FnOnce() -> R + Send) -> 
 /// rebuilt on next use (their threads were not copied into the child).
 pub fn after_fork_in_child() {
     FORKED.store(true, Ordering::SeqCst);
-}
-
-/// Test-only: make sample `index` panic inside the parallel run (usize::MAX: never).
-#[doc(hidden)]
-pub mod test_hooks {
-    use super::*;
-    static PANIC_AT: AtomicUsize = AtomicUsize::new(usize::MAX);
-    pub fn set_panic_at(index: Option<usize>) {
-        PANIC_AT.store(index.unwrap_or(usize::MAX), Ordering::SeqCst);
-    }
-    #[inline]
-    pub(crate) fn maybe_panic(i: usize) {
-        if PANIC_AT.load(Ordering::Relaxed) == i {
-            panic!("test hook: deliberate panic in sample {i}");
-        }
-    }
 }

@@ -185,15 +185,22 @@ pub enum Form {
     PhysicalPower,
 }
 
-/// A fitted restoring-force surface and its diagnostics.
+/// A restoring-force surface `rhat(x, v)`: coefficients on a tensor basis of the
+/// normalized states. It converts between the three equivalent forms and evaluates.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SurfaceFit {
+pub struct Surface {
     pub basis: Basis,
     pub order_x: usize,
     pub order_v: usize,
     /// coefficients in `basis`, row-major (order_x + 1) x (order_v + 1)
     pub coefficients: Vec<f64>,
     pub ranges: Ranges,
+}
+
+/// A fitted restoring-force surface and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceFit {
+    pub surface: Surface,
     /// numerical rank of the design matrix
     pub rank: usize,
     /// 2-norm condition number of the design matrix (of its retained part for a
@@ -213,6 +220,13 @@ pub struct SurfaceFit {
     pub n_points: usize,
     /// true when the min-norm solution of a rank-deficient design was returned
     pub min_norm: bool,
+}
+
+impl std::ops::Deref for SurfaceFit {
+    type Target = Surface;
+    fn deref(&self) -> &Surface {
+        &self.surface
+    }
 }
 
 /// Fits `r(x, v)` (all of length n) with [`FitOptions`].
@@ -275,8 +289,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
 
     let solved = solve_pivoted_qr(&a, r, rcond)?;
-    let (y, rank, inv_gram_scaled, singular_values, min_norm) = match solved {
-        Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, s.singular_values, false),
+    let (y, rank, inv_gram_scaled, min_norm) = match solved {
+        Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, false),
         other => {
             let rank = other.map_or(0, |s| s.rank);
             if options.rank_policy == RankPolicy::Error {
@@ -287,7 +301,7 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
                 return Err(BlhError::RankDeficient { rank, n_coef: p });
             }
             let s = solve_min_norm(&a, r, rcond)?;
-            (s.solution, s.rank, s.inverse_gram, s.singular_values, true)
+            (s.solution, s.rank, s.inverse_gram, true)
         }
     };
 
@@ -310,13 +324,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let sv_unscaled = unscaled_singular_values(&a, &scale)?;
     let kept: Vec<f64> = sv_unscaled.iter().copied().take(rank).collect();
     let condition = kept[0] / kept[kept.len() - 1];
-    let _ = singular_values;
     Ok(SurfaceFit {
-        basis: options.basis,
-        order_x: options.order_x,
-        order_v: options.order_v,
-        coefficients,
-        ranges,
+        surface: Surface { basis: options.basis, order_x: options.order_x, order_v: options.order_v, coefficients, ranges },
         rank,
         condition,
         singular_values: sv_unscaled,
@@ -334,7 +343,6 @@ struct Solved {
     rank: usize,
     /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
     inverse_gram: Vec<f64>,
-    singular_values: Vec<f64>,
 }
 
 /// Column-pivoted QR least squares. Returns None only if R_00 is zero (empty design).
@@ -364,7 +372,7 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
     }
     let rank = (0..p).take_while(|&k| qr[(k, k)].abs() > rcond * r00).count();
     if rank < p {
-        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new(), singular_values: Vec::new() }));
+        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new() }));
     }
     let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
     col_pivoting::solve::solve_lstsq_in_place(
@@ -396,7 +404,7 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
             inverse_gram[perm[ka] * p + perm[kb]] = s;
         }
     }
-    Ok(Some(Solved { solution, rank, inverse_gram, singular_values: Vec::new() }))
+    Ok(Some(Solved { solution, rank, inverse_gram }))
 }
 
 /// Minimum-norm solution by truncated SVD.
@@ -420,7 +428,7 @@ fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Solved> {
             inverse_gram[i * p + j] = (0..rank).map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k])).sum();
         }
     }
-    Ok(Solved { solution, rank, inverse_gram, singular_values: s })
+    Ok(Solved { solution, rank, inverse_gram })
 }
 
 fn unscaled_singular_values(a_scaled: &Mat<f64>, scale: &[f64]) -> Result<Vec<f64>> {
@@ -512,7 +520,29 @@ fn affine_power_matrix(alpha: f64, beta: f64, order: usize) -> Vec<f64> {
     out
 }
 
-impl SurfaceFit {
+impl Surface {
+    /// Checks coefficients against the orders and the cap.
+    pub fn new(basis: Basis, order_x: usize, order_v: usize, coefficients: Vec<f64>, ranges: Ranges) -> Result<Self> {
+        FitOptions { order_x, order_v, ..Default::default() }.validate()?;
+        let n = (order_x + 1) * (order_v + 1);
+        if coefficients.len() != n {
+            return Err(BlhError::InvalidInput {
+                name: "coefficients",
+                reason: format!("{} values for orders {order_x} x {order_v} (need {n})", coefficients.len()),
+            });
+        }
+        if let Some(i) = coefficients.iter().position(|c| !c.is_finite()) {
+            return Err(BlhError::InvalidInput { name: "coefficients", reason: format!("coefficient {i} is not finite") });
+        }
+        Ranges::from_bounds(
+            ranges.x_mid - ranges.x_half,
+            ranges.x_mid + ranges.x_half,
+            ranges.v_mid - ranges.v_half,
+            ranges.v_mid + ranges.v_half,
+        )?;
+        Ok(Self { basis, order_x, order_v, coefficients, ranges })
+    }
+
     pub fn n_coef(&self) -> usize {
         (self.order_x + 1) * (self.order_v + 1)
     }

@@ -1,0 +1,73 @@
+"""blh_rs: uncertainty quantification of hysteretic structures, with a Rust core.
+
+Simulate bilinear hysteretic (BLH) oscillators with an event-locating RK4 integrator,
+run reproducible Monte Carlo ensembles, identify nonparametric Chebyshev restoring-force
+surfaces (Masri-Caughey), and study the statistics of the identified models
+(Masri, Ghanem et al., AIAA J. 44(10), 2006).
+
+Quick start
+-----------
+>>> import blh_rs
+>>> rec = blh_rs.simulate(blh_rs.BLHParams(), blh_rs.SweptSine.paper())
+>>> fit = blh_rs.identify(rec.x, rec.v, rec.r)
+>>> round(fit.eps, 3)
+0.088
+"""
+
+from __future__ import annotations
+
+from . import _core
+from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
+from .ensemble import STATUS_NAMES, EnsembleCase, EnsembleResult, paper_case, run_ensemble, sample_parameters
+from .exceptions import (
+    BlhError,
+    CancelledError,
+    DivergenceError,
+    IdentificationError,
+    InternalError,
+    InvalidArgumentError,
+    LoadCoverageError,
+    RankDeficientError,
+    SamplingError,
+    SimulationError,
+)
+from .identification import MAX_ORDER, NormalizationRanges, RestoringForceFit, identify
+from .loads import BaseExcitation, Harmonic, Load, SampledForce, SweptSine, ZeroLoad
+from .params import K0, PARAMETER_NAMES, BLHParams
+from .simulation import Events, IntegratorOptions, Record, Summary, simulate
+
+__version__: str = _core.__version__
+#: The random-number algorithm behind every draw (for provenance).
+RNG_ALGORITHM: str = _core.RNG_ALGORITHM
+
+
+def _register_fork_handler() -> None:
+    # Rayon's worker threads do not survive fork(): the child forgets the cached pools
+    # and builds new ones on first use instead of waiting on threads that do not exist.
+    import os
+
+    if hasattr(os, "register_at_fork"):
+        os.register_at_fork(after_in_child=_core._after_fork_in_child)
+
+
+_register_fork_handler()
+
+
+def load_study(path):
+    """Read a study file written by ``blh-rs paper`` (see :mod:`blh_rs.study`)."""
+    from .study import load_study as _load
+
+    return _load(path)
+
+
+__all__ = [
+    "BLHParams", "K0", "PARAMETER_NAMES",
+    "Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad",
+    "Distribution", "TruncatedNormal", "Uniform", "LogNormal",
+    "simulate", "Record", "Summary", "Events", "IntegratorOptions",
+    "identify", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",
+    "EnsembleCase", "EnsembleResult", "paper_case", "run_ensemble", "sample_parameters", "STATUS_NAMES",
+    "BlhError", "InvalidArgumentError", "LoadCoverageError", "IdentificationError", "RankDeficientError",
+    "SimulationError", "DivergenceError", "SamplingError", "CancelledError", "InternalError",
+    "load_study", "RNG_ALGORITHM", "__version__",
+]

@@ -1,0 +1,270 @@
+"""Monte Carlo ensembles (SPEC §4): :func:`run_ensemble`, the paper's cases, results.
+
+Reproducibility: sample i of a run with seed s gets the same parameters whatever the
+thread count, the chunking or the sub-range it is run in (each parameter has its own
+random stream keyed by seed and name, positioned at i), and the same seed gives the
+same x_y draws in case 1 and case 4. ``seed`` is the only source of randomness (a
+numpy Generator cannot drive the Rust streams).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import numpy as np
+
+from . import _core
+from ._arrays import as_count, as_finite_float, as_float_array, as_seed
+from .distributions import Distribution, TruncatedNormal
+from .exceptions import InvalidArgumentError
+from .identification import MAX_ORDER, NormalizationRanges, _order_pair
+from .loads import Load, SweptSine
+from .params import BLHParams, PARAMETER_NAMES
+from .simulation import IntegratorOptions
+
+__all__ = ["EnsembleCase", "paper_case", "run_ensemble", "EnsembleResult", "STATUS_NAMES", "sample_parameters"]
+
+#: Meaning of the per-sample status codes.
+STATUS_NAMES = {0: "ok", 1: "parameters", 2: "simulation", 3: "fit"}
+
+_ALIASES = {"x_y": "yield_displacement", "xy": "yield_displacement", "m": "mass"}
+
+
+@dataclass(frozen=True)
+class EnsembleCase:
+    """A base system with some parameters random.
+
+    Parameters
+    ----------
+    random : mapping of parameter name -> Distribution
+        Names from ``PARAMETER_NAMES`` ("x_y" is accepted for "yield_displacement").
+    base : BLHParams
+        The values of the parameters that are not random.
+    name : str
+        A label for reports.
+    """
+
+    random: Mapping[str, Distribution]
+    base: BLHParams = field(default_factory=BLHParams)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        norm = {}
+        for k, d in dict(self.random).items():
+            k = _ALIASES.get(k, k)
+            if k not in PARAMETER_NAMES:
+                raise InvalidArgumentError(f"invalid random parameter {k!r}: must be one of {', '.join(PARAMETER_NAMES)}")
+            if not isinstance(d, Distribution):
+                raise InvalidArgumentError(f"invalid distribution for {k}: must be a blh_rs Distribution, got {type(d).__name__}")
+            norm[k] = d
+        object.__setattr__(self, "random", norm)
+
+    def _source(self, seed: int) -> tuple:
+        return ("random", self.base.as_tuple(), [(k, d._spec()) for k, d in self.random.items()], seed)
+
+
+def paper_case(case: int, *, method: str = "inverse_cdf", nominal: BLHParams | None = None, cv: float = 0.5, lower_fraction: float = 0.01) -> EnsembleCase:
+    """The paper's Table 1 case 1..4: Gaussian parameters with mean = nominal and CV 0.5,
+    truncated below at 1 % of the mean. 1: x_y; 2: k1; 3: k2; 4: all three."""
+    nominal = BLHParams() if nominal is None else nominal
+    which = {1: ("yield_displacement",), 2: ("k1",), 3: ("k2",), 4: ("yield_displacement", "k1", "k2")}
+    if isinstance(case, bool) or case not in which:
+        raise InvalidArgumentError(f"invalid case = {case!r}: must be one of 1, 2, 3, 4")
+    random = {
+        name: TruncatedNormal.paper(getattr(nominal, name), cv=cv, lower_fraction=lower_fraction, method=method)
+        for name in which[case]
+    }
+    return EnsembleCase(random=random, base=nominal, name=f"case {case}")
+
+
+def _source(parameters, seed: int) -> tuple[tuple, int | None, str]:
+    """The core's parameter-source spec, the explicit count, and a label."""
+    if isinstance(parameters, EnsembleCase):
+        return parameters._source(seed), None, parameters.name
+    if isinstance(parameters, BLHParams):
+        parameters = [parameters]
+    if isinstance(parameters, (list, tuple)) and parameters and all(isinstance(p, BLHParams) for p in parameters):
+        arr = np.array([p.as_tuple() for p in parameters])
+    else:
+        arr = as_float_array("params", parameters, ndim=2)
+    if arr.shape[1] != 6:
+        raise InvalidArgumentError(f"invalid params: must have shape (n, 6) with columns {', '.join(PARAMETER_NAMES)}, got {arr.shape}")
+    return ("explicit", arr), arr.shape[0], "explicit"
+
+
+def sample_parameters(case: EnsembleCase, n: int, *, seed: int = 0, start: int = 0) -> np.ndarray:
+    """Parameters of samples [start, start + n) as an (n, 6) array (NaN rows for draws that fail validation)."""
+    n = as_count("n", n, minimum=1)
+    start = as_count("start", start, minimum=0)
+    src, _, _ = _source(case, as_seed(seed))
+    params, _, _ = _core.sample_parameters(src, start, start + n)
+    return params
+
+
+@dataclass(frozen=True, eq=False)
+class EnsembleResult:
+    """Per-sample arrays of an ensemble run over samples [start, start + n).
+
+    ``params`` (n, 6) in ``PARAMETER_NAMES`` order; ``status`` (n,) codes of
+    ``STATUS_NAMES`` with ``messages``; ``summaries`` name -> (n,); the fit forms
+    ``chebyshev``, ``normalized``, ``physical`` (n, I+1, J+1) and ``ranges`` (n, 4) as
+    (x_mid, x_half, v_mid, v_half); ``nmse``, ``eps``, ``rank``, ``condition`` (n,); with
+    ``sink="records"`` the time histories (n, T). Values of samples whose status is not
+    ok are NaN, never silently dropped: use ``ok``.
+    """
+
+    case: str
+    seed: int
+    start: int
+    t: np.ndarray
+    f: np.ndarray
+    params: np.ndarray
+    status: np.ndarray
+    messages: list
+    summaries: dict
+    order: tuple[int, int] | None = None
+    basis: str | None = None
+    chebyshev: np.ndarray | None = None
+    normalized: np.ndarray | None = None
+    physical: np.ndarray | None = None
+    ranges: np.ndarray | None = None
+    nmse: np.ndarray | None = None
+    eps: np.ndarray | None = None
+    rank: np.ndarray | None = None
+    condition: np.ndarray | None = None
+    records: dict | None = None
+    options: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.params.shape[0]
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean mask of samples whose status is ok."""
+        return self.status == 0
+
+    def param(self, name: str) -> np.ndarray:
+        """Column of one parameter, shape (n,)."""
+        name = _ALIASES.get(name, name)
+        if name not in PARAMETER_NAMES:
+            raise InvalidArgumentError(f"invalid parameter name {name!r}: must be one of {', '.join(PARAMETER_NAMES)}")
+        return self.params[:, PARAMETER_NAMES.index(name)]
+
+    def coefficient(self, i: int, j: int, *, form: str = "physical") -> np.ndarray:
+        """Coefficient (i, j) of every sample in one form ("chebyshev", "normalized", "physical")."""
+        arrays = {"chebyshev": self.chebyshev, "normalized": self.normalized, "physical": self.physical}
+        if form not in arrays:
+            raise InvalidArgumentError(f"invalid form {form!r}: must be 'chebyshev', 'normalized' or 'physical'")
+        a = arrays[form]
+        if a is None:
+            raise InvalidArgumentError("this ensemble was run without a fit (fit=False)")
+        return a[:, i, j]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A summary (``res["x_rms"]``) or fit scalar by name."""
+        if name in self.summaries:
+            return self.summaries[name]
+        if name in ("nmse", "eps", "rank", "condition") and getattr(self, name) is not None:
+            return getattr(self, name)
+        raise KeyError(name)
+
+
+def run_ensemble(
+    parameters: EnsembleCase | BLHParams | list | np.ndarray,
+    load: Load | None = None,
+    *,
+    n: int | None = None,
+    seed: int = 0,
+    start: int = 0,
+    duration: float = 5.0,
+    dt: float = 0.01,
+    sink: str = "summaries",
+    fit: bool = True,
+    order=(3, 3),
+    basis: str = "chebyshev",
+    ranges: tuple | None = None,
+    rank_deficient: str = "error",
+    rcond: float | None = None,
+    options: IntegratorOptions | None = None,
+    n_threads: int = 0,
+    chunk_size: int = 256,
+    progress: Callable[[int, int], None] | None = None,
+    _test_panic_at: int | None = None,
+) -> EnsembleResult:
+    """Simulate (and identify) an ensemble of BLH oscillators in parallel.
+
+    Parameters
+    ----------
+    parameters : EnsembleCase, BLHParams, list of BLHParams, or array (n, 6)
+        A random case (e.g. ``paper_case(1)``) or explicit parameter sets.
+    load : Load, optional
+        One load for every sample (default ``SweptSine.paper()``), tabulated once.
+    n : int
+        Number of samples (default: 2000 for a case, all rows for explicit parameters).
+    seed : int
+        In [0, 2**64); keys every random stream.
+    start : int
+        First sample index: the run covers [start, start + n), so a range can be split
+        across calls (or machines) and concatenated bit for bit.
+    duration, dt : float
+        Record length and output step [s].
+    sink : {"summaries", "records"}
+        Per-sample summaries (and fits) only, or also the full time histories.
+    fit : bool
+        Identify each sample's restoring-force surface (``order``, ``basis``, ``ranges``,
+        ``rank_deficient``, ``rcond`` as in :func:`identify`).
+    options : IntegratorOptions, optional
+    n_threads : int
+        Worker threads (0: all cores). Results do not depend on it.
+    chunk_size : int
+        Samples per detached chunk; between chunks Ctrl-C is checked and ``progress``
+        is called as ``progress(done, total)``.
+    """
+    seed = as_seed(seed)
+    start = as_count("start", start, minimum=0)
+    src, n_explicit, label = _source(parameters, seed)
+    if n is None:
+        n = 2000 if n_explicit is None else n_explicit - start
+    n = as_count("n", n, minimum=1)
+    if n_explicit is not None and start + n > n_explicit:
+        raise InvalidArgumentError(f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets")
+    if sink not in ("summaries", "records"):
+        raise InvalidArgumentError(f"invalid sink = {sink!r}: must be 'summaries' or 'records'")
+    load = SweptSine.paper() if load is None else load
+    if not isinstance(load, Load):
+        raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
+    options = IntegratorOptions() if options is None else options
+    n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
+    chunk_size = as_count("chunk_size", chunk_size, minimum=1)
+    duration = as_finite_float("duration", duration)
+    dt = as_finite_float("dt", dt)
+    fit_spec = None
+    ox = ov = None
+    if fit:
+        ox, ov = _order_pair(order)
+        if isinstance(ranges, NormalizationRanges):
+            ranges = ranges.bounds
+        fit_spec = ((ox, ov), basis, None if ranges is None else tuple(map(float, ranges)), rank_deficient, rcond)
+    d = _core.run_ensemble(
+        src, load._spec(), duration, dt, *options._args(), start, start + n, fit_spec,
+        sink == "records", n_threads, chunk_size, progress, _test_panic_at,
+    )
+    shape = (n, ox + 1, ov + 1) if fit else None
+    fit_fields = {}
+    if fit:
+        fit_fields = dict(
+            order=(ox, ov), basis=basis,
+            chebyshev=d["chebyshev"].reshape(shape), normalized=d["normalized"].reshape(shape),
+            physical=d["physical"].reshape(shape), ranges=d["ranges"],
+            nmse=d["nmse"], eps=d["eps"], rank=d["rank"], condition=d["condition"],
+        )
+    records = None
+    if sink == "records":
+        records = {k: d[k] for k in ("x", "v", "a", "r", "z", "regime")}
+    return EnsembleResult(
+        case=label, seed=seed, start=start, t=d["t"], f=d["f"], params=d["params"], status=d["status"],
+        messages=d["messages"], summaries={k: d[k] for k in _core.SUMMARY_NAMES}, records=records,
+        options=dict(duration=duration, dt=dt, substeps=options.substeps, load=load), **fit_fields,
+    )

@@ -1,0 +1,156 @@
+"""External loads f(t) [N] (SPEC §2).
+
+Every load is a small frozen dataclass, validated by the Rust core when constructed,
+picklable, and callable: ``load.force(t)`` evaluates f at an array of times.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from ._arrays import as_finite_float, as_float_array
+from .params import K0
+
+__all__ = ["Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad"]
+
+
+class Load:
+    """Base class of loads. Subclasses provide ``_spec()``, the tuple the core reads."""
+
+    def _spec(self) -> tuple:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def force(self, t) -> np.ndarray:
+        """f(t) [N] at the times ``t`` [s] (array-like, any shape)."""
+        t = np.asarray(t, dtype=float)
+        return _core.evaluate_load(self._spec(), np.ascontiguousarray(t.ravel())).reshape(t.shape)
+
+    def _validate(self) -> None:
+        _core.validate_load(self._spec())
+
+
+@dataclass(frozen=True)
+class SweptSine(Load):
+    """Swept sine ``f(t) = amplitude * sin(phi(t))``.
+
+    Parameters
+    ----------
+    amplitude : float
+        f0 [N].
+    omega_start, omega_end : float
+        Circular frequency at t = 0 and after ``sweep_period`` [rad/s].
+    sweep_period : float
+        T_s [s], > 0. The phase law is used as written for all t.
+    phase : {"chirp", "paper"}
+        ``"chirp"``: phi = w_l t + (w_u - w_l) t^2 / (2 T_s) (instantaneous frequency
+        linear). ``"paper"``: phi = w(t) t with w(t) = w_l + (w_u - w_l) t / T_s; its
+        instantaneous frequency rises twice as fast, and it is the convention that
+        reproduces the paper's tables.
+    """
+
+    amplitude: float = 0.02 * K0
+    omega_start: float = 0.9 * 2 * math.pi
+    omega_end: float = 1.1 * 2 * math.pi
+    sweep_period: float = 10.0
+    phase: str = "chirp"
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega_start", "omega_end", "sweep_period"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
+        self._validate()
+
+    @classmethod
+    def paper(cls, phase: str = "paper") -> "SweptSine":
+        """The paper's sweep: f0 = 0.02 k0, 0.9 to 1.1 w_n (w_n = 2 pi) over T_s = 10 s."""
+        return cls(phase=phase)
+
+    def _spec(self) -> tuple:
+        return ("swept_sine", self.amplitude, self.omega_start, self.omega_end, self.sweep_period, self.phase)
+
+
+@dataclass(frozen=True)
+class Harmonic(Load):
+    """Harmonic load ``f(t) = amplitude * sin(omega t + phase)`` (amplitude [N], omega [rad/s], phase [rad])."""
+
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
+        self._validate()
+
+    def _spec(self) -> tuple:
+        return ("harmonic", self.amplitude, self.omega, self.phase)
+
+
+@dataclass(frozen=True, eq=False)
+class SampledForce(Load):
+    """A sampled force record, linearly interpolated; the integrator stops at its knots.
+
+    Parameters
+    ----------
+    times : array_like, shape (n,)
+        Strictly increasing times [s]; must cover the simulated span [0, duration].
+    values : array_like, shape (n,)
+        Force values [N].
+    """
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = as_float_array("times", self.times, min_length=2)
+        f = as_float_array("values", self.values)
+        t.setflags(write=False)
+        f.setflags(write=False)
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "values", f)
+        self._validate()
+
+    @classmethod
+    def uniform(cls, dt: float, values) -> "SampledForce":
+        """A record sampled every ``dt`` [s] from t = 0."""
+        values = as_float_array("values", values, min_length=2)
+        dt = as_finite_float("dt", dt)
+        return cls(np.arange(values.shape[0]) * dt, values)
+
+    def _spec(self) -> tuple:
+        return ("sampled", self.times, self.values)
+
+    def __eq__(self, other) -> bool:
+        return (
+            isinstance(other, SampledForce)
+            and np.array_equal(self.times, other.times)
+            and np.array_equal(self.values, other.values)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class BaseExcitation(Load):
+    """Ground acceleration a_g(t) [m/s^2] as the equivalent force ``f = -mass * a_g(t)``."""
+
+    ground_acceleration: Load
+    mass: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", as_finite_float("mass", self.mass))
+        self._validate()
+
+    def _spec(self) -> tuple:
+        return ("base", self.mass, self.ground_acceleration._spec())
+
+
+@dataclass(frozen=True)
+class ZeroLoad(Load):
+    """No load (the oscillator stays exactly at rest)."""
+
+    def _spec(self) -> tuple:
+        return ("zero",)

@@ -1,0 +1,175 @@
+//! The restoring-force fit: exact recovery, the three equivalent forms, rank policy,
+//! and the paper's reference case.
+
+use blh::fit::evaluate;
+use blh::*;
+
+/// Deterministic scattered points covering [-1, 1]^2 after normalization.
+fn scattered(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let x = (0..n).map(|i| 0.03 * (0.37 * i as f64).sin() + 0.004).collect();
+    let v = (0..n).map(|i| 0.2 * (0.23 * i as f64 + 0.5).cos() - 0.01).collect();
+    (x, v)
+}
+
+fn max_abs(a: &[f64]) -> f64 {
+    a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+#[test]
+fn recovers_an_exact_chebyshev_surface() {
+    let (x, v) = scattered(400);
+    for (ox, ov) in [(3, 3), (2, 4), (5, 1), (0, 2)] {
+        let n = (ox + 1) * (ov + 1);
+        let c: Vec<f64> = (0..n).map(|k| ((k * 7 + 3) % 11) as f64 / 5.0 - 1.0).collect();
+        let ranges = Ranges::from_data(&x, &v).unwrap();
+        let r: Vec<f64> = x
+            .iter()
+            .zip(&v)
+            .map(|(&xi, &vi)| {
+                let (u, w) = ranges.normalize(xi, vi);
+                evaluate(Basis::Chebyshev, &c, ox, ov, u, w)
+            })
+            .collect();
+        let opts = FitOptions { order_x: ox, order_v: ov, ..Default::default() };
+        let fit = fit_surface(&x, &v, &r, &opts).unwrap();
+        let err = fit.coefficients.iter().zip(&c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(err <= 1e-10 * max_abs(&c), "orders {ox}x{ov}: {err:e}");
+        assert!(fit.nmse < 1e-20);
+        assert_eq!(fit.rank, n);
+    }
+}
+
+#[test]
+fn three_forms_agree_on_the_data_range() {
+    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Paper), 5.0, 0.01, &Default::default()).unwrap();
+    for (ox, ov) in [(3, 3), (1, 2), (3, 0), (2, 3)] {
+        for basis in [Basis::Chebyshev, Basis::Power] {
+            let opts = FitOptions { order_x: ox, order_v: ov, basis, ..Default::default() };
+            let fit = fit_surface(&rec.x, &rec.v, &rec.r, &opts).unwrap();
+            let norm = fit.normalized_power_series();
+            let phys = fit.power_series().unwrap();
+            let cheb = fit.chebyshev();
+            let rmax = max_abs(&rec.r);
+            for (&xi, &vi) in rec.x.iter().zip(&rec.v) {
+                let (u, w) = fit.ranges.normalize(xi, vi);
+                let a = evaluate(Basis::Chebyshev, &cheb, ox, ov, u, w);
+                let b = evaluate(Basis::Power, &norm, ox, ov, u, w);
+                let c = evaluate(Basis::Power, &phys, ox, ov, xi, vi);
+                let d = fit.predict(xi, vi);
+                for other in [b, c, d] {
+                    assert!((a - other).abs() <= 1e-10 * rmax, "{basis:?} {ox}x{ov}: {a} vs {other}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn chebyshev_and_power_bases_give_the_same_surface() {
+    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Chirp), 5.0, 0.01, &Default::default()).unwrap();
+    let cheb = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default()).unwrap();
+    let pow = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions { basis: Basis::Power, ..Default::default() }).unwrap();
+    let diff = cheb.chebyshev().iter().zip(pow.chebyshev()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(diff < 1e-10, "{diff:e}");
+    assert!((cheb.nmse - pow.nmse).abs() < 1e-12);
+}
+
+#[test]
+fn reference_case_lands_near_the_paper() {
+    // The paper's Table 2 (Chebyshev C_ij), rows T_i(u), columns T_j(w)
+    let paper = [
+        -0.020, 0.399, 0.185, 0.080, 0.785, -0.159, -0.292, -0.060, 0.241, -0.168, 0.082, -0.067, -0.136, -0.095,
+        0.001, 0.011,
+    ];
+    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Paper), 5.0, 0.01, &Default::default()).unwrap();
+    let fit = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default()).unwrap();
+    for (k, (ours, theirs)) in fit.coefficients.iter().zip(paper).enumerate() {
+        assert!((ours - theirs).abs() <= 0.03, "C[{}][{}]: {ours} vs {theirs}", k / 4, k % 4);
+    }
+    assert!((fit.eps - 0.084).abs() < 0.01, "eps {}", fit.eps);
+    assert!(fit.condition > 10.0 && fit.condition < 100.0, "condition {}", fit.condition);
+}
+
+#[test]
+fn steady_harmonic_record_is_rank_deficient() {
+    // points on an ellipse: u^2 + w^2 = 1 makes columns dependent
+    let n = 500;
+    let x: Vec<f64> = (0..n).map(|i| 0.02 * (i as f64 * 0.0314).sin()).collect();
+    let v: Vec<f64> = (0..n).map(|i| 0.02 * (i as f64 * 0.0314).cos()).collect();
+    let r: Vec<f64> = x.iter().zip(&v).map(|(a, b)| 40.0 * a + 0.1 * b).collect();
+    match fit_surface(&x, &v, &r, &FitOptions::default()) {
+        Err(BlhError::RankDeficient { rank, n_coef }) => {
+            assert_eq!(n_coef, 16);
+            assert!(rank < 16);
+            let msg = BlhError::RankDeficient { rank, n_coef }.to_string();
+            assert!(msg.contains(&format!("rank {rank}")));
+        }
+        other => panic!("expected RankDeficient, got {other:?}"),
+    }
+    let opts = FitOptions { rank_policy: RankPolicy::MinNorm, ..Default::default() };
+    let fit = fit_surface(&x, &v, &r, &opts).unwrap();
+    assert!(fit.min_norm && fit.rank < 16);
+    assert!(fit.nmse < 1e-12, "the linear surface is in the span: nmse {}", fit.nmse);
+    assert!(fit.coefficients.iter().all(|c| c.is_finite()));
+}
+
+#[test]
+fn covariance_matches_the_normal_equations() {
+    let (x, v) = scattered(300);
+    let r: Vec<f64> = x.iter().zip(&v).enumerate().map(|(i, (a, b))| 30.0 * a + b * b + 0.01 * ((i * 37 % 17) as f64 - 8.0)).collect();
+    let opts = FitOptions { order_x: 2, order_v: 2, ..Default::default() };
+    let fit = fit_surface(&x, &v, &r, &opts).unwrap();
+    // independent: (A^T A) cov / sigma^2 = I
+    let p = 9;
+    let mut ata = vec![0.0; p * p];
+    let mut bu = [0.0; 3];
+    let mut bw = [0.0; 3];
+    for (&xi, &vi) in x.iter().zip(&v) {
+        let (u, w) = fit.ranges.normalize(xi, vi);
+        Basis::Chebyshev.values(u, &mut bu);
+        Basis::Chebyshev.values(w, &mut bw);
+        let row: Vec<f64> = (0..p).map(|k| bu[k / 3] * bw[k % 3]).collect();
+        for a in 0..p {
+            for b in 0..p {
+                ata[a * p + b] += row[a] * row[b];
+            }
+        }
+    }
+    for a in 0..p {
+        for b in 0..p {
+            let prod: f64 = (0..p).map(|k| ata[a * p + k] * fit.covariance[k * p + b]).sum::<f64>() / fit.residual_variance;
+            let expected = if a == b { 1.0 } else { 0.0 };
+            assert!((prod - expected).abs() < 1e-9, "({a},{b}): {prod}");
+        }
+    }
+}
+
+#[test]
+fn bad_fit_inputs_are_named() {
+    let (x, v) = scattered(100);
+    let r = x.clone();
+    let err = |e: BlhError| e.to_string();
+    let o = FitOptions::default();
+    assert!(matches!(fit_surface(&x[..10], &v[..10], &r[..10], &o), Err(BlhError::TooFewPoints { n_points: 10, .. })));
+    assert!(err(fit_surface(&x, &v[..50], &r, &o).unwrap_err()).contains("v"));
+    let mut xn = x.clone();
+    xn[7] = f64::NAN;
+    assert!(err(fit_surface(&xn, &v, &r, &o).unwrap_err()).contains("x[7]"));
+    let zeros = vec![0.0; 100];
+    assert!(matches!(fit_surface(&zeros, &v, &r, &o), Err(BlhError::ZeroRange { name: "x", .. })));
+    let high = FitOptions { order_x: 11, ..Default::default() };
+    let msg = err(fit_surface(&x, &v, &r, &high).unwrap_err());
+    assert!(msg.contains("order_x") && msg.contains("[0, 10]"), "{msg}");
+}
+
+#[test]
+fn denormalization_of_off_centre_high_orders_is_refused() {
+    // x far from zero relative to its range: (1 + |mid| / half)^I explodes
+    let n = 400;
+    let x: Vec<f64> = (0..n).map(|i| 100.0 + 0.01 * (i as f64 * 0.1).sin()).collect();
+    let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.13).cos()).collect();
+    let r: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + b).collect();
+    let opts = FitOptions { order_x: 4, order_v: 1, ..Default::default() };
+    let fit = fit_surface(&x, &v, &r, &opts).unwrap();
+    assert!(matches!(fit.power_series(), Err(BlhError::Denormalization { .. })));
+}
