@@ -28,7 +28,7 @@ pub enum BlhError {
     )]
     RankDeficient { rank: usize, n_coef: usize },
     /// Fewer distinct points than coefficients.
-    #[error("too few points for the fit: {n_points} points for {n_coef} coefficients (need at least {n_coef})")]
+    #[error("too few points for the fit: {n_points} (distinct) points for {n_coef} coefficients (need at least {})", n_coef + 1)]
     TooFewPoints { n_points: usize, n_coef: usize },
     /// A state whose range over the record is zero cannot be normalized.
     #[error("zero range of {name} over the record (min = max = {value}): the record never moves in {name}, so it cannot be normalized to [-1, 1]")]

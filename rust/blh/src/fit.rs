@@ -251,7 +251,7 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     }
     let p = options.n_coef();
     if n <= p {
-        return Err(BlhError::TooFewPoints { n_points: n, n_coef: p + 1 });
+        return Err(BlhError::TooFewPoints { n_points: n, n_coef: p });
     }
     let ranges = match options.ranges {
         Some(r) => r,
@@ -296,7 +296,7 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
             if options.rank_policy == RankPolicy::Error {
                 let distinct = count_distinct(x, v);
                 if distinct <= p {
-                    return Err(BlhError::TooFewPoints { n_points: distinct, n_coef: p + 1 });
+                    return Err(BlhError::TooFewPoints { n_points: distinct, n_coef: p });
                 }
                 return Err(BlhError::RankDeficient { rank, n_coef: p });
             }
