@@ -1,0 +1,219 @@
+"""The ``blh-rs`` command line. ``blh-rs paper`` reproduces the whole study."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+
+from .exceptions import BlhError
+
+MARKER = ".blh-rs-report"
+
+
+class UsageError(Exception):
+    """A user error: one line on stderr, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one clear line, no usage dump
+        raise UsageError(message)
+
+
+def _cases(text: str) -> tuple[int, ...]:
+    try:
+        cases = tuple(int(c) for c in text.split(",") if c.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--cases must be a comma-separated list from 1,2,3,4, got {text!r}") from None
+    bad = [c for c in cases if c not in (1, 2, 3, 4)]
+    if bad or not cases or len(set(cases)) != len(cases):
+        raise argparse.ArgumentTypeError(f"--cases must be distinct values from 1,2,3,4, got {text!r}")
+    return cases
+
+
+def _order(text: str) -> tuple[int, int]:
+    try:
+        parts = [int(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--order must be I or I,J with integers in [0, 10], got {text!r}") from None
+    if len(parts) == 1:
+        parts = parts * 2
+    if len(parts) != 2 or not all(0 <= p <= 10 for p in parts):
+        raise argparse.ArgumentTypeError(f"--order must be I or I,J with integers in [0, 10], got {text!r}")
+    return parts[0], parts[1]
+
+
+def _positive_int(name):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 2, got {text!r}") from None
+        if v < 2:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 2, got {v}")
+        return v
+    return parse
+
+
+def _positive_float(name):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number > 0, got {text!r}") from None
+        if not (v > 0 and v < float("inf")):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
+        return v
+    return parse
+
+
+def _nonneg_int(name, hi):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer in [0, {hi}], got {text!r}") from None
+        if not 0 <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer in [0, {hi}], got {v}")
+        return v
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = _Parser(
+        prog="blh-rs",
+        description="Uncertainty quantification of bilinear hysteretic oscillators (Masri, Ghanem et al., AIAA J. 2006).",
+    )
+    parser.add_argument("--version", action="version", version=f"blh-rs {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    p = sub.add_parser(
+        "paper",
+        help="reproduce the paper study: tables, figures and report",
+        description="Run the reference case and the Monte Carlo cases of the paper (Table 1) under the swept sine, "
+        "identify a Chebyshev restoring-force surface per sample, and write report.html, report.md, "
+        "figures/*.png, tables/*.csv and study.npz into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--n", type=_positive_int("--n"), default=2000, help="Monte Carlo samples per case")
+    p.add_argument("--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of every random stream (0 .. 2^64-1)")
+    p.add_argument("--cases", type=_cases, default=(1, 2, 3, 4), help="comma-separated cases: 1 x_y, 2 k1, 3 k2, 4 all three random")
+    p.add_argument("--duration", type=_positive_float("--duration"), default=5.0, help="record length [s]")
+    p.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output (sampling) step [s]")
+    p.add_argument("--order", type=_order, default=(3, 3), help="Chebyshev orders I,J of the fit in x and v (or one I for both)")
+    p.add_argument("--sweep-phase", choices=("paper", "chirp"), default="paper",
+                   help="phase law of the swept sine: 'paper' phi = w(t) t reproduces the published tables; 'chirp' has a linear instantaneous frequency")
+    p.add_argument("--threads", type=_nonneg_int("--threads", 4096), default=0, help="worker threads (0: all cores); results do not depend on it")
+    p.add_argument("--out", default="./blh-paper", help="output directory (written atomically)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures (tables, study file and report only)")
+    p.add_argument("--no-sensitivity", action="store_true", help="skip the dt / record-length sensitivity table")
+    p.add_argument("--quiet", action="store_true", help="no progress bars and no closing summary")
+    p.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
+    return parser
+
+
+def _prepare_out(out: str, force: bool) -> str:
+    out = os.path.abspath(out)
+    if os.path.exists(out):
+        if not os.path.isdir(out) or not (force or os.path.exists(os.path.join(out, MARKER))):
+            raise UsageError(f"--out {out} exists and is not a previous blh-rs report; use --force to replace it")
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise UsageError(f"--out: the parent directory {parent} does not exist")
+    tmp = os.path.join(parent, f".{os.path.basename(out)}.tmp-{os.getpid()}")
+    try:
+        os.makedirs(tmp)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write into {parent} ({exc.strerror})") from None
+    return tmp
+
+
+def _commit(tmp: str, out: str) -> None:
+    out = os.path.abspath(out)
+    with open(os.path.join(tmp, MARKER), "w") as fh:
+        fh.write("written by blh-rs paper\n")
+    if os.path.exists(out):
+        old = f"{out}.old-{os.getpid()}"
+        os.rename(out, old)
+        os.rename(tmp, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(tmp, out)
+
+
+def run_paper(args) -> int:
+    from . import study as study_mod
+
+    tmp = _prepare_out(args.out, args.force)
+    bars = {}
+    t_start = time.perf_counter()
+    try:
+        if args.quiet:
+            progress = None
+        else:
+            from tqdm import tqdm
+
+            def progress(stage, done, total):
+                bar = bars.get(stage)
+                if bar is None:
+                    bar = bars[stage] = tqdm(total=total, desc=f"{stage:>7}", unit="sample", leave=True, file=sys.stderr)
+                bar.update(done - bar.n)
+                if done >= total:
+                    bar.close()
+
+            print("blh-rs paper: simulating and identifying", file=sys.stderr)
+        st = study_mod.paper(n=args.n, seed=args.seed, cases=args.cases, duration=args.duration, dt=args.dt,
+                             order=args.order, sweep_phase=args.sweep_phase, n_threads=args.threads,
+                             sensitivity=not args.no_sensitivity, progress=progress)
+        say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
+        t0 = time.perf_counter()
+        written = st.save(tmp, figures=not args.no_figures, progress=say)
+        st.timings["report"] = time.perf_counter() - t0
+        _commit(tmp, args.out)
+    except BaseException:
+        for b in bars.values():
+            b.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if not args.quiet:
+        out = os.path.abspath(args.out)
+        n_fig = sum(1 for w in written if w.endswith(".png"))
+        n_tab = sum(1 for w in written if w.endswith(".csv"))
+        print(f"\nwrote {out}/", file=sys.stderr)
+        print(f"  report.html, report.md, study.npz, {n_tab} tables in tables/, {n_fig} figures in figures/", file=sys.stderr)
+        for k, v in st.timings.items():
+            print(f"  {k:<16} {v:7.2f} s", file=sys.stderr)
+        print(f"  {'total':<16} {time.perf_counter() - t_start:7.2f} s", file=sys.stderr)
+        fit = st.reference_fit
+        print(f"  reference case: eps = {fit.eps:.4f} (paper 0.084)", file=sys.stderr)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        if args.command == "paper":
+            return run_paper(args)
+    except UsageError as exc:
+        print(f"blh-rs: error: {exc}", file=sys.stderr)
+        return 2
+    except BlhError as exc:
+        if isinstance(exc, ValueError):
+            print(f"blh-rs: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+    except KeyboardInterrupt:
+        print("blh-rs: interrupted; no output was written", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,282 @@
+"""One function per figure of the paper study (SPEC §9).
+
+Each takes the study arrays (``PaperStudy.arrays()`` or ``load_study(path)``) and an
+optional ``fig`` (multi-panel figures) or ``ax`` (single panels), so figures compose in
+notebooks. Rows are cases where the paper's layout has them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import stats
+from .params import PARAMETER_NAMES
+
+__all__ = [
+    "excitation_and_response",
+    "parameter_samples",
+    "xrms_probability",
+    "xrms_pdf",
+    "mean_std_histories",
+    "mean_sigma_bands",
+    "identified_vs_exact",
+    "eps_pdf",
+    "coefficient_histograms",
+    "rms_contribution_histograms",
+    "restoring_force_surface",
+    "paper_figures",
+]
+
+LABELS = {
+    "yield_displacement": "$x_y$ [m]",
+    "k1": "$k_1$ [N/m]",
+    "k2": "$k_2$ [N/m]",
+    "x_rms": "$x_{RMS}$ [m]",
+    "r_rms": "$r_{RMS}$ [N]",
+    "eps": r"$\epsilon = \sqrt{nmse}$",
+    "a10": "$a_{10}$ [N/m]",
+    "a01": "$a_{01}$ [N s/m]",
+    "a30": "$a_{30}$ [N/m$^3$]",
+    "a03": "$a_{03}$ [N s$^3$/m$^3$]",
+}
+CASE_COLORS = {1: "C0", 2: "C1", 3: "C2", 4: "C3"}
+
+
+def _plt():
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fig(fig, nrows, ncols, size, **kw):
+    plt = _plt()
+    if fig is None:
+        fig = plt.figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return fig, axes
+
+
+def _cases(a) -> list[int]:
+    return sorted(int(k[4:].split("/")[0]) for k in a if k.startswith("case") and k.endswith("/params"))
+
+
+def _ok(a, k):
+    return a[f"case{k}/status"] == 0
+
+
+def excitation_and_response(a, *, fig=None):
+    """Fig. 2: the excitation f(t), the reference r(t), phase plot v-x, hysteresis r-x."""
+    fig, ax = _fig(fig, 2, 2, (10, 7))
+    t = a["reference/t"]
+    ax[0, 0].plot(t, a["reference/f"], lw=1)
+    ax[0, 0].set(xlabel="t [s]", ylabel="f [N]", title="excitation (swept sine)")
+    ax[0, 1].plot(t, a["reference/r"], lw=1, color="C3")
+    ax[0, 1].set(xlabel="t [s]", ylabel="r [N]", title="restoring force, reference case")
+    ax[1, 0].plot(a["reference/x"], a["reference/v"], lw=0.8)
+    ax[1, 0].set(xlabel="x [m]", ylabel="v [m/s]", title="phase plot")
+    ax[1, 1].plot(a["reference/x"], a["reference/r"], lw=0.8, color="C3")
+    ax[1, 1].set(xlabel="x [m]", ylabel="r [N]", title="hysteresis")
+    for x in ax.flat:
+        x.grid(alpha=0.3)
+    return fig
+
+
+def parameter_samples(a, *, fig=None):
+    """Fig. 3: per random parameter: value vs sample index, histogram with the
+    moment-matched Gaussian, normal probability plot."""
+    cases = _cases(a)
+    rows = []
+    for name, k in (("yield_displacement", 1), ("k1", 2), ("k2", 3)):
+        src = k if k in cases else (4 if 4 in cases else None)
+        if src is not None:
+            rows.append((name, src))
+    fig, ax = _fig(fig, len(rows), 3, (12, 3.2 * len(rows)))
+    for r, (name, k) in enumerate(rows):
+        col = a[f"case{k}/params"][:, PARAMETER_NAMES.index(name)]
+        ax[r, 0].plot(col, ".", ms=2)
+        ax[r, 0].set(xlabel="sample index", ylabel=LABELS[name], title=f"{LABELS[name]} (case {k})")
+        dens, edges, pdf = stats.gaussian_histogram(col, bins=40)
+        ax[r, 1].stairs(dens, edges, fill=True, alpha=0.5)
+        ax[r, 1].plot(0.5 * (edges[1:] + edges[:-1]), pdf, "k-", lw=1.2, label="Gaussian, same moments")
+        ax[r, 1].set(xlabel=LABELS[name], ylabel="pdf")
+        ax[r, 1].legend(fontsize=8)
+        osm, osr, (slope, icpt, _) = stats.normal_probability(col)
+        ax[r, 2].plot(osm, osr, ".", ms=2)
+        ax[r, 2].plot(osm, slope * osm + icpt, "k-", lw=1)
+        ax[r, 2].set(xlabel="standard normal quantile", ylabel=LABELS[name], title="normal probability plot")
+    for x in ax.flat:
+        x.grid(alpha=0.3)
+    return fig
+
+
+def xrms_probability(a, *, fig=None):
+    """Fig. 4: x_RMS per sample, sorted, on normal probability paper, per case."""
+    cases = _cases(a)
+    fig, ax = _fig(fig, 1, len(cases), (3.6 * len(cases), 3.4))
+    for c, k in enumerate(cases):
+        osm, osr, (slope, icpt, rr) = stats.normal_probability(a[f"case{k}/x_rms"], _ok(a, k))
+        ax[0, c].plot(osm, osr, ".", ms=2, color=CASE_COLORS[k])
+        ax[0, c].plot(osm, slope * osm + icpt, "k-", lw=1)
+        ax[0, c].set(title=f"case {k}", xlabel="standard normal quantile", ylabel=LABELS["x_rms"] if c == 0 else None)
+        ax[0, c].grid(alpha=0.3)
+    return fig
+
+
+def _pdf_overlay(a, key, ax, label):
+    for k in _cases(a):
+        v = a[f"case{k}/{key}"][_ok(a, k)]
+        ax.hist(v, bins=50, density=True, histtype="step", lw=1.4, color=CASE_COLORS[k], label=f"case {k}")
+    ax.set(xlabel=label, ylabel="pdf")
+    ax.legend()
+    ax.grid(alpha=0.3)
+
+
+def xrms_pdf(a, *, ax=None):
+    """Fig. 5: pdf of x_RMS for the cases."""
+    if ax is None:
+        _, ax = _plt().subplots(figsize=(6, 4), layout="constrained")
+    _pdf_overlay(a, "x_rms", ax, LABELS["x_rms"])
+    ax.set_title("pdf of $x_{RMS}$")
+    return ax.figure
+
+
+def mean_std_histories(a, quantity="r", *, fig=None):
+    """Figs. 6, 7: ensemble mean and standard deviation of r(t) or x(t); the
+    single-parameter cases overlaid, case 4 dashed."""
+    fig, ax = _fig(fig, 2, 1, (9, 6), sharex=True)
+    t = a["reference/t"]
+    unit = "N" if quantity == "r" else "m"
+    for k in _cases(a):
+        ls = "--" if k == 4 else "-"
+        ax[0, 0].plot(t, a[f"case{k}/history/{quantity}/mean"], ls, lw=1, color=CASE_COLORS[k], label=f"case {k}")
+        ax[1, 0].plot(t, a[f"case{k}/history/{quantity}/std"], ls, lw=1, color=CASE_COLORS[k], label=f"case {k}")
+    ax[0, 0].plot(t, a[f"reference/{quantity}"], color="0.5", lw=0.8, alpha=0.7, label="reference")
+    ax[0, 0].set(ylabel=f"E[{quantity}(t)] [{unit}]", title=f"ensemble mean and standard deviation of {quantity}(t)")
+    ax[1, 0].set(xlabel="t [s]", ylabel=rf"$\sigma_{quantity}(t)$ [{unit}]")
+    for x in ax.flat:
+        x.legend(fontsize=8, ncol=5)
+        x.grid(alpha=0.3)
+    return fig
+
+
+def mean_sigma_bands(a, quantity="x", *, fig=None):
+    """Fig. 8: mean +- sigma band and the 5-95 % percentile band per case."""
+    cases = _cases(a)
+    fig, ax = _fig(fig, len(cases), 1, (9, 2.4 * len(cases)), sharex=True)
+    t = a["reference/t"]
+    unit = "N" if quantity == "r" else "m"
+    for r, k in enumerate(cases):
+        m, s = a[f"case{k}/history/{quantity}/mean"], a[f"case{k}/history/{quantity}/std"]
+        x = ax[r, 0]
+        x.fill_between(t, a[f"case{k}/history/{quantity}/p05"], a[f"case{k}/history/{quantity}/p95"], color="0.85", label="5-95 %")
+        x.fill_between(t, m - s, m + s, color=CASE_COLORS[k], alpha=0.35, label=r"mean $\pm\,\sigma$")
+        x.plot(t, m, color=CASE_COLORS[k], lw=1, label="mean")
+        x.set(ylabel=f"{quantity} [{unit}]", title=f"case {k}")
+        x.legend(fontsize=8, ncol=3, loc="upper left")
+        x.grid(alpha=0.3)
+    ax[-1, 0].set_xlabel("t [s]")
+    return fig
+
+
+def identified_vs_exact(a, fit, *, fig=None):
+    """Fig. 9: exact r(t) against the identified rhat(t), reference case."""
+    fig, ax = _fig(fig, 2, 1, (9, 5.5), sharex=True, height_ratios=[3, 1])
+    t, r = a["reference/t"], a["reference/r"]
+    rhat = fit.predict(a["reference/x"], a["reference/v"])
+    ax[0, 0].plot(t, r, lw=1.2, label="exact r")
+    ax[0, 0].plot(t, rhat, "--", lw=1.2, label=r"identified $\hat r$ (Chebyshev 3x3)")
+    ax[0, 0].set(ylabel="r [N]", title=rf"reference case, $\epsilon$ = {fit.eps:.3f}")
+    ax[0, 0].legend()
+    ax[1, 0].plot(t, r - rhat, lw=0.8, color="C3")
+    ax[1, 0].set(xlabel="t [s]", ylabel=r"$r - \hat r$ [N]")
+    for x in ax.flat:
+        x.grid(alpha=0.3)
+    return fig
+
+
+def eps_pdf(a, *, ax=None):
+    """Fig. 10: pdf of eps per case."""
+    if ax is None:
+        _, ax = _plt().subplots(figsize=(6, 4), layout="constrained")
+    _pdf_overlay(a, "eps", ax, LABELS["eps"])
+    ax.set_title(r"pdf of the normalized error $\epsilon$")
+    return ax.figure
+
+
+def _hist_grid(a, columns: dict, fig, size_per=(2.9, 2.1)):
+    cases = _cases(a)
+    fig, ax = _fig(fig, len(cases), len(columns), (size_per[0] * len(columns), size_per[1] * len(cases)))
+    for c, (name, getter) in enumerate(columns.items()):
+        values = {k: getter(k)[_ok(a, k)] for k in cases}
+        allv = np.concatenate(list(values.values()))
+        lo, hi = np.percentile(allv, [0.5, 99.5])
+        for r, k in enumerate(cases):
+            ax[r, c].hist(values[k], bins=40, range=(lo, hi), density=True, color=CASE_COLORS[k], alpha=0.7)
+            ax[r, c].set_yticks([])
+            if r == 0:
+                ax[r, c].set_title(LABELS.get(name, name), fontsize=10)
+            if c == 0:
+                ax[r, c].set_ylabel(f"case {k}")
+            if r == len(cases) - 1:
+                ax[r, c].set_xlabel(LABELS.get(name, name), fontsize=9)
+            ax[r, c].ticklabel_format(axis="x", style="sci", scilimits=(-2, 3))
+    return fig
+
+
+def coefficient_histograms(a, *, fig=None):
+    """Fig. 11: histograms of a10, a01, a30 per case, one abscissa per coefficient."""
+    cols = {n: (lambda k, i=int(n[1]), j=int(n[2]): a[f"case{k}/physical"][:, i, j]) for n in ("a10", "a01", "a30")}
+    return _hist_grid(a, cols, fig, (3.6, 2.1))
+
+
+def rms_contribution_histograms(a, *, fig=None):
+    """Fig. 12: histograms of r_RMS and of the RMS contributions a10 x_RMS, a01 v_RMS,
+    a30 x_RMS^3, a03 v_RMS^3 per case."""
+    def contrib(k, i, j, which, power):
+        return a[f"case{k}/physical"][:, i, j] * a[f"case{k}/{which}"] ** power
+
+    cols = {
+        "r_rms": lambda k: a[f"case{k}/r_rms"],
+        "$a_{10} x_{RMS}$ [N]": lambda k: contrib(k, 1, 0, "x_rms", 1),
+        "$a_{01} v_{RMS}$ [N]": lambda k: contrib(k, 0, 1, "v_rms", 1),
+        "$a_{30} x_{RMS}^3$ [N]": lambda k: contrib(k, 3, 0, "x_rms", 3),
+        "$a_{03} v_{RMS}^3$ [N]": lambda k: contrib(k, 0, 3, "v_rms", 3),
+    }
+    return _hist_grid(a, cols, fig)
+
+
+def restoring_force_surface(a, fit, *, fig=None):
+    """The identified surface rhat(x, v) of the reference case with the data points on it."""
+    plt = _plt()
+    if fig is None:
+        fig = plt.figure(figsize=(8, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    x, v, r = a["reference/x"], a["reference/v"], a["reference/r"]
+    xg, vg = np.meshgrid(np.linspace(x.min(), x.max(), 40), np.linspace(v.min(), v.max(), 40))
+    rg = fit.predict(xg.ravel(), vg.ravel()).reshape(xg.shape)
+    ax.plot_surface(xg, vg, rg, cmap="viridis", alpha=0.6, lw=0)
+    ax.scatter(x, v, r, s=3, c="k", depthshade=False, label="data r(x, v)")
+    ax.set(xlabel="x [m]", ylabel="v [m/s]", zlabel="r [N]", title=r"identified $\hat r(x, v)$, reference case")
+    ax.legend()
+    return fig
+
+
+def paper_figures(study) -> dict:
+    """Every figure of the study by file stem."""
+    a = study.arrays()
+    fit = study.reference_fit
+    figs = {
+        "fig02_excitation_response": excitation_and_response(a),
+        "fig03_parameter_samples": parameter_samples(a),
+        "fig04_xrms_probability": xrms_probability(a),
+        "fig05_xrms_pdf": xrms_pdf(a),
+        "fig06_mean_std_r": mean_std_histories(a, "r"),
+        "fig07_mean_std_x": mean_std_histories(a, "x"),
+        "fig08_bands_x": mean_sigma_bands(a, "x"),
+        "fig09_identified_vs_exact": identified_vs_exact(a, fit),
+        "fig10_eps_pdf": eps_pdf(a),
+        "fig11_coefficient_histograms": coefficient_histograms(a),
+        "fig12_rms_contributions": rms_contribution_histograms(a),
+        "fig13_restoring_force_surface": restoring_force_surface(a, fit),
+    }
+    return figs

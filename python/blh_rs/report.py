@@ -1,0 +1,204 @@
+"""Writing the paper study as files: tables/*.csv, figures/*.png, study.npz, report.md
+and a self-contained report.html (figures embedded)."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import os
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["write_report"]
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        if not np.isfinite(v):
+            return str(v)
+        a = abs(v)
+        return f"{v:.4g}" if (a >= 1e-3 and a < 1e5) or a == 0 else f"{v:.3e}"
+    return str(v)
+
+
+def _write_csv(path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: repr(float(v)) if isinstance(v, (float, np.floating)) else v for k, v in r.items()})
+
+
+def _matrix_rows(ours, paper) -> list[dict]:
+    rows = []
+    for i in range(ours.shape[0]):
+        for j in range(ours.shape[1]):
+            p = paper[i, j] if i < paper.shape[0] and j < paper.shape[1] else float("nan")
+            rows.append(dict(i=i, j=j, ours=float(ours[i, j]), paper=float(p), difference=float(ours[i, j] - p)))
+    return rows
+
+
+class _Doc:
+    """A document written to Markdown and HTML at once."""
+
+    def __init__(self):
+        self.md: list[str] = []
+        self.html: list[str] = []
+
+    def h(self, level: int, text: str):
+        self.md.append("#" * level + " " + text + "\n")
+        self.html.append(f"<h{level}>{html.escape(text)}</h{level}>")
+
+    def p(self, text: str):
+        self.md.append(text + "\n")
+        self.html.append(f"<p>{html.escape(text)}</p>")
+
+    def table(self, header: list[str], rows: list[list]):
+        cells = [[_fmt(c) for c in r] for r in rows]
+        self.md.append("| " + " | ".join(header) + " |")
+        self.md.append("|" + "---|" * len(header))
+        self.md.extend("| " + " | ".join(r) + " |" for r in cells)
+        self.md.append("")
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in cells)
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+        self.html.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+
+    def figure(self, rel_path: str, png: bytes, caption: str):
+        self.md.append(f"![{caption}]({rel_path})\n")
+        b64 = base64.b64encode(png).decode()
+        self.html.append(f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(caption)}"><figcaption>{html.escape(caption)}</figcaption></figure>')
+
+
+_CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
+th{background:#f0f0f0}img{max-width:100%}figure{margin:1.5em 0}figcaption{color:#555;font-size:0.9em}code{background:#f4f4f4}"""
+
+FIGURE_CAPTIONS = {
+    "fig02_excitation_response": "Fig. 2: excitation, reference restoring force, phase plot and hysteresis loop",
+    "fig03_parameter_samples": "Fig. 3: sampled parameters: values, histogram with Gaussian of the same moments, normal probability plot",
+    "fig04_xrms_probability": "Fig. 4: x_RMS per sample on normal probability paper",
+    "fig05_xrms_pdf": "Fig. 5: pdf of x_RMS per case",
+    "fig06_mean_std_r": "Fig. 6: ensemble mean and standard deviation of r(t)",
+    "fig07_mean_std_x": "Fig. 7: ensemble mean and standard deviation of x(t)",
+    "fig08_bands_x": "Fig. 8: mean +- sigma and 5-95 % bands of x(t) per case",
+    "fig09_identified_vs_exact": "Fig. 9: exact r(t) and identified rhat(t), reference case",
+    "fig10_eps_pdf": "Fig. 10: pdf of the normalized error eps per case",
+    "fig11_coefficient_histograms": "Fig. 11: histograms of a10, a01, a30 per case",
+    "fig12_rms_contributions": "Fig. 12: histograms of r_RMS and of the RMS contributions of a10, a01, a30, a03",
+    "fig13_restoring_force_surface": "Identified restoring-force surface with the data points",
+}
+
+
+def write_report(study, path, *, figures: bool = True, progress: Callable[[str], None] | None = None) -> list[str]:
+    written = []
+    tables = os.path.join(path, "tables")
+    os.makedirs(tables, exist_ok=True)
+    say = progress or (lambda s: None)
+
+    say("tables")
+    t1 = study.table1()
+    _write_csv(os.path.join(tables, "table1_parameters.csv"), t1)
+    t24 = study.tables_2_4()
+    for name, stem in (("chebyshev", "table2_chebyshev"), ("normalized", "table3_normalized_power"), ("physical", "table4_physical_power")):
+        _write_csv(os.path.join(tables, f"{stem}.csv"), _matrix_rows(t24[name]["ours"], t24[name]["paper"]))
+    t5 = study.table5()
+    _write_csv(os.path.join(tables, "table5_statistics.csv"), t5)
+    sens = study.sensitivity
+    if sens:
+        rows = [dict(dt=r["dt"], duration=r["duration"], n_points=r["n_points"], eps=r["eps"],
+                     **{f"C{i}{j}": float(r["chebyshev"][i, j]) for i in range(r["chebyshev"].shape[0]) for j in range(r["chebyshev"].shape[1])})
+                for r in sens]
+        _write_csv(os.path.join(tables, "sensitivity.csv"), rows)
+    written += [os.path.join(tables, f) for f in sorted(os.listdir(tables))]
+
+    say("study file")
+    study.save_study_file(os.path.join(path, "study.npz"))
+    written.append(os.path.join(path, "study.npz"))
+
+    doc = _Doc()
+    o, prov = study.options, study.provenance
+    doc.h(1, "blh-rs: the paper study (Masri, Ghanem et al., AIAA J. 44(10), 2006)")
+    doc.p(f"blh-rs {prov.get('version')} (commit {prov.get('git_commit')}), {prov.get('date')}, {prov.get('platform')}. "
+          f"N = {o['n']} samples per case, seed {o['seed']}, record {o['duration']} s at dt = {o['dt']} s, "
+          f"Chebyshev orders {o['order'][0]} x {o['order'][1]}, swept sine with the '{o['sweep_phase']}' phase law, "
+          f"RK4 with {o['substeps']} substeps per output step and event location. Random numbers: {prov.get('rng')}.")
+    doc.p("Rerun: blh-rs paper " + " ".join([f"--n {o['n']}", f"--seed {o['seed']}", "--cases " + ",".join(map(str, o["cases"])),
+          f"--duration {o['duration']}", f"--dt {o['dt']}", f"--order {o['order'][0]},{o['order'][1]}", f"--sweep-phase {o['sweep_phase']}"]))
+    doc.p("Sweep phase: the 'paper' law phi = w(t) t (frequency times time) is the one that reproduces the published "
+          "tables; its instantaneous frequency rises twice as fast as the linear chirp's.")
+
+    doc.h(2, "Table 1: sampled parameters (nominal and realized)")
+    doc.p("Gaussian, mean = nominal, CV = 0.5, truncated below at 1 % of the mean. The truncated law's exact moments "
+          "are beside the sample's; standard errors are Monte Carlo ones.")
+    doc.table(["case", "parameter", "nominal mean", "nominal CV", "truncated mean", "truncated std", "realized mean (se)", "realized std (se)", "realized CV (se)"],
+              [[r["case"], r["parameter"], r["nominal_mean"], r["nominal_cv"], r["truncated_mean"], r["truncated_std"],
+                f"{_fmt(r['realized_mean'])} ({_fmt(r['se_mean'])})", f"{_fmt(r['realized_std'])} ({_fmt(r['se_std'])})",
+                f"{_fmt(r['realized_cv'])} ({_fmt(r['se_cv'])})"] for r in t1])
+
+    doc.h(2, "Tables 2-4: identified coefficients of the reference case, ours (paper)")
+    fit = study.reference_fit
+    doc.p(f"eps = sqrt(nmse) = {fit.eps:.4f} (paper: {t24['eps']['paper']}); nmse = {fit.nmse:.5f}; "
+          f"condition number of the design = {fit.condition:.1f}; rank {fit.rank}. Rows: power of x (T_i(u)), columns: power of v (T_j(w)). "
+          "The paper's normalized a'_23 is printed +0.54; converting its own C_ij gives -0.54 (a sign slip).")
+    for name, title in (("chebyshev", "Table 2: Chebyshev C_ij"), ("normalized", "Table 3: normalized power series a'_ij"), ("physical", "Table 4: physical power series a_ij")):
+        ours, paper = t24[name]["ours"], t24[name]["paper"]
+        doc.h(3, title)
+        doc.table(["i \\ j"] + [str(j) for j in range(ours.shape[1])],
+                  [[i] + [f"{_fmt(ours[i, j])} ({_fmt(paper[i, j])})" if i < paper.shape[0] and j < paper.shape[1] else _fmt(ours[i, j])
+                          for j in range(ours.shape[1])] for i in range(ours.shape[0])])
+    if ours.shape == (4, 4):
+        dc = np.abs(t24["chebyshev"]["ours"] - t24["chebyshev"]["paper"])
+        doc.p(f"Largest |C_ij - paper| = {dc.max():.3f}. The paper does not give its sampling step or exact record; "
+              "the sensitivity table below shows how much the coefficients move with them.")
+
+    doc.h(2, "Table 5: statistics of the identified model per case")
+    doc.p("sigma, mu and CV = sigma/mu, each with its Monte Carlo standard error; samples whose status is not ok are excluded and counted.")
+    doc.table(["case", "quantity", "sigma (se)", "mu (se)", "CV (se)", "n", "excluded"],
+              [[r["case"], r["quantity"], f"{_fmt(r['sigma'])} ({_fmt(r['se_sigma'])})", f"{_fmt(r['mu'])} ({_fmt(r['se_mu'])})",
+                f"{_fmt(r['cv'])} ({_fmt(r['se_cv'])})", r["n"], r["n_excluded"]] for r in t5])
+    for k, c in study.cases.items():
+        bad = int((~c.ensemble.ok).sum())
+        if bad:
+            msgs = sorted(set(m for m, s in zip(c.ensemble.messages, c.ensemble.status) if s != 0))
+            doc.p(f"case {k}: {bad} samples not ok: " + "; ".join(msgs[:5]))
+
+    if sens:
+        doc.h(2, "Sensitivity of the reference case to the output step and the record length")
+        doc.table(["dt [s]", "duration [s]", "points", "eps", "C00", "C10", "C01", "C20", "C30", "C03"],
+                  [[r["dt"], r["duration"], r["n_points"], r["eps"], *(r["chebyshev"][i, j] for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (3, 0), (0, 3)))] for r in sens])
+
+    if figures:
+        import matplotlib
+
+        matplotlib.use("Agg", force=True)
+        import matplotlib.pyplot as plt
+
+        figdir = os.path.join(path, "figures")
+        os.makedirs(figdir, exist_ok=True)
+        doc.h(2, "Figures")
+        say("figures")
+        for stem, fig in study.figures().items():
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            plt.close(fig)
+            png = buf.getvalue()
+            fpath = os.path.join(figdir, stem + ".png")
+            with open(fpath, "wb") as fh:
+                fh.write(png)
+            written.append(fpath)
+            doc.figure(f"figures/{stem}.png", png, FIGURE_CAPTIONS.get(stem, stem))
+
+    doc.h(2, "Timings")
+    doc.table(["stage", "seconds"], [[k, v] for k, v in study.timings.items()])
+
+    with open(os.path.join(path, "report.md"), "w") as fh:
+        fh.write("\n".join(doc.md))
+    with open(os.path.join(path, "report.html"), "w") as fh:
+        fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>blh-rs paper study</title><style>{_CSS}</style></head><body>")
+        fh.write("\n".join(doc.html))
+        fh.write("</body></html>")
+    written += [os.path.join(path, "report.md"), os.path.join(path, "report.html")]
+    return written

@@ -1,0 +1,135 @@
+"""Ensemble statistics (SPEC §6), on numpy and scipy.stats.
+
+Every function takes the per-sample arrays and a boolean ``ok`` mask; samples that are
+not ok are excluded and counted (the ``n_excluded`` fields), never dropped silently.
+Standard errors are the usual large-sample ones: se(mean) = s / sqrt(n); se(std) from
+the sample kurtosis, sqrt((m4 - s^4 (n - 3) / (n - 1)) / n) / (2 s); se(CV) by the delta
+method including the covariance of mean and std.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as _st
+
+from .exceptions import InvalidArgumentError
+
+__all__ = [
+    "Moments",
+    "moments",
+    "moment_table",
+    "time_history_moments",
+    "percentile_bands",
+    "gaussian_histogram",
+    "normal_probability",
+    "rms_contributions",
+]
+
+
+def _select(values, ok=None) -> tuple[np.ndarray, int]:
+    values = np.asarray(values, dtype=float)
+    mask = np.ones(values.shape[0], bool) if ok is None else np.asarray(ok, bool)
+    if mask.shape[0] != values.shape[0]:
+        raise InvalidArgumentError(f"invalid ok: length {mask.shape[0]} differs from the {values.shape[0]} samples")
+    mask = mask & np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1)
+    return values[mask], int(values.shape[0] - mask.sum())
+
+
+@dataclass(frozen=True)
+class Moments:
+    """Sample mean, standard deviation and CV with their Monte Carlo standard errors."""
+
+    n: int
+    n_excluded: int
+    mean: float
+    std: float
+    cv: float
+    se_mean: float
+    se_std: float
+    se_cv: float
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def moments(values, ok=None) -> Moments:
+    """Moments of a per-sample scalar (shape (n,)), excluding samples not ok."""
+    x, n_ex = _select(values, ok)
+    n = x.shape[0]
+    if n < 2:
+        raise InvalidArgumentError(f"invalid values: need at least 2 usable samples, got {n} ({n_ex} excluded)")
+    m = float(np.mean(x))
+    s = float(np.std(x, ddof=1))
+    d = x - m
+    m3, m4 = float(np.mean(d**3)), float(np.mean(d**4))
+    se_m = s / np.sqrt(n)
+    var_s = max((m4 - s**4 * (n - 3) / (n - 1)) / n, 0.0) / (4 * s * s) if s > 0 else 0.0
+    se_s = float(np.sqrt(var_s))
+    cv = s / m if m != 0 else float("nan")
+    if m != 0 and s > 0:
+        cov_ms = m3 / (2 * s * n)
+        var_cv = cv**2 * (var_s / s**2 + se_m**2 / m**2 - 2 * cov_ms / (m * s))
+        se_cv = float(np.sqrt(max(var_cv, 0.0)))
+    else:
+        se_cv = float("nan")
+    return Moments(n, n_ex, m, s, cv, float(se_m), se_s, se_cv)
+
+
+def moment_table(columns: dict, ok=None) -> dict[str, Moments]:
+    """Moments of several per-sample scalars: name -> Moments (the paper's Table 5 layout)."""
+    return {name: moments(v, ok) for name, v in columns.items()}
+
+
+@dataclass(frozen=True, eq=False)
+class HistoryMoments:
+    """Ensemble mean and standard deviation at each time, shape (T,)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+    n: int
+    n_excluded: int
+
+
+def time_history_moments(histories, ok=None) -> HistoryMoments:
+    """E[x(t)] and sigma_x(t) of an (n, T) array of time histories."""
+    h, n_ex = _select(histories, ok)
+    if h.shape[0] < 2:
+        raise InvalidArgumentError(f"invalid histories: need at least 2 usable samples, got {h.shape[0]}")
+    return HistoryMoments(h.mean(axis=0), h.std(axis=0, ddof=1), h.shape[0], n_ex)
+
+
+def percentile_bands(histories, q=(5, 50, 95), ok=None) -> np.ndarray:
+    """Percentiles over samples at each time: shape (len(q), T)."""
+    h, _ = _select(histories, ok)
+    return np.percentile(h, q, axis=0)
+
+
+def gaussian_histogram(values, bins=30, ok=None, range=None):
+    """Density histogram with the moment-matched Gaussian: (density, edges, pdf at centres)."""
+    x, _ = _select(values, ok)
+    density, edges = np.histogram(x, bins=bins, range=range, density=True)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    pdf = _st.norm.pdf(centres, loc=x.mean(), scale=x.std(ddof=1))
+    return density, edges, pdf
+
+
+def normal_probability(values, ok=None):
+    """Normal probability plot data (scipy.stats.probplot): (theoretical quantiles,
+    ordered values, (slope, intercept, r))."""
+    x, _ = _select(values, ok)
+    (osm, osr), fit = _st.probplot(x, dist="norm")
+    return osm, osr, fit
+
+
+def rms_contributions(result) -> dict[str, np.ndarray]:
+    """The paper's Fig. 12 terms per sample: a10 x_RMS, a01 v_RMS, a30 x_RMS^3, a03 v_RMS^3 [N]."""
+    x_rms, v_rms = result["x_rms"], result["v_rms"]
+    a = result.physical
+    return {
+        "a10 x_rms": a[:, 1, 0] * x_rms,
+        "a01 v_rms": a[:, 0, 1] * v_rms,
+        "a30 x_rms^3": a[:, 3, 0] * x_rms**3,
+        "a03 v_rms^3": a[:, 0, 3] * v_rms**3,
+    }

@@ -1,0 +1,321 @@
+"""The paper study end to end (SPEC §4-6, §9): :func:`paper` runs it and returns a
+:class:`PaperStudy` with every table as records, the figures on demand, and
+:meth:`PaperStudy.save` that writes the same report as ``blh-rs paper``.
+
+The study file (``study.npz``) holds every per-sample array with its status plus the
+time-history statistics and a JSON provenance record; :func:`load_study` reads it back.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Callable
+
+import numpy as np
+
+from . import _core
+from ._arrays import as_count, as_finite_float, as_seed
+from .ensemble import EnsembleResult, paper_case, run_ensemble
+from .exceptions import InvalidArgumentError
+from .identification import RestoringForceFit, _order_pair, identify
+from .loads import SweptSine
+from .params import BLHParams, PARAMETER_NAMES
+from .simulation import IntegratorOptions, Record, simulate
+from . import stats
+
+__all__ = ["paper", "PaperStudy", "load_study", "StudyData", "CASE_PARAMETERS", "TABLE5_QUANTITIES"]
+
+#: Random parameters of each case (SPEC §4, the paper's Table 1).
+CASE_PARAMETERS = {1: ("yield_displacement",), 2: ("k1",), 3: ("k2",), 4: ("yield_displacement", "k1", "k2")}
+
+#: Quantities of the paper's Table 5 and how to read them from an ensemble.
+TABLE5_QUANTITIES = ("x_rms", "r_rms", "eps", "a00", "a10", "a01", "a30", "a03")
+
+SENSITIVITY_DT = (0.005, 0.01, 0.02)
+SENSITIVITY_DURATION = (5.0, 10.0)
+
+
+def paper_reference() -> dict:
+    """The paper's Tables 2-4 and eps for the reference case (SPEC §5)."""
+    return json.loads(resources.files("blh_rs").joinpath("data/paper_reference_case.json").read_text())
+
+
+def _quantity(ens_arrays: dict, name: str) -> np.ndarray:
+    if name in ("x_rms", "r_rms", "v_rms", "eps", "nmse"):
+        return ens_arrays[name]
+    i, j = int(name[1]), int(name[2])
+    return ens_arrays["physical"][:, i, j]
+
+
+def _git_commit() -> str:
+    return getattr(_core, "GIT_COMMIT", "unknown")
+
+
+@dataclass
+class CaseResult:
+    """One Monte Carlo case: per-sample arrays and time-history statistics."""
+
+    case: int
+    ensemble: EnsembleResult
+    #: name ("x", "r") -> dict of (T,) arrays: mean, std, p05, p50, p95
+    histories: dict
+
+
+@dataclass
+class PaperStudy:
+    """Everything the paper study computes. Tables are lists of dict rows."""
+
+    options: dict
+    reference: Record
+    reference_fit: RestoringForceFit
+    cases: dict
+    sensitivity: list
+    timings: dict
+    provenance: dict = field(default_factory=dict)
+
+    # ---- tables -------------------------------------------------------------------
+    def table1(self) -> list[dict]:
+        """Table 1: nominal and realized moments of every sampled parameter."""
+        return table1_from_arrays(self.arrays(), self.options)
+
+    def tables_2_4(self) -> dict:
+        """Tables 2-4: the reference-case coefficients, ours beside the paper's."""
+        fit = self.reference_fit
+        ref = paper_reference()
+        return {
+            "chebyshev": {"ours": fit.chebyshev, "paper": np.array(ref["chebyshev_C"])},
+            "normalized": {"ours": fit.power_series(normalized=True), "paper": np.array(ref["normalized_power_series"])},
+            "physical": {"ours": fit.power_series(), "paper": np.array(ref["denormalized_power_series"])},
+            "eps": {"ours": fit.eps, "paper": ref["eps"]},
+            "nmse": fit.nmse,
+            "condition": fit.condition,
+        }
+
+    def table5(self) -> list[dict]:
+        """Table 5 analog: sigma, mu, CV (with standard errors) per case and quantity."""
+        return table5_from_arrays(self.arrays())
+
+    # ---- arrays and files -----------------------------------------------------------
+    def arrays(self) -> dict:
+        """Every array of the study under flat names (what ``study.npz`` holds)."""
+        out = {}
+        rec, fit = self.reference, self.reference_fit
+        for k in ("t", "x", "v", "a", "r", "f", "z", "regime", "input_work", "viscous_energy", "hysteretic_energy"):
+            out[f"reference/{k}"] = getattr(rec, k)
+        out["reference/event_t"] = rec.events.t
+        out["reference/event_x"] = rec.events.x
+        out["reference/chebyshev"] = fit.chebyshev
+        out["reference/normalized"] = fit.power_series(normalized=True)
+        out["reference/physical"] = fit.power_series()
+        out["reference/ranges"] = np.array(fit.ranges.as_tuple())
+        out["reference/eps"] = np.array(fit.eps)
+        out["reference/nmse"] = np.array(fit.nmse)
+        out["reference/condition"] = np.array(fit.condition)
+        for k, c in self.cases.items():
+            e = c.ensemble
+            p = f"case{k}/"
+            out[p + "params"] = e.params
+            out[p + "status"] = e.status
+            out[p + "messages"] = np.array(e.messages, dtype=str)
+            for name, v in e.summaries.items():
+                out[p + name] = v
+            for name in ("chebyshev", "normalized", "physical", "ranges", "nmse", "eps", "rank", "condition"):
+                out[p + name] = getattr(e, name)
+            for q, h in c.histories.items():
+                for s, arr in h.items():
+                    out[p + f"history/{q}/{s}"] = arr
+        if self.sensitivity:
+            out["sensitivity/dt"] = np.array([r["dt"] for r in self.sensitivity])
+            out["sensitivity/duration"] = np.array([r["duration"] for r in self.sensitivity])
+            out["sensitivity/eps"] = np.array([r["eps"] for r in self.sensitivity])
+            out["sensitivity/chebyshev"] = np.array([r["chebyshev"] for r in self.sensitivity])
+        return out
+
+    def save_study_file(self, path) -> None:
+        """Write ``study.npz``: all arrays plus the provenance as JSON."""
+        arrays = self.arrays()
+        arrays["provenance"] = np.array(json.dumps(self.provenance, default=str))
+        np.savez_compressed(path, **arrays)
+
+    def figures(self) -> dict:
+        """All figures of SPEC §9 as matplotlib Figures, by file stem."""
+        from . import plots
+
+        return plots.paper_figures(self)
+
+    def save(self, path, *, figures: bool = True, progress: Callable[[str], None] | None = None) -> list[str]:
+        """Write the report into the directory ``path`` (must exist): report.md,
+        report.html, tables/*.csv, study.npz and, if asked, figures/*.png."""
+        from .report import write_report
+
+        return write_report(self, path, figures=figures, progress=progress)
+
+
+def table1_from_arrays(arrays: dict, options: dict) -> list[dict]:
+    rows = []
+    cases = sorted(int(k[4:].split("/")[0]) for k in arrays if k.startswith("case") and k.endswith("/params"))
+    nominal = BLHParams()
+    cv, lower = options.get("cv", 0.5), options.get("lower_fraction", 0.01)
+    for k in cases:
+        params, ok = arrays[f"case{k}/params"], arrays[f"case{k}/status"] == 0
+        for name in CASE_PARAMETERS[k]:
+            col = params[:, PARAMETER_NAMES.index(name)]
+            from .distributions import TruncatedNormal
+
+            mean_t, std_t = TruncatedNormal.paper(getattr(nominal, name), cv=cv, lower_fraction=lower).moments()
+            m = stats.moments(col)  # every drawn value, whatever the sample's later status
+            rows.append(dict(
+                case=k, parameter=name, nominal_mean=getattr(nominal, name), nominal_std=cv * getattr(nominal, name),
+                nominal_cv=cv, truncated_mean=mean_t, truncated_std=std_t,
+                realized_mean=m.mean, se_mean=m.se_mean, realized_std=m.std, se_std=m.se_std,
+                realized_cv=m.cv, se_cv=m.se_cv, n=m.n, n_failed=int((~ok).sum()),
+            ))
+    return rows
+
+
+def table5_from_arrays(arrays: dict) -> list[dict]:
+    rows = []
+    cases = sorted(int(k[4:].split("/")[0]) for k in arrays if k.startswith("case") and k.endswith("/params"))
+    for k in cases:
+        ok = arrays[f"case{k}/status"] == 0
+        ens = {"x_rms": arrays[f"case{k}/x_rms"], "r_rms": arrays[f"case{k}/r_rms"], "v_rms": arrays[f"case{k}/v_rms"],
+               "eps": arrays[f"case{k}/eps"], "nmse": arrays[f"case{k}/nmse"], "physical": arrays[f"case{k}/physical"]}
+        for q in TABLE5_QUANTITIES:
+            m = stats.moments(_quantity(ens, q), ok)
+            rows.append(dict(case=k, quantity=q, sigma=m.std, se_sigma=m.se_std, mu=m.mean, se_mu=m.se_mean,
+                             cv=m.cv, se_cv=m.se_cv, n=m.n, n_excluded=m.n_excluded))
+    return rows
+
+
+def _histories(records: dict, ok) -> dict:
+    out = {}
+    for q in ("x", "r"):
+        h = stats.time_history_moments(records[q], ok)
+        p05, p50, p95 = stats.percentile_bands(records[q], (5, 50, 95), ok)
+        out[q] = {"mean": h.mean, "std": h.std, "p05": p05, "p50": p50, "p95": p95}
+    return out
+
+
+def paper(
+    *,
+    n: int = 2000,
+    seed: int = 0,
+    cases=(1, 2, 3, 4),
+    duration: float = 5.0,
+    dt: float = 0.01,
+    order=(3, 3),
+    sweep_phase: str = "paper",
+    n_threads: int = 0,
+    sensitivity: bool = True,
+    method: str = "inverse_cdf",
+    progress: Callable[[str, int, int], None] | None = None,
+) -> PaperStudy:
+    """Run the paper study: the reference case and the Monte Carlo cases of SPEC §4.
+
+    Parameters
+    ----------
+    n : int
+        Samples per case (paper: 2000).
+    seed : int
+        Seed of every random stream (common random numbers across cases).
+    cases : iterable of int
+        Subset of 1..4.
+    duration, dt : float
+        Record length and output step [s] (paper: 5 s; dt = 0.01 s, 501 samples).
+    order : int or (int, int)
+        Chebyshev orders of the fit (paper: 3 x 3).
+    sweep_phase : {"paper", "chirp"}
+        Phase law of the swept sine (the "paper" law reproduces the published tables).
+    n_threads : int
+        Threads (0: all cores); results do not depend on it.
+    sensitivity : bool
+        Also fit the reference case for several output steps and record lengths.
+    method : {"inverse_cdf", "rejection"}
+        How truncated normals are drawn.
+    progress : callable(stage, done, total), optional
+    """
+    n = as_count("n", n, minimum=2)
+    seed = as_seed(seed)
+    cases = tuple(cases)
+    for k in cases:
+        if isinstance(k, bool) or k not in CASE_PARAMETERS:
+            raise InvalidArgumentError(f"invalid cases: {k!r} is not one of 1, 2, 3, 4")
+    if len(set(cases)) != len(cases) or not cases:
+        raise InvalidArgumentError(f"invalid cases = {cases!r}: must be a non-empty set of distinct cases from 1, 2, 3, 4")
+    order = _order_pair(order)
+    duration = as_finite_float("duration", duration)
+    dt = as_finite_float("dt", dt)
+    load = SweptSine.paper(sweep_phase)
+    timings = {}
+    t0 = time.perf_counter()
+    ref = simulate(BLHParams(), load, duration=duration, dt=dt)
+    ref_fit = identify(ref.x, ref.v, ref.r, order=order)
+    timings["reference case"] = time.perf_counter() - t0
+
+    results = {}
+    for k in cases:
+        t0 = time.perf_counter()
+        cb = None if progress is None else (lambda done, total, k=k: progress(f"case {k}", done, total))
+        ens = run_ensemble(paper_case(k, method=method), load, n=n, seed=seed, duration=duration, dt=dt,
+                           sink="records", order=order, n_threads=n_threads, chunk_size=max(64, n // 20), progress=cb)
+        hist = _histories(ens.records, ens.ok)
+        # the full records served the time-history statistics; the study keeps summaries
+        ens = EnsembleResult(**{**ens.__dict__, "records": None})
+        results[k] = CaseResult(k, ens, hist)
+        timings[f"case {k}"] = time.perf_counter() - t0
+
+    sens = []
+    if sensitivity:
+        t0 = time.perf_counter()
+        for d in SENSITIVITY_DURATION:
+            for step in SENSITIVITY_DT:
+                r = simulate(BLHParams(), load, duration=d, dt=step)
+                f = identify(r.x, r.v, r.r, order=order)
+                sens.append(dict(dt=step, duration=d, n_points=len(r.t), eps=f.eps, chebyshev=f.chebyshev))
+        timings["sensitivity"] = time.perf_counter() - t0
+
+    options = dict(n=n, seed=seed, cases=list(cases), duration=duration, dt=dt, order=list(order),
+                   sweep_phase=sweep_phase, n_threads=n_threads, method=method, cv=0.5, lower_fraction=0.01,
+                   substeps=IntegratorOptions().substeps, load=repr(load))
+    provenance = dict(
+        package="blh-rs", version=_core.__version__, git_commit=_git_commit(), rng=_core.RNG_ALGORITHM,
+        platform=platform.platform(), python=platform.python_version(), numpy=np.__version__,
+        date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), options=options,
+        nominal=dict(zip(PARAMETER_NAMES, BLHParams().as_tuple())),
+    )
+    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance)
+
+
+class StudyData(dict):
+    """Arrays of a study file by flat name, with ``provenance`` as a dict."""
+
+    provenance: dict
+
+    @property
+    def cases(self) -> list[int]:
+        return sorted(int(k[4:].split("/")[0]) for k in self if k.startswith("case") and k.endswith("/params"))
+
+    def table1(self) -> list[dict]:
+        return table1_from_arrays(self, self.provenance.get("options", {}))
+
+    def table5(self) -> list[dict]:
+        return table5_from_arrays(self)
+
+
+def load_study(path) -> StudyData:
+    """Read ``study.npz`` (or the report directory holding it)."""
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        path = os.path.join(path, "study.npz")
+    if not os.path.exists(path):
+        raise InvalidArgumentError(f"invalid path: no study file at {path!r}")
+    with np.load(path, allow_pickle=False) as z:
+        data = StudyData({k: z[k] for k in z.files if k != "provenance"})
+        data.provenance = json.loads(str(z["provenance"]))
+    return data
