@@ -10,6 +10,7 @@ import numpy.typing as npt
 
 __version__: str
 RNG_ALGORITHM: str
+GIT_COMMIT: str
 MAX_ORDER: int
 K0: float
 SUMMARY_NAMES: list[str]

@@ -147,6 +147,10 @@ def _commit(tmp: str, out: str) -> None:
 def run_paper(args) -> int:
     from . import study as study_mod
 
+    if args.dt > args.duration:
+        raise UsageError(f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record")
+    if args.duration / args.dt > 1e7:
+        raise UsageError(f"--duration / --dt = {args.duration / args.dt:.3g} samples per record is above the limit of 1e7")
     tmp = _prepare_out(args.out, args.force)
     bars = {}
     t_start = time.perf_counter()

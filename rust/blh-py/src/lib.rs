@@ -476,6 +476,7 @@ fn _after_fork_in_child() {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("RNG_ALGORITHM", blh::sampling::RNG_ALGORITHM)?;
+    m.add("GIT_COMMIT", env!("BLH_GIT_COMMIT"))?;
     m.add("MAX_ORDER", blh::fit::MAX_ORDER)?;
     m.add("K0", blh::K0)?;
     m.add("SUMMARY_NAMES", SUMMARY_NAMES.to_vec())?;

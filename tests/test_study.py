@@ -1,0 +1,184 @@
+"""The paper study and the blh-rs command line (small N)."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import blh_rs
+from blh_rs import cli, study
+
+
+@pytest.fixture(scope="module")
+def small_study():
+    return study.paper(n=200, seed=5, sensitivity=True)
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory, small_study):
+    out = tmp_path_factory.mktemp("rep") / "out"
+    code = cli.main(["paper", "--n", "200", "--seed", "5", "--out", str(out), "--quiet"])
+    assert code == 0
+    return out
+
+
+def _csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_report_files_exist_and_figures_are_pngs(report_dir):
+    for f in ("report.html", "report.md", "study.npz", cli.MARKER):
+        assert (report_dir / f).is_file(), f
+    figs = sorted(p.name for p in (report_dir / "figures").iterdir())
+    expected = [f"fig{n:02d}" for n in range(2, 14)]
+    assert [f[:5] for f in figs] == expected
+    from PIL import Image
+
+    for f in figs:
+        data = (report_dir / "figures" / f).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        with Image.open(report_dir / "figures" / f) as im:
+            assert im.size[0] > 300 and im.size[1] > 200
+    html = (report_dir / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(figs) and "<table>" in html
+
+
+def test_tables_recomputed_from_saved_arrays_with_plain_numpy(report_dir):
+    a = blh_rs.load_study(report_dir)
+    rows = _csv(report_dir / "tables" / "table5_statistics.csv")
+    assert len(rows) == 4 * 8
+    for row in rows:
+        k, q = int(row["case"]), row["quantity"]
+        ok = a[f"case{k}/status"] == 0
+        v = a[f"case{k}/{q}"] if q in ("x_rms", "r_rms", "eps") else a[f"case{k}/physical"][:, int(q[1]), int(q[2])]
+        v = v[ok]
+        assert float(row["mu"]) == pytest.approx(np.mean(v), rel=1e-12)
+        assert float(row["sigma"]) == pytest.approx(np.std(v, ddof=1), rel=1e-12)
+        assert float(row["cv"]) == pytest.approx(np.std(v, ddof=1) / np.mean(v), rel=1e-12)
+        assert float(row["se_mu"]) == pytest.approx(np.std(v, ddof=1) / np.sqrt(len(v)), rel=1e-12)
+        assert int(row["n"]) + int(row["n_excluded"]) == 200
+    t1 = _csv(report_dir / "tables" / "table1_parameters.csv")
+    assert [(int(r["case"]), r["parameter"]) for r in t1] == [(1, "yield_displacement"), (2, "k1"), (3, "k2"),
+                                                              (4, "yield_displacement"), (4, "k1"), (4, "k2")]
+    for r in t1:
+        col = a[f"case{r['case']}/params"][:, blh_rs.PARAMETER_NAMES.index(r["parameter"])]
+        assert float(r["realized_mean"]) == pytest.approx(col.mean(), rel=1e-12)
+        assert float(r["realized_std"]) == pytest.approx(col.std(ddof=1), rel=1e-12)
+        assert float(r["truncated_mean"]) / float(r["nominal_mean"]) == pytest.approx(1.029, abs=5e-4)
+    t2 = _csv(report_dir / "tables" / "table2_chebyshev.csv")
+    c = a["reference/chebyshev"]
+    for r in t2:
+        assert float(r["ours"]) == c[int(r["i"]), int(r["j"])]
+        assert abs(float(r["difference"])) <= 0.03
+
+
+def test_load_study_round_trips_every_array_exactly(small_study, tmp_path):
+    small_study.save_study_file(tmp_path / "s.npz")
+    back = blh_rs.load_study(tmp_path / "s.npz")
+    arrays = small_study.arrays()
+    assert set(back) == set(arrays)
+    for k, v in arrays.items():
+        np.testing.assert_array_equal(back[k], v, err_msg=k)
+        assert back[k].dtype == np.asarray(v).dtype, k
+    prov = back.provenance
+    assert prov["options"]["seed"] == 5 and prov["rng"] == blh_rs.RNG_ALGORITHM
+    assert {"version", "git_commit", "platform", "date"} <= set(prov)
+
+
+def test_same_seed_same_tables(small_study):
+    again = study.paper(n=200, seed=5, sensitivity=False)
+    assert again.table5() == small_study.table5()
+    assert again.table1() == small_study.table1()
+    other = study.paper(n=200, seed=6, sensitivity=False, cases=(1,))
+    assert other.table5()[0]["mu"] != small_study.table5()[0]["mu"]
+
+
+def test_sensitivity_table_covers_steps_and_lengths(small_study):
+    s = small_study.sensitivity
+    assert {(r["dt"], r["duration"]) for r in s} == {(d, L) for d in study.SENSITIVITY_DT for L in study.SENSITIVITY_DURATION}
+    ref = [r for r in s if r["dt"] == 0.01 and r["duration"] == 5.0][0]
+    np.testing.assert_array_equal(ref["chebyshev"], small_study.reference_fit.chebyshev)
+
+
+def test_interrupted_run_leaves_no_output(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+
+    def boom(*a, **k):
+        raise RuntimeError("stage failed")
+
+    monkeypatch.setattr(study.PaperStudy, "figures", boom)
+    with pytest.raises(RuntimeError, match="stage failed"):
+        cli.main(["paper", "--n", "20", "--cases", "1", "--out", str(out), "--quiet", "--no-sensitivity"])
+    assert not out.exists()
+    assert os.listdir(tmp_path) == []
+
+
+def test_rerun_replaces_a_previous_report_but_not_other_paths(tmp_path, capsys):
+    out = tmp_path / "out"
+    base = ["paper", "--n", "20", "--cases", "2", "--quiet", "--no-figures", "--no-sensitivity"]
+    args = base + ["--out", str(out)]
+    assert cli.main(args) == 0
+    first = (out / "study.npz").stat().st_mtime_ns
+    assert cli.main(args) == 0
+    assert (out / "study.npz").stat().st_mtime_ns >= first
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    assert cli.main(base + ["--out", str(other)]) == 2
+    assert "--force" in capsys.readouterr().err and (other / "notes.txt").exists()
+    assert cli.main(base + ["--out", str(other), "--force"]) == 0
+    assert not (other / "notes.txt").exists() and (other / "report.md").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["paper", "--cases", "5"], "--cases"),
+    (["paper", "--cases", "1,x"], "--cases"),
+    (["paper", "--n", "0"], "--n"),
+    (["paper", "--n", "-4"], "--n"),
+    (["paper", "--dt", "0"], "--dt"),
+    (["paper", "--duration", "nan"], "--duration"),
+    (["paper", "--order", "3,12"], "--order"),
+    (["paper", "--seed", "-1"], "--seed"),
+    (["paper", "--sweep-phase", "linear"], "--sweep-phase"),
+    (["paper", "--bogus"], "--bogus"),
+    (["frobnicate"], "frobnicate"),
+    (["paper", "--out", "/proc/blh-no-such/x"], "--out"),
+    (["paper", "--dt", "9", "--duration", "5", "--n", "5"], "--dt"),
+])
+def test_bad_cli_input_is_one_line_and_exit_2(argv, words, capsys, tmp_path):
+    if "--out" not in argv:
+        argv = argv + ["--out", str(tmp_path / "o")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("blh-rs: error:") and words in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unwritable_directory(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):  # running as root: make the parent a file instead
+            target = tmp_path / "afile"
+            target.write_text("x")
+            out = target / "out"
+        else:
+            out = ro / "out"
+        assert cli.main(["paper", "--n", "5", "--out", str(out)]) == 2
+        assert "--out" in capsys.readouterr().err
+    finally:
+        ro.chmod(0o700)
+
+
+def test_console_script_help():
+    res = subprocess.run([sys.executable, "-m", "blh_rs.cli", "paper", "--help"], capture_output=True, text=True)
+    assert res.returncode == 0
+    for opt in ("--n", "--seed", "--cases", "--duration", "--dt", "--order", "--sweep-phase", "--threads", "--out",
+                "--no-figures", "--quiet", "--force", "[s]", "default"):
+        assert opt in res.stdout, opt
