@@ -1,1 +1,1 @@
-
+//! Criterion benchmarks of the blh core live in `core.rs` (`cargo bench` at the root).

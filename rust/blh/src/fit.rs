@@ -289,8 +289,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
 
     let solved = solve_pivoted_qr(&a, r, rcond)?;
-    let (y, rank, inv_gram_scaled, min_norm) = match solved {
-        Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, false),
+    let (y, rank, inv_gram_scaled, r_unpivoted, min_norm) = match solved {
+        Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, s.r_unpivoted, false),
         other => {
             let rank = other.map_or(0, |s| s.rank);
             if options.rank_policy == RankPolicy::Error {
@@ -301,7 +301,7 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
                 return Err(BlhError::RankDeficient { rank, n_coef: p });
             }
             let s = solve_min_norm(&a, r, rcond)?;
-            (s.solution, s.rank, s.inverse_gram, true)
+            (s.solution, s.rank, s.inverse_gram, Vec::new(), true)
         }
     };
 
@@ -320,8 +320,15 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
             covariance[i * p + j] = residual_variance * inv_gram_scaled[i * p + j] / (scale[i] * scale[j]);
         }
     }
-    // singular values of the unscaled design: recompute on A D (small p x p problem)
-    let sv_unscaled = unscaled_singular_values(&a, &scale)?;
+    // singular values of the unscaled design A = A_s D = Q (R P^T D): those of the small
+    // p x p matrix R P^T D (full rank); the rare min-norm path uses A itself
+    let sv_unscaled = if r_unpivoted.is_empty() {
+        unscaled_singular_values(&a, &scale)?
+    } else {
+        Mat::<f64>::from_fn(p, p, |i, j| r_unpivoted[i * p + j] * scale[j])
+            .singular_values()
+            .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?
+    };
     let kept: Vec<f64> = sv_unscaled.iter().copied().take(rank).collect();
     let condition = kept[0] / kept[kept.len() - 1];
     Ok(SurfaceFit {
@@ -343,6 +350,8 @@ struct Solved {
     rank: usize,
     /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
     inverse_gram: Vec<f64>,
+    /// R P^T of the pivoted QR (p x p, row-major), whose singular values are A_s's
+    r_unpivoted: Vec<f64>,
 }
 
 /// Column-pivoted QR least squares. Returns None only if R_00 is zero (empty design).
@@ -372,7 +381,7 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
     }
     let rank = (0..p).take_while(|&k| qr[(k, k)].abs() > rcond * r00).count();
     if rank < p {
-        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new() }));
+        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new(), r_unpivoted: Vec::new() }));
     }
     let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
     col_pivoting::solve::solve_lstsq_in_place(
@@ -404,7 +413,13 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
             inverse_gram[perm[ka] * p + perm[kb]] = s;
         }
     }
-    Ok(Some(Solved { solution, rank, inverse_gram }))
+    let mut r_unpivoted = vec![0.0; p * p];
+    for row in 0..p {
+        for k in row..p {
+            r_unpivoted[row * p + perm[k]] = qr[(row, k)];
+        }
+    }
+    Ok(Some(Solved { solution, rank, inverse_gram, r_unpivoted }))
 }
 
 /// Minimum-norm solution by truncated SVD.
@@ -428,7 +443,7 @@ fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Solved> {
             inverse_gram[i * p + j] = (0..rank).map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k])).sum();
         }
     }
-    Ok(Solved { solution, rank, inverse_gram })
+    Ok(Solved { solution, rank, inverse_gram, r_unpivoted: Vec::new() })
 }
 
 fn unscaled_singular_values(a_scaled: &Mat<f64>, scale: &[f64]) -> Result<Vec<f64>> {

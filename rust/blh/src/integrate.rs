@@ -84,11 +84,11 @@ pub struct IntegratorOptions {
 }
 
 impl Default for IntegratorOptions {
-    /// `substeps = 4` keeps the reference case converged to better than 1e-6 relative at
-    /// dt = 0.01 s (see the convergence test and the README table).
+    /// `substeps = 2` (h = 5 ms at dt = 10 ms) keeps the reference case converged to 7e-9 relative
+    /// (1e-7 with one substep; see `examples/convergence.rs`), with margin for stiffer samples.
     fn default() -> Self {
         Self {
-            substeps: 4,
+            substeps: 2,
             max_steps: None,
             max_events: 100_000,
         }

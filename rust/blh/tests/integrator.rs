@@ -116,7 +116,7 @@ fn energy_residual(substeps: usize) -> (f64, f64) {
 
 #[test]
 fn energy_balance_closes_at_fourth_order() {
-    let (r4, w) = energy_residual(4);
+    let (r4, w) = energy_residual(IntegratorOptions::default().substeps);
     assert!(r4 <= 1e-7 * w, "residual {r4:e} of input work {w:e}");
     // coarse steps so the residual is far above rounding
     let (r1, _) = energy_residual(1);

@@ -1,0 +1,63 @@
+//! `cargo bench` at the repository root: the reference workload of the paper study.
+use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
+use blh::*;
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+fn source(case: u32) -> ParameterSource {
+    let base = BlhParams::default();
+    ParameterSource::Random { base, random: paper_case(case, &base, TruncationMethod::InverseCdf).unwrap(), seed: 0 }
+}
+
+fn bench(c: &mut Criterion) {
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let opts = IntegratorOptions::default();
+    let fit = FitOptions::default();
+    let p = BlhParams::default();
+    c.bench_function("simulate reference case (501 samples)", |b| {
+        b.iter(|| simulate(black_box(&p), &load, 5.0, 0.01, &opts).unwrap())
+    });
+    let rec = simulate(&p, &load, 5.0, 0.01, &opts).unwrap();
+    c.bench_function("fit 501 points, orders 3x3", |b| b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &fit).unwrap()));
+
+    let mut g = c.benchmark_group("ensemble");
+    g.sample_size(10);
+    for threads in [1, 2] {
+        let ens = Ensemble::new(source(4), &load, grid, opts).unwrap();
+        g.bench_function(format!("2000 simulations, {threads} thread(s)"), |b| {
+            b.iter(|| ens.run(0..2000, threads, None, |s| s.record.map(|r| r.summary.x_rms).ok()).unwrap())
+        });
+        g.bench_function(format!("2000 simulate + fit, {threads} thread(s)"), |b| {
+            b.iter(|| ens.run(0..2000, threads, None, |s| summarize_sample(s, Some(&fit), false)).unwrap())
+        });
+    }
+    let records: Vec<Record> = Ensemble::new(source(4), &load, grid, opts)
+        .unwrap()
+        .run(0..2000, 0, None, |s| s.record.unwrap())
+        .unwrap();
+    g.bench_function("batch fit of 2000 records", |b| {
+        b.iter(|| {
+            blh::ensemble::with_threads(0, || {
+                use rayon::prelude::*;
+                records.par_iter().map(|r| fit_surface(&r.x, &r.v, &r.r, &fit).unwrap().eps).collect::<Vec<_>>()
+            })
+            .unwrap()
+        })
+    });
+    g.bench_function("study core: 4 cases x 2000 simulate + fit + summaries", |b| {
+        b.iter(|| {
+            let mut mean = 0.0;
+            for case in 1..=4 {
+                let ens = Ensemble::new(source(case), &load, grid, opts).unwrap();
+                let out = ens.run(0..2000, 0, None, |s| summarize_sample(s, Some(&fit), false)).unwrap();
+                mean += out.iter().filter_map(|s| s.summary.map(|m| m.x_rms)).sum::<f64>() / 2000.0;
+            }
+            mean
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
