@@ -112,3 +112,21 @@ def test_results_are_picklable(reference_record):
             np.testing.assert_array_equal(back.chebyshev, fit.chebyshev)
         else:
             assert back == obj
+
+
+def test_batch_fit_equals_single_fits_and_reports_bad_rows():
+    res = blh_rs.run_ensemble(blh_rs.paper_case(4), n=40, seed=2, sink="records")
+    x, v, r = res.records["x"], res.records["v"], res.records["r"]
+    x = x.copy()
+    x[7] = 0.0  # zero range: this row fails, the others go on
+    batch = blh_rs.identify_batch(x, v, r, n_threads=2)
+    assert list(np.flatnonzero(~batch.ok)) == [7] and "zero range of x" in batch.messages[7]
+    assert np.all(np.isnan(batch.chebyshev[7]))
+    for i in (0, 13, 39):
+        single = identify(x[i], v[i], r[i])
+        np.testing.assert_array_equal(batch.chebyshev[i], single.chebyshev)
+        np.testing.assert_array_equal(batch.physical[i], single.power_series())
+        assert batch.eps[i] == single.eps
+    np.testing.assert_array_equal(batch.chebyshev[np.r_[0:7, 8:40]], res.chebyshev[np.r_[0:7, 8:40]])
+    with pytest.raises(blh_rs.InvalidArgumentError, match="shape"):
+        blh_rs.identify_batch(x, v[:, :-1], r)

@@ -31,7 +31,7 @@ from .exceptions import (
     SamplingError,
     SimulationError,
 )
-from .identification import MAX_ORDER, NormalizationRanges, RestoringForceFit, identify
+from .identification import MAX_ORDER, BatchFit, NormalizationRanges, RestoringForceFit, identify, identify_batch
 from .loads import BaseExcitation, Harmonic, Load, SampledForce, SweptSine, ZeroLoad
 from .params import K0, PARAMETER_NAMES, BLHParams
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
@@ -65,7 +65,7 @@ __all__ = [
     "Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad",
     "Distribution", "TruncatedNormal", "Uniform", "LogNormal",
     "simulate", "Record", "Summary", "Events", "IntegratorOptions",
-    "identify", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",
+    "identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",
     "EnsembleCase", "EnsembleResult", "paper_case", "run_ensemble", "sample_parameters", "STATUS_NAMES",
     "BlhError", "InvalidArgumentError", "LoadCoverageError", "IdentificationError", "RankDeficientError",
     "SimulationError", "DivergenceError", "SamplingError", "CancelledError", "InternalError",

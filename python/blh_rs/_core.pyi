@@ -41,6 +41,17 @@ def fit_surface(
     rank_policy: str,
     rcond: float | None,
 ) -> dict[str, Any]: ...
+def fit_batch(
+    x: npt.NDArray[np.float64],
+    v: npt.NDArray[np.float64],
+    r: npt.NDArray[np.float64],
+    order: tuple[int, int],
+    basis: str,
+    bounds: tuple[float, float, float, float] | None,
+    rank_policy: str,
+    rcond: float | None,
+    n_threads: int,
+) -> dict[str, Any]: ...
 def surface_form(
     coefficients: _F64, basis: str, order: tuple[int, int], ranges: tuple[float, float, float, float], form: str
 ) -> _F64: ...

@@ -18,7 +18,7 @@ from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array, as_seed
 from .distributions import Distribution, TruncatedNormal
 from .exceptions import InvalidArgumentError
-from .identification import MAX_ORDER, NormalizationRanges, _order_pair
+from .identification import _bounds, _order_pair
 from .loads import Load, SweptSine
 from .params import BLHParams, PARAMETER_NAMES
 from .simulation import IntegratorOptions
@@ -244,9 +244,7 @@ def run_ensemble(
     ox = ov = None
     if fit:
         ox, ov = _order_pair(order)
-        if isinstance(ranges, NormalizationRanges):
-            ranges = ranges.bounds
-        fit_spec = ((ox, ov), basis, None if ranges is None else tuple(map(float, ranges)), rank_deficient, rcond)
+        fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
     d = _core.run_ensemble(
         src, load._spec(), duration, dt, *options._args(), start, start + n, fit_spec,
         sink == "records", n_threads, chunk_size, progress, _test_panic_at,

@@ -10,7 +10,7 @@ from . import _core
 from ._arrays import as_finite_float, as_float_array
 from .exceptions import InvalidArgumentError
 
-__all__ = ["identify", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER"]
+__all__ = ["identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER"]
 
 #: Highest polynomial order accepted per state.
 MAX_ORDER: int = _core.MAX_ORDER
@@ -39,6 +39,18 @@ class NormalizationRanges:
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return (self.x_mid, self.x_half, self.v_mid, self.v_half)
+
+
+def _bounds(ranges) -> tuple[float, float, float, float] | None:
+    """Normalization bounds (x_min, x_max, v_min, v_max) from the ``ranges`` argument."""
+    if ranges is None:
+        return None
+    if isinstance(ranges, NormalizationRanges):
+        return ranges.bounds
+    try:
+        return tuple(as_finite_float(n, b) for n, b in zip(("x_min", "x_max", "v_min", "v_max"), ranges, strict=True))
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"invalid ranges = {ranges!r}: must be NormalizationRanges or (x_min, x_max, v_min, v_max)") from None
 
 
 def _order_pair(order) -> tuple[int, int]:
@@ -152,15 +164,7 @@ def identify(
     x = as_float_array("x", x)
     v = as_float_array("v", v)
     r = as_float_array("r", r)
-    if isinstance(ranges, NormalizationRanges):
-        bounds = ranges.bounds
-    elif ranges is None:
-        bounds = None
-    else:
-        try:
-            bounds = tuple(as_finite_float(n, b) for n, b in zip(("x_min", "x_max", "v_min", "v_max"), ranges, strict=True))
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(f"invalid ranges = {ranges!r}: must be NormalizationRanges or (x_min, x_max, v_min, v_max)") from None
+    bounds = _bounds(ranges)
     if rcond is not None:
         rcond = as_finite_float("rcond", rcond)
     d = _core.fit_surface(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond)
@@ -179,4 +183,59 @@ def identify(
         eps=d["eps"],
         n_points=d["n_points"],
         min_norm=d["min_norm"],
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class BatchFit:
+    """Restoring-force fits of n records: the three forms (n, I+1, J+1), the ranges (n, 4)
+    as (x_mid, x_half, v_mid, v_half), ``nmse``, ``eps``, ``rank``, ``condition`` (n,), and
+    a ``status`` (0 ok, 3 fit failed) with ``messages``. Failed rows are NaN."""
+
+    basis: str
+    order: tuple[int, int]
+    chebyshev: np.ndarray
+    normalized: np.ndarray
+    physical: np.ndarray
+    ranges: np.ndarray
+    nmse: np.ndarray
+    eps: np.ndarray
+    rank: np.ndarray
+    condition: np.ndarray
+    status: np.ndarray
+    messages: list
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == 0
+
+
+def identify_batch(
+    x,
+    v,
+    r,
+    *,
+    order=(3, 3),
+    basis: str = "chebyshev",
+    ranges: NormalizationRanges | tuple | None = None,
+    rank_deficient: str = "error",
+    rcond: float | None = None,
+    n_threads: int = 0,
+) -> BatchFit:
+    """Fit every row of the (n, T) arrays ``x``, ``v``, ``r`` in parallel (GIL released).
+    Options as in :func:`identify`; one bad record gets a status, the others go on."""
+    from ._arrays import as_count
+
+    ox, ov = _order_pair(order)
+    x = as_float_array("x", x, ndim=2)
+    v = as_float_array("v", v, ndim=2)
+    r = as_float_array("r", r, ndim=2)
+    n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
+    bounds = _bounds(ranges)
+    d = _core.fit_batch(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond, n_threads)
+    shape = (x.shape[0], ox + 1, ov + 1)
+    return BatchFit(
+        basis=basis, order=(ox, ov), chebyshev=d["chebyshev"].reshape(shape), normalized=d["normalized"].reshape(shape),
+        physical=d["physical"].reshape(shape), ranges=d["ranges"], nmse=d["nmse"], eps=d["eps"], rank=d["rank"],
+        condition=d["condition"], status=d["status"], messages=d["messages"],
     )

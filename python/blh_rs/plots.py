@@ -151,10 +151,11 @@ def mean_std_histories(a, quantity="r", *, fig=None):
         ax[0, 0].plot(t, a[f"case{k}/history/{quantity}/mean"], ls, lw=1, color=CASE_COLORS[k], label=f"case {k}")
         ax[1, 0].plot(t, a[f"case{k}/history/{quantity}/std"], ls, lw=1, color=CASE_COLORS[k], label=f"case {k}")
     ax[0, 0].plot(t, a[f"reference/{quantity}"], color="0.5", lw=0.8, alpha=0.7, label="reference")
-    ax[0, 0].set(ylabel=f"E[{quantity}(t)] [{unit}]", title=f"ensemble mean and standard deviation of {quantity}(t)")
+    ax[0, 0].set(ylabel=f"E[{quantity}(t)] [{unit}]")
     ax[1, 0].set(xlabel="t [s]", ylabel=rf"$\sigma_{quantity}(t)$ [{unit}]")
+    fig.suptitle(f"ensemble mean and standard deviation of {quantity}(t)")
+    ax[0, 0].legend(fontsize=8, ncol=5, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     for x in ax.flat:
-        x.legend(fontsize=8, ncol=5)
         x.grid(alpha=0.3)
     return fig
 
@@ -172,8 +173,8 @@ def mean_sigma_bands(a, quantity="x", *, fig=None):
         x.fill_between(t, m - s, m + s, color=CASE_COLORS[k], alpha=0.35, label=r"mean $\pm\,\sigma$")
         x.plot(t, m, color=CASE_COLORS[k], lw=1, label="mean")
         x.set(ylabel=f"{quantity} [{unit}]", title=f"case {k}")
-        x.legend(fontsize=8, ncol=3, loc="upper left")
         x.grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=8, ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.12), frameon=False)
     ax[-1, 0].set_xlabel("t [s]")
     return fig
 

@@ -9,7 +9,7 @@ use blh::ensemble::{Ensemble, SampleStatus, check_memory, summarize_sample};
 use blh::fit::{Form, Ranges, Surface, evaluate};
 use blh::{BlhError, FitOptions, IntegratorOptions, RankPolicy, TimeGrid};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -347,20 +347,78 @@ fn make_row(s: blh::ensemble::SampleSummary) -> Row {
         ]
     });
     let mut status = s.status;
-    let fit = s.fit.and_then(|f| match f.power_series() {
-        Ok(physical) => Some(FitRow {
-            chebyshev: f.chebyshev(),
-            normalized: f.normalized_power_series(),
-            physical,
-            ranges: [f.ranges.x_mid, f.ranges.x_half, f.ranges.v_mid, f.ranges.v_half],
-            scalars: [f.nmse, f.eps, f.rank as f64, f.condition],
-        }),
+    let fit = s.fit.and_then(|f| match fit_row(&f) {
+        Ok(row) => Some(row),
         Err(e) => {
             status = SampleStatus::Fit(e);
             None
         }
     });
     Row { params: s.params.to_array(), status, summary, fit, record: s.record }
+}
+
+/// The three forms and the diagnostics of one fit (the physical form may be refused).
+fn fit_row(f: &blh::SurfaceFit) -> blh::Result<FitRow> {
+    Ok(FitRow {
+        physical: f.power_series()?,
+        chebyshev: f.chebyshev(),
+        normalized: f.normalized_power_series(),
+        ranges: [f.ranges.x_mid, f.ranges.x_half, f.ranges.v_mid, f.ranges.v_half],
+        scalars: [f.nmse, f.eps, f.rank as f64, f.condition],
+    })
+}
+
+/// Stacks fit rows (None: failed) into the arrays shared by ensembles and batch fits.
+fn set_fit_arrays(py: Python<'_>, d: &Bound<'_, PyDict>, fits: &[Option<&FitRow>], p: usize) -> PyResult<()> {
+    let n = fits.len();
+    let nan = vec![f64::NAN; p];
+    let pick = |f: fn(&FitRow) -> &Vec<f64>| -> Vec<f64> { fits.iter().flat_map(|r| r.map_or(&nan, f).iter().copied()).collect() };
+    d.set_item("chebyshev", flat_array(py, n, p, pick(|f| &f.chebyshev)))?;
+    d.set_item("normalized", flat_array(py, n, p, pick(|f| &f.normalized)))?;
+    d.set_item("physical", flat_array(py, n, p, pick(|f| &f.physical)))?;
+    d.set_item("ranges", flat_array(py, n, 4, fits.iter().flat_map(|r| r.map_or([f64::NAN; 4], |f| f.ranges)).collect()))?;
+    for (k, name) in ["nmse", "eps", "rank", "condition"].iter().enumerate() {
+        d.set_item(*name, fits.iter().map(|r| r.map_or(f64::NAN, |f| f.scalars[k])).collect::<Vec<f64>>().into_pyarray(py))?;
+    }
+    Ok(())
+}
+
+/// Fits every row of (n, T) arrays x, v, r in parallel; returns stacked forms and statuses.
+#[pyfunction]
+#[pyo3(signature = (x, v, r, order, basis, bounds, rank_policy, rcond, n_threads))]
+#[allow(clippy::too_many_arguments)]
+fn fit_batch<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    v: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    order: (usize, usize),
+    basis: &str,
+    bounds: Option<(f64, f64, f64, f64)>,
+    rank_policy: &str,
+    rcond: Option<f64>,
+    n_threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = fit_options(order, basis, bounds, rank_policy, rcond)?;
+    let shape = x.shape().to_vec();
+    for (name, a) in [("v", &v), ("r", &r)] {
+        if a.shape() != shape.as_slice() {
+            return Err(PyBlhError(BlhError::InvalidInput { name, reason: format!("shape {:?} differs from the shape {:?} of x", a.shape(), shape) }).into());
+        }
+    }
+    let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> { a.as_array().rows().into_iter().map(|r| r.to_vec()).collect() };
+    let (xs, vs, rs) = (rows(&x), rows(&v), rows(&r));
+    let fits = run_detached(py, || {
+        let recs: Vec<(&[f64], &[f64], &[f64])> = (0..xs.len()).map(|i| (xs[i].as_slice(), vs[i].as_slice(), rs[i].as_slice())).collect();
+        let out = blh::fit::fit_batch(&recs, &opts, n_threads)?;
+        Ok(out.into_iter().map(|f| f.and_then(|f| fit_row(&f))).collect::<Vec<_>>())
+    })?;
+    let d = PyDict::new(py);
+    let ok: Vec<Option<&FitRow>> = fits.iter().map(|f| f.as_ref().ok()).collect();
+    set_fit_arrays(py, &d, &ok, opts.n_coef())?;
+    d.set_item("status", fits.iter().map(|f| if f.is_ok() { 0u8 } else { 3u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
+    d.set_item("messages", fits.iter().map(|f| match f { Ok(_) => "ok".to_string(), Err(e) => format!("fit: {e}") }).collect::<Vec<String>>())?;
+    Ok(d)
 }
 
 fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound<'py, PyAny> {
@@ -432,17 +490,8 @@ fn run_ensemble<'py>(
         d.set_item(*name, rows.iter().map(|r| r.summary[k]).collect::<Vec<f64>>().into_pyarray(py))?;
     }
     if p > 0 {
-        let nan = vec![f64::NAN; p];
-        let pick = |f: fn(&FitRow) -> &Vec<f64>| -> Vec<f64> {
-            rows.iter().flat_map(|r| r.fit.as_ref().map_or(&nan, f).iter().copied()).collect()
-        };
-        d.set_item("chebyshev", flat_array(py, n, p, pick(|f| &f.chebyshev)))?;
-        d.set_item("normalized", flat_array(py, n, p, pick(|f| &f.normalized)))?;
-        d.set_item("physical", flat_array(py, n, p, pick(|f| &f.physical)))?;
-        d.set_item("ranges", flat_array(py, n, 4, rows.iter().flat_map(|r| r.fit.as_ref().map_or([f64::NAN; 4], |f| f.ranges)).collect()))?;
-        for (k, name) in ["nmse", "eps", "rank", "condition"].iter().enumerate() {
-            d.set_item(*name, rows.iter().map(|r| r.fit.as_ref().map_or(f64::NAN, |f| f.scalars[k])).collect::<Vec<f64>>().into_pyarray(py))?;
-        }
+        let fits: Vec<Option<&FitRow>> = rows.iter().map(|r| r.fit.as_ref()).collect();
+        set_fit_arrays(py, &d, &fits, p)?;
     }
     let t: Vec<f64> = (0..grid.n_samples()).map(|i| grid.time(i)).collect();
     if keep_records {
@@ -486,6 +535,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_load, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(fit_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_batch, m)?)?;
     m.add_function(wrap_pyfunction!(surface_form, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_surface, m)?)?;
     m.add_function(wrap_pyfunction!(sample_parameters, m)?)?;

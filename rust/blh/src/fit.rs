@@ -345,6 +345,20 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     })
 }
 
+/// Fits many records in parallel on `n_threads` threads (0: all cores); each fit runs
+/// sequentially, results come back in input order with one status per record.
+pub fn fit_batch(
+    records: &[(&[f64], &[f64], &[f64])],
+    options: &FitOptions,
+    n_threads: usize,
+) -> Result<Vec<Result<SurfaceFit>>> {
+    use rayon::prelude::*;
+    options.validate()?;
+    crate::ensemble::with_threads(n_threads, || {
+        records.par_iter().map(|(x, v, r)| fit_surface(x, v, r, options)).collect()
+    })
+}
+
 struct Solved {
     solution: Vec<f64>,
     rank: usize,
