@@ -182,3 +182,15 @@ def test_console_script_help():
     for opt in ("--n", "--seed", "--cases", "--duration", "--dt", "--order", "--sweep-phase", "--threads", "--out",
                 "--no-figures", "--quiet", "--force", "[s]", "default"):
         assert opt in res.stdout, opt
+
+
+def test_blockwise_history_statistics_equal_the_direct_ones():
+    st = study.paper(n=300, cases=(3,), block_size=128, percentile_samples=100, sensitivity=False)
+    full = blh_rs.run_ensemble(blh_rs.paper_case(3), n=300, sink="records")
+    h = st.cases[3].histories
+    for q in ("x", "r"):
+        np.testing.assert_allclose(h[q]["mean"], full.records[q].mean(axis=0), rtol=1e-12, atol=1e-15)
+        sd = full.records[q].std(axis=0, ddof=1)
+        np.testing.assert_allclose(h[q]["std"], sd, rtol=1e-9, atol=1e-12 * sd.max())
+        np.testing.assert_array_equal(h[q]["p95"], np.percentile(full.records[q][:100], 95, axis=0))
+    np.testing.assert_array_equal(st.cases[3].ensemble.physical, full.physical)

@@ -162,6 +162,27 @@ class EnsembleResult:
             raise InvalidArgumentError("this ensemble was run without a fit (fit=False)")
         return a[:, i, j]
 
+    @classmethod
+    def concatenate(cls, parts: list["EnsembleResult"]) -> "EnsembleResult":
+        """Join the results of consecutive sample ranges of one ensemble (in order)."""
+        if not parts:
+            raise InvalidArgumentError("invalid parts: need at least one EnsembleResult")
+        first = parts[0]
+        for a, b in zip(parts, parts[1:]):
+            if b.start != a.start + a.n or b.seed != a.seed or b.case != a.case:
+                raise InvalidArgumentError(f"invalid parts: range starting at {b.start} does not follow [{a.start}, {a.start + a.n}) of the same ensemble")
+        cat = lambda name: None if getattr(first, name) is None else np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+        arrays = {k: cat(k) for k in ("params", "status", "chebyshev", "normalized", "physical", "ranges", "nmse", "eps", "rank", "condition")}
+        records = None
+        if first.records is not None:
+            records = {k: np.concatenate([p.records[k] for p in parts]) for k in first.records}
+        return cls(
+            case=first.case, seed=first.seed, start=first.start, t=first.t, f=first.f,
+            messages=[m for p in parts for m in p.messages],
+            summaries={k: np.concatenate([p.summaries[k] for p in parts]) for k in first.summaries},
+            order=first.order, basis=first.basis, records=records, options=first.options, **arrays,
+        )
+
     def __getitem__(self, name: str) -> np.ndarray:
         """A summary (``res["x_rms"]``) or fit scalar by name."""
         if name in self.summaries:

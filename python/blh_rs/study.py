@@ -193,13 +193,55 @@ def table5_from_arrays(arrays: dict) -> list[dict]:
     return rows
 
 
-def _histories(records: dict, ok) -> dict:
-    out = {}
-    for q in ("x", "r"):
-        h = stats.time_history_moments(records[q], ok)
-        p05, p50, p95 = stats.percentile_bands(records[q], (5, 50, 95), ok)
-        out[q] = {"mean": h.mean, "std": h.std, "p05": p05, "p50": p50, "p95": p95}
-    return out
+class _HistoryAccumulator:
+    """Ensemble mean and standard deviation of time histories, merged block by block in
+    index order (Chan's parallel update), plus the raw histories of the first
+    ``percentile_samples`` samples for the percentile bands."""
+
+    def __init__(self, percentile_samples: int):
+        self.count = None
+        self.mean = {}
+        self.m2 = {}
+        self.kept = {"x": [], "r": []}
+        self.kept_ok = []
+        self.limit = percentile_samples
+        self.n_kept = 0
+
+    def add(self, records: dict, ok: np.ndarray) -> None:
+        ok = ok & np.all(np.isfinite(records["x"]), axis=1) & np.all(np.isfinite(records["r"]), axis=1)
+        nb = int(ok.sum())
+        for q in ("x", "r"):
+            h = records[q][ok]
+            if nb == 0:
+                continue
+            mb = h.mean(axis=0)
+            m2b = ((h - mb) ** 2).sum(axis=0)
+            if q not in self.mean:
+                self.mean[q], self.m2[q] = mb, m2b
+            else:
+                na = self.count
+                delta = mb - self.mean[q]
+                tot = na + nb
+                self.mean[q] = self.mean[q] + delta * (nb / tot)
+                self.m2[q] = self.m2[q] + m2b + delta**2 * (na * nb / tot)
+        self.count = (self.count or 0) + nb
+        take = max(0, min(self.limit - self.n_kept, len(ok)))
+        if take:
+            for q in ("x", "r"):
+                self.kept[q].append(records[q][:take])
+            self.kept_ok.append(ok[:take])
+            self.n_kept += take
+
+    def result(self) -> dict:
+        if not self.count or self.count < 2:
+            raise InvalidArgumentError("invalid ensemble: fewer than 2 samples are ok, no statistics can be formed")
+        out = {}
+        ok = np.concatenate(self.kept_ok)
+        for q in ("x", "r"):
+            kept = np.concatenate(self.kept[q])
+            p05, p50, p95 = stats.percentile_bands(kept, (5, 50, 95), ok)
+            out[q] = {"mean": self.mean[q], "std": np.sqrt(self.m2[q] / (self.count - 1)), "p05": p05, "p50": p50, "p95": p95}
+        return out
 
 
 def paper(
@@ -214,6 +256,8 @@ def paper(
     n_threads: int = 0,
     sensitivity: bool = True,
     method: str = "inverse_cdf",
+    percentile_samples: int = 20_000,
+    block_size: int = 2000,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> PaperStudy:
     """Run the paper study: the reference case and the Monte Carlo cases of SPEC §4.
@@ -238,9 +282,16 @@ def paper(
         Also fit the reference case for several output steps and record lengths.
     method : {"inverse_cdf", "rejection"}
         How truncated normals are drawn.
+    percentile_samples : int
+        The percentile bands of x(t), r(t) use the first this many samples of each case
+        (mean and sigma use all of them), so memory stays bounded for any n.
+    block_size : int
+        Samples simulated with full records at a time.
     progress : callable(stage, done, total), optional
     """
     n = as_count("n", n, minimum=2)
+    percentile_samples = as_count("percentile_samples", percentile_samples, minimum=2)
+    block_size = as_count("block_size", block_size, minimum=1)
     seed = as_seed(seed)
     cases = tuple(cases)
     for k in cases:
@@ -261,13 +312,17 @@ def paper(
     results = {}
     for k in cases:
         t0 = time.perf_counter()
-        cb = None if progress is None else (lambda done, total, k=k: progress(f"case {k}", done, total))
-        ens = run_ensemble(paper_case(k, method=method), load, n=n, seed=seed, duration=duration, dt=dt,
-                           sink="records", order=order, n_threads=n_threads, chunk_size=max(64, n // 20), progress=cb)
-        hist = _histories(ens.records, ens.ok)
-        # the full records served the time-history statistics; the study keeps summaries
-        ens = EnsembleResult(**{**ens.__dict__, "records": None})
-        results[k] = CaseResult(k, ens, hist)
+        # blocks of records keep memory bounded for any n; the study keeps the summaries
+        acc = _HistoryAccumulator(percentile_samples)
+        parts = []
+        for a in range(0, n, block_size):
+            b = min(a + block_size, n)
+            cb = None if progress is None else (lambda done, total, k=k, a=a: progress(f"case {k}", a + done, n))
+            ens = run_ensemble(paper_case(k, method=method), load, n=b - a, start=a, seed=seed, duration=duration, dt=dt,
+                               sink="records", order=order, n_threads=n_threads, chunk_size=min(max(64, n // 20), 512), progress=cb)
+            acc.add(ens.records, ens.ok)
+            parts.append(EnsembleResult(**{**ens.__dict__, "records": None}))
+        results[k] = CaseResult(k, EnsembleResult.concatenate(parts), acc.result())
         timings[f"case {k}"] = time.perf_counter() - t0
 
     sens = []
@@ -282,6 +337,7 @@ def paper(
 
     options = dict(n=n, seed=seed, cases=list(cases), duration=duration, dt=dt, order=list(order),
                    sweep_phase=sweep_phase, n_threads=n_threads, method=method, cv=0.5, lower_fraction=0.01,
+                   percentile_samples=percentile_samples, block_size=block_size,
                    substeps=IntegratorOptions().substeps, load=repr(load))
     provenance = dict(
         package="blh-rs", version=_core.__version__, git_commit=_git_commit(), rng=_core.RNG_ALGORITHM,

@@ -257,10 +257,17 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         Some(r) => r,
         None => Ranges::from_data(x, v)?,
     };
+    // r is fitted in units of max|r| so that sums of squares neither overflow nor underflow
+    let r_scale = r.iter().fold(0.0f64, |m, ri| m.max(ri.abs()));
+    if !(r_scale > 0.0) {
+        return Err(BlhError::ZeroRange { name: "r", value: r[0] });
+    }
+    let r_owned: Vec<f64> = r.iter().map(|ri| ri / r_scale).collect();
+    let r = r_owned.as_slice();
     let r_mean = r.iter().sum::<f64>() / n as f64;
     let r_var = r.iter().map(|ri| (ri - r_mean).powi(2)).sum::<f64>() / n as f64;
     if !(r_var > 0.0) {
-        return Err(BlhError::ZeroRange { name: "r", value: r[0] });
+        return Err(BlhError::ZeroRange { name: "r", value: r[0] * r_scale });
     }
 
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
@@ -270,6 +277,12 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let mut bw = vec![0.0; iv];
     for row in 0..n {
         let (u, w) = ranges.normalize(x[row], v[row]);
+        if !(u.is_finite() && w.is_finite()) {
+            return Err(BlhError::InvalidInput {
+                name: if u.is_finite() { "v" } else { "x" },
+                reason: format!("the range is too small (or the values too large) to normalize in double precision at sample {row}"),
+            });
+        }
         options.basis.values(u, &mut bu);
         options.basis.values(w, &mut bw);
         for i in 0..ix {
@@ -305,20 +318,28 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         }
     };
 
-    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s).collect();
+    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s * r_scale).collect();
     // residuals from the scaled design (the matrix that was solved)
     let mut ssr = 0.0;
     for row in 0..n {
         let rhat: f64 = (0..p).map(|c| a[(row, c)] * y[c]).sum();
         ssr += (r[row] - rhat).powi(2);
     }
-    let residual_variance = ssr / (n - p) as f64;
+    let residual_variance_unit = ssr / (n - p) as f64;
     let nmse = (ssr / n as f64) / r_var;
     let mut covariance = vec![0.0; p * p];
     for i in 0..p {
         for j in 0..p {
-            covariance[i * p + j] = residual_variance * inv_gram_scaled[i * p + j] / (scale[i] * scale[j]);
+            // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
+            covariance[i * p + j] = (residual_variance_unit * inv_gram_scaled[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
         }
+    }
+    let residual_variance = residual_variance_unit * r_scale * r_scale;
+    if !(nmse.is_finite() && coefficients.iter().all(|c| c.is_finite())) {
+        return Err(BlhError::InvalidInput {
+            name: "r",
+            reason: "the fit is not representable in double precision (values too extreme for this record)".into(),
+        });
     }
     // singular values of the unscaled design A = A_s D = Q (R P^T D): those of the small
     // p x p matrix R P^T D (full rank); the rare min-norm path uses A itself

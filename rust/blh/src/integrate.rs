@@ -21,8 +21,8 @@ pub struct TimeGrid {
 }
 
 impl TimeGrid {
-    /// Largest memory the arrays of one record may take before a request is refused.
-    pub const MAX_SAMPLES: usize = 100_000_000;
+    /// Most output samples one record may have (its 11 arrays take 88 bytes a sample).
+    pub const MAX_SAMPLES: usize = 10_000_000;
 
     /// A grid of step `dt` [s] over `[0, duration]` [s]; the last sample is at
     /// `floor(duration / dt) dt` (within rounding of `duration` when it divides evenly).
@@ -39,12 +39,7 @@ impl TimeGrid {
         let ratio = duration / dt;
         let n = (ratio + 1e-9 * ratio.max(1.0)).floor();
         if n > Self::MAX_SAMPLES as f64 {
-            return Err(BlhError::MemoryLimit {
-                what: "the output grid (duration / dt samples)",
-                bytes: (n as u128) * 8 * 13,
-                gib: n * 8.0 * 13.0 / (1u64 << 30) as f64,
-                limit_gib: Self::MAX_SAMPLES as f64 * 8.0 * 13.0 / (1u64 << 30) as f64,
-            });
+            return Err(memory_limit("the record (duration / dt samples x 11 arrays)", n * 88.0, Self::MAX_SAMPLES as f64 * 88.0));
         }
         Ok(Self {
             dt,
@@ -213,9 +208,15 @@ pub struct TabulatedLoad<'a> {
 }
 
 impl<'a> TabulatedLoad<'a> {
+    /// Most internal nodes the tabulated load may have (16 bytes a node).
+    pub const MAX_NODES: usize = 50_000_000;
+
     pub fn new(load: &'a dyn Load, grid: TimeGrid, substeps: usize) -> Result<Self> {
         load.check_covers(grid.end())?;
-        let n_nodes = grid.n_intervals() * substeps + 1;
+        let n_nodes = grid.n_intervals().saturating_mul(substeps).saturating_add(1);
+        if n_nodes > Self::MAX_NODES {
+            return Err(memory_limit("the tabulated load (duration / dt x substeps nodes)", n_nodes as f64 * 16.0, Self::MAX_NODES as f64 * 16.0));
+        }
         let node_time = |k: usize| node_time(&grid, substeps, k);
         let node: Vec<f64> = (0..n_nodes).map(|k| load.force(node_time(k))).collect();
         let mid: Vec<f64> = (0..n_nodes - 1)
@@ -257,6 +258,11 @@ impl<'a> TabulatedLoad<'a> {
     fn force(&self, t: f64) -> f64 {
         self.load.force(t)
     }
+}
+
+fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
+    let gib = |b: f64| b / (1u64 << 30) as f64;
+    BlhError::MemoryLimit { what, bytes: bytes as u128, gib: gib(bytes), limit_gib: gib(limit) }
 }
 
 #[inline]

@@ -173,3 +173,26 @@ fn denormalization_of_off_centre_high_orders_is_refused() {
     let fit = fit_surface(&x, &v, &r, &opts).unwrap();
     assert!(matches!(fit.power_series(), Err(BlhError::Denormalization { .. })));
 }
+
+#[test]
+fn extreme_magnitudes_fit_or_fail_cleanly() {
+    // found by the fit fuzzer: var(r) overflowed and nmse came back NaN
+    let x = [3.2126e-319, 0.0];
+    let v = [0.0, 8.3657562063015e-310];
+    let r = [1.6822e-319, -5.486124068793689e+303];
+    let opts = FitOptions { order_x: 0, order_v: 0, ..Default::default() };
+    match fit_surface(&x, &v, &r, &opts) {
+        Ok(f) => assert!(f.nmse.is_finite() && f.coefficients.iter().all(|c| c.is_finite())),
+        Err(e) => assert!(!matches!(e, BlhError::Internal(_)), "{e}"),
+    }
+    // huge but representable values fit exactly like their scaled copy
+    let (xs, vs) = scattered(200);
+    let r1: Vec<f64> = xs.iter().zip(&vs).map(|(a, b)| a + b * b).collect();
+    let big: Vec<f64> = r1.iter().map(|ri| ri * 1e300).collect();
+    let f1 = fit_surface(&xs, &vs, &r1, &FitOptions::default()).unwrap();
+    let fb = fit_surface(&xs, &vs, &big, &FitOptions::default()).unwrap();
+    for (a, b) in f1.coefficients.iter().zip(&fb.coefficients) {
+        assert!((a * 1e300 - b).abs() <= 1e-9 * 1e300 * max_abs(&f1.coefficients));
+    }
+    assert!((f1.nmse - fb.nmse).abs() < 1e-12);
+}
