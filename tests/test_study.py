@@ -35,7 +35,7 @@ def test_report_files_exist_and_figures_are_pngs(report_dir):
     for f in ("report.html", "report.md", "study.npz", cli.MARKER):
         assert (report_dir / f).is_file(), f
     figs = sorted(p.name for p in (report_dir / "figures").iterdir())
-    expected = [f"fig{n:02d}" for n in range(2, 14)]
+    expected = [f"fig{n:02d}" for n in range(2, 17)]
     assert [f[:5] for f in figs] == expected
     from PIL import Image
 

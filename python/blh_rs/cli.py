@@ -110,6 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="./blh-paper", help="output directory (written atomically)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (tables, study file and report only)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the dt / record-length sensitivity table")
+    p.add_argument("--no-pce", action="store_true", help="skip the polynomial-chaos section")
     p.add_argument("--quiet", action="store_true", help="no progress bars and no closing summary")
     p.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     return parser
@@ -171,7 +172,7 @@ def run_paper(args) -> int:
             print("blh-rs paper: simulating and identifying", file=sys.stderr)
         st = study_mod.paper(n=args.n, seed=args.seed, cases=args.cases, duration=args.duration, dt=args.dt,
                              order=args.order, sweep_phase=args.sweep_phase, n_threads=args.threads,
-                             sensitivity=not args.no_sensitivity, progress=progress)
+                             sensitivity=not args.no_sensitivity, pce=not args.no_pce, progress=progress)
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
         written = st.save(tmp, figures=not args.no_figures, progress=say)

@@ -29,6 +29,7 @@ factorization serves every column.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -85,16 +86,7 @@ class OrthogonalFamily:
         """Orthogonal polynomials of the standard normal truncated to [lower, upper]."""
         if not lower < upper:
             raise InvalidArgumentError(f"invalid lower = {lower}: must be below upper = {upper}")
-        if math.isinf(lower) and math.isinf(upper):
-            return cls.hermite(max_degree)._replace_name("truncated_normal")
-        a = max(lower, -_UPPER_CUTOFF)
-        b = min(upper, _UPPER_CUTOFF)
-        t, w = np.polynomial.legendre.leggauss(_DISCRETIZATION)
-        x = 0.5 * (b - a) * t + 0.5 * (b + a)
-        w = 0.5 * (b - a) * w * np.exp(-0.5 * x * x)
-        w = w / w.sum()
-        alpha, beta = _stieltjes(x, w, max_degree + 2)
-        return cls("truncated_normal", alpha, beta, float(lower), float(upper))
+        return _truncated_normal_family(float(lower), float(upper), int(max_degree))
 
     def _replace_name(self, name):
         return OrthogonalFamily(name, self.alpha, self.beta, self.lower, self.upper)
@@ -124,6 +116,27 @@ class OrthogonalFamily:
             raise InvalidArgumentError(f"invalid n = {n}: number of Gauss nodes must be in [1, {self.max_degree + 1}]")
         nodes, vecs = _la.eigh_tridiagonal(self.alpha[:n], np.sqrt(self.beta[1:n]))
         return nodes, vecs[0] ** 2
+
+
+@functools.lru_cache(maxsize=64)
+def _truncated_normal_family(lower: float, upper: float, max_degree: int) -> OrthogonalFamily:
+    if math.isinf(lower) and math.isinf(upper):
+        return OrthogonalFamily.hermite(max_degree)._replace_name("truncated_normal")
+    a = max(lower, -_UPPER_CUTOFF)
+    b = min(upper, _UPPER_CUTOFF)
+    t, w = _legendre_rule(_DISCRETIZATION)
+    x = 0.5 * (b - a) * t + 0.5 * (b + a)
+    w = 0.5 * (b - a) * w * np.exp(-0.5 * x * x)
+    w = w / w.sum()
+    alpha, beta = _stieltjes(x, w, max_degree + 2)
+    for arr in (alpha, beta):
+        arr.setflags(write=False)
+    return OrthogonalFamily("truncated_normal", alpha, beta, lower, upper)
+
+
+@functools.lru_cache(maxsize=4)
+def _legendre_rule(n: int):
+    return _sp.roots_legendre(n)
 
 
 def _stieltjes(x, w, n):

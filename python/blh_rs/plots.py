@@ -24,6 +24,9 @@ __all__ = [
     "coefficient_histograms",
     "rms_contribution_histograms",
     "restoring_force_surface",
+    "pce_pdfs",
+    "pce_error_vs_degree",
+    "sobol_indices",
     "paper_figures",
 ]
 
@@ -262,6 +265,67 @@ def restoring_force_surface(a, fit, *, fig=None):
     return fig
 
 
+def pce_pdfs(a, pce_results, *, fig=None):
+    """PCE-implied PDFs of a10, a01, a30 (regression, truncated basis) over the Monte
+    Carlo histograms, rows = cases."""
+    cases = _cases(a)
+    targets = ("a10", "a01", "a30")
+    fig, ax = _fig(fig, len(cases), len(targets), (11, 2.3 * len(cases)))
+    for r, k in enumerate(cases):
+        for c, q in enumerate(targets):
+            d = pce_results["pdf"][(k, q)]
+            i, j = int(q[1]), int(q[2])
+            v = a[f"case{k}/physical"][:, i, j][_ok(a, k)]
+            x = ax[r, c]
+            x.hist(v, bins=50, range=(d["grid"][0], d["grid"][-1]), density=True, color=CASE_COLORS[k], alpha=0.45, label="Monte Carlo")
+            x.plot(d["grid"], d["pdf"], "k-", lw=1.3, label=f"PCE, degree {pce_results['degree']}")
+            x.set_yticks([])
+            if r == 0:
+                x.set_title(LABELS[q], fontsize=10)
+            if c == 0:
+                x.set_ylabel(f"case {k}")
+            x.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3))
+    ax[0, 0].legend(fontsize=8)
+    return fig
+
+
+def pce_error_vs_degree(a, pce_results, *, fig=None):
+    """Leave-one-out error of the regression PCE against the polynomial degree."""
+    from .study import PCE_DEGREES
+
+    fig, ax = _fig(fig, 1, 2, (10, 3.8))
+    for c, q in enumerate(("a10", "x_rms")):
+        for k in _cases(a):
+            ax[0, c].semilogy(PCE_DEGREES, pce_results["loo"][(k, q)], "o-", color=CASE_COLORS[k], label=f"case {k}")
+        ax[0, c].set(xlabel="total degree", ylabel="leave-one-out error / variance", title=LABELS[q])
+        ax[0, c].grid(alpha=0.3, which="both")
+    ax[0, 0].legend(fontsize=8)
+    return fig
+
+
+def sobol_indices(pce_results, *, ax=None):
+    """First-order and total Sobol indices of case 4 per target, as grouped bars."""
+    if ax is None:
+        _, ax = _plt().subplots(figsize=(9, 4), layout="constrained")
+    sob = pce_results["sobol"]
+    targets = list(sob)
+    names = sob[targets[0]]["names"]
+    width = 0.8 / len(names)
+    xs = np.arange(len(targets))
+    for n, name in enumerate(names):
+        first = [sob[q]["first"][n] for q in targets]
+        total = [sob[q]["total"][n] for q in targets]
+        label = LABELS.get(name, name).split(" [")[0]
+        pos = xs - 0.4 + (n + 0.5) * width
+        ax.bar(pos, total, width * 0.9, color=f"C{n}", alpha=0.35, label=f"{label} total")
+        ax.bar(pos, first, width * 0.9, color=f"C{n}", label=f"{label} first order")
+    ax.set_xticks(xs, [LABELS.get(q, q) for q in targets])
+    ax.set(ylabel="Sobol index", ylim=(0, 1.05), title="case 4: which random parameter drives each quantity")
+    ax.legend(fontsize=8, ncol=3)
+    ax.grid(alpha=0.3, axis="y")
+    return ax.figure
+
+
 def paper_figures(study) -> dict:
     """Every figure of the study by file stem."""
     a = study.arrays()
@@ -280,4 +344,9 @@ def paper_figures(study) -> dict:
         "fig12_rms_contributions": rms_contribution_histograms(a),
         "fig13_restoring_force_surface": restoring_force_surface(a, fit),
     }
+    if study.pce:
+        figs["fig14_pce_pdfs"] = pce_pdfs(a, study.pce)
+        figs["fig15_pce_error_vs_degree"] = pce_error_vs_degree(a, study.pce)
+        if study.pce["sobol"]:
+            figs["fig16_sobol_case4"] = sobol_indices(study.pce)
     return figs

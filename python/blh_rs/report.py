@@ -89,6 +89,9 @@ FIGURE_CAPTIONS = {
     "fig11_coefficient_histograms": "Fig. 11: histograms of a10, a01, a30 per case",
     "fig12_rms_contributions": "Fig. 12: histograms of r_RMS and of the RMS contributions of a10, a01, a30, a03",
     "fig13_restoring_force_surface": "Identified restoring-force surface with the data points",
+    "fig14_pce_pdfs": "PCE-implied PDFs of a10, a01, a30 (regression, truncated-normal basis) over the Monte Carlo histograms",
+    "fig15_pce_error_vs_degree": "Leave-one-out error of the regression PCE against its degree",
+    "fig16_sobol_case4": "Sobol indices of case 4 (first order solid, total light)",
 }
 
 
@@ -169,6 +172,36 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
         doc.h(2, "Sensitivity of the reference case to the output step and the record length")
         doc.table(["dt [s]", "duration [s]", "points", "eps", "C00", "C10", "C01", "C20", "C30", "C03"],
                   [[r["dt"], r["duration"], r["n_points"], r["eps"], *(r["chebyshev"][i, j] for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (3, 0), (0, 3)))] for r in sens])
+
+    if study.pce:
+        pr = study.pce
+        doc.h(2, "Polynomial chaos (the paper's Eqs. 4-7)")
+        doc.p("Germ xi = (p - mu) / sigma with the Gaussian's mean and standard deviation before truncation; the default basis "
+              "is the exact orthogonal polynomials of the truncated normal actually sampled (xi >= -1.98), with its Gauss rule. "
+              f"Regression PCEs use total degree {pr['degree']}.")
+        doc.h(3, "NISP on Gauss nodes against Monte Carlo")
+        doc.p(f"Non-intrusive spectral projection on {pr['nisp_nodes']} truncated-normal Gauss nodes: the engine simulates and "
+              "identifies only at the nodes. Monte Carlo values carry their standard errors.")
+        doc.table(["case", "quantity", "NISP mean", "MC mean (se)", "NISP std", "MC std (se)", "simulations NISP / MC"],
+                  [[r["case"], r["target"], r["nisp_mean"], f"{_fmt(r['mc_mean'])} ({_fmt(r['mc_se_mean'])})", r["nisp_std"],
+                    f"{_fmt(r['mc_std'])} ({_fmt(r['mc_se_std'])})", f"{r['nisp_simulations']} / {r['mc_simulations']}"] for r in pr["nisp"]])
+        if pr["projection"]:
+            doc.h(3, "Eq. 5 projection: Hermite against the truncated basis (case 1, a10, degree 3)")
+            doc.p("Projection with Monte Carlo samples (Eq. 5 as a sample mean) assumes orthogonality. With the exact basis its "
+                  "coefficients differ from the least-squares ones only by Monte Carlo noise (large for the higher ones); Hermite "
+                  "polynomials are only nearly orthogonal under the truncated measure, which adds a bias, visible in c1.")
+            doc.table(["basis", "c0", "c1", "c2", "c3", "regression c1", "regression c2"],
+                      [[r["basis"], r["c0"], r["c1"], r["c2"], r["c3"], r["regression_c1"], r["regression_c2"]] for r in pr["projection"]])
+        if pr["sobol"]:
+            doc.h(3, "Sobol indices, case 4")
+            names = next(iter(pr["sobol"].values()))["names"]
+            doc.table(["quantity"] + [f"S {n}" for n in names] + [f"T {n}" for n in names],
+                      [[q] + list(d["first"]) + list(d["total"]) for q, d in pr["sobol"].items()])
+        doc.h(3, "Leave-one-out error of the regression PCE against its degree")
+        from .study import PCE_DEGREES
+
+        doc.table(["case", "quantity"] + [f"degree {d}" for d in PCE_DEGREES],
+                  [[k, q] + list(v) for (k, q), v in pr["loo"].items()])
 
     if figures:
         import matplotlib

@@ -78,6 +78,8 @@ class PaperStudy:
     sensitivity: list
     timings: dict
     provenance: dict = field(default_factory=dict)
+    #: polynomial-chaos results (None when run with pce=False)
+    pce: dict | None = None
 
     # ---- tables -------------------------------------------------------------------
     def table1(self) -> list[dict]:
@@ -130,6 +132,16 @@ class PaperStudy:
             for q, h in c.histories.items():
                 for s, arr in h.items():
                     out[p + f"history/{q}/{s}"] = arr
+        if self.pce:
+            for (k, q), d in self.pce["pdf"].items():
+                out[f"pce/case{k}/{q}/grid"] = d["grid"]
+                out[f"pce/case{k}/{q}/pdf"] = d["pdf"]
+            for (k, q), v in self.pce["loo"].items():
+                out[f"pce/case{k}/{q}/loo_error"] = v
+            out["pce/degrees"] = np.array(PCE_DEGREES)
+            for q, d in self.pce["sobol"].items():
+                out[f"pce/case4/{q}/sobol_first"] = d["first"]
+                out[f"pce/case4/{q}/sobol_total"] = d["total"]
         if self.sensitivity:
             out["sensitivity/dt"] = np.array([r["dt"] for r in self.sensitivity])
             out["sensitivity/duration"] = np.array([r["duration"] for r in self.sensitivity])
@@ -244,6 +256,48 @@ class _HistoryAccumulator:
         return out
 
 
+PCE_TARGETS = ("a10", "a01", "a30")
+PCE_DEGREES = (1, 2, 3, 4, 5, 6)
+
+
+def _pce_section(cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8) -> dict:
+    """The PCE results of the report (SPEC §7): implied PDFs, error vs degree, NISP vs
+    Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis for Eq. 5."""
+    from . import pce
+
+    out = {"degree": degree, "nisp_nodes": nisp_nodes, "pdf": {}, "loo": {}, "nisp": [], "sobol": {}, "projection": []}
+    for k, c in cases.items():
+        case = paper_case(k)
+        ens = c.ensemble
+        for q in PCE_TARGETS:
+            p = pce.from_ensemble(case, ens, q, degree=degree)
+            v = pce.target_values(ens, q)[ens.ok]
+            lo, hi = np.percentile(v, [0.5, 99.5])
+            grid = np.linspace(lo, hi, 200)
+            out["pdf"][(k, q)] = {"grid": grid, "pdf": p.pdf(grid, n=20_000, seed=k), "mean": float(p.mean), "std": float(p.std)}
+        for q in ("a10", "x_rms"):
+            out["loo"][(k, q)] = np.array([float(pce.from_ensemble(case, ens, q, degree=d).loo_error) for d in PCE_DEGREES])
+        if k in (1, 2, 3):
+            for q in ("a10", "x_rms"):
+                p, nodes = pce.nisp(case, q, degree=nisp_nodes - 1, n_nodes=nisp_nodes, load=load, duration=duration, dt=dt,
+                                    order=order, n_threads=n_threads)
+                m = stats.moments(pce.target_values(ens, q), ens.ok)
+                out["nisp"].append(dict(case=k, target=q, nisp_mean=float(p.mean), nisp_std=float(p.std), mc_mean=m.mean,
+                                        mc_se_mean=m.se_mean, mc_std=m.std, mc_se_std=m.se_std,
+                                        nisp_simulations=nodes.n, mc_simulations=m.n))
+        if k == 4:
+            for q in ("a10", "a01", "a30", "x_rms"):
+                p = pce.from_ensemble(case, ens, q, degree=degree)
+                out["sobol"][q] = {"first": p.sobol_first(), "total": p.sobol_total(), "names": pce.germ(case).names}
+        if k == 1:
+            reg = pce.from_ensemble(case, ens, "a10", degree=3, method="regression")
+            for basis in ("truncated", "hermite"):
+                pr = pce.from_ensemble(case, ens, "a10", degree=3, method="projection", basis=basis)
+                out["projection"].append(dict(basis=basis, **{f"c{i}": float(pr.coefficients[i]) for i in range(4)},
+                                              regression_c1=float(reg.coefficients[1]), regression_c2=float(reg.coefficients[2])))
+    return out
+
+
 def paper(
     *,
     n: int = 2000,
@@ -258,6 +312,7 @@ def paper(
     method: str = "inverse_cdf",
     percentile_samples: int = 20_000,
     block_size: int = 2000,
+    pce: bool = True,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> PaperStudy:
     """Run the paper study: the reference case and the Monte Carlo cases of SPEC §4.
@@ -287,6 +342,9 @@ def paper(
         (mean and sigma use all of them), so memory stays bounded for any n.
     block_size : int
         Samples simulated with full records at a time.
+    pce : bool
+        Add the polynomial-chaos section (implied PDFs, error vs degree, NISP against
+        Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis).
     progress : callable(stage, done, total), optional
     """
     n = as_count("n", n, minimum=2)
@@ -335,6 +393,12 @@ def paper(
                 sens.append(dict(dt=step, duration=d, n_points=len(r.t), eps=f.eps, chebyshev=f.chebyshev))
         timings["sensitivity"] = time.perf_counter() - t0
 
+    pce_results = None
+    if pce:
+        t0 = time.perf_counter()
+        pce_results = _pce_section(results, load=load, duration=duration, dt=dt, order=order, n_threads=n_threads)
+        timings["polynomial chaos"] = time.perf_counter() - t0
+
     options = dict(n=n, seed=seed, cases=list(cases), duration=duration, dt=dt, order=list(order),
                    sweep_phase=sweep_phase, n_threads=n_threads, method=method, cv=0.5, lower_fraction=0.01,
                    percentile_samples=percentile_samples, block_size=block_size,
@@ -345,7 +409,7 @@ def paper(
         date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), options=options,
         nominal=dict(zip(PARAMETER_NAMES, BLHParams().as_tuple())),
     )
-    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance)
+    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance, pce_results)
 
 
 class StudyData(dict):
