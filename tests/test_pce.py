@@ -162,3 +162,18 @@ def test_same_data_same_hermite_basis_as_chaospy():
     np.testing.assert_allclose(ours3(pts), theirs3(*pts.T), atol=1e-8)
     assert ours3.mean == pytest.approx(float(chaospy.E(theirs3, dist3)), abs=1e-8)
     assert ours3.variance == pytest.approx(float(chaospy.Var(theirs3, dist3)), abs=1e-8)
+
+
+def test_failed_samples_are_left_out_of_the_regression():
+    fam = pce.OrthogonalFamily.truncated_normal(A)
+    basis = pce.ChaosBasis((fam,), 3)
+    rng = np.random.default_rng(4)
+    xi = stats.truncnorm.rvs(A, np.inf, size=300, random_state=rng)
+    y = np.column_stack([xi**2, np.sin(xi)])
+    bad = y.copy()
+    bad[[5, 77]] = np.nan
+    a = pce.regress(xi, bad, basis)
+    b = pce.regress(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis)
+    np.testing.assert_array_equal(a.coefficients, b.coefficients)
+    assert a.n_evaluations == 298
+    np.testing.assert_allclose(pce.project(xi, bad, basis).coefficients, pce.project(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis).coefficients)

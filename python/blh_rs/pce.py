@@ -341,14 +341,20 @@ def _basis(g: Germ, degree: int, basis: str, orthonormal: bool) -> ChaosBasis:
     return ChaosBasis(g.families(basis), degree, orthonormal)
 
 
-def _xi_values(xi, values):
+def _xi_values(xi, values, *, check_values: bool = True):
+    """Germ samples and values with the rows of failed samples (non-finite) left out.
+    With ``check_values=False`` only xi is screened (the caller screens its result)."""
     xi = np.asarray(xi, dtype=float)
     if xi.ndim == 1:
         xi = xi[:, None]
     values = np.asarray(values, dtype=float)
     if values.shape[0] != xi.shape[0]:
         raise InvalidArgumentError(f"invalid values: {values.shape[0]} rows for {xi.shape[0]} germ samples")
-    keep = np.all(np.isfinite(xi), axis=1) & np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1)
+    keep = np.isfinite(xi).all(axis=1)
+    if check_values:
+        keep &= np.isfinite(values.reshape(values.shape[0], -1).sum(axis=1))
+    if keep.all():  # no copy of a large history array in the common case
+        return xi, values, 0
     return xi[keep], values[keep], int((~keep).sum())
 
 
@@ -362,23 +368,40 @@ def project(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None) -> Poly
     return PolynomialChaos(basis, coef, "projection", xi.shape[0], None, germ_)
 
 
-def regress(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None) -> PolynomialChaos:
+def regress(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None, loo: bool = True) -> PolynomialChaos:
     """Least-squares coefficients (one QR for every column of ``values``), with the
-    leave-one-out error mean((e_i / (1 - h_i))^2) / var(values) per column."""
+    leave-one-out error mean((e_i / (1 - h_i))^2) / var(values) per column when ``loo``
+    (it costs a second pass over the data, as much as the fit itself). Rows with
+    non-finite values (failed samples) are left out."""
+    xi, values, _ = _xi_values(xi, values, check_values=False)
+    fit = _regress(xi, values, basis, germ_, loo)
+    if np.all(np.isfinite(fit.coefficients)):
+        return fit
+    # a NaN row poisons every column it touches: screen the rows and fit again
     xi, values, _ = _xi_values(xi, values)
+    return _regress(xi, values, basis, germ_, loo)
+
+
+def _regress(xi, values, basis, germ_, loo):
     psi = basis.evaluate(xi)
     n, p = psi.shape
     if n <= p:
         raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
-    q, r = _la.qr(psi, mode="economic")
-    if np.min(np.abs(np.diag(r))) <= n * np.finfo(float).eps * np.max(np.abs(np.diag(r))):
+    q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
+    d = np.abs(np.diag(r))
+    if np.min(d) <= n * np.finfo(float).eps * np.max(d):
         raise InvalidArgumentError(f"invalid basis: the {p}-term design is rank deficient for these samples; lower the degree")
     qty = q.T @ values
-    coef = _la.solve_triangular(r, qty)
-    resid = values - q @ qty
-    h = np.sum(q * q, axis=1)
-    loo = ((resid.T / (1.0 - h)).T ** 2).mean(axis=0) / np.maximum(values.var(axis=0), np.finfo(float).tiny)
-    return PolynomialChaos(basis, coef, "regression", n, loo, germ_)
+    coef = _la.solve_triangular(r, qty, check_finite=False)
+    loo_error = None
+    if loo:
+        resid = q @ qty
+        np.subtract(values, resid, out=resid)
+        h = np.einsum("ij,ij->i", q, q)
+        resid /= (1.0 - h).reshape((-1,) + (1,) * (resid.ndim - 1))
+        press = np.einsum("i...,i...->...", resid, resid) / n
+        loo_error = press / np.maximum(values.var(axis=0), np.finfo(float).tiny)
+    return PolynomialChaos(basis, coef, "regression", n, loo_error, germ_)
 
 
 def target_values(result: EnsembleResult, target: str) -> np.ndarray:
