@@ -30,7 +30,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     res = {}
-    for name, extra in (("defaults (figures)", []), ("--no-figures", ["--no-figures"])):
+    for name, extra in (("defaults (figures)", []), ("--no-figures", ["--no-figures"]), ("--no-figures --no-pce", ["--no-figures", "--no-pce"])):
         t = run(extra, args.repeat)
         res[name] = {"median_s": statistics.median(t), "all_s": t}
         print(f"blh-rs paper {name:<20} median {statistics.median(t):6.2f} s  (runs: {', '.join(f'{x:.2f}' for x in t)})")

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as _st
 
 from .exceptions import InvalidArgumentError
 
@@ -110,6 +109,8 @@ def gaussian_histogram(values, bins=30, ok=None, range=None):
     """Density histogram with the moment-matched Gaussian: (density, edges, pdf at centres)."""
     x, _ = _select(values, ok)
     density, edges = np.histogram(x, bins=bins, range=range, density=True)
+    from scipy import stats as _st  # imported here: it costs ~1 s at start-up
+
     centres = 0.5 * (edges[1:] + edges[:-1])
     pdf = _st.norm.pdf(centres, loc=x.mean(), scale=x.std(ddof=1))
     return density, edges, pdf
@@ -118,6 +119,8 @@ def gaussian_histogram(values, bins=30, ok=None, range=None):
 def normal_probability(values, ok=None):
     """Normal probability plot data (scipy.stats.probplot): (theoretical quantiles,
     ordered values, (slope, intercept, r))."""
+    from scipy import stats as _st
+
     x, _ = _select(values, ok)
     (osm, osr), fit = _st.probplot(x, dist="norm")
     return osm, osr, fit
