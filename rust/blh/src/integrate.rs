@@ -394,6 +394,13 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 y = trial;
                 t = t_stop;
                 f_now = f_end;
+                // checked every step so a runaway is caught (and timed) where it happens
+                if !y.iter().all(|c| c.is_finite()) {
+                    return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
+                }
+                if let Some(reason) = self.model.divergence(y[0], y[1]) {
+                    return Err(BlhError::Diverged { t, reason });
+                }
                 if t_stop == t_target {
                     on_node = true;
                     break;
@@ -402,12 +409,6 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             }
             if (k + 1) % s == 0 {
                 let i = (k + 1) / s;
-                if !y.iter().all(|c| c.is_finite()) {
-                    return Err(BlhError::Diverged { t: grid.time(i), reason: "the state is not finite".into() });
-                }
-                if let Some(reason) = self.model.divergence(y[0], y[1]) {
-                    return Err(BlhError::Diverged { t: grid.time(i), reason });
-                }
                 self.push_sample(&mut rec, grid.time(i), &y, regime, f_now);
             }
         }

@@ -14,6 +14,7 @@ pub mod load;
 pub mod model;
 pub mod params;
 pub mod sampling;
+pub mod surface_model;
 
 pub use error::{BlhError, Result};
 pub use fit::{Basis, FitOptions, Form, RankPolicy, Ranges, SurfaceFit, fit_surface};
@@ -22,6 +23,7 @@ pub use load::{BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSi
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
 pub use sampling::{Distribution, TruncationMethod};
+pub use surface_model::{SurfaceForm, SurfaceModel, simulate_surfaces};
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).

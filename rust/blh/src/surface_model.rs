@@ -1,0 +1,126 @@
+//! An identified restoring-force surface driven as a model, `m a + rhat(x, v) = f(t)`
+//! (SPEC §8): the integrator is the same as for the BLH element. A cubic softening surface
+//! can run away outside the range it was fitted on; the model reports divergence once the
+//! state leaves a configurable multiple of the fitted ranges, and the integrator stops
+//! with [`BlhError::Diverged`](crate::BlhError::Diverged) at that time.
+
+use crate::error::Result;
+use crate::fit::{Basis, Surface, evaluate};
+use crate::ensemble::with_threads;
+use crate::integrate::{IntegratorOptions, Oscillator, Record, TabulatedLoad, TimeGrid};
+use crate::load::Load;
+use crate::model::{EventKind, ForceRates, RestoringForce};
+
+/// Which form of the surface is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SurfaceForm {
+    /// the fitted basis on the normalized states (best conditioned)
+    Fitted,
+    /// the physical power series a_mn x^m v^n (fewest operations)
+    PhysicalPower,
+}
+
+/// `r = rhat(x, v)` with no internal state and no regimes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceModel {
+    surface: Surface,
+    form: SurfaceForm,
+    /// coefficients of the chosen form
+    coefficients: Vec<f64>,
+    basis: Basis,
+    /// divergence once |x - x_mid| > limit x_half or |v - v_mid| > limit v_half
+    divergence_limit: f64,
+}
+
+impl SurfaceModel {
+    /// `divergence_limit` >= 1 is the multiple of the fitted half-ranges beyond which the
+    /// response counts as diverged (infinite: only non-finite states count).
+    pub fn new(surface: Surface, form: SurfaceForm, divergence_limit: f64) -> Result<Self> {
+        if !(divergence_limit >= 1.0) {
+            return Err(crate::BlhError::InvalidParameter {
+                name: "divergence_limit",
+                value: divergence_limit,
+                allowed: ">= 1 (a multiple of the fitted half-range), or inf",
+            });
+        }
+        let (coefficients, basis) = match form {
+            SurfaceForm::Fitted => (surface.coefficients.clone(), surface.basis),
+            SurfaceForm::PhysicalPower => (surface.power_series()?, Basis::Power),
+        };
+        Ok(Self { surface, form, coefficients, basis, divergence_limit })
+    }
+
+    pub fn surface(&self) -> &Surface {
+        &self.surface
+    }
+
+    #[inline]
+    fn force(&self, x: f64, v: f64) -> f64 {
+        let (u, w) = match self.form {
+            SurfaceForm::Fitted => self.surface.ranges.normalize(x, v),
+            SurfaceForm::PhysicalPower => (x, v),
+        };
+        evaluate(self.basis, &self.coefficients, self.surface.order_x, self.surface.order_v, u, w)
+    }
+}
+
+impl RestoringForce for SurfaceModel {
+    type Regime = ();
+
+    fn initial(&self) -> ((), f64) {
+        ((), 0.0)
+    }
+
+    /// The work r v dt done on the element is reported as "hysteretic" energy: a surface
+    /// model does not separate storage from dissipation.
+    #[inline]
+    fn rates(&self, x: f64, v: f64, _z: f64, _regime: ()) -> ForceRates {
+        let r = self.force(x, v);
+        ForceRates { force: r, internal_rate: 0.0, viscous_power: 0.0, hysteretic_power: r * v }
+    }
+
+    fn guard(&self, _x: f64, _v: f64, _z: f64, _regime: ()) -> f64 {
+        -1.0
+    }
+
+    fn switch(&self, _x: f64, _v: f64, _z: &mut f64, regime: (), _f: f64, _m: f64) -> ((), Option<EventKind>) {
+        (regime, None)
+    }
+
+    fn stored_energy(&self, _x: f64, _z: f64) -> f64 {
+        0.0
+    }
+
+    fn regime_code(&self, _regime: ()) -> i8 {
+        0
+    }
+
+    fn divergence(&self, x: f64, v: f64) -> Option<String> {
+        let r = &self.surface.ranges;
+        let (u, w) = ((x - r.x_mid) / r.x_half, (v - r.v_mid) / r.v_half);
+        if u.abs() > self.divergence_limit {
+            Some(format!("|x - x_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}", (x - r.x_mid).abs(), self.divergence_limit, r.x_half))
+        } else if w.abs() > self.divergence_limit {
+            Some(format!("|v - v_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}", (v - r.v_mid).abs(), self.divergence_limit, r.v_half))
+        } else {
+            None
+        }
+    }
+}
+
+/// Drives each model from rest under one load (tabulated once), in parallel on
+/// `n_threads` threads (0: all cores); one result per model, in order.
+pub fn simulate_surfaces(
+    models: &[SurfaceModel],
+    mass: f64,
+    load: &dyn Load,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+    n_threads: usize,
+) -> Result<Vec<Result<Record>>> {
+    use rayon::prelude::*;
+    crate::error::positive("mass", mass)?;
+    options.validate()?;
+    let table = TabulatedLoad::new(load, grid, options.substeps)?;
+    with_threads(n_threads, || models.par_iter().map(|m| Oscillator { mass, model: m }.simulate(&table, options)).collect())
+}
