@@ -32,8 +32,9 @@ from .exceptions import (
     SimulationError,
 )
 from .identification import MAX_ORDER, BatchFit, NormalizationRanges, RestoringForceFit, identify, identify_batch
-from .loads import BaseExcitation, Harmonic, Load, SampledForce, SweptSine, ZeroLoad
+from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .params import K0, PARAMETER_NAMES, BLHParams
+from .prediction import IdentifiedResponse, simulate_identified
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
 
 __version__: str = _core.__version__
@@ -62,7 +63,8 @@ def load_study(path):
 
 __all__ = [
     "BLHParams", "K0", "PARAMETER_NAMES",
-    "Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad",
+    "Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad", "BandLimitedNoise", "KanaiTajimi",
+    "simulate_identified", "IdentifiedResponse",
     "Distribution", "TruncatedNormal", "Uniform", "LogNormal",
     "simulate", "Record", "Summary", "Events", "IntegratorOptions",
     "identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",

@@ -82,4 +82,20 @@ def run_ensemble(
     progress: Callable[[int, int], Any] | None = None,
     test_panic_at: int | None = None,
 ) -> dict[str, Any]: ...
+def simulate_surfaces(
+    coefficients: npt.NDArray[np.float64],
+    ranges: npt.NDArray[np.float64],
+    basis: str,
+    order: tuple[int, int],
+    mass: float,
+    load: tuple[Any, ...],
+    duration: float,
+    dt: float,
+    substeps: int,
+    max_steps: int | None,
+    max_events: int,
+    form: str,
+    divergence_limit: float,
+    n_threads: int,
+) -> dict[str, Any]: ...
 def _after_fork_in_child() -> None: ...

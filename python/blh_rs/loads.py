@@ -15,7 +15,7 @@ from . import _core
 from ._arrays import as_finite_float, as_float_array
 from .params import K0
 
-__all__ = ["Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad"]
+__all__ = ["Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad", "BandLimitedNoise", "KanaiTajimi"]
 
 
 class Load:
@@ -154,3 +154,70 @@ class ZeroLoad(Load):
 
     def _spec(self) -> tuple:
         return ("zero",)
+
+
+@dataclass(frozen=True)
+class BandLimitedNoise(Load):
+    """Band-limited Gaussian noise f(t) [N] by spectral representation:
+
+    ``f(t) = std * sqrt(2 / N) * sum_k cos(w_k t + phi_k)``, with ``w_k`` the midpoints of N
+    equal bands over [omega_low, omega_high] [rad/s] and ``phi_k`` uniform phases from the
+    random stream (seed, "band_limited_noise", realization). Variance std^2, flat spectrum
+    over the band, Gaussian as N grows; smooth, so the integrator keeps its order.
+    """
+
+    std: float
+    omega_low: float
+    omega_high: float
+    n_components: int = 200
+    seed: int = 0
+    realization: int = 0
+
+    def __post_init__(self) -> None:
+        from ._arrays import as_count, as_seed
+
+        for name in ("std", "omega_low", "omega_high"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
+        as_count("n_components", self.n_components, minimum=1, maximum=100_000)
+        as_seed(self.seed)
+        as_count("realization", self.realization, minimum=0, maximum=2**64 - 1)
+        self._validate()
+
+    def _spec(self) -> tuple:
+        return ("band_limited_noise", self.std, self.omega_low, self.omega_high, int(self.n_components), int(self.seed), int(self.realization))
+
+
+@dataclass(frozen=True)
+class KanaiTajimi(Load):
+    """Earthquake-like ground acceleration a_g(t) [m/s^2]: unit white noise (piecewise
+    constant over ``dt``, from the stream (seed, "kanai_tajimi", realization)) through the
+    Kanai-Tajimi filter ``x'' + 2 zeta_g omega_g x' + omega_g^2 x = -n(t)``,
+    ``a_g = -(2 zeta_g omega_g x' + omega_g^2 x)``, under the envelope (t / t_rise)^2 up to
+    t_rise, 1 up to t_strong, then exp(-decay (t - t_strong)), scaled to max |a_g| = pga.
+    The record is linearly interpolated (the integrator stops at its knots). Use
+    ``BaseExcitation(KanaiTajimi(...), mass)`` to load a structure with f = -m a_g.
+    """
+
+    pga: float
+    omega_g: float = 15.6
+    zeta_g: float = 0.6
+    t_rise: float = 2.0
+    t_strong: float = 8.0
+    decay: float = 0.5
+    duration: float = 20.0
+    dt: float = 0.005
+    seed: int = 0
+    realization: int = 0
+
+    def __post_init__(self) -> None:
+        from ._arrays import as_count, as_seed
+
+        for name in ("pga", "omega_g", "zeta_g", "t_rise", "t_strong", "decay", "duration", "dt"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
+        as_seed(self.seed)
+        as_count("realization", self.realization, minimum=0, maximum=2**64 - 1)
+        self._validate()
+
+    def _spec(self) -> tuple:
+        return ("kanai_tajimi", self.pga, self.omega_g, self.zeta_g, self.t_rise, self.t_strong, self.decay,
+                self.duration, self.dt, int(self.seed), int(self.realization))

@@ -51,6 +51,18 @@ pub fn load(spec: &Bound<'_, PyTuple>) -> PyResult<Arc<dyn Load>> {
             Arc::new(BaseExcitation::new(f(1)?, ground).map_err(PyBlhError)?)
         }
         "zero" => Arc::new(ZeroLoad),
+        "band_limited_noise" => {
+            let n: usize = spec.get_item(4)?.extract()?;
+            let (seed, realization): (u64, u64) = (spec.get_item(5)?.extract()?, spec.get_item(6)?.extract()?);
+            Arc::new(blh::BandLimitedNoise::new(f(1)?, f(2)?, f(3)?, n, seed, realization).map_err(PyBlhError)?)
+        }
+        "kanai_tajimi" => {
+            let (seed, realization): (u64, u64) = (spec.get_item(9)?.extract()?, spec.get_item(10)?.extract()?);
+            Arc::new(
+                blh::load::kanai_tajimi(f(1)?, f(2)?, f(3)?, f(4)?, f(5)?, f(6)?, f(7)?, f(8)?, seed, realization)
+                    .map_err(PyBlhError)?,
+            )
+        }
         other => return Err(invalid("load", format!("unknown load kind {other:?}"))),
     })
 }

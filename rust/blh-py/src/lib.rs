@@ -514,6 +514,69 @@ fn run_ensemble<'py>(
     Ok(d)
 }
 
+/// Drives identified surfaces `m a + rhat(x, v) = f(t)` from rest, in parallel: one row
+/// of `coefficients` (n, p) in `basis` and of `ranges` (n, 4) per model. Returns the
+/// histories (n, T) (NaN rows for failed or diverged models), a status per model (0 ok,
+/// 2 diverged or failed) with its message and the divergence time (NaN if none).
+#[pyfunction]
+#[pyo3(signature = (coefficients, ranges, basis, order, mass, load, duration, dt, substeps, max_steps, max_events, form, divergence_limit, n_threads))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_surfaces<'py>(
+    py: Python<'py>,
+    coefficients: numpy::PyReadonlyArray2<'py, f64>,
+    ranges: numpy::PyReadonlyArray2<'py, f64>,
+    basis: &str,
+    order: (usize, usize),
+    mass: f64,
+    load: &Bound<'py, PyTuple>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+    form: &str,
+    divergence_limit: f64,
+    n_threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    use blh::{SurfaceForm, SurfaceModel};
+    let basis = convert::basis(basis)?;
+    let form = match form {
+        "chebyshev" | "fitted" => SurfaceForm::Fitted,
+        "physical" => SurfaceForm::PhysicalPower,
+        other => return Err(PyBlhError(BlhError::InvalidInput { name: "form", reason: format!("unknown form {other:?}: use \"chebyshev\" or \"physical\"") }).into()),
+    };
+    let (c, rg) = (coefficients.as_array(), ranges.as_array());
+    if rg.shape()[0] != c.shape()[0] || rg.shape()[1] != 4 {
+        return Err(PyBlhError(BlhError::InvalidInput { name: "ranges", reason: format!("shape {:?} must be ({}, 4)", rg.shape(), c.shape()[0]) }).into());
+    }
+    let mut models = Vec::with_capacity(c.shape()[0]);
+    for (row, r) in c.rows().into_iter().zip(rg.rows()) {
+        let surface = Surface::new(basis, order.0, order.1, row.to_vec(), Ranges { x_mid: r[0], x_half: r[1], v_mid: r[2], v_half: r[3] })
+            .map_err(PyBlhError)?;
+        models.push(SurfaceModel::new(surface, form, divergence_limit).map_err(PyBlhError)?);
+    }
+    let load = convert::load(load)?;
+    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
+    check_memory("the surface-model records (n x samples x 4 arrays)", models.len(), 8 * 4 * grid.n_samples()).map_err(PyBlhError)?;
+    let opts = integrator(substeps, max_steps, max_events);
+    let out = run_detached(py, || blh::simulate_surfaces(&models, mass, &*load, grid, &opts, n_threads))?;
+    let (n, m) = (out.len(), grid.n_samples());
+    let nan = vec![f64::NAN; m];
+    let pick = |f: fn(&blh::Record) -> &Vec<f64>| -> Vec<f64> {
+        out.iter().flat_map(|r| r.as_ref().map_or(&nan, f).iter().copied()).collect()
+    };
+    let d = PyDict::new(py);
+    d.set_item("x", flat_array(py, n, m, pick(|r| &r.x)))?;
+    d.set_item("v", flat_array(py, n, m, pick(|r| &r.v)))?;
+    d.set_item("a", flat_array(py, n, m, pick(|r| &r.a)))?;
+    d.set_item("r", flat_array(py, n, m, pick(|r| &r.r)))?;
+    d.set_item("status", out.iter().map(|r| if r.is_ok() { 0u8 } else { 2u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
+    d.set_item("messages", out.iter().map(|r| match r { Ok(_) => "ok".to_string(), Err(e) => format!("simulation: {e}") }).collect::<Vec<String>>())?;
+    d.set_item("divergence_time", out.iter().map(|r| match r { Err(BlhError::Diverged { t, .. }) => *t, _ => f64::NAN }).collect::<Vec<f64>>().into_pyarray(py))?;
+    d.set_item("t", (0..m).map(|i| grid.time(i)).collect::<Vec<f64>>().into_pyarray(py))?;
+    Ok(d)
+}
+
 /// Forget the cached thread pools in a forked child (their threads were not copied).
 #[pyfunction]
 fn _after_fork_in_child() {
@@ -540,6 +603,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_surface, m)?)?;
     m.add_function(wrap_pyfunction!(sample_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(run_ensemble, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(_after_fork_in_child, m)?)?;
     Ok(())
 }

@@ -19,7 +19,7 @@ pub mod surface_model;
 pub use error::{BlhError, Result};
 pub use fit::{Basis, FitOptions, Form, RankPolicy, Ranges, SurfaceFit, fit_surface};
 pub use integrate::{Event, IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
-pub use load::{BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
+pub use load::{BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
 pub use sampling::{Distribution, TruncationMethod};

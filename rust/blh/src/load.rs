@@ -293,3 +293,114 @@ impl Load for ZeroLoad {
         0.0
     }
 }
+
+/// Band-limited Gaussian noise by spectral representation (Shinozuka):
+/// `f(t) = std sqrt(2 / N) sum_k cos(w_k t + phi_k)`, `w_k` uniformly spaced over
+/// `[omega_low, omega_high]` (midpoints of N equal bands), `phi_k` uniform on [0, 2 pi)
+/// from the stream (seed, "band_limited_noise", realization). Its variance is std^2, its
+/// spectrum flat over the band, and it is Gaussian as N grows; it is smooth, so the
+/// integrator keeps its order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandLimitedNoise {
+    pub std: f64,
+    pub omega_low: f64,
+    pub omega_high: f64,
+    omegas: Vec<f64>,
+    phases: Vec<f64>,
+    scale: f64,
+}
+
+impl BandLimitedNoise {
+    pub fn new(std: f64, omega_low: f64, omega_high: f64, n_components: usize, seed: u64, realization: u64) -> Result<Self> {
+        non_negative("std", std)?;
+        non_negative("omega_low", omega_low)?;
+        positive("omega_high", omega_high)?;
+        if !(omega_high > omega_low) {
+            return Err(BlhError::InvalidParameter { name: "omega_high", value: omega_high, allowed: "finite and > omega_low" });
+        }
+        if n_components == 0 || n_components > 100_000 {
+            return Err(BlhError::InvalidParameter { name: "n_components", value: n_components as f64, allowed: "an integer in [1, 100000]" });
+        }
+        let mut rng = crate::sampling::stream(seed, "band_limited_noise", realization);
+        let dw = (omega_high - omega_low) / n_components as f64;
+        let omegas = (0..n_components).map(|k| omega_low + (k as f64 + 0.5) * dw).collect();
+        let phases = (0..n_components).map(|_| 2.0 * PI * crate::sampling::open_uniform(&mut rng)).collect();
+        Ok(Self { std, omega_low, omega_high, omegas, phases, scale: std * (2.0 / n_components as f64).sqrt() })
+    }
+}
+
+impl Load for BandLimitedNoise {
+    fn force(&self, t: f64) -> f64 {
+        self.scale * self.omegas.iter().zip(&self.phases).map(|(w, p)| (w * t + p).cos()).sum::<f64>()
+    }
+}
+
+/// Earthquake-like ground acceleration: white noise through a Kanai-Tajimi filter
+/// (`x'' + 2 zeta_g omega_g x' + omega_g^2 x = -n(t)`, a_g = -(2 zeta_g omega_g x' +
+/// omega_g^2 x)) under the envelope `e(t) = (t / t_rise)^2` for t < t_rise, 1 until
+/// t_strong, then `exp(-decay (t - t_strong))`, scaled so that max |a_g| = pga. The noise is
+/// piecewise constant over steps of `dt` from the stream (seed, "kanai_tajimi", realization);
+/// the filter is integrated with RK4 on that grid and the record is a [`SampledForce`] of
+/// a_g [m/s^2] (wrap it in [`BaseExcitation`] to load a structure).
+#[allow(clippy::too_many_arguments)]
+pub fn kanai_tajimi(
+    pga: f64,
+    omega_g: f64,
+    zeta_g: f64,
+    t_rise: f64,
+    t_strong: f64,
+    decay: f64,
+    duration: f64,
+    dt: f64,
+    seed: u64,
+    realization: u64,
+) -> Result<SampledForce> {
+    non_negative("pga", pga)?;
+    positive("omega_g", omega_g)?;
+    positive("zeta_g", zeta_g)?;
+    positive("t_rise", t_rise)?;
+    if !(t_strong >= t_rise) || !t_strong.is_finite() {
+        return Err(BlhError::InvalidParameter { name: "t_strong", value: t_strong, allowed: "finite and >= t_rise" });
+    }
+    non_negative("decay", decay)?;
+    positive("duration", duration)?;
+    positive("dt", dt)?;
+    let n = (duration / dt).ceil() as usize;
+    if n > 10_000_000 {
+        return Err(BlhError::InvalidParameter { name: "dt", value: dt, allowed: "such that duration / dt <= 1e7" });
+    }
+    let mut rng = crate::sampling::stream(seed, "kanai_tajimi", realization);
+    let (w2, c) = (omega_g * omega_g, 2.0 * zeta_g * omega_g);
+    let (mut x, mut v) = (0.0f64, 0.0f64);
+    let mut ag = Vec::with_capacity(n + 1);
+    ag.push(0.0);
+    let rhs = |x: f64, v: f64, noise: f64| (v, -noise - c * v - w2 * x);
+    for _ in 0..n {
+        // unit-intensity white noise held over the step: N(0, 1 / dt)
+        let noise = crate::sampling::normal_quantile(crate::sampling::open_uniform(&mut rng)) / dt.sqrt();
+        let (k1x, k1v) = rhs(x, v, noise);
+        let (k2x, k2v) = rhs(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, noise);
+        let (k3x, k3v) = rhs(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, noise);
+        let (k4x, k4v) = rhs(x + dt * k3x, v + dt * k3v, noise);
+        x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+        v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        ag.push(-(c * v + w2 * x));
+    }
+    let envelope = |t: f64| {
+        if t < t_rise {
+            (t / t_rise).powi(2)
+        } else if t <= t_strong {
+            1.0
+        } else {
+            (-decay * (t - t_strong)).exp()
+        }
+    };
+    for (i, a) in ag.iter_mut().enumerate() {
+        *a *= envelope(i as f64 * dt);
+    }
+    let peak = ag.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    if peak > 0.0 {
+        ag.iter_mut().for_each(|a| *a *= pga / peak);
+    }
+    SampledForce::uniform(dt, ag)
+}

@@ -212,3 +212,35 @@ fn sweep_phase_conventions() {
     assert!((chirp.phase_angle(t) - (wl * t + (wu - wl) * t * t / (2.0 * ts))).abs() < 1e-12);
     assert!((paper.phase_angle(t) - (wl + (wu - wl) * t / ts) * t).abs() < 1e-12);
 }
+
+#[test]
+fn band_limited_noise_has_its_variance_and_is_reproducible() {
+    let a = BandLimitedNoise::new(2.0, 3.0, 12.0, 400, 7, 0).unwrap();
+    let b = BandLimitedNoise::new(2.0, 3.0, 12.0, 400, 7, 0).unwrap();
+    let c = BandLimitedNoise::new(2.0, 3.0, 12.0, 400, 7, 1).unwrap();
+    let ts: Vec<f64> = (0..200_000).map(|i| i as f64 * 0.013).collect();
+    let fa: Vec<f64> = ts.iter().map(|&t| a.force(t)).collect();
+    assert!(ts.iter().all(|&t| a.force(t) == b.force(t)));
+    assert!(ts.iter().take(100).any(|&t| a.force(t) != c.force(t)));
+    let mean = fa.iter().sum::<f64>() / fa.len() as f64;
+    let var = fa.iter().map(|f| (f - mean).powi(2)).sum::<f64>() / fa.len() as f64;
+    assert!((var - 4.0).abs() < 0.1, "variance {var}");
+    assert!(mean.abs() < 0.05);
+}
+
+#[test]
+fn kanai_tajimi_record_has_the_requested_peak_and_envelope() {
+    let r = blh::load::kanai_tajimi(3.0, 15.0, 0.6, 2.0, 8.0, 0.5, 20.0, 0.005, 1, 0).unwrap();
+    let peak = r.values().iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    assert!((peak - 3.0).abs() < 1e-12);
+    assert_eq!(r.values()[0], 0.0);
+    let again = blh::load::kanai_tajimi(3.0, 15.0, 0.6, 2.0, 8.0, 0.5, 20.0, 0.005, 1, 0).unwrap();
+    assert_eq!(r, again);
+    // the decaying tail is smaller than the strong phase
+    let rms = |a: &[f64]| (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
+    let v = r.values();
+    assert!(rms(&v[3600..4000]) < 0.3 * rms(&v[800..1600]));
+    let base = BaseExcitation::new(1.0, std::sync::Arc::new(r)).unwrap();
+    let rec = simulate(&BlhParams::default(), &base, 20.0, 0.01, &IntegratorOptions::default()).unwrap();
+    assert!(rec.summary.energy_residual().abs() <= 1e-6 * rec.summary.input_work.abs().max(rec.summary.hysteretic_energy));
+}

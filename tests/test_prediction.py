@@ -1,0 +1,73 @@
+"""Identified models driven under loads (SPEC §8) and the new random loads."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+import blh_rs
+from blh_rs import NormalizationRanges, RestoringForceFit, simulate_identified
+
+
+def _surface(coefficients, basis="power"):
+    """A hand-made surface on the physical states (identity normalization)."""
+    c = np.asarray(coefficients, dtype=float)
+    p = c.size
+    return RestoringForceFit(basis=basis, order=(c.shape[0] - 1, c.shape[1] - 1), coefficients=c,
+                             ranges=NormalizationRanges(0.0, 1.0, 0.0, 1.0), rank=p, condition=1.0,
+                             singular_values=np.ones(p), covariance=np.eye(p), residual_variance=0.0, nmse=0.0,
+                             eps=0.0, n_points=0, min_norm=False)
+
+
+def test_identified_models_reproduce_their_samples_under_the_identification_load():
+    res = blh_rs.run_ensemble(blh_rs.paper_case(1), n=200, seed=1, sink="records")
+    pred = simulate_identified(res, blh_rs.SweptSine.paper(), divergence_limit=np.inf)
+    x = res.records["x"]
+    rel = np.linalg.norm(pred.x - x, axis=1) / np.linalg.norm(x, axis=1)
+    good = np.isfinite(rel) & (rel <= 3 * res.eps)
+    assert good.mean() >= 0.9, (good.mean(), np.nanmedian(rel / res.eps))
+
+
+def test_a_duffing_oscillator_is_identified_and_reproduced_to_1e_6():
+    c = np.zeros((4, 2))
+    c[1, 0], c[0, 1], c[3, 0] = blh_rs.K0, 0.2, 4000.0  # k x + c v + k3 x^3
+    truth = simulate_identified(_surface(c), blh_rs.SweptSine.paper(), divergence_limit=np.inf)
+    assert truth.ok.all()
+    x, v, r = truth.x[0], truth.v[0], truth.r[0]
+    fit = blh_rs.identify(x, v, r, order=(3, 1))
+    assert fit.nmse < 1e-20
+    for form in ("chebyshev", "physical"):
+        again = simulate_identified(fit, blh_rs.SweptSine.paper(), form=form)
+        assert np.max(np.abs(again.x[0] - x)) <= 1e-6 * np.max(np.abs(x)), form
+
+
+def test_divergence_is_detected_and_timed():
+    c = np.zeros((4, 2))
+    c[1, 0], c[0, 1], c[3, 0] = blh_rs.K0, 0.1, -100.0 * blh_rs.K0  # softening beyond |x| = 0.1
+    out = simulate_identified(_surface(c), blh_rs.Harmonic(3.0, 5.0), duration=20.0, divergence_limit=np.inf)
+    assert out.status[0] == 2 and out.n_diverged == 1
+    t = out.divergence_time[0]
+    assert 0 < t < 20 and f"diverged at t = {t}" in out.messages[0]
+    assert np.all(np.isnan(out.x[0]))  # never inf, never silently dropped
+    limited = simulate_identified(_surface(c), blh_rs.Harmonic(3.0, 5.0), duration=20.0, divergence_limit=1.0)
+    assert limited.divergence_time[0] <= t and "fitted half-range" in limited.messages[0]
+    with pytest.raises(blh_rs.InvalidArgumentError, match="divergence_limit"):
+        simulate_identified(_surface(c), blh_rs.Harmonic(3.0, 5.0), divergence_limit=0.5)
+
+
+def test_random_loads_are_reproducible_and_documented_by_their_parameters():
+    kt = blh_rs.KanaiTajimi(pga=3.0, seed=4)
+    t = np.arange(0, 20, 0.005)
+    ag = kt.force(t)
+    assert np.max(np.abs(ag)) == pytest.approx(3.0, rel=1e-12)
+    np.testing.assert_array_equal(ag, blh_rs.KanaiTajimi(pga=3.0, seed=4).force(t))
+    assert not np.array_equal(ag, blh_rs.KanaiTajimi(pga=3.0, seed=4, realization=1).force(t))
+    noise = blh_rs.BandLimitedNoise(std=2.0, omega_low=3.0, omega_high=12.0, n_components=400, seed=1)
+    f = noise.force(np.arange(0, 2000, 0.013))
+    assert np.var(f) == pytest.approx(4.0, rel=0.03)
+    for load in (kt, noise):
+        assert pickle.loads(pickle.dumps(load)) == load
+    rec = blh_rs.simulate(load=blh_rs.BaseExcitation(kt, mass=1.0), duration=20.0)
+    assert rec.summary.n_yield_events > 0
+    with pytest.raises(blh_rs.InvalidArgumentError, match="omega_high"):
+        blh_rs.BandLimitedNoise(std=1.0, omega_low=5.0, omega_high=2.0)
