@@ -71,3 +71,42 @@ def test_random_loads_are_reproducible_and_documented_by_their_parameters():
     assert rec.summary.n_yield_events > 0
     with pytest.raises(blh_rs.InvalidArgumentError, match="omega_high"):
         blh_rs.BandLimitedNoise(std=1.0, omega_low=5.0, omega_high=2.0)
+
+
+def test_coverage_and_ks_on_synthetic_data_with_known_answers():
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 50)
+    truth = rng.normal(size=(20000, 50)) + np.sin(t)
+    same = rng.normal(size=(20000, 50)) + np.sin(t)
+    c = blh_rs.compare(truth, same)
+    assert abs(c.coverage - 0.90) < 0.01 and c.ks_xrms < 0.02
+    assert c.mean_error < 0.05 and c.std_error < 0.02
+    assert blh_rs.compare(truth, truth).ks_xrms == 0.0
+    # shifted by one standard deviation: coverage = Phi(1.645 - 1) - Phi(-1.645 - 1)
+    shifted = same + 1.0
+    expected = stats.norm.cdf(1.6449 - 1) - stats.norm.cdf(-1.6449 - 1)
+    assert abs(blh_rs.compare(truth, shifted).coverage - expected) < 0.01
+    # diverged (NaN) rows are excluded from the statistics and counted
+    with_nan = same.copy()
+    with_nan[:5000] = np.nan
+    cn = blh_rs.compare(truth, with_nan)
+    assert cn.divergent_fraction == 0.25 and cn.n_predicted == 15000 and abs(cn.coverage - 0.9) < 0.015
+    # KS distance of two known normals: sup |Phi(x) - Phi(x - d)| = 2 Phi(d / 2) - 1 for x_RMS?
+    # (x_RMS of a constant history is |c|): two point clouds of constants
+    a = np.full((4000, 3), 1.0) * rng.uniform(0, 1, (4000, 1))
+    b = np.full((4000, 3), 1.0) * rng.uniform(0.5, 1.5, (4000, 1))
+    assert abs(blh_rs.compare(a, b).ks_xrms - 0.5) < 0.03
+
+
+def test_predict_runs_every_predictor_and_reports_metrics():
+    noise = blh_rs.BandLimitedNoise(std=0.5, omega_low=4.0, omega_high=9.0, seed=2)
+    pr = blh_rs.predict(blh_rs.paper_case(3), noise, n=120, duration=8.0, nisp_nodes=4)
+    assert set(pr.comparisons) == set(blh_rs.prediction.PREDICTORS)
+    for name, c in pr.comparisons.items():
+        assert 0.0 <= c.coverage <= 1.0 and 0.0 <= c.ks_xrms <= 1.0, name
+        assert np.isfinite(c.mean_error), name
+    assert pr.comparisons["response_pce"].true_simulations == 4
+    assert pr.comparisons["identified"].true_simulations == 120
+    assert pr.comparisons["mean"].coverage < pr.comparisons["identified"].coverage

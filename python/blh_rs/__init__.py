@@ -34,7 +34,7 @@ from .exceptions import (
 from .identification import MAX_ORDER, BatchFit, NormalizationRanges, RestoringForceFit, identify, identify_batch
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .params import K0, PARAMETER_NAMES, BLHParams
-from .prediction import IdentifiedResponse, simulate_identified
+from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
 
 __version__: str = _core.__version__
@@ -64,7 +64,7 @@ def load_study(path):
 __all__ = [
     "BLHParams", "K0", "PARAMETER_NAMES",
     "Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad", "BandLimitedNoise", "KanaiTajimi",
-    "simulate_identified", "IdentifiedResponse",
+    "simulate_identified", "IdentifiedResponse", "predict", "compare", "Prediction", "Comparison",
     "Distribution", "TruncatedNormal", "Uniform", "LogNormal",
     "simulate", "Record", "Summary", "Events", "IntegratorOptions",
     "identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",

@@ -19,7 +19,7 @@ from .identification import BatchFit, RestoringForceFit
 from .loads import Load
 from .simulation import IntegratorOptions
 
-__all__ = ["simulate_identified", "IdentifiedResponse"]
+__all__ = ["simulate_identified", "IdentifiedResponse", "predict", "compare", "Prediction", "Comparison", "PREDICTORS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,3 +109,171 @@ def simulate_identified(
     div = np.full(n, np.nan)
     div[good] = d["divergence_time"]
     return IdentifiedResponse(d["t"], full["x"], full["v"], full["a"], full["r"], status, messages, div)
+
+
+# ---------------------------------------------------------------------------------------
+# Predictors compared with the truth (SPEC §8)
+
+PREDICTORS = ("identified", "pce", "mean", "response_pce")
+PREDICTOR_LABELS = {
+    "identified": "each sample's identified model",
+    "pce": "PCE of the identified C_ij and ranges, resampled",
+    "mean": "the mean identified model",
+    "response_pce": "PCE of x(t) from true simulations at NISP nodes",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Metrics of one predicted ensemble against the true one.
+
+    ``mean_error`` and ``std_error``: relative L2 errors of E[x(t)] and sigma_x(t);
+    ``coverage``: the fraction of true samples inside the predicted 5-95 % band at each
+    time, averaged over time (0.90 is perfect calibration), and ``coverage_t`` per time;
+    ``ks_xrms``: the Kolmogorov-Smirnov distance between the x_RMS distributions;
+    ``divergent_fraction``; ``true_simulations``: how many true (BLH) simulations the
+    predictor needed."""
+
+    mean_error: float
+    std_error: float
+    coverage: float
+    coverage_t: np.ndarray
+    ks_xrms: float
+    divergent_fraction: float
+    true_simulations: int
+    n_predicted: int
+
+
+def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0) -> Comparison:
+    """Compare predicted histories (m, T) with true ones (n, T); NaN rows of the
+    prediction (diverged models) are excluded from the statistics and counted."""
+    from scipy.stats import ks_2samp
+
+    truth = np.asarray(truth, dtype=float)
+    pred = np.asarray(predicted, dtype=float)
+    if pred.ndim != 2 or truth.ndim != 2 or pred.shape[1] != truth.shape[1]:
+        raise InvalidArgumentError(f"invalid predicted: shape {pred.shape} must be (m, {truth.shape[1]}) like the truth {truth.shape}")
+    finite = np.all(np.isfinite(pred), axis=1)
+    n_bad = int((~finite).sum()) + n_diverged
+    pred = pred[finite]
+    truth = truth[np.all(np.isfinite(truth), axis=1)]
+    if pred.shape[0] == 0:
+        nan = float("nan")
+        return Comparison(nan, nan, 0.0, np.zeros(truth.shape[1]), 1.0, 1.0, true_simulations, 0)
+
+    def rel(a, b):
+        nb = np.linalg.norm(b)
+        return float(np.linalg.norm(a - b) / nb) if nb > 0 else float(np.linalg.norm(a - b))
+
+    m_t, s_t = truth.mean(axis=0), truth.std(axis=0, ddof=1)
+    m_p = pred.mean(axis=0)
+    s_p = pred.std(axis=0, ddof=1) if pred.shape[0] > 1 else np.zeros_like(m_p)
+    lo, hi = np.percentile(pred, [5, 95], axis=0)
+    cov_t = np.mean((truth >= lo) & (truth <= hi), axis=0)
+    xr_t = np.sqrt(np.mean(truth**2, axis=1))
+    xr_p = np.sqrt(np.mean(pred**2, axis=1))
+    ks = float(ks_2samp(xr_p, xr_t).statistic)
+    total = pred.shape[0] + n_bad
+    return Comparison(rel(m_p, m_t), rel(s_p, s_t), float(cov_t.mean()), cov_t, ks, n_bad / total, true_simulations, pred.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """The true ensemble under the new load and each predictor's ensemble and metrics."""
+
+    t: np.ndarray
+    truth: np.ndarray
+    predicted: dict
+    comparisons: dict
+    divergence_times: dict
+    options: dict
+
+
+def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
+    """Resample identified surfaces from PCEs (regression, truncated basis) of every
+    Chebyshev coefficient and of the four normalization ranges."""
+    from . import pce as _pce
+
+    g = _pce.germ(case)
+    basis = _pce.ChaosBasis(g.families("truncated"), degree)
+    ok = ens.ok
+    xi = g.from_params(ens.params)[ok]
+    targets = np.column_stack([ens.chebyshev.reshape(ens.n, -1)[ok], ens.ranges[ok]])
+    model = _pce.regress(xi, targets, basis, germ_=g, loo=False)
+    draws = model.sample(n, seed=seed)
+    p = ens.chebyshev[0].size
+    cheb, ranges = draws[:, :p], draws[:, p:]
+    ranges[:, 1] = np.abs(ranges[:, 1])
+    ranges[:, 3] = np.abs(ranges[:, 3])
+    return cheb, ranges
+
+
+def predict(
+    case,
+    load: Load,
+    *,
+    n: int = 2000,
+    seed: int = 0,
+    predictors=PREDICTORS,
+    duration: float = 20.0,
+    dt: float = 0.01,
+    identification_load: Load | None = None,
+    identification_duration: float = 5.0,
+    order=(3, 3),
+    degree: int = 3,
+    n_resample: int | None = None,
+    nisp_nodes: int = 6,
+    divergence_limit: float = 3.0,
+    mass: float = 1.0,
+    n_threads: int = 0,
+) -> Prediction:
+    """Identify every sample under the identification load (default: the paper's sweep),
+    then predict the response under ``load`` with each predictor and compare with the
+    true BLH ensemble under ``load``.
+
+    Predictors: "identified" (each sample's model), "pce" (a PCE of C_ij and the ranges
+    over the germ, resampled at ``n_resample``), "mean" (the mean model alone), and
+    "response_pce" (a PCE of x(t) from ``nisp_nodes`` true simulations under ``load``; no
+    identification at all).
+    """
+    from . import pce as _pce
+    from .ensemble import run_ensemble
+    from .loads import SweptSine
+
+    bad = [p for p in predictors if p not in PREDICTORS]
+    if bad:
+        raise InvalidArgumentError(f"invalid predictors: {bad[0]!r} is not one of {', '.join(PREDICTORS)}")
+    id_load = SweptSine.paper() if identification_load is None else identification_load
+    ens = run_ensemble(case, id_load, n=n, seed=seed, duration=identification_duration, dt=dt, order=order, n_threads=n_threads)
+    true = run_ensemble(case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads)
+    truth = true.records["x"][true.ok]
+    kw = dict(mass=mass, duration=duration, dt=dt, divergence_limit=divergence_limit, n_threads=n_threads)
+    predicted, comparisons, div_times = {}, {}, {}
+    for name in predictors:
+        if name == "identified":
+            out = simulate_identified(ens, load, **kw)
+            x, sims, div = out.x, n, out.divergence_time
+        elif name == "pce":
+            cheb, ranges = _pce_surfaces(case, ens, n if n_resample is None else n_resample, seed, degree)
+            d = _core.simulate_surfaces(np.ascontiguousarray(cheb), np.ascontiguousarray(ranges), "chebyshev", tuple(ens.order),
+                                        mass, load._spec(), duration, dt, *IntegratorOptions()._args(), "chebyshev",
+                                        float(divergence_limit), n_threads)
+            x, sims, div = d["x"], n, d["divergence_time"]
+        elif name == "mean":
+            ok = ens.ok
+            cheb = np.nanmean(ens.chebyshev[ok], axis=0).reshape(1, -1)
+            ranges = np.nanmean(ens.ranges[ok], axis=0).reshape(1, -1)
+            d = _core.simulate_surfaces(cheb, ranges, "chebyshev", tuple(ens.order), mass, load._spec(), duration, dt,
+                                        *IntegratorOptions()._args(), "chebyshev", float(divergence_limit), n_threads)
+            x, sims, div = d["x"], n, d["divergence_time"]
+        else:
+            p, nodes = _pce.nisp(case, "x(t)", degree=nisp_nodes - 1, n_nodes=nisp_nodes, load=load, duration=duration, dt=dt,
+                                 order=order, n_threads=n_threads)
+            x = p.sample(n, seed=seed)
+            sims, div = nodes.n, np.full(n, np.nan)
+        predicted[name] = x
+        div_times[name] = div
+        comparisons[name] = compare(truth, x, true_simulations=sims)
+    opts = dict(n=n, seed=seed, duration=duration, dt=dt, degree=degree, nisp_nodes=nisp_nodes,
+                divergence_limit=divergence_limit, load=repr(load), identification_load=repr(id_load), case=getattr(case, "name", "custom"))
+    return Prediction(true.t, truth, predicted, comparisons, div_times, opts)
