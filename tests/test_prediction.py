@@ -110,3 +110,21 @@ def test_predict_runs_every_predictor_and_reports_metrics():
     assert pr.comparisons["response_pce"].true_simulations == 4
     assert pr.comparisons["identified"].true_simulations == 120
     assert pr.comparisons["mean"].coverage < pr.comparisons["identified"].coverage
+
+
+def test_predict_cli_writes_a_report(tmp_path, capsys):
+    from blh_rs import cli
+
+    out = tmp_path / "pred"
+    assert cli.main(["predict", "--case", "3", "--load", "noise", "--n", "60", "--duration", "6", "--nisp-nodes", "4",
+                     "--out", str(out), "--quiet"]) == 0
+    for f in ("report.html", "report.md", "metrics.csv", "prediction.npz", "figures/bands.png", "figures/coverage.png"):
+        assert (out / f).is_file(), f
+    md = (out / "report.md").read_text()
+    assert "coverage" in md and "Galerkin" in md
+    with np.load(out / "prediction.npz") as z:
+        assert z["truth"].shape[1] == 601 and set(f"predicted/{p}" for p in blh_rs.prediction.PREDICTORS) <= set(z.files)
+    assert cli.main(["predict", "--case", "7", "--out", str(tmp_path / "x")]) == 2
+    assert cli.main(["predict", "--load", "tsunami", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert all(line.startswith("blh-rs: error:") for line in err[-2:])

@@ -34,7 +34,6 @@ from .exceptions import (
 from .identification import MAX_ORDER, BatchFit, NormalizationRanges, RestoringForceFit, identify, identify_batch
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .params import K0, PARAMETER_NAMES, BLHParams
-from . import galerkin as galerkin_module  # noqa: F401  (blh_rs.galerkin.galerkin)
 from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
 

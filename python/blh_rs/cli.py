@@ -113,7 +113,78 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-pce", action="store_true", help="skip the polynomial-chaos section")
     p.add_argument("--quiet", action="store_true", help="no progress bars and no closing summary")
     p.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
+    q = sub.add_parser(
+        "predict",
+        help="predict response bounds under a load the models were not identified with",
+        description="Identify every sample of a case under the paper's swept sine, then predict the response under a new "
+        "load with four predictors and compare each with the true BLH ensemble under that load: errors of mean and sigma, "
+        "coverage of the 5-95 % band, KS distance of x_RMS, divergent models. Writes report.html, report.md, metrics.csv, "
+        "prediction.npz and figures/ into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    q.add_argument("--case", type=int, choices=(1, 2, 3, 4), default=1, help="the paper's case (1 x_y, 2 k1, 3 k2, 4 all three)")
+    q.add_argument("--load", choices=("quake", "noise", "harmonic", "chirp"), default="quake",
+                   help="new load: Kanai-Tajimi ground motion, band-limited noise, harmonic at w_n, or the linear-chirp sweep")
+    q.add_argument("--n", type=_positive_int("--n"), default=2000, help="samples")
+    q.add_argument("--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of the parameters and of the random load")
+    q.add_argument("--duration", type=_positive_float("--duration"), default=20.0, help="length of the new load's record [s]")
+    q.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output step [s]")
+    q.add_argument("--amplitude", type=_positive_float("--amplitude"), default=None,
+                   help="peak ground acceleration [m/s^2] (quake, default 1.0), standard deviation [N] (noise, default 0.3) "
+                   "or amplitude [N] (harmonic, default 0.6; chirp, default 0.02 k0 as the paper's sweep)")
+    q.add_argument("--degree", type=_nonneg_int("--degree", 10), default=3, help="PCE degree of the predictors")
+    q.add_argument("--nisp-nodes", type=_nonneg_int("--nisp-nodes", 21), default=6, help="Gauss nodes per germ of the x(t) PCE")
+    q.add_argument("--divergence-limit", type=_positive_float("--divergence-limit"), default=3.0,
+                   help="a model diverges beyond this many fitted half-ranges")
+    q.add_argument("--threads", type=_nonneg_int("--threads", 4096), default=0, help="worker threads (0: all cores)")
+    q.add_argument("--out", default="./blh-predict", help="output directory (written atomically)")
+    q.add_argument("--no-figures", action="store_true", help="skip the figures")
+    q.add_argument("--quiet", action="store_true", help="no closing summary")
+    q.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     return parser
+
+
+def _new_load(args):
+    from . import loads
+
+    if args.amplitude is None:
+        args.amplitude = {"quake": 1.0, "noise": 0.3, "harmonic": 0.6, "chirp": 0.02 * loads.K0}[args.load]
+    if args.load == "quake":
+        return loads.BaseExcitation(loads.KanaiTajimi(pga=args.amplitude, duration=args.duration + 0.01, seed=args.seed), mass=1.0)
+    if args.load == "noise":
+        return loads.BandLimitedNoise(std=args.amplitude, omega_low=0.5 * 2 * 3.141592653589793, omega_high=2.0 * 2 * 3.141592653589793, seed=args.seed)
+    if args.load == "harmonic":
+        return loads.Harmonic(args.amplitude, 2 * 3.141592653589793)
+    return loads.SweptSine(amplitude=args.amplitude, phase="chirp")
+
+
+def run_predict(args) -> int:
+    from . import ensemble, prediction, report
+
+    if args.dt > args.duration:
+        raise UsageError(f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record")
+    if args.nisp_nodes < 1:
+        raise UsageError("--nisp-nodes must be >= 1")
+    load = _new_load(args)
+    tmp = _prepare_out(args.out, args.force)
+    t0 = time.perf_counter()
+    try:
+        if not args.quiet:
+            print(f"blh-rs predict: case {args.case} under {args.load}", file=sys.stderr)
+        pr = prediction.predict(ensemble.paper_case(args.case), load, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
+                                degree=args.degree, nisp_nodes=args.nisp_nodes, divergence_limit=args.divergence_limit,
+                                n_threads=args.threads)
+        report.write_prediction_report(pr, tmp, figures=not args.no_figures)
+        _commit(tmp, args.out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if not args.quiet:
+        print(f"wrote {os.path.abspath(args.out)}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        for name, c in pr.comparisons.items():
+            print(f"  {name:<13} mean error {c.mean_error:6.3f}  sigma error {c.std_error:6.3f}  coverage {c.coverage:5.2f}  "
+                  f"KS {c.ks_xrms:5.2f}  diverged {c.divergent_fraction:6.1%}  true sims {c.true_simulations}", file=sys.stderr)
+    return 0
 
 
 def _prepare_out(out: str, force: bool) -> str:
@@ -206,6 +277,8 @@ def main(argv=None) -> int:
             return 2
         if args.command == "paper":
             return run_paper(args)
+        if args.command == "predict":
+            return run_predict(args)
     except UsageError as exc:
         print(f"blh-rs: error: {exc}", file=sys.stderr)
         return 2

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .exceptions import InvalidArgumentError
 from .loads import Load
@@ -52,7 +51,7 @@ def galerkin(
     duration: float = 5.0,
     dt: float = 0.01,
     n_quadrature: int | None = None,
-    rtol: float = 1e-10,
+    substeps: int = 4,
 ) -> GalerkinResult:
     """Integrate the Galerkin system of a random polynomial model.
 
@@ -65,6 +64,9 @@ def galerkin(
         Orders of the polynomial model in x and v.
     degree : int
         Degree P of the response expansion.
+    substeps : int
+        Classical RK4 steps per output step ``dt``; the load is tabulated once at every
+        stage time (steps of a sampled record at dt / substeps or coarser land on its knots).
     """
     b = coefficients.basis
     if b.dim != 1:
@@ -86,17 +88,36 @@ def galerkin(
     nv = np.arange(ov + 1)
     A = a_nodes.reshape(q, ox + 1, ov + 1)
 
-    def rhs(t, y):
+    def rhs(y, f0):
         xm, vm = y[:P1], y[P1:]
         xk, vk = psi @ xm, psi @ vm
         r = np.einsum("kmn,km,kn->k", A, xk[:, None] ** mx, vk[:, None] ** nv)
-        rp = proj @ r
-        f = np.zeros(P1)
-        f[0] = float(load.force(np.array([t]))[0])
-        return np.concatenate([vm, (f - rp) / mass])
+        acc = -(proj @ r)
+        acc[0] += f0
+        return np.concatenate([vm, acc / mass])
 
-    t_eval = np.arange(int(np.floor(duration / dt + 1e-9)) + 1) * dt
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(2 * P1), method="DOP853", t_eval=t_eval, rtol=rtol, atol=1e-14)
-    if not sol.success:
-        raise InvalidArgumentError(f"invalid model: the Galerkin system could not be integrated ({sol.message})")
-    return GalerkinResult(sol.t, sol.y[:P1], sol.y[P1:], resp)
+    n_out = int(np.floor(duration / dt + 1e-9))
+    t_eval = np.arange(n_out + 1) * dt
+    h = dt / substeps
+    steps = n_out * substeps
+    t0 = np.arange(steps) * h
+    forces = load.force(np.concatenate([t0, t0 + 0.5 * h, t0 + h])).reshape(3, steps)
+    y = np.zeros(2 * P1)
+    out = np.empty((n_out + 1, 2 * P1))
+    out[0] = y
+    with np.errstate(over="raise", invalid="raise"):
+        try:
+            for k in range(steps):
+                f0, fm, f1 = forces[:, k]
+                k1 = rhs(y, f0)
+                k2 = rhs(y + 0.5 * h * k1, fm)
+                k3 = rhs(y + 0.5 * h * k2, fm)
+                k4 = rhs(y + h * k3, f1)
+                y = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+                if (k + 1) % substeps == 0:
+                    out[(k + 1) // substeps] = y
+        except FloatingPointError:
+            raise InvalidArgumentError(f"invalid model: the Galerkin modes diverged at t = {(k + 1) * h:.3f} s") from None
+    if not np.all(np.isfinite(out)):
+        raise InvalidArgumentError("invalid model: the Galerkin modes became non-finite")
+    return GalerkinResult(t_eval, out[:, :P1].T, out[:, P1:].T, resp)

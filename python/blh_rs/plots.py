@@ -350,3 +350,46 @@ def paper_figures(study) -> dict:
         if study.pce["sobol"]:
             figs["fig16_sobol_case4"] = sobol_indices(study.pce)
     return figs
+
+
+def prediction_bands(prediction, *, fig=None):
+    """Predicted against true mean +- sigma bands of x(t), one row per predictor."""
+    from .prediction import PREDICTOR_LABELS
+
+    names = list(prediction.predicted)
+    fig, ax = _fig(fig, len(names), 1, (9, 2.4 * len(names)), sharex=True)
+    t, truth = prediction.t, prediction.truth
+    mt, st = truth.mean(axis=0), truth.std(axis=0, ddof=1)
+    for r, name in enumerate(names):
+        x = prediction.predicted[name]
+        x = x[np.all(np.isfinite(x), axis=1)]
+        a = ax[r, 0]
+        a.fill_between(t, mt - st, mt + st, color="0.75", label=r"true mean $\pm\,\sigma$")
+        a.plot(t, mt, color="k", lw=0.8, label="true mean")
+        if x.shape[0]:
+            mp = x.mean(axis=0)
+            sp = x.std(axis=0, ddof=1) if x.shape[0] > 1 else np.zeros_like(mp)
+            a.plot(t, mp, color="C3", lw=1, label="predicted mean")
+            a.plot(t, mp + sp, "--", color="C3", lw=0.8, label=r"predicted $\pm\,\sigma$")
+            a.plot(t, mp - sp, "--", color="C3", lw=0.8)
+        c = prediction.comparisons[name]
+        a.set(ylabel="x [m]", title=f"{PREDICTOR_LABELS[name]}: coverage {c.coverage:.2f}, diverged {c.divergent_fraction:.0%}")
+        a.grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=8, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.18), frameon=False)
+    ax[-1, 0].set_xlabel("t [s]")
+    return fig
+
+
+def prediction_coverage(prediction, *, ax=None):
+    """Fraction of true samples inside each predictor's 5-95 % band over time."""
+    from .prediction import PREDICTOR_LABELS
+
+    if ax is None:
+        _, ax = _plt().subplots(figsize=(9, 3.8), layout="constrained")
+    for name, c in prediction.comparisons.items():
+        ax.plot(prediction.t, c.coverage_t, lw=1, label=f"{PREDICTOR_LABELS[name]} ({c.coverage:.2f})")
+    ax.axhline(0.9, color="k", ls=":", lw=1, label="perfect calibration (0.90)")
+    ax.set(xlabel="t [s]", ylabel="coverage of the 5-95 % band", ylim=(-0.02, 1.02))
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax.figure

@@ -187,6 +187,8 @@ class Prediction:
     comparisons: dict
     divergence_times: dict
     options: dict
+    #: intrusive Galerkin of the identified model's PCE (one-germ cases), or None
+    galerkin: dict | None = None
 
 
 def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
@@ -225,6 +227,7 @@ def predict(
     nisp_nodes: int = 6,
     divergence_limit: float = 3.0,
     mass: float = 1.0,
+    galerkin: bool = True,
     n_threads: int = 0,
 ) -> Prediction:
     """Identify every sample under the identification load (default: the paper's sweep),
@@ -234,7 +237,8 @@ def predict(
     Predictors: "identified" (each sample's model), "pce" (a PCE of C_ij and the ranges
     over the germ, resampled at ``n_resample``), "mean" (the mean model alone), and
     "response_pce" (a PCE of x(t) from ``nisp_nodes`` true simulations under ``load``; no
-    identification at all).
+    identification at all). For one-germ cases, ``galerkin`` adds the intrusive route
+    (Eq. 7) on the same identified model and compares it with the non-intrusive one.
     """
     from . import pce as _pce
     from .ensemble import run_ensemble
@@ -274,6 +278,39 @@ def predict(
         predicted[name] = x
         div_times[name] = div
         comparisons[name] = compare(truth, x, true_simulations=sims)
+    gal = None
+    if galerkin and len(case.random) == 1:
+        gal = _galerkin_predictor(case, ens, load, truth, predicted.get("pce"), degree=degree, mass=mass, duration=duration, dt=dt)
     opts = dict(n=n, seed=seed, duration=duration, dt=dt, degree=degree, nisp_nodes=nisp_nodes,
                 divergence_limit=divergence_limit, load=repr(load), identification_load=repr(id_load), case=getattr(case, "name", "custom"))
-    return Prediction(true.t, truth, predicted, comparisons, div_times, opts)
+    return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal)
+
+
+def _galerkin_predictor(case, ens, load, truth, pce_samples, *, degree, mass, duration, dt) -> dict:
+    """Eq. 7's intrusive route on the identified model: a PCE of the physical a_mn in the
+    one germ, projected and integrated for the response modes; compared with the truth and
+    with the non-intrusive (resampled PCE) predictor."""
+    from . import galerkin as _gal
+    from . import pce as _pce
+
+    g = _pce.germ(case)
+    basis = _pce.ChaosBasis(g.families("truncated"), degree)
+    ok = ens.ok
+    coef = _pce.regress(g.from_params(ens.params)[ok], ens.physical[ok].reshape(int(ok.sum()), -1), basis, loo=False)
+    out = {"status": "ok"}
+    try:
+        res = _gal.galerkin(coef, ens.order, load, degree=degree, mass=mass, duration=duration, dt=dt)
+    except InvalidArgumentError as exc:
+        return {"status": f"diverged: {exc}"}
+    if res.modes.shape[1] != truth.shape[1] or not np.all(np.isfinite(res.modes)):
+        return {"status": "diverged: the Galerkin modes did not reach the end of the record"}
+
+    def rel(a, b):
+        return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+
+    out.update(mean=res.mean, std=res.std, mean_error=rel(res.mean, truth.mean(axis=0)), std_error=rel(res.std, truth.std(axis=0, ddof=1)))
+    if pce_samples is not None:
+        good = pce_samples[np.all(np.isfinite(pce_samples), axis=1)]
+        if good.shape[0] > 1:
+            out.update(vs_pce_mean=rel(res.mean, good.mean(axis=0)), vs_pce_std=rel(res.std, good.std(axis=0, ddof=1)))
+    return out

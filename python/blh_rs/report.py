@@ -235,3 +235,78 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
         fh.write("</body></html>")
     written += [os.path.join(path, "report.md"), os.path.join(path, "report.html")]
     return written
+
+
+def write_prediction_report(prediction, path, *, figures: bool = True) -> list[str]:
+    """report.md, report.html, metrics.csv and prediction.npz of a :func:`blh_rs.predict` run."""
+    from .prediction import PREDICTOR_LABELS
+
+    written = []
+    rows = []
+    for name, c in prediction.comparisons.items():
+        rows.append(dict(predictor=name, mean_error=c.mean_error, std_error=c.std_error, coverage=c.coverage,
+                         ks_xrms=c.ks_xrms, divergent_fraction=c.divergent_fraction, true_simulations=c.true_simulations,
+                         n_predicted=c.n_predicted))
+    _write_csv(os.path.join(path, "metrics.csv"), rows)
+    arrays = {"t": prediction.t, "truth": prediction.truth}
+    for name, x in prediction.predicted.items():
+        arrays[f"predicted/{name}"] = x
+        arrays[f"divergence_time/{name}"] = prediction.divergence_times[name]
+        arrays[f"coverage_t/{name}"] = prediction.comparisons[name].coverage_t
+    np.savez_compressed(os.path.join(path, "prediction.npz"), **arrays)
+    written += [os.path.join(path, "metrics.csv"), os.path.join(path, "prediction.npz")]
+
+    doc = _Doc()
+    o = prediction.options
+    doc.h(1, f"blh-rs: predicting the response of {o['case']} under a new load")
+    doc.p(f"Models identified under {o['identification_load']} (5 s); new load {o['load']}, {o['duration']} s at dt = {o['dt']} s; "
+          f"N = {o['n']}, seed {o['seed']}; PCE degree {o['degree']}, {o['nisp_nodes']} NISP nodes; divergence beyond "
+          f"{o['divergence_limit']} fitted half-ranges.")
+    doc.h(2, "How far to trust each predictor")
+    doc.p("Relative L2 errors of the mean and of sigma(t) against the true BLH ensemble under the new load; coverage is the fraction "
+          "of true samples inside the predicted 5-95 % band, averaged over time (0.90 is perfect calibration); KS is the "
+          "Kolmogorov-Smirnov distance between the x_RMS distributions; diverged models are counted, never dropped.")
+    doc.table(["predictor", "mean error", "sigma error", "coverage", "KS x_RMS", "diverged", "true simulations"],
+              [[PREDICTOR_LABELS[r["predictor"]], r["mean_error"], r["std_error"], r["coverage"], r["ks_xrms"],
+                f"{r['divergent_fraction']:.1%}", r["true_simulations"]] for r in rows])
+    for name, div in prediction.divergence_times.items():
+        d = div[np.isfinite(div)]
+        if d.size:
+            doc.p(f"{PREDICTOR_LABELS[name]}: {d.size} models diverged, the first at t = {d.min():.2f} s, median t = {np.median(d):.2f} s.")
+    g = prediction.galerkin
+    if g is not None:
+        doc.h(2, "Intrusive Galerkin (Eq. 7) on the identified model")
+        if g["status"] != "ok":
+            doc.p(f"Galerkin: {g['status']}. The coupled system of response modes represents every value of the germ; at the "
+                  "Gauss nodes in the germ's tails the coefficient PCE extrapolates beyond the identified samples, and a cubic "
+                  "surface that softens there runs away.")
+        else:
+            cells = [[g["mean_error"], g["std_error"], g.get("vs_pce_mean", float("nan")), g.get("vs_pce_std", float("nan"))]]
+            doc.table(["mean error vs truth", "sigma error vs truth", "mean vs non-intrusive", "sigma vs non-intrusive"], cells)
+    if figures:
+        import matplotlib
+
+        matplotlib.use("Agg", force=True)
+        import matplotlib.pyplot as plt
+
+        from . import plots
+
+        figdir = os.path.join(path, "figures")
+        os.makedirs(figdir, exist_ok=True)
+        doc.h(2, "Figures")
+        for stem, fig, cap in (("bands", plots.prediction_bands(prediction), "Predicted against true mean +- sigma of x(t)"),
+                               ("coverage", plots.prediction_coverage(prediction), "Coverage of the 5-95 % band over time")):
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            plt.close(fig)
+            with open(os.path.join(figdir, stem + ".png"), "wb") as fh:
+                fh.write(buf.getvalue())
+            written.append(os.path.join(figdir, stem + ".png"))
+            doc.figure(f"figures/{stem}.png", buf.getvalue(), cap)
+    with open(os.path.join(path, "report.md"), "w") as fh:
+        fh.write("\n".join(doc.md))
+    with open(os.path.join(path, "report.html"), "w") as fh:
+        fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>blh-rs prediction</title><style>{_CSS}</style></head><body>")
+        fh.write("\n".join(doc.html))
+        fh.write("</body></html>")
+    return written + [os.path.join(path, "report.md"), os.path.join(path, "report.html")]
