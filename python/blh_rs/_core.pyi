@@ -81,6 +81,7 @@ def run_ensemble(
     chunk_size: int,
     progress: Callable[[int, int], Any] | None = None,
     test_panic_at: int | None = None,
+    load_per_sample: bool = False,
 ) -> dict[str, Any]: ...
 def simulate_surfaces(
     coefficients: npt.NDArray[np.float64],
@@ -97,5 +98,7 @@ def simulate_surfaces(
     form: str,
     divergence_limit: float,
     n_threads: int,
+    load_per_sample: bool = False,
+    first_realization: int = 0,
 ) -> dict[str, Any]: ...
 def _after_fork_in_child() -> None: ...

@@ -212,6 +212,7 @@ def run_ensemble(
     n_threads: int = 0,
     chunk_size: int = 256,
     progress: Callable[[int, int], None] | None = None,
+    realizations: str = "shared",
     _test_panic_at: int | None = None,
 ) -> EnsembleResult:
     """Simulate (and identify) an ensemble of BLH oscillators in parallel.
@@ -242,6 +243,10 @@ def run_ensemble(
     chunk_size : int
         Samples per detached chunk; between chunks Ctrl-C is checked and ``progress``
         is called as ``progress(done, total)``.
+    realizations : {"shared", "per_sample"}
+        A random load (BandLimitedNoise, KanaiTajimi, or a BaseExcitation of one) drives
+        every sample with the realization it was constructed with ("shared", the default,
+        like the paper's deterministic sweep), or sample i with realization i.
     """
     seed = as_seed(seed)
     start = as_count("start", start, minimum=0)
@@ -266,9 +271,11 @@ def run_ensemble(
     if fit:
         ox, ov = _order_pair(order)
         fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
+    if realizations not in ("shared", "per_sample"):
+        raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
     d = _core.run_ensemble(
         src, load._spec(), duration, dt, *options._args(), start, start + n, fit_spec,
-        sink == "records", n_threads, chunk_size, progress, _test_panic_at,
+        sink == "records", n_threads, chunk_size, progress, _test_panic_at, realizations == "per_sample",
     )
     shape = (n, ox + 1, ov + 1) if fit else None
     fit_fields = {}

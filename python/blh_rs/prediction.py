@@ -67,6 +67,7 @@ def simulate_identified(
     form: str = "chebyshev",
     divergence_limit: float = 3.0,
     options: IntegratorOptions | None = None,
+    realizations: str = "shared",
     n_threads: int = 0,
 ) -> IdentifiedResponse:
     """Drive identified surfaces from rest under ``load``.
@@ -85,6 +86,9 @@ def simulate_identified(
     divergence_limit : float
         A response counts as diverged once |x - x_mid| or |v - v_mid| exceeds this many
         fitted half-ranges (>= 1; ``inf``: only non-finite states).
+    realizations : {"shared", "per_sample"}
+        With a random load, "per_sample" drives model i with realization ``start + i``
+        (``start`` of the ensemble the models came from), the one its BLH sample saw.
     """
     basis, order, coef, ranges, prior = _surfaces(models)
     prior = np.asarray(prior)
@@ -93,9 +97,15 @@ def simulate_identified(
     mass = as_finite_float("mass", mass)
     limit = float(divergence_limit)
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
+    if realizations not in ("shared", "per_sample"):
+        raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
+    if realizations == "per_sample" and not good.all():
+        raise InvalidArgumentError("invalid models: per-sample realizations need every model's fit to be ok")
+    start = getattr(models, "start", 0)
     d = _core.simulate_surfaces(
         np.ascontiguousarray(coef[good]), np.ascontiguousarray(ranges[good]), basis, tuple(order), mass, load._spec(),
         as_finite_float("duration", duration), as_finite_float("dt", dt), *options._args(), form, limit, n_threads,
+        realizations == "per_sample", int(start),
     )
     n, m = prior.shape[0], d["t"].shape[0]
     full = {k: np.full((n, m), np.nan) for k in ("x", "v", "a", "r")}

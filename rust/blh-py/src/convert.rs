@@ -127,3 +127,38 @@ pub fn parameter_source(spec: &Bound<'_, PyTuple>) -> PyResult<ParameterSource> 
 pub fn basis(name: &str) -> PyResult<blh::Basis> {
     blh::Basis::from_name(name).ok_or_else(|| invalid("basis", format!("unknown basis {name:?}: use \"chebyshev\" or \"power\"")))
 }
+
+/// A random load spec (band-limited noise, Kanai-Tajimi, or base excitation by one) as a
+/// load whose realization is chosen per sample.
+pub fn realization_load(spec: &Bound<'_, PyTuple>) -> PyResult<blh::RealizationLoad> {
+    let kind: String = spec.get_item(0)?.extract()?;
+    let f = |i: usize| -> PyResult<f64> { spec.get_item(i)?.extract() };
+    match kind.as_str() {
+        "band_limited_noise" => Ok(blh::RealizationLoad::BandLimitedNoise {
+            std: f(1)?,
+            omega_low: f(2)?,
+            omega_high: f(3)?,
+            n_components: spec.get_item(4)?.extract()?,
+            seed: spec.get_item(5)?.extract()?,
+        }),
+        "kanai_tajimi" => Ok(blh::RealizationLoad::KanaiTajimi {
+            pga: f(1)?,
+            omega_g: f(2)?,
+            zeta_g: f(3)?,
+            t_rise: f(4)?,
+            t_strong: f(5)?,
+            decay: f(6)?,
+            duration: f(7)?,
+            dt: f(8)?,
+            seed: spec.get_item(9)?.extract()?,
+            mass: None,
+        }),
+        "base" => match realization_load(spec.get_item(2)?.cast::<PyTuple>()?)? {
+            blh::RealizationLoad::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass: None } => {
+                Ok(blh::RealizationLoad::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass: Some(f(1)?) })
+            }
+            _ => Err(invalid("load", "per-sample realizations of a base excitation need a KanaiTajimi ground motion")),
+        },
+        other => Err(invalid("realizations", format!("\"per_sample\" needs a random load (BandLimitedNoise or KanaiTajimi), got {other:?}"))),
+    }
+}

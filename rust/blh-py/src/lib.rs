@@ -427,7 +427,7 @@ fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound
 
 /// Runs samples [start, stop) of an ensemble; returns a dict of per-sample arrays.
 #[pyfunction]
-#[pyo3(signature = (source, load, duration, dt, substeps, max_steps, max_events, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None))]
+#[pyo3(signature = (source, load, duration, dt, substeps, max_steps, max_events, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None, load_per_sample=false))]
 #[allow(clippy::too_many_arguments)]
 fn run_ensemble<'py>(
     py: Python<'py>,
@@ -446,8 +446,10 @@ fn run_ensemble<'py>(
     chunk_size: usize,
     progress: Option<Bound<'py, PyAny>>,
     test_panic_at: Option<usize>,
+    load_per_sample: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let src = convert::parameter_source(source)?;
+    let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
     let load = convert::load(load)?;
     let fit_opts = match &fit {
         None => None,
@@ -465,7 +467,10 @@ fn run_ensemble<'py>(
     if keep_records {
         check_memory("the records (n x samples x 6 arrays)", n, 8 * 6 * grid.n_samples()).map_err(PyBlhError)?;
     }
-    let ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?.with_test_panic(test_panic_at);
+    let mut ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?.with_test_panic(test_panic_at);
+    if let Some(random) = per_sample {
+        ens = ens.with_load_per_sample(random).map_err(PyBlhError)?;
+    }
     let chunk = chunk_size.max(1);
     let mut rows: Vec<Row> = Vec::with_capacity(n);
     let mut a = start;
@@ -519,7 +524,7 @@ fn run_ensemble<'py>(
 /// histories (n, T) (NaN rows for failed or diverged models), a status per model (0 ok,
 /// 2 diverged or failed) with its message and the divergence time (NaN if none).
 #[pyfunction]
-#[pyo3(signature = (coefficients, ranges, basis, order, mass, load, duration, dt, substeps, max_steps, max_events, form, divergence_limit, n_threads))]
+#[pyo3(signature = (coefficients, ranges, basis, order, mass, load, duration, dt, substeps, max_steps, max_events, form, divergence_limit, n_threads, load_per_sample=false, first_realization=0))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_surfaces<'py>(
     py: Python<'py>,
@@ -537,8 +542,11 @@ fn simulate_surfaces<'py>(
     form: &str,
     divergence_limit: f64,
     n_threads: usize,
+    load_per_sample: bool,
+    first_realization: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     use blh::{SurfaceForm, SurfaceModel};
+    let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
     let basis = convert::basis(basis)?;
     let form = match form {
         "chebyshev" | "fitted" => SurfaceForm::Fitted,
@@ -559,7 +567,10 @@ fn simulate_surfaces<'py>(
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_memory("the surface-model records (n x samples x 4 arrays)", models.len(), 8 * 4 * grid.n_samples()).map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
-    let out = run_detached(py, || blh::simulate_surfaces(&models, mass, &*load, grid, &opts, n_threads))?;
+    let out = run_detached(py, || match &per_sample {
+        None => blh::simulate_surfaces(&models, mass, &*load, grid, &opts, n_threads),
+        Some(random) => blh::simulate_surfaces_per_realization(&models, mass, random, first_realization, grid, &opts, n_threads),
+    })?;
     let (n, m) = (out.len(), grid.n_samples());
     let nan = vec![f64::NAN; m];
     let pick = |f: fn(&blh::Record) -> &Vec<f64>| -> Vec<f64> {

@@ -158,6 +158,8 @@ pub struct Ensemble<'a> {
     table: TabulatedLoad<'a>,
     integrator: IntegratorOptions,
     panic_at: Option<usize>,
+    /// one realization of a random load per sample (None: the shared load)
+    per_sample: Option<crate::load::RealizationLoad>,
 }
 
 /// Outcome of one sample handed to a sink.
@@ -179,7 +181,15 @@ impl<'a> Ensemble<'a> {
         parameters.validate()?;
         integrator.validate()?;
         let table = TabulatedLoad::new(load, grid, integrator.substeps)?;
-        Ok(Self { parameters, table, integrator, panic_at: None })
+        Ok(Self { parameters, table, integrator, panic_at: None, per_sample: None })
+    }
+
+    /// Drive sample i with realization i of `load` instead of the shared load (which then
+    /// only fixes the grid). Each sample tabulates its own realization.
+    pub fn with_load_per_sample(mut self, load: crate::load::RealizationLoad) -> Result<Self> {
+        load.realize(0)?.check_covers(self.table.grid().end())?;
+        self.per_sample = Some(load);
+        Ok(self)
     }
 
     /// Test-only: make sample `index` panic inside the parallel run.
@@ -227,9 +237,15 @@ impl<'a> Ensemble<'a> {
             Err(e) => Err(SampleStatus::Parameters(e)),
             Ok(()) => {
                 let model = BilinearHysteretic::from_params(&params);
-                Oscillator { mass: params.mass, model: &model }
-                    .simulate(&self.table, &self.integrator)
-                    .map_err(SampleStatus::Simulation)
+                let osc = Oscillator { mass: params.mass, model: &model };
+                match &self.per_sample {
+                    None => osc.simulate(&self.table, &self.integrator),
+                    Some(random) => random.realize(index as u64).and_then(|load| {
+                        let table = TabulatedLoad::new(load.as_ref(), self.table.grid(), self.integrator.substeps)?;
+                        osc.simulate(&table, &self.integrator)
+                    }),
+                }
+                .map_err(SampleStatus::Simulation)
             }
         };
         SampleRun { index, params, record }

@@ -19,11 +19,11 @@ pub mod surface_model;
 pub use error::{BlhError, Result};
 pub use fit::{Basis, FitOptions, Form, RankPolicy, Ranges, SurfaceFit, fit_surface};
 pub use integrate::{Event, IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
-pub use load::{BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
+pub use load::{RealizationLoad, BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
 pub use sampling::{Distribution, TruncationMethod};
-pub use surface_model::{SurfaceForm, SurfaceModel, simulate_surfaces};
+pub use surface_model::{SurfaceForm, SurfaceModel, simulate_surfaces, simulate_surfaces_per_realization};
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).

@@ -404,3 +404,41 @@ pub fn kanai_tajimi(
     }
     SampledForce::uniform(dt, ag)
 }
+
+/// A seeded random load whose realization is chosen per sample (one realization per
+/// sample of an ensemble instead of one for all): realization i drives sample i.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RealizationLoad {
+    BandLimitedNoise { std: f64, omega_low: f64, omega_high: f64, n_components: usize, seed: u64 },
+    /// a Kanai-Tajimi ground acceleration, applied as f = -mass a_g when `mass` is given
+    KanaiTajimi {
+        pga: f64,
+        omega_g: f64,
+        zeta_g: f64,
+        t_rise: f64,
+        t_strong: f64,
+        decay: f64,
+        duration: f64,
+        dt: f64,
+        seed: u64,
+        mass: Option<f64>,
+    },
+}
+
+impl RealizationLoad {
+    /// Realization `r` as a load.
+    pub fn realize(&self, r: u64) -> Result<Box<dyn Load>> {
+        Ok(match *self {
+            Self::BandLimitedNoise { std, omega_low, omega_high, n_components, seed } => {
+                Box::new(BandLimitedNoise::new(std, omega_low, omega_high, n_components, seed, r)?)
+            }
+            Self::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass } => {
+                let ag = kanai_tajimi(pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, r)?;
+                match mass {
+                    Some(m) => Box::new(BaseExcitation::new(m, Arc::new(ag))?),
+                    None => Box::new(ag),
+                }
+            }
+        })
+    }
+}

@@ -124,3 +124,31 @@ pub fn simulate_surfaces(
     let table = TabulatedLoad::new(load, grid, options.substeps)?;
     with_threads(n_threads, || models.par_iter().map(|m| Oscillator { mass, model: m }.simulate(&table, options)).collect())
 }
+
+/// Like [`simulate_surfaces`], but model i is driven by realization `first + i` of a
+/// random load (so sample i of an ensemble sees the same realization as its BLH truth).
+pub fn simulate_surfaces_per_realization(
+    models: &[SurfaceModel],
+    mass: f64,
+    load: &crate::load::RealizationLoad,
+    first: u64,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+    n_threads: usize,
+) -> Result<Vec<Result<Record>>> {
+    use rayon::prelude::*;
+    crate::error::positive("mass", mass)?;
+    options.validate()?;
+    load.realize(first)?.check_covers(grid.end())?;
+    with_threads(n_threads, || {
+        models
+            .par_iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let l = load.realize(first + i as u64)?;
+                let table = TabulatedLoad::new(l.as_ref(), grid, options.substeps)?;
+                Oscillator { mass, model: m }.simulate(&table, options)
+            })
+            .collect()
+    })
+}
