@@ -64,7 +64,7 @@ def simulate_identified(
     mass: float = 1.0,
     duration: float = 5.0,
     dt: float = 0.01,
-    form: str = "chebyshev",
+    form: str = "physical",
     divergence_limit: float = 3.0,
     options: IntegratorOptions | None = None,
     realizations: str = "shared",
@@ -80,9 +80,10 @@ def simulate_identified(
     load : Load
     mass : float
         m [kg] of the identified model (the paper's unit mass by default).
-    form : {"chebyshev", "physical"}
-        Evaluate the Chebyshev form on the normalized states (default) or the physical
-        power series.
+    form : {"physical", "chebyshev"}
+        Evaluate the physical power series (default: fewest operations; its rounding
+        amplification is checked when the model is built) or the Chebyshev form on the
+        normalized states (best conditioned, about 15 % slower).
     divergence_limit : float
         A response counts as diverged once |x - x_mid| or |v - v_mid| exceeds this many
         fitted half-ranges (>= 1; ``inf``: only non-finite states).
@@ -108,9 +109,12 @@ def simulate_identified(
         realizations == "per_sample", int(start),
     )
     n, m = prior.shape[0], d["t"].shape[0]
-    full = {k: np.full((n, m), np.nan) for k in ("x", "v", "a", "r")}
-    for k in full:
-        full[k][good] = d[k]
+    if good.all():  # no copy of the (n, T) histories in the common case
+        full = {k: d[k] for k in ("x", "v", "a", "r")}
+    else:
+        full = {k: np.full((n, m), np.nan) for k in ("x", "v", "a", "r")}
+        for k in full:
+            full[k][good] = d[k]
     status = prior.astype(np.uint8).copy()
     status[good] = d["status"]
     messages = ["fit failed before prediction"] * n

@@ -567,20 +567,20 @@ fn simulate_surfaces<'py>(
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_memory("the surface-model records (n x samples x 4 arrays)", models.len(), 8 * 4 * grid.n_samples()).map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
-    let out = run_detached(py, || match &per_sample {
-        None => blh::simulate_surfaces(&models, mass, &*load, grid, &opts, n_threads),
-        Some(random) => blh::simulate_surfaces_per_realization(&models, mass, random, first_realization, grid, &opts, n_threads),
+    let (n, m) = (models.len(), grid.n_samples());
+    let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
+    let out = run_detached(py, || {
+        let load = match &per_sample {
+            None => blh::SurfaceLoad::Shared(&*load),
+            Some(random) => blh::SurfaceLoad::PerRealization { load: random, first: first_realization },
+        };
+        let [x, v, a, r] = &mut bufs[..] else { unreachable!("four buffers") };
+        blh::simulate_surfaces_into(&models, mass, load, grid, &opts, n_threads, x, v, a, r)
     })?;
-    let (n, m) = (out.len(), grid.n_samples());
-    let nan = vec![f64::NAN; m];
-    let pick = |f: fn(&blh::Record) -> &Vec<f64>| -> Vec<f64> {
-        out.iter().flat_map(|r| r.as_ref().map_or(&nan, f).iter().copied()).collect()
-    };
     let d = PyDict::new(py);
-    d.set_item("x", flat_array(py, n, m, pick(|r| &r.x)))?;
-    d.set_item("v", flat_array(py, n, m, pick(|r| &r.v)))?;
-    d.set_item("a", flat_array(py, n, m, pick(|r| &r.a)))?;
-    d.set_item("r", flat_array(py, n, m, pick(|r| &r.r)))?;
+    for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {
+        d.set_item(*name, flat_array(py, n, m, buf))?;
+    }
     d.set_item("status", out.iter().map(|r| if r.is_ok() { 0u8 } else { 2u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
     d.set_item("messages", out.iter().map(|r| match r { Ok(_) => "ok".to_string(), Err(e) => format!("simulation: {e}") }).collect::<Vec<String>>())?;
     d.set_item("divergence_time", out.iter().map(|r| match r { Err(BlhError::Diverged { t, .. }) => *t, _ => f64::NAN }).collect::<Vec<f64>>().into_pyarray(py))?;

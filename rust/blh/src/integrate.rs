@@ -349,6 +349,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let mut f_now = load.node[0];
         let mut on_node = true;
         let mut bp = load.breakpoints.iter().copied().peekable();
+        let node_tol = 1e-9 * grid.dt() / s as f64;
         let mut n_steps = 0usize;
         let mut n_yield = 0usize;
         self.push_sample(&mut rec, 0.0, &y, regime, f_now);
@@ -356,11 +357,12 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         for k in 0..n_regular {
             let t_target = node_time(&grid, s, k + 1);
             loop {
-                while bp.peek().is_some_and(|&b| b <= t) {
+                while bp.peek().is_some_and(|&b| b <= t + node_tol) {
                     bp.next();
                 }
+                // a knot within rounding of the node is the node (records sampled on the grid)
                 let (t_stop, regular) = match bp.peek() {
-                    Some(&b) if b < t_target => (b, false),
+                    Some(&b) if b < t_target - node_tol => (b, false),
                     _ => (t_target, on_node),
                 };
                 let h = t_stop - t;

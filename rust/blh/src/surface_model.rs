@@ -30,6 +30,8 @@ pub struct SurfaceModel {
     basis: Basis,
     /// divergence once |x - x_mid| > limit x_half or |v - v_mid| > limit v_half
     divergence_limit: f64,
+    /// 1 / x_half and 1 / v_half: the hot path multiplies instead of dividing
+    inv_half: (f64, f64),
 }
 
 impl SurfaceModel {
@@ -47,7 +49,8 @@ impl SurfaceModel {
             SurfaceForm::Fitted => (surface.coefficients.clone(), surface.basis),
             SurfaceForm::PhysicalPower => (surface.power_series()?, Basis::Power),
         };
-        Ok(Self { surface, form, coefficients, basis, divergence_limit })
+        let inv_half = (1.0 / surface.ranges.x_half, 1.0 / surface.ranges.v_half);
+        Ok(Self { surface, form, coefficients, basis, divergence_limit, inv_half })
     }
 
     pub fn surface(&self) -> &Surface {
@@ -56,8 +59,9 @@ impl SurfaceModel {
 
     #[inline]
     fn force(&self, x: f64, v: f64) -> f64 {
+        let r = &self.surface.ranges;
         let (u, w) = match self.form {
-            SurfaceForm::Fitted => self.surface.ranges.normalize(x, v),
+            SurfaceForm::Fitted => ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1),
             SurfaceForm::PhysicalPower => (x, v),
         };
         evaluate(self.basis, &self.coefficients, self.surface.order_x, self.surface.order_v, u, w)
@@ -97,7 +101,7 @@ impl RestoringForce for SurfaceModel {
 
     fn divergence(&self, x: f64, v: f64) -> Option<String> {
         let r = &self.surface.ranges;
-        let (u, w) = ((x - r.x_mid) / r.x_half, (v - r.v_mid) / r.v_half);
+        let (u, w) = ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1);
         if u.abs() > self.divergence_limit {
             Some(format!("|x - x_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}", (x - r.x_mid).abs(), self.divergence_limit, r.x_half))
         } else if w.abs() > self.divergence_limit {
@@ -148,6 +152,72 @@ pub fn simulate_surfaces_per_realization(
                 let l = load.realize(first + i as u64)?;
                 let table = TabulatedLoad::new(l.as_ref(), grid, options.substeps)?;
                 Oscillator { mass, model: m }.simulate(&table, options)
+            })
+            .collect()
+    })
+}
+
+/// The load of [`simulate_surfaces_into`]: one shared load, or realization `first + i`
+/// of a random load for model i.
+#[derive(Debug, Clone, Copy)]
+pub enum SurfaceLoad<'a> {
+    Shared(&'a dyn Load),
+    PerRealization { load: &'a crate::load::RealizationLoad, first: u64 },
+}
+
+/// Like [`simulate_surfaces`], but writes x, v, a, r of model i into row i of the
+/// row-major (n, n_samples) buffers (rows of failed models are left as they are) and
+/// drops each record at once, so memory stays at the outputs plus one record per thread.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_surfaces_into(
+    models: &[SurfaceModel],
+    mass: f64,
+    load: SurfaceLoad<'_>,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+    n_threads: usize,
+    x: &mut [f64],
+    v: &mut [f64],
+    a: &mut [f64],
+    r: &mut [f64],
+) -> Result<Vec<Result<()>>> {
+    use rayon::prelude::*;
+    crate::error::positive("mass", mass)?;
+    options.validate()?;
+    let m = grid.n_samples();
+    for (name, buf) in [("x", &*x), ("v", &*v), ("a", &*a), ("r", &*r)] {
+        if buf.len() != models.len() * m {
+            return Err(crate::BlhError::InvalidInput { name, reason: format!("buffer of {} values for {} models x {m} samples", buf.len(), models.len()) });
+        }
+    }
+    let shared = match load {
+        SurfaceLoad::Shared(l) => Some(TabulatedLoad::new(l, grid, options.substeps)?),
+        SurfaceLoad::PerRealization { load, first } => {
+            load.realize(first)?.check_covers(grid.end())?;
+            None
+        }
+    };
+    with_threads(n_threads, || {
+        x.par_chunks_mut(m)
+            .zip(v.par_chunks_mut(m))
+            .zip(a.par_chunks_mut(m))
+            .zip(r.par_chunks_mut(m))
+            .zip(models.par_iter().enumerate())
+            .map(|((((xs, vs), as_), rs), (i, model))| {
+                let osc = Oscillator { mass, model };
+                let rec = match (&shared, load) {
+                    (Some(table), _) => osc.simulate(table, options)?,
+                    (None, SurfaceLoad::PerRealization { load, first }) => {
+                        let l = load.realize(first + i as u64)?;
+                        osc.simulate(&TabulatedLoad::new(l.as_ref(), grid, options.substeps)?, options)?
+                    }
+                    (None, SurfaceLoad::Shared(_)) => unreachable!("a shared load is always tabulated"),
+                };
+                xs.copy_from_slice(&rec.x);
+                vs.copy_from_slice(&rec.v);
+                as_.copy_from_slice(&rec.a);
+                rs.copy_from_slice(&rec.r);
+                Ok(())
             })
             .collect()
     })
