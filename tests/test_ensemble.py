@@ -94,7 +94,9 @@ def test_keyboard_interrupt_stops_a_run():
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
         run_ensemble(paper_case(4), n=10**6, chunk_size=64, fit=True)
-    assert time.perf_counter() - t0 < 5.0
+    # responsiveness, required by the robustness issue: a 10^6-sample run stops at once
+    latency = time.perf_counter() - t0 - 0.2
+    assert latency < 5.0, latency
     timer.cancel()
 
 

@@ -242,6 +242,7 @@ def predict(
     divergence_limit: float = 3.0,
     mass: float = 1.0,
     galerkin: bool = True,
+    galerkin_degree: int = 2,
     n_threads: int = 0,
 ) -> Prediction:
     """Identify every sample under the identification load (default: the paper's sweep),
@@ -252,7 +253,10 @@ def predict(
     over the germ, resampled at ``n_resample``), "mean" (the mean model alone), and
     "response_pce" (a PCE of x(t) from ``nisp_nodes`` true simulations under ``load``; no
     identification at all). For one-germ cases, ``galerkin`` adds the intrusive route
-    (Eq. 7) on the same identified model and compares it with the non-intrusive one.
+    (Eq. 7) on the same identified model (coefficients and response of degree
+    ``galerkin_degree``) and compares it with the non-intrusive one. The coupled modes
+    represent every value of the germ, so a random cubic model that runs away anywhere on
+    the germ's Gauss nodes makes the Galerkin system diverge; that is reported as its status.
     """
     from . import pce as _pce
     from .ensemble import run_ensemble
@@ -294,7 +298,7 @@ def predict(
         comparisons[name] = compare(truth, x, true_simulations=sims)
     gal = None
     if galerkin and len(case.random) == 1:
-        gal = _galerkin_predictor(case, ens, load, truth, predicted.get("pce"), degree=degree, mass=mass, duration=duration, dt=dt)
+        gal = _galerkin_predictor(case, ens, load, truth, predicted.get("pce"), degree=galerkin_degree, mass=mass, duration=duration, dt=dt)
     opts = dict(n=n, seed=seed, duration=duration, dt=dt, degree=degree, nisp_nodes=nisp_nodes,
                 divergence_limit=divergence_limit, load=repr(load), identification_load=repr(id_load), case=getattr(case, "name", "custom"))
     return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal)
