@@ -23,9 +23,7 @@ pub use load::{RealizationLoad, BandLimitedNoise, BaseExcitation, Harmonic, Load
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
 pub use sampling::{Distribution, TruncationMethod};
-pub use surface_model::{
-    SurfaceForm, SurfaceLoad, SurfaceModel, simulate_surfaces, simulate_surfaces_into, simulate_surfaces_per_realization,
-};
+pub use surface_model::{SurfaceForm, SurfaceLoad, SurfaceModel, simulate_surfaces, simulate_surfaces_into};
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).

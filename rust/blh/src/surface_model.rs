@@ -112,57 +112,60 @@ impl RestoringForce for SurfaceModel {
     }
 }
 
-/// Drives each model from rest under one load (tabulated once), in parallel on
-/// `n_threads` threads (0: all cores); one result per model, in order.
-pub fn simulate_surfaces(
-    models: &[SurfaceModel],
-    mass: f64,
-    load: &dyn Load,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-    n_threads: usize,
-) -> Result<Vec<Result<Record>>> {
-    use rayon::prelude::*;
-    crate::error::positive("mass", mass)?;
-    options.validate()?;
-    let table = TabulatedLoad::new(load, grid, options.substeps)?;
-    with_threads(n_threads, || models.par_iter().map(|m| Oscillator { mass, model: m }.simulate(&table, options)).collect())
-}
-
-/// Like [`simulate_surfaces`], but model i is driven by realization `first + i` of a
-/// random load (so sample i of an ensemble sees the same realization as its BLH truth).
-pub fn simulate_surfaces_per_realization(
-    models: &[SurfaceModel],
-    mass: f64,
-    load: &crate::load::RealizationLoad,
-    first: u64,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-    n_threads: usize,
-) -> Result<Vec<Result<Record>>> {
-    use rayon::prelude::*;
-    crate::error::positive("mass", mass)?;
-    options.validate()?;
-    load.realize(first)?.check_covers(grid.end())?;
-    with_threads(n_threads, || {
-        models
-            .par_iter()
-            .enumerate()
-            .map(|(i, m)| {
-                let l = load.realize(first + i as u64)?;
-                let table = TabulatedLoad::new(l.as_ref(), grid, options.substeps)?;
-                Oscillator { mass, model: m }.simulate(&table, options)
-            })
-            .collect()
-    })
-}
-
 /// The load of [`simulate_surfaces_into`]: one shared load, or realization `first + i`
 /// of a random load for model i.
 #[derive(Debug, Clone, Copy)]
 pub enum SurfaceLoad<'a> {
     Shared(&'a dyn Load),
     PerRealization { load: &'a crate::load::RealizationLoad, first: u64 },
+}
+
+/// Drives each model from rest under `load`, in parallel on `n_threads` threads (0: all
+/// cores); one full record (or the error, e.g. divergence with its time) per model, in order.
+pub fn simulate_surfaces(
+    models: &[SurfaceModel],
+    mass: f64,
+    load: SurfaceLoad<'_>,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+    n_threads: usize,
+) -> Result<Vec<Result<Record>>> {
+    use rayon::prelude::*;
+    let shared = prepare(mass, load, grid, options)?;
+    with_threads(n_threads, || models.par_iter().enumerate().map(|(i, m)| simulate_one(m, i, mass, load, shared.as_ref(), grid, options)).collect())
+}
+
+/// Validates the inputs and tabulates a shared load once (None for per-realization loads).
+fn prepare<'a>(mass: f64, load: SurfaceLoad<'a>, grid: TimeGrid, options: &IntegratorOptions) -> Result<Option<TabulatedLoad<'a>>> {
+    crate::error::positive("mass", mass)?;
+    options.validate()?;
+    match load {
+        SurfaceLoad::Shared(l) => Ok(Some(TabulatedLoad::new(l, grid, options.substeps)?)),
+        SurfaceLoad::PerRealization { load, first } => {
+            load.realize(first)?.check_covers(grid.end())?;
+            Ok(None)
+        }
+    }
+}
+
+fn simulate_one(
+    model: &SurfaceModel,
+    i: usize,
+    mass: f64,
+    load: SurfaceLoad<'_>,
+    shared: Option<&TabulatedLoad<'_>>,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+) -> Result<Record> {
+    let osc = Oscillator { mass, model };
+    match (shared, load) {
+        (Some(table), _) => osc.simulate(table, options),
+        (None, SurfaceLoad::PerRealization { load, first }) => {
+            let l = load.realize(first + i as u64)?;
+            osc.simulate(&TabulatedLoad::new(l.as_ref(), grid, options.substeps)?, options)
+        }
+        (None, SurfaceLoad::Shared(_)) => unreachable!("a shared load is always tabulated"),
+    }
 }
 
 /// Like [`simulate_surfaces`], but writes x, v, a, r of model i into row i of the
@@ -182,21 +185,13 @@ pub fn simulate_surfaces_into(
     r: &mut [f64],
 ) -> Result<Vec<Result<()>>> {
     use rayon::prelude::*;
-    crate::error::positive("mass", mass)?;
-    options.validate()?;
+    let shared = prepare(mass, load, grid, options)?;
     let m = grid.n_samples();
     for (name, buf) in [("x", &*x), ("v", &*v), ("a", &*a), ("r", &*r)] {
         if buf.len() != models.len() * m {
             return Err(crate::BlhError::InvalidInput { name, reason: format!("buffer of {} values for {} models x {m} samples", buf.len(), models.len()) });
         }
     }
-    let shared = match load {
-        SurfaceLoad::Shared(l) => Some(TabulatedLoad::new(l, grid, options.substeps)?),
-        SurfaceLoad::PerRealization { load, first } => {
-            load.realize(first)?.check_covers(grid.end())?;
-            None
-        }
-    };
     with_threads(n_threads, || {
         x.par_chunks_mut(m)
             .zip(v.par_chunks_mut(m))
@@ -204,15 +199,7 @@ pub fn simulate_surfaces_into(
             .zip(r.par_chunks_mut(m))
             .zip(models.par_iter().enumerate())
             .map(|((((xs, vs), as_), rs), (i, model))| {
-                let osc = Oscillator { mass, model };
-                let rec = match (&shared, load) {
-                    (Some(table), _) => osc.simulate(table, options)?,
-                    (None, SurfaceLoad::PerRealization { load, first }) => {
-                        let l = load.realize(first + i as u64)?;
-                        osc.simulate(&TabulatedLoad::new(l.as_ref(), grid, options.substeps)?, options)?
-                    }
-                    (None, SurfaceLoad::Shared(_)) => unreachable!("a shared load is always tabulated"),
-                };
+                let rec = simulate_one(model, i, mass, load, shared.as_ref(), grid, options)?;
                 xs.copy_from_slice(&rec.x);
                 vs.copy_from_slice(&rec.v);
                 as_.copy_from_slice(&rec.a);

@@ -75,12 +75,28 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
     let models: Vec<SurfaceModel> = (0..16)
         .map(|i| SurfaceModel::new(duffing(K0 * (1.0 + 0.05 * i as f64), 0.1, 100.0 * i as f64, id), SurfaceForm::Fitted, f64::INFINITY).unwrap())
         .collect();
-    let one = simulate_surfaces(&models, 1.0, &load, grid, &opts, 1).unwrap();
-    let two = simulate_surfaces(&models, 1.0, &load, grid, &opts, 2).unwrap();
+    let one = simulate_surfaces(&models, 1.0, SurfaceLoad::Shared(&load), grid, &opts, 1).unwrap();
+    let two = simulate_surfaces(&models, 1.0, SurfaceLoad::Shared(&load), grid, &opts, 2).unwrap();
     for (a, b) in one.iter().zip(&two) {
         assert_eq!(a.as_ref().unwrap().x, b.as_ref().unwrap().x);
     }
     let table = TabulatedLoad::new(&load, grid, opts.substeps).unwrap();
     let direct = Oscillator { mass: 1.0, model: &models[5] }.simulate(&table, &opts).unwrap();
     assert_eq!(direct.x, one[5].as_ref().unwrap().x);
+    // in place: the same histories, row by row
+    let m = grid.n_samples();
+    let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; models.len() * m]).collect();
+    let [x, v, a, r] = &mut bufs[..] else { unreachable!() };
+    let status = simulate_surfaces_into(&models, 1.0, SurfaceLoad::Shared(&load), grid, &opts, 2, x, v, a, r).unwrap();
+    assert!(status.iter().all(|s| s.is_ok()));
+    for (i, rec) in one.iter().enumerate() {
+        assert_eq!(&bufs[0][i * m..(i + 1) * m], rec.as_ref().unwrap().x.as_slice());
+        assert_eq!(&bufs[3][i * m..(i + 1) * m], rec.as_ref().unwrap().r.as_slice());
+    }
+    // per realization: model i sees realization first + i
+    let noise = RealizationLoad::BandLimitedNoise { std: 0.3, omega_low: 3.0, omega_high: 12.0, n_components: 100, seed: 5 };
+    let per = simulate_surfaces(&models[..3], 1.0, SurfaceLoad::PerRealization { load: &noise, first: 7 }, grid, &opts, 2).unwrap();
+    let l8 = BandLimitedNoise::new(0.3, 3.0, 12.0, 100, 5, 8).unwrap();
+    let alone = Oscillator { mass: 1.0, model: &models[1] }.simulate(&TabulatedLoad::new(&l8, grid, opts.substeps).unwrap(), &opts).unwrap();
+    assert_eq!(per[1].as_ref().unwrap().x, alone.x);
 }
