@@ -60,11 +60,19 @@ impl SurfaceModel {
     #[inline]
     fn force(&self, x: f64, v: f64) -> f64 {
         let r = &self.surface.ranges;
-        let (u, w) = match self.form {
-            SurfaceForm::Fitted => ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1),
-            SurfaceForm::PhysicalPower => (x, v),
-        };
-        evaluate(self.basis, &self.coefficients, self.surface.order_x, self.surface.order_v, u, w)
+        match self.form {
+            SurfaceForm::Fitted => {
+                let (u, w) = ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1);
+                evaluate(self.basis, &self.coefficients, self.surface.order_x, self.surface.order_v, u, w)
+            }
+            // nested Horner: the hot path of predictions, no basis arrays
+            SurfaceForm::PhysicalPower => {
+                let iv = self.surface.order_v + 1;
+                self.coefficients.chunks_exact(iv).rev().fold(0.0, |acc, row| {
+                    acc * x + row.iter().rev().fold(0.0, |inner, &c| inner * v + c)
+                })
+            }
+        }
     }
 }
 
