@@ -1,7 +1,6 @@
 """Intrusive Galerkin projection against an exact solution and against sampling."""
 
 import numpy as np
-import pytest
 
 import blh_rs
 from blh_rs import galerkin, pce

@@ -1,7 +1,6 @@
 """The paper study and the blh-rs command line (small N)."""
 
 import csv
-import json
 import os
 import subprocess
 import sys

@@ -7,7 +7,7 @@ picklable, and callable: ``load.force(t)`` evaluates f at an array of times.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
