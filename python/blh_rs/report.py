@@ -66,6 +66,30 @@ class _Doc:
         head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
         self.html.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
 
+    def save_figure(self, fig, figdir: str, stem: str, caption: str) -> str:
+        """Write a matplotlib figure as figures/<stem>.png, embed it, close it; returns the path."""
+        import matplotlib.pyplot as plt
+
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        fpath = os.path.join(figdir, stem + ".png")
+        with open(fpath, "wb") as fh:
+            fh.write(buf.getvalue())
+        self.figure(f"figures/{stem}.png", buf.getvalue(), caption)
+        return fpath
+
+    def write(self, path: str, title: str) -> list[str]:
+        """Write report.md and a self-contained report.html into ``path``."""
+        md, page = os.path.join(path, "report.md"), os.path.join(path, "report.html")
+        with open(md, "w") as fh:
+            fh.write("\n".join(self.md))
+        with open(page, "w") as fh:
+            fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{_CSS}</style></head><body>")
+            fh.write("\n".join(self.html))
+            fh.write("</body></html>")
+        return [md, page]
+
     def figure(self, rel_path: str, png: bytes, caption: str):
         self.md.append(f"![{caption}]({rel_path})\n")
         b64 = base64.b64encode(png).decode()
@@ -207,34 +231,17 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
         import matplotlib
 
         matplotlib.use("Agg", force=True)
-        import matplotlib.pyplot as plt
 
         figdir = os.path.join(path, "figures")
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
         say("figures")
         for stem, fig in study.figures().items():
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            plt.close(fig)
-            png = buf.getvalue()
-            fpath = os.path.join(figdir, stem + ".png")
-            with open(fpath, "wb") as fh:
-                fh.write(png)
-            written.append(fpath)
-            doc.figure(f"figures/{stem}.png", png, FIGURE_CAPTIONS.get(stem, stem))
+            written.append(doc.save_figure(fig, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
 
     doc.h(2, "Timings")
     doc.table(["stage", "seconds"], [[k, v] for k, v in study.timings.items()])
-
-    with open(os.path.join(path, "report.md"), "w") as fh:
-        fh.write("\n".join(doc.md))
-    with open(os.path.join(path, "report.html"), "w") as fh:
-        fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>blh-rs paper study</title><style>{_CSS}</style></head><body>")
-        fh.write("\n".join(doc.html))
-        fh.write("</body></html>")
-    written += [os.path.join(path, "report.md"), os.path.join(path, "report.html")]
-    return written
+    return written + doc.write(path, "blh-rs paper study")
 
 
 def write_prediction_report(prediction, path, *, figures: bool = True) -> list[str]:
@@ -287,7 +294,6 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
         import matplotlib
 
         matplotlib.use("Agg", force=True)
-        import matplotlib.pyplot as plt
 
         from . import plots
 
@@ -296,17 +302,5 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
         doc.h(2, "Figures")
         for stem, fig, cap in (("bands", plots.prediction_bands(prediction), "Predicted against true mean +- sigma of x(t)"),
                                ("coverage", plots.prediction_coverage(prediction), "Coverage of the 5-95 % band over time")):
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            plt.close(fig)
-            with open(os.path.join(figdir, stem + ".png"), "wb") as fh:
-                fh.write(buf.getvalue())
-            written.append(os.path.join(figdir, stem + ".png"))
-            doc.figure(f"figures/{stem}.png", buf.getvalue(), cap)
-    with open(os.path.join(path, "report.md"), "w") as fh:
-        fh.write("\n".join(doc.md))
-    with open(os.path.join(path, "report.html"), "w") as fh:
-        fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>blh-rs prediction</title><style>{_CSS}</style></head><body>")
-        fh.write("\n".join(doc.html))
-        fh.write("</body></html>")
-    return written + [os.path.join(path, "report.md"), os.path.join(path, "report.html")]
+            written.append(doc.save_figure(fig, figdir, stem, cap))
+    return written + doc.write(path, "blh-rs prediction")

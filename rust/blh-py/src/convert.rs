@@ -57,11 +57,8 @@ pub fn load(spec: &Bound<'_, PyTuple>) -> PyResult<Arc<dyn Load>> {
             Arc::new(blh::BandLimitedNoise::new(f(1)?, f(2)?, f(3)?, n, seed, realization).map_err(PyBlhError)?)
         }
         "kanai_tajimi" => {
-            let (seed, realization): (u64, u64) = (spec.get_item(9)?.extract()?, spec.get_item(10)?.extract()?);
-            Arc::new(
-                blh::load::kanai_tajimi(f(1)?, f(2)?, f(3)?, f(4)?, f(5)?, f(6)?, f(7)?, f(8)?, seed, realization)
-                    .map_err(PyBlhError)?,
-            )
+            let realization: u64 = spec.get_item(10)?.extract()?;
+            Arc::new(kanai_tajimi(spec)?.record(realization).map_err(PyBlhError)?)
         }
         other => return Err(invalid("load", format!("unknown load kind {other:?}"))),
     })
@@ -141,24 +138,28 @@ pub fn realization_load(spec: &Bound<'_, PyTuple>) -> PyResult<blh::RealizationL
             n_components: spec.get_item(4)?.extract()?,
             seed: spec.get_item(5)?.extract()?,
         }),
-        "kanai_tajimi" => Ok(blh::RealizationLoad::KanaiTajimi {
-            pga: f(1)?,
-            omega_g: f(2)?,
-            zeta_g: f(3)?,
-            t_rise: f(4)?,
-            t_strong: f(5)?,
-            decay: f(6)?,
-            duration: f(7)?,
-            dt: f(8)?,
-            seed: spec.get_item(9)?.extract()?,
-            mass: None,
-        }),
+        "kanai_tajimi" => Ok(blh::RealizationLoad::KanaiTajimi { motion: kanai_tajimi(spec)?, mass: None }),
         "base" => match realization_load(spec.get_item(2)?.cast::<PyTuple>()?)? {
-            blh::RealizationLoad::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass: None } => {
-                Ok(blh::RealizationLoad::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass: Some(f(1)?) })
-            }
+            blh::RealizationLoad::KanaiTajimi { motion, mass: None } => Ok(blh::RealizationLoad::KanaiTajimi { motion, mass: Some(f(1)?) }),
             _ => Err(invalid("load", "per-sample realizations of a base excitation need a KanaiTajimi ground motion")),
         },
         other => Err(invalid("realizations", format!("\"per_sample\" needs a random load (BandLimitedNoise or KanaiTajimi), got {other:?}"))),
     }
+}
+
+/// The Kanai-Tajimi parameters of a `("kanai_tajimi", pga, omega_g, zeta_g, t_rise,
+/// t_strong, decay, duration, dt, seed, realization)` spec.
+fn kanai_tajimi(spec: &Bound<'_, PyTuple>) -> PyResult<blh::load::KanaiTajimi> {
+    let f = |i: usize| -> PyResult<f64> { spec.get_item(i)?.extract() };
+    Ok(blh::load::KanaiTajimi {
+        pga: f(1)?,
+        omega_g: f(2)?,
+        zeta_g: f(3)?,
+        t_rise: f(4)?,
+        t_strong: f(5)?,
+        decay: f(6)?,
+        duration: f(7)?,
+        dt: f(8)?,
+        seed: spec.get_item(9)?.extract()?,
+    })
 }

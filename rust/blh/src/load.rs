@@ -80,13 +80,7 @@ pub struct SweptSine {
 }
 
 impl SweptSine {
-    pub fn new(
-        amplitude: f64,
-        omega_start: f64,
-        omega_end: f64,
-        sweep_period: f64,
-        phase: SweepPhase,
-    ) -> Result<Self> {
+    pub fn new(amplitude: f64, omega_start: f64, omega_end: f64, sweep_period: f64, phase: SweepPhase) -> Result<Self> {
         finite("amplitude", amplitude)?;
         non_negative("omega_start", omega_start)?;
         non_negative("omega_end", omega_end)?;
@@ -311,27 +305,57 @@ pub struct BandLimitedNoise {
 }
 
 impl BandLimitedNoise {
-    pub fn new(std: f64, omega_low: f64, omega_high: f64, n_components: usize, seed: u64, realization: u64) -> Result<Self> {
+    pub fn new(
+        std: f64,
+        omega_low: f64,
+        omega_high: f64,
+        n_components: usize,
+        seed: u64,
+        realization: u64,
+    ) -> Result<Self> {
         non_negative("std", std)?;
         non_negative("omega_low", omega_low)?;
         positive("omega_high", omega_high)?;
         if !(omega_high > omega_low) {
-            return Err(BlhError::InvalidParameter { name: "omega_high", value: omega_high, allowed: "finite and > omega_low" });
+            return Err(BlhError::InvalidParameter {
+                name: "omega_high",
+                value: omega_high,
+                allowed: "finite and > omega_low",
+            });
         }
         if n_components == 0 || n_components > 100_000 {
-            return Err(BlhError::InvalidParameter { name: "n_components", value: n_components as f64, allowed: "an integer in [1, 100000]" });
+            return Err(BlhError::InvalidParameter {
+                name: "n_components",
+                value: n_components as f64,
+                allowed: "an integer in [1, 100000]",
+            });
         }
         let mut rng = crate::sampling::stream(seed, "band_limited_noise", realization);
         let dw = (omega_high - omega_low) / n_components as f64;
         let omegas = (0..n_components).map(|k| omega_low + (k as f64 + 0.5) * dw).collect();
-        let phases = (0..n_components).map(|_| 2.0 * PI * crate::sampling::open_uniform(&mut rng)).collect();
-        Ok(Self { std, omega_low, omega_high, omegas, phases, scale: std * (2.0 / n_components as f64).sqrt() })
+        let phases = (0..n_components)
+            .map(|_| 2.0 * PI * crate::sampling::open_uniform(&mut rng))
+            .collect();
+        Ok(Self {
+            std,
+            omega_low,
+            omega_high,
+            omegas,
+            phases,
+            scale: std * (2.0 / n_components as f64).sqrt(),
+        })
     }
 }
 
 impl Load for BandLimitedNoise {
     fn force(&self, t: f64) -> f64 {
-        self.scale * self.omegas.iter().zip(&self.phases).map(|(w, p)| (w * t + p).cos()).sum::<f64>()
+        self.scale
+            * self
+                .omegas
+                .iter()
+                .zip(&self.phases)
+                .map(|(w, p)| (w * t + p).cos())
+                .sum::<f64>()
     }
 }
 
@@ -342,98 +366,135 @@ impl Load for BandLimitedNoise {
 /// piecewise constant over steps of `dt` from the stream (seed, "kanai_tajimi", realization);
 /// the filter is integrated with RK4 on that grid and the record is a [`SampledForce`] of
 /// a_g [m/s^2] (wrap it in [`BaseExcitation`] to load a structure).
-#[allow(clippy::too_many_arguments)]
-pub fn kanai_tajimi(
-    pga: f64,
-    omega_g: f64,
-    zeta_g: f64,
-    t_rise: f64,
-    t_strong: f64,
-    decay: f64,
-    duration: f64,
-    dt: f64,
-    seed: u64,
-    realization: u64,
-) -> Result<SampledForce> {
-    non_negative("pga", pga)?;
-    positive("omega_g", omega_g)?;
-    positive("zeta_g", zeta_g)?;
-    positive("t_rise", t_rise)?;
-    if !(t_strong >= t_rise) || !t_strong.is_finite() {
-        return Err(BlhError::InvalidParameter { name: "t_strong", value: t_strong, allowed: "finite and >= t_rise" });
-    }
-    non_negative("decay", decay)?;
-    positive("duration", duration)?;
-    positive("dt", dt)?;
-    let n = (duration / dt).ceil() as usize;
-    if n > 10_000_000 {
-        return Err(BlhError::InvalidParameter { name: "dt", value: dt, allowed: "such that duration / dt <= 1e7" });
-    }
-    let mut rng = crate::sampling::stream(seed, "kanai_tajimi", realization);
-    let (w2, c) = (omega_g * omega_g, 2.0 * zeta_g * omega_g);
-    let (mut x, mut v) = (0.0f64, 0.0f64);
-    let mut ag = Vec::with_capacity(n + 1);
-    ag.push(0.0);
-    let rhs = |x: f64, v: f64, noise: f64| (v, -noise - c * v - w2 * x);
-    for _ in 0..n {
-        // unit-intensity white noise held over the step: N(0, 1 / dt)
-        let noise = crate::sampling::normal_quantile(crate::sampling::open_uniform(&mut rng)) / dt.sqrt();
-        let (k1x, k1v) = rhs(x, v, noise);
-        let (k2x, k2v) = rhs(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, noise);
-        let (k3x, k3v) = rhs(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, noise);
-        let (k4x, k4v) = rhs(x + dt * k3x, v + dt * k3v, noise);
-        x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
-        v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
-        ag.push(-(c * v + w2 * x));
-    }
-    let envelope = |t: f64| {
-        if t < t_rise {
-            (t / t_rise).powi(2)
-        } else if t <= t_strong {
-            1.0
-        } else {
-            (-decay * (t - t_strong)).exp()
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KanaiTajimi {
+    /// peak ground acceleration [m/s^2]
+    pub pga: f64,
+    /// filter frequency [rad/s]
+    pub omega_g: f64,
+    /// filter damping ratio
+    pub zeta_g: f64,
+    /// end of the quadratic rise [s]
+    pub t_rise: f64,
+    /// end of the strong phase [s]
+    pub t_strong: f64,
+    /// decay rate of the tail [1/s]
+    pub decay: f64,
+    /// record length [s]
+    pub duration: f64,
+    /// noise and record step [s]
+    pub dt: f64,
+    pub seed: u64,
+}
+
+impl KanaiTajimi {
+    /// Realization `realization` of the ground acceleration, as a sampled record.
+    pub fn record(&self, realization: u64) -> Result<SampledForce> {
+        let Self {
+            pga,
+            omega_g,
+            zeta_g,
+            t_rise,
+            t_strong,
+            decay,
+            duration,
+            dt,
+            seed,
+        } = *self;
+        non_negative("pga", pga)?;
+        positive("omega_g", omega_g)?;
+        positive("zeta_g", zeta_g)?;
+        positive("t_rise", t_rise)?;
+        if !(t_strong >= t_rise) || !t_strong.is_finite() {
+            return Err(BlhError::InvalidParameter {
+                name: "t_strong",
+                value: t_strong,
+                allowed: "finite and >= t_rise",
+            });
         }
-    };
-    for (i, a) in ag.iter_mut().enumerate() {
-        *a *= envelope(i as f64 * dt);
+        non_negative("decay", decay)?;
+        positive("duration", duration)?;
+        positive("dt", dt)?;
+        let n = (duration / dt).ceil() as usize;
+        if n > 10_000_000 {
+            return Err(BlhError::InvalidParameter {
+                name: "dt",
+                value: dt,
+                allowed: "such that duration / dt <= 1e7",
+            });
+        }
+        let mut rng = crate::sampling::stream(seed, "kanai_tajimi", realization);
+        let (w2, c) = (omega_g * omega_g, 2.0 * zeta_g * omega_g);
+        let (mut x, mut v) = (0.0f64, 0.0f64);
+        let mut ag = Vec::with_capacity(n + 1);
+        ag.push(0.0);
+        let rhs = |x: f64, v: f64, noise: f64| (v, -noise - c * v - w2 * x);
+        for _ in 0..n {
+            // unit-intensity white noise held over the step: N(0, 1 / dt)
+            let noise = crate::sampling::normal_quantile(crate::sampling::open_uniform(&mut rng)) / dt.sqrt();
+            let (k1x, k1v) = rhs(x, v, noise);
+            let (k2x, k2v) = rhs(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, noise);
+            let (k3x, k3v) = rhs(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, noise);
+            let (k4x, k4v) = rhs(x + dt * k3x, v + dt * k3v, noise);
+            x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            ag.push(-(c * v + w2 * x));
+        }
+        let envelope = |t: f64| {
+            if t < t_rise {
+                (t / t_rise).powi(2)
+            } else if t <= t_strong {
+                1.0
+            } else {
+                (-decay * (t - t_strong)).exp()
+            }
+        };
+        for (i, a) in ag.iter_mut().enumerate() {
+            *a *= envelope(i as f64 * dt);
+        }
+        let peak = ag.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+        if peak > 0.0 {
+            ag.iter_mut().for_each(|a| *a *= pga / peak);
+        }
+        SampledForce::uniform(dt, ag)
     }
-    let peak = ag.iter().fold(0.0f64, |m, a| m.max(a.abs()));
-    if peak > 0.0 {
-        ag.iter_mut().for_each(|a| *a *= pga / peak);
-    }
-    SampledForce::uniform(dt, ag)
 }
 
 /// A seeded random load whose realization is chosen per sample (one realization per
 /// sample of an ensemble instead of one for all): realization i drives sample i.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RealizationLoad {
-    BandLimitedNoise { std: f64, omega_low: f64, omega_high: f64, n_components: usize, seed: u64 },
-    /// a Kanai-Tajimi ground acceleration, applied as f = -mass a_g when `mass` is given
-    KanaiTajimi {
-        pga: f64,
-        omega_g: f64,
-        zeta_g: f64,
-        t_rise: f64,
-        t_strong: f64,
-        decay: f64,
-        duration: f64,
-        dt: f64,
+    BandLimitedNoise {
+        std: f64,
+        omega_low: f64,
+        omega_high: f64,
+        n_components: usize,
         seed: u64,
-        mass: Option<f64>,
     },
+    /// a Kanai-Tajimi ground acceleration, applied as f = -mass a_g when `mass` is given
+    KanaiTajimi { motion: KanaiTajimi, mass: Option<f64> },
 }
 
 impl RealizationLoad {
     /// Realization `r` as a load.
     pub fn realize(&self, r: u64) -> Result<Box<dyn Load>> {
         Ok(match *self {
-            Self::BandLimitedNoise { std, omega_low, omega_high, n_components, seed } => {
-                Box::new(BandLimitedNoise::new(std, omega_low, omega_high, n_components, seed, r)?)
-            }
-            Self::KanaiTajimi { pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, mass } => {
-                let ag = kanai_tajimi(pga, omega_g, zeta_g, t_rise, t_strong, decay, duration, dt, seed, r)?;
+            Self::BandLimitedNoise {
+                std,
+                omega_low,
+                omega_high,
+                n_components,
+                seed,
+            } => Box::new(BandLimitedNoise::new(
+                std,
+                omega_low,
+                omega_high,
+                n_components,
+                seed,
+                r,
+            )?),
+            Self::KanaiTajimi { motion, mass } => {
+                let ag = motion.record(r)?;
                 match mass {
                     Some(m) => Box::new(BaseExcitation::new(m, Arc::new(ag))?),
                     None => Box::new(ag),

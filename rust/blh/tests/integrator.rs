@@ -230,11 +230,12 @@ fn band_limited_noise_has_its_variance_and_is_reproducible() {
 
 #[test]
 fn kanai_tajimi_record_has_the_requested_peak_and_envelope() {
-    let r = blh::load::kanai_tajimi(3.0, 15.0, 0.6, 2.0, 8.0, 0.5, 20.0, 0.005, 1, 0).unwrap();
+    let quake = blh::load::KanaiTajimi { pga: 3.0, omega_g: 15.0, zeta_g: 0.6, t_rise: 2.0, t_strong: 8.0, decay: 0.5, duration: 20.0, dt: 0.005, seed: 1 };
+    let r = quake.record(0).unwrap();
     let peak = r.values().iter().fold(0.0f64, |m, a| m.max(a.abs()));
     assert!((peak - 3.0).abs() < 1e-12);
     assert_eq!(r.values()[0], 0.0);
-    let again = blh::load::kanai_tajimi(3.0, 15.0, 0.6, 2.0, 8.0, 0.5, 20.0, 0.005, 1, 0).unwrap();
+    let again = quake.record(0).unwrap();
     assert_eq!(r, again);
     // the decaying tail is smaller than the strong phase
     let rms = |a: &[f64]| (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
