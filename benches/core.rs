@@ -45,17 +45,21 @@ fn bench(c: &mut Criterion) {
             .unwrap()
         })
     });
-    g.bench_function("study core: 4 cases x 2000 simulate + fit + summaries", |b| {
-        b.iter(|| {
-            let mut mean = 0.0;
-            for case in 1..=4 {
-                let ens = Ensemble::new(source(case), &load, grid, opts).unwrap();
-                let out = ens.run(0..2000, 0, None, |s| summarize_sample(s, Some(&fit), false)).unwrap();
-                mean += out.iter().filter_map(|s| s.summary.map(|m| m.x_rms)).sum::<f64>() / 2000.0;
-            }
-            mean
-        })
-    });
+    for substeps in [2, 1] {
+        let opts = IntegratorOptions { substeps, ..opts };
+        let name = format!("study core: 4 cases x 2000 simulate + fit + summaries, {substeps} substep(s)");
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut mean = 0.0;
+                for case in 1..=4 {
+                    let ens = Ensemble::new(source(case), &load, grid, opts).unwrap();
+                    let out = ens.run(0..2000, 0, None, |s| summarize_sample(s, Some(&fit), false)).unwrap();
+                    mean += out.iter().filter_map(|s| s.summary.map(|m| m.x_rms)).sum::<f64>() / 2000.0;
+                }
+                mean
+            })
+        });
+    }
     g.finish();
 }
 

@@ -149,7 +149,7 @@ fn fit_options(
             .into());
         }
     };
-    let o = FitOptions { order_x: order.0, order_v: order.1, basis: convert::basis(basis)?, ranges, rank_policy, rcond };
+    let o = FitOptions { order_x: order.0, order_v: order.1, basis: convert::basis(basis)?, ranges, rank_policy, rcond, ..Default::default() };
     o.validate().map_err(PyBlhError)?;
     Ok(o)
 }

@@ -9,13 +9,21 @@
 //! entry `[i * (J + 1) + j]` multiplies `B_i(u) B_j(w)`, so `C` can be checked with
 //! `numpy.polynomial.chebyshev.chebval2d(u, w, C)`.
 //!
-//! The design is solved by faer's column-pivoted Householder QR on unit-norm columns
-//! (never the normal equations); its rank is read from `|R_kk| / |R_00|`.
+//! Two solvers ([`Solver`]). The default (`Auto`) forms the Gram matrix from the
+//! basis's product rule (`T_i T_k = (T_{i+k} + T_{|i-k|}) / 2`, `u^i u^k = u^{i+k}`), so
+//! one pass over the data accumulates `(2I + 1)(2J + 1)` moments instead of the
+//! `(I + 1)^2 (J + 1)^2` products of a design matrix, and solves the equilibrated normal
+//! equations by Cholesky. It is used only when the design's condition number (from the
+//! Gram eigenvalues) is at most [`NORMAL_EQUATIONS_MAX_CONDITION`], where squaring the
+//! condition costs at most ~1e-10 relative; any other design goes to faer's
+//! column-pivoted Householder QR on unit-norm columns (`Solver::Qr` always does), whose
+//! rank is read from `|R_kk| / |R_00|`.
 
 use crate::error::{BlhError, Result, check};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::qr::col_pivoting;
-use faer::{Mat, Par};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
 
 /// Highest polynomial order accepted per state (the power forms lose accuracy fast
 /// above it: converting T_n to powers multiplies coefficients by up to 2^(n-1)).
@@ -65,6 +73,82 @@ impl Basis {
             };
         }
     }
+}
+
+/// Largest condition number of the design for which [`Solver::Auto`] keeps the normal
+/// equations (their error grows with its square: 1e6 x machine epsilon here).
+pub const NORMAL_EQUATIONS_MAX_CONDITION: f64 = 1e3;
+
+/// How the least-squares problem is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// moment-based normal equations when well conditioned, else pivoted QR (default)
+    #[default]
+    Auto,
+    /// always column-pivoted Householder QR on the design matrix
+    Qr,
+}
+
+impl Solver {
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Self::Auto),
+            "qr" => Some(Self::Qr),
+            _ => None,
+        }
+    }
+}
+
+impl Basis {
+    /// Column-major `n x m` values `B_k(u_row)`, k < m, in place: on entry the first
+    /// `n` entries hold u.
+    fn columns(self, out: &mut [f64], n: usize, m: usize) {
+        if m == 0 {
+            return;
+        }
+        if m > 1 {
+            out.copy_within(0..n, n);
+        }
+        out[..n].fill(1.0);
+        for k in 2..m {
+            let (done, rest) = out.split_at_mut(k * n);
+            let (prev2, prev) = (&done[(k - 2) * n..(k - 1) * n], &done[(k - 1) * n..k * n]);
+            let u = &done[n..2 * n];
+            let col = &mut rest[..n];
+            match self {
+                Self::Chebyshev => {
+                    for (((o, &a), &b), &ui) in col.iter_mut().zip(prev).zip(prev2).zip(u) {
+                        *o = 2.0 * ui * a - b;
+                    }
+                }
+                Self::Power => {
+                    for ((o, &a), &ui) in col.iter_mut().zip(prev).zip(u) {
+                        *o = ui * a;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Linearization of `B_i B_k` as up to two terms `(index, weight)`.
+    #[inline]
+    fn product(self, i: usize, k: usize) -> [(usize, f64); 2] {
+        match self {
+            Self::Chebyshev => [(i + k, 0.5), (i.abs_diff(k), 0.5)],
+            Self::Power => [(i + k, 1.0), (0, 0.0)],
+        }
+    }
+}
+
+/// The algorithm that produced a fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitMethod {
+    /// moment-based normal equations (well-conditioned designs under [`Solver::Auto`])
+    NormalEquations,
+    /// column-pivoted Householder QR
+    PivotedQr,
+    /// truncated SVD (rank-deficient design under [`RankPolicy::MinNorm`])
+    MinNormSvd,
 }
 
 /// What to do when the design matrix is rank deficient.
@@ -119,8 +203,40 @@ impl Ranges {
     }
 }
 
+/// (min, max) of the values, NaN ignored; four lanes so the loop vectorizes (min and max
+/// are exact, so the result does not depend on the order).
 fn min_max(a: &[f64]) -> (f64, f64) {
-    a.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)))
+    let mut lo = [f64::INFINITY; 4];
+    let mut hi = [f64::NEG_INFINITY; 4];
+    let chunks = a.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            lo[k] = if c[k] < lo[k] { c[k] } else { lo[k] };
+            hi[k] = if c[k] > hi[k] { c[k] } else { hi[k] };
+        }
+    }
+    for &x in tail {
+        lo[0] = if x < lo[0] { x } else { lo[0] };
+        hi[0] = if x > hi[0] { x } else { hi[0] };
+    }
+    (lo.iter().fold(f64::INFINITY, |m, &x| m.min(x)), hi.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)))
+}
+
+/// Whether every value is finite (x * 0 is NaN exactly for infinities and NaN).
+fn all_finite(a: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = a.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k] * 0.0;
+        }
+    }
+    for &x in tail {
+        acc[0] += x * 0.0;
+    }
+    (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
 }
 
 /// Options of [`fit_surface`].
@@ -137,6 +253,7 @@ pub struct FitOptions {
     /// relative threshold on |R_kk| / |R_00| (and on singular values for the min-norm
     /// solution); None: n_points x machine epsilon, numpy's polyfit default
     pub rcond: Option<f64>,
+    pub solver: Solver,
 }
 
 impl Default for FitOptions {
@@ -148,6 +265,7 @@ impl Default for FitOptions {
             ranges: None,
             rank_policy: RankPolicy::Error,
             rcond: None,
+            solver: Solver::Auto,
         }
     }
 }
@@ -220,6 +338,7 @@ pub struct SurfaceFit {
     pub n_points: usize,
     /// true when the min-norm solution of a rank-deficient design was returned
     pub min_norm: bool,
+    pub method: FitMethod,
 }
 
 impl std::ops::Deref for SurfaceFit {
@@ -242,7 +361,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         }
     }
     for (name, a) in [("x", x), ("v", v), ("r", r)] {
-        if let Some(i) = a.iter().position(|c| !c.is_finite()) {
+        if !all_finite(a) {
+            let i = a.iter().position(|c| !c.is_finite()).unwrap_or(0);
             return Err(BlhError::InvalidInput {
                 name,
                 reason: format!("must be finite, but {name}[{i}] = {}", a[i]),
@@ -258,7 +378,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         None => Ranges::from_data(x, v)?,
     };
     // r is fitted in units of max|r| so that sums of squares neither overflow nor underflow
-    let r_scale = r.iter().fold(0.0f64, |m, ri| m.max(ri.abs()));
+    let (r_lo, r_hi) = min_max(r);
+    let r_scale = r_hi.max(-r_lo);
     if !(r_scale > 0.0) {
         return Err(BlhError::ZeroRange { name: "r", value: r[0] });
     }
@@ -270,19 +391,200 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         return Err(BlhError::ZeroRange { name: "r", value: r[0] * r_scale });
     }
 
+    let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
+    let solved = match options.solver {
+        Solver::Auto => solve_normal_equations(x, v, r, &ranges, options, rcond)?,
+        Solver::Qr => None,
+    };
+    let solved = match solved {
+        Some(s) => s,
+        None => solve_design_qr(x, v, r, &ranges, options, rcond)?,
+    };
+    let Solved { solution: y, rank, inverse_gram, scale, ssr, singular_values, method } = solved;
+    let min_norm = method == FitMethod::MinNormSvd;
+
+    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s * r_scale).collect();
+    let residual_variance_unit = ssr / (n - p) as f64;
+    let nmse = (ssr / n as f64) / r_var;
+    let mut covariance = vec![0.0; p * p];
+    for i in 0..p {
+        for j in 0..p {
+            // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
+            covariance[i * p + j] = (residual_variance_unit * inverse_gram[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
+        }
+    }
+    let residual_variance = residual_variance_unit * r_scale * r_scale;
+    if !(nmse.is_finite() && coefficients.iter().all(|c| c.is_finite())) {
+        return Err(BlhError::InvalidInput {
+            name: "r",
+            reason: "the fit is not representable in double precision (values too extreme for this record)".into(),
+        });
+    }
+    let condition = singular_values[0] / singular_values[rank - 1];
+    Ok(SurfaceFit {
+        surface: Surface { basis: options.basis, order_x: options.order_x, order_v: options.order_v, coefficients, ranges },
+        rank,
+        condition,
+        singular_values,
+        covariance,
+        residual_variance,
+        nmse,
+        eps: nmse.sqrt(),
+        n_points: n,
+        min_norm,
+        method,
+    })
+}
+
+/// The normalized states of sample `row`, or an error naming the state that overflowed.
+#[inline]
+fn normalized(ranges: &Ranges, x: f64, v: f64, row: usize) -> Result<(f64, f64)> {
+    let (u, w) = ranges.normalize(x, v);
+    if !(u.is_finite() && w.is_finite()) {
+        return Err(BlhError::InvalidInput {
+            name: if u.is_finite() { "v" } else { "x" },
+            reason: format!("the range is too small (or the values too large) to normalize in double precision at sample {row}"),
+        });
+    }
+    Ok((u, w))
+}
+
+/// A least-squares solution on the equilibrated design `A_s = A D^-1` (unit-norm columns,
+/// `scale` = D) for r in units of max|r|.
+struct Solved {
+    solution: Vec<f64>,
+    rank: usize,
+    /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
+    inverse_gram: Vec<f64>,
+    scale: Vec<f64>,
+    /// sum of squared residuals
+    ssr: f64,
+    /// singular values of the unscaled design A, descending
+    singular_values: Vec<f64>,
+    method: FitMethod,
+}
+
+/// The moment-based normal equations (see the module notes), or None when the design is
+/// not well enough conditioned for them (the caller then uses QR).
+fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+    let (ix, iv) = (options.order_x + 1, options.order_v + 1);
+    let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
+    let p = ix * iv;
+    let basis = options.basis;
+    let n = x.len();
+    // columns B_0..B_{2I}(u) and B_0..B_{2J}(w), then B_0..B_J(w) r (column-major)
+    with_scratch(n * (mx + mv + iv + 1), |scratch| {
+    let (cols_u, rest) = scratch.split_at_mut(n * mx);
+    let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
+    for ((cu, cw), (&xi, &vi)) in cols_u[..n].iter_mut().zip(&mut cols_w[..n]).zip(x.iter().zip(v)) {
+        (*cu, *cw) = ranges.normalize(xi, vi);
+    }
+    if !(all_finite(&cols_u[..n]) && all_finite(&cols_w[..n])) {
+        for row in 0..n {
+            normalized(ranges, x[row], v[row], row)?;
+        }
+    }
+    basis.columns(cols_u, n, mx);
+    basis.columns(&mut cols_w[..n * mv], n, mv);
+    {
+        let (bw, bwr) = cols_w.split_at_mut(n * mv);
+        for j in 0..iv {
+            for ((o, b), ri) in bwr[j * n..(j + 1) * n].iter_mut().zip(&bw[j * n..(j + 1) * n]).zip(r) {
+                *o = b * ri;
+            }
+        }
+    }
+    let bu = MatRef::from_column_major_slice(cols_u, n, mx);
+    let bw = MatRef::from_column_major_slice(cols_w, n, mv + iv);
+    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r: one product
+    let mut prod = Mat::<f64>::zeros(mx, mv + iv);
+    matmul(prod.as_mut(), Accum::Replace, bu.transpose(), bw, 1.0, Par::Seq);
+    let moments = |a: usize, b: usize| prod[(a, b)];
+    let rhs: Vec<f64> = (0..p).map(|c| prod[(c / iv, mv + c % iv)]).collect();
+    // Gram matrix of the unscaled design from the product rule
+    let mut gram = vec![0.0; p * p];
+    for c1 in 0..p {
+        let (i, j) = (c1 / iv, c1 % iv);
+        for c2 in c1..p {
+            let (k, l) = (c2 / iv, c2 % iv);
+            let mut g = 0.0;
+            for (a, wa) in basis.product(i, k) {
+                for (b, wb) in basis.product(j, l) {
+                    g += wa * wb * moments(a, b);
+                }
+            }
+            gram[c1 * p + c2] = g;
+            gram[c2 * p + c1] = g;
+        }
+    }
+    let scale: Vec<f64> = (0..p).map(|c| gram[c * p + c].sqrt()).collect();
+    if !scale.iter().all(|s| *s > 0.0 && s.is_finite()) {
+        return Ok(None);
+    }
+    let eig = crate::linalg::symmetric_eigenvalues(&mut gram.clone(), p);
+    let singular_values: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
+    let condition = singular_values[0] / singular_values[p - 1];
+    // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
+    if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0) {
+        return Ok(None);
+    }
+    let gram_scaled: Vec<f64> = (0..p * p).map(|k| gram[k] / (scale[k / p] * scale[k % p])).collect();
+    let Some(inverse_gram) = crate::linalg::spd_inverse(&gram_scaled, p) else {
+        return Ok(None);
+    };
+    let solution: Vec<f64> = (0..p)
+        .map(|i| (0..p).map(|j| inverse_gram[i * p + j] * rhs[j] / scale[j]).sum())
+        .collect();
+    // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
+    // rhat = sum_ij c_ij B_i(u) B_j(w), column by column
+    rhat.fill(0.0);
+    for i in 0..ix {
+        let bi = &cols_u[i * n..(i + 1) * n];
+        for j in 0..iv {
+            let c = solution[i * iv + j] / scale[i * iv + j];
+            for ((o, a), b) in rhat.iter_mut().zip(bi).zip(&cols_w[j * n..(j + 1) * n]) {
+                *o += c * (a * b);
+            }
+        }
+    }
+    let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();
+    Ok(Some(Solved { solution, rank: p, inverse_gram, scale, ssr, singular_values, method: FitMethod::NormalEquations }))
+    })
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on a per-thread scratch buffer of `len` values (contents unspecified), so
+/// the tens of kilobytes a fit needs are not allocated and freed for every record.
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    const KEEP_AT_MOST: usize = 1 << 20;
+    if len > KEEP_AT_MOST {
+        return f(&mut vec![0.0; len]);
+    }
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => {
+            if buf.len() < len {
+                buf.resize(len, 0.0);
+            }
+            f(&mut buf[..len])
+        }
+        Err(_) => f(&mut vec![0.0; len]),
+    })
+}
+
+/// Column-pivoted QR on the equilibrated design matrix (any conditioning; rank policy).
+fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Solved> {
+    let n = x.len();
+    let p = options.n_coef();
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     // design matrix with unit-norm columns (numpy's polyfit habit)
     let mut a = Mat::<f64>::zeros(n, p);
     let mut bu = vec![0.0; ix];
     let mut bw = vec![0.0; iv];
     for row in 0..n {
-        let (u, w) = ranges.normalize(x[row], v[row]);
-        if !(u.is_finite() && w.is_finite()) {
-            return Err(BlhError::InvalidInput {
-                name: if u.is_finite() { "v" } else { "x" },
-                reason: format!("the range is too small (or the values too large) to normalize in double precision at sample {row}"),
-            });
-        }
+        let (u, w) = normalized(ranges, x[row], v[row], row)?;
         options.basis.values(u, &mut bu);
         options.basis.values(w, &mut bw);
         for i in 0..ix {
@@ -299,10 +601,9 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
             a[(row, c)] /= *s;
         }
     }
-    let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
 
     let solved = solve_pivoted_qr(&a, r, rcond)?;
-    let (y, rank, inv_gram_scaled, r_unpivoted, min_norm) = match solved {
+    let (y, rank, inverse_gram, r_unpivoted, min_norm) = match solved {
         Some(s) if s.rank == p => (s.solution, p, s.inverse_gram, s.r_unpivoted, false),
         other => {
             let rank = other.map_or(0, |s| s.rank);
@@ -317,53 +618,23 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
             (s.solution, s.rank, s.inverse_gram, Vec::new(), true)
         }
     };
-
-    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s * r_scale).collect();
     // residuals from the scaled design (the matrix that was solved)
     let mut ssr = 0.0;
     for row in 0..n {
         let rhat: f64 = (0..p).map(|c| a[(row, c)] * y[c]).sum();
         ssr += (r[row] - rhat).powi(2);
     }
-    let residual_variance_unit = ssr / (n - p) as f64;
-    let nmse = (ssr / n as f64) / r_var;
-    let mut covariance = vec![0.0; p * p];
-    for i in 0..p {
-        for j in 0..p {
-            // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
-            covariance[i * p + j] = (residual_variance_unit * inv_gram_scaled[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
-        }
-    }
-    let residual_variance = residual_variance_unit * r_scale * r_scale;
-    if !(nmse.is_finite() && coefficients.iter().all(|c| c.is_finite())) {
-        return Err(BlhError::InvalidInput {
-            name: "r",
-            reason: "the fit is not representable in double precision (values too extreme for this record)".into(),
-        });
-    }
     // singular values of the unscaled design A = A_s D = Q (R P^T D): those of the small
     // p x p matrix R P^T D (full rank); the rare min-norm path uses A itself
-    let sv_unscaled = if r_unpivoted.is_empty() {
+    let singular_values = if r_unpivoted.is_empty() {
         unscaled_singular_values(&a, &scale)?
     } else {
         Mat::<f64>::from_fn(p, p, |i, j| r_unpivoted[i * p + j] * scale[j])
             .singular_values()
             .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?
     };
-    let kept: Vec<f64> = sv_unscaled.iter().copied().take(rank).collect();
-    let condition = kept[0] / kept[kept.len() - 1];
-    Ok(SurfaceFit {
-        surface: Surface { basis: options.basis, order_x: options.order_x, order_v: options.order_v, coefficients, ranges },
-        rank,
-        condition,
-        singular_values: sv_unscaled,
-        covariance,
-        residual_variance,
-        nmse,
-        eps: nmse.sqrt(),
-        n_points: n,
-        min_norm,
-    })
+    let method = if min_norm { FitMethod::MinNormSvd } else { FitMethod::PivotedQr };
+    Ok(Solved { solution: y, rank, inverse_gram, scale, ssr, singular_values, method })
 }
 
 /// Fits many records in parallel on `n_threads` threads (0: all cores); each fit runs
@@ -380,7 +651,7 @@ pub fn fit_batch(
     })
 }
 
-struct Solved {
+struct QrSolved {
     solution: Vec<f64>,
     rank: usize,
     /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
@@ -390,7 +661,7 @@ struct Solved {
 }
 
 /// Column-pivoted QR least squares. Returns None only if R_00 is zero (empty design).
-fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved>> {
+fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<QrSolved>> {
     let (n, p) = (a.nrows(), a.ncols());
     let mut qr = a.clone();
     let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, p);
@@ -416,7 +687,7 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
     }
     let rank = (0..p).take_while(|&k| qr[(k, k)].abs() > rcond * r00).count();
     if rank < p {
-        return Ok(Some(Solved { solution: Vec::new(), rank, inverse_gram: Vec::new(), r_unpivoted: Vec::new() }));
+        return Ok(Some(QrSolved { solution: Vec::new(), rank, inverse_gram: Vec::new(), r_unpivoted: Vec::new() }));
     }
     let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
     col_pivoting::solve::solve_lstsq_in_place(
@@ -454,11 +725,11 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<Solved
             r_unpivoted[row * p + perm[k]] = qr[(row, k)];
         }
     }
-    Ok(Some(Solved { solution, rank, inverse_gram, r_unpivoted }))
+    Ok(Some(QrSolved { solution, rank, inverse_gram, r_unpivoted }))
 }
 
 /// Minimum-norm solution by truncated SVD.
-fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Solved> {
+fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<QrSolved> {
     let p = a.ncols();
     let svd = a.thin_svd().map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?;
     let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
@@ -478,7 +749,7 @@ fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Solved> {
             inverse_gram[i * p + j] = (0..rank).map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k])).sum();
         }
     }
-    Ok(Solved { solution, rank, inverse_gram, r_unpivoted: Vec::new() })
+    Ok(QrSolved { solution, rank, inverse_gram, r_unpivoted: Vec::new() })
 }
 
 fn unscaled_singular_values(a_scaled: &Mat<f64>, scale: &[f64]) -> Result<Vec<f64>> {

@@ -327,18 +327,19 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let max_steps = options.max_steps.unwrap_or(10 * n_regular + 100_000);
         let n_out = grid.n_samples();
 
+        // every output array is written by index (no per-sample push and capacity check)
         let mut rec = Record {
-            t: Vec::with_capacity(n_out),
-            x: Vec::with_capacity(n_out),
-            v: Vec::with_capacity(n_out),
-            a: Vec::with_capacity(n_out),
-            r: Vec::with_capacity(n_out),
-            f: Vec::with_capacity(n_out),
-            z: Vec::with_capacity(n_out),
-            regime: Vec::with_capacity(n_out),
-            input_work: Vec::with_capacity(n_out),
-            viscous_energy: Vec::with_capacity(n_out),
-            hysteretic_energy: Vec::with_capacity(n_out),
+            t: vec![0.0; n_out],
+            x: vec![0.0; n_out],
+            v: vec![0.0; n_out],
+            a: vec![0.0; n_out],
+            r: vec![0.0; n_out],
+            f: vec![0.0; n_out],
+            z: vec![0.0; n_out],
+            regime: vec![0; n_out],
+            input_work: vec![0.0; n_out],
+            viscous_energy: vec![0.0; n_out],
+            hysteretic_energy: vec![0.0; n_out],
             events: Vec::new(),
             summary: Summary::default(),
         };
@@ -352,7 +353,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let node_tol = 1e-9 * grid.dt() / s as f64;
         let mut n_steps = 0usize;
         let mut n_yield = 0usize;
-        self.push_sample(&mut rec, 0.0, &y, regime, f_now);
+        self.write_sample(&mut rec, 0, 0.0, &y, regime, f_now);
 
         for k in 0..n_regular {
             let t_target = node_time(&grid, s, k + 1);
@@ -397,7 +398,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 t = t_stop;
                 f_now = f_end;
                 // checked every step so a runaway is caught (and timed) where it happens
-                if !y.iter().all(|c| c.is_finite()) {
+                // (the sum is finite whenever every component is; the full test only on doubt)
+                if !y.iter().sum::<f64>().is_finite() && !y.iter().all(|c| c.is_finite()) {
                     return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
                 }
                 if let Some(reason) = self.model.divergence(y[0], y[1]) {
@@ -411,7 +413,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             }
             if (k + 1) % s == 0 {
                 let i = (k + 1) / s;
-                self.push_sample(&mut rec, grid.time(i), &y, regime, f_now);
+                self.write_sample(&mut rec, i, grid.time(i), &y, regime, f_now);
             }
         }
         rec.summary = self.summarize(&rec, &y, n_steps, n_yield);
@@ -471,19 +473,20 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         (hi, y_hi, f_hi)
     }
 
-    fn push_sample(&self, rec: &mut Record, t: f64, y: &State, regime: M::Regime, f: f64) {
+    #[inline]
+    fn write_sample(&self, rec: &mut Record, i: usize, t: f64, y: &State, regime: M::Regime, f: f64) {
         let r = self.model.rates(y[0], y[1], y[2], regime).force;
-        rec.t.push(t);
-        rec.x.push(y[0]);
-        rec.v.push(y[1]);
-        rec.a.push((f - r) / self.mass);
-        rec.r.push(r);
-        rec.f.push(f);
-        rec.z.push(y[2]);
-        rec.regime.push(self.model.regime_code(regime));
-        rec.input_work.push(y[3]);
-        rec.viscous_energy.push(y[4]);
-        rec.hysteretic_energy.push(y[5]);
+        rec.t[i] = t;
+        rec.x[i] = y[0];
+        rec.v[i] = y[1];
+        rec.a[i] = (f - r) / self.mass;
+        rec.r[i] = r;
+        rec.f[i] = f;
+        rec.z[i] = y[2];
+        rec.regime[i] = self.model.regime_code(regime);
+        rec.input_work[i] = y[3];
+        rec.viscous_energy[i] = y[4];
+        rec.hysteretic_energy[i] = y[5];
     }
 
     fn summarize(&self, rec: &Record, y: &State, n_steps: usize, n_yield: usize) -> Summary {

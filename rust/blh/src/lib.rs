@@ -10,6 +10,7 @@ pub mod ensemble;
 pub mod error;
 pub mod fit;
 pub mod integrate;
+pub mod linalg;
 pub mod load;
 pub mod model;
 pub mod params;
@@ -17,7 +18,7 @@ pub mod sampling;
 pub mod surface_model;
 
 pub use error::{BlhError, Result};
-pub use fit::{Basis, FitOptions, Form, RankPolicy, Ranges, SurfaceFit, fit_surface};
+pub use fit::{Basis, FitMethod, FitOptions, Form, RankPolicy, Ranges, Solver, SurfaceFit, fit_surface};
 pub use integrate::{Event, IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
 pub use load::{RealizationLoad, BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};

@@ -196,3 +196,50 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
     }
     assert!((f1.nmse - fb.nmse).abs() < 1e-12);
 }
+
+/// The moment-based normal equations (default) against pivoted QR on the design: same
+/// coefficients, covariance, residual and singular values, for both bases and several
+/// orders on simulated records; ill-conditioned designs fall back to QR exactly.
+#[test]
+fn normal_equations_agree_with_qr() {
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let soft = BlhParams { k1: 0.3 * K0, yield_displacement: 0.005, ..Default::default() };
+    for p in [BlhParams::default(), soft] {
+        let rec = simulate(&p, &load, 5.0, 0.01, &Default::default()).unwrap();
+        for (ox, ov) in [(3, 3), (1, 2), (4, 4), (0, 3), (2, 0)] {
+            for basis in [Basis::Chebyshev, Basis::Power] {
+                let auto = FitOptions { order_x: ox, order_v: ov, basis, ..Default::default() };
+                let qr = FitOptions { solver: Solver::Qr, ..auto };
+                let (a, b) = (fit_surface(&rec.x, &rec.v, &rec.r, &auto).unwrap(), fit_surface(&rec.x, &rec.v, &rec.r, &qr).unwrap());
+                let rel = |x: f64, y: f64, scale: f64| (x - y).abs() / scale;
+                let cmax = max_abs(&b.coefficients);
+                for (x, y) in a.coefficients.iter().zip(&b.coefficients) {
+                    assert!(rel(*x, *y, cmax) < 1e-10, "{basis:?} {ox}x{ov}: {x} vs {y}");
+                }
+                let vmax = max_abs(&b.covariance);
+                for (x, y) in a.covariance.iter().zip(&b.covariance) {
+                    assert!(rel(*x, *y, vmax) < 1e-8, "{basis:?} {ox}x{ov} covariance: {x} vs {y}");
+                }
+                assert!(rel(a.nmse, b.nmse, b.nmse) < 1e-9, "{} vs {}", a.nmse, b.nmse);
+                for (x, y) in a.singular_values.iter().zip(&b.singular_values) {
+                    assert!(rel(*x, *y, *y) < 1e-9, "singular values {x} vs {y}");
+                }
+                assert!(rel(a.condition, b.condition, b.condition) < 1e-9);
+                assert_eq!(b.method, FitMethod::PivotedQr);
+                let expected = if b.condition <= blh::fit::NORMAL_EQUATIONS_MAX_CONDITION { FitMethod::NormalEquations } else { FitMethod::PivotedQr };
+                assert_eq!(a.method, expected, "{basis:?} {ox}x{ov}: condition {}", b.condition);
+                if (ox, ov, basis) == (3, 3, Basis::Chebyshev) {
+                    assert_eq!(a.method, FitMethod::NormalEquations, "the paper's fit takes the fast path");
+                }
+            }
+        }
+    }
+    // power basis at orders 8 x 8: far beyond the normal-equations bound, so QR is used
+    let rec = simulate(&BlhParams::default(), &load, 5.0, 0.01, &Default::default()).unwrap();
+    let auto = FitOptions { order_x: 8, order_v: 8, basis: Basis::Power, rank_policy: RankPolicy::MinNorm, ..Default::default() };
+    let a = fit_surface(&rec.x, &rec.v, &rec.r, &auto).unwrap();
+    let b = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions { solver: Solver::Qr, ..auto }).unwrap();
+    assert!(a.condition > blh::fit::NORMAL_EQUATIONS_MAX_CONDITION);
+    assert_eq!(a, b);
+    assert_eq!(a.method, FitMethod::PivotedQr);
+}
