@@ -383,6 +383,92 @@ fn set_fit_arrays(py: Python<'_>, d: &Bound<'_, PyDict>, fits: &[Option<&FitRow>
     Ok(())
 }
 
+/// The per-sample output columns of an ensemble, filled row by row.
+struct Columns {
+    params: Vec<f64>,
+    status: Vec<u8>,
+    messages: Vec<String>,
+    summaries: Vec<Vec<f64>>,
+    chebyshev: Vec<f64>,
+    normalized: Vec<f64>,
+    physical: Vec<f64>,
+    ranges: Vec<f64>,
+    scalars: Vec<Vec<f64>>,
+    /// x, v, a, r, z (n x m each) when records are kept
+    records: Vec<Vec<f64>>,
+    regime: Vec<i8>,
+    p: usize,
+    m: usize,
+}
+
+impl Columns {
+    fn new(n: usize, p: usize, record_len: Option<usize>) -> Self {
+        let m = record_len.unwrap_or(0);
+        let fit_n = if p > 0 { n } else { 0 };
+        Self {
+            params: Vec::with_capacity(6 * n),
+            status: Vec::with_capacity(n),
+            messages: Vec::with_capacity(n),
+            summaries: (0..SUMMARY_NAMES.len()).map(|_| Vec::with_capacity(n)).collect(),
+            chebyshev: Vec::with_capacity(fit_n * p),
+            normalized: Vec::with_capacity(fit_n * p),
+            physical: Vec::with_capacity(fit_n * p),
+            ranges: Vec::with_capacity(fit_n * 4),
+            scalars: (0..4).map(|_| Vec::with_capacity(fit_n)).collect(),
+            records: (0..if m > 0 { 5 } else { 0 }).map(|_| Vec::with_capacity(n * m)).collect(),
+            regime: Vec::with_capacity(n * m),
+            p,
+            m,
+        }
+    }
+
+    fn push(&mut self, row: Row) {
+        self.params.extend(row.params);
+        self.status.push(row.status.code());
+        self.messages.push(row.status.message());
+        for (column, value) in self.summaries.iter_mut().zip(row.summary) {
+            column.push(value);
+        }
+        if self.p > 0 {
+            let nan = [f64::NAN; 4];
+            match &row.fit {
+                Some(f) => {
+                    self.chebyshev.extend(&f.chebyshev);
+                    self.normalized.extend(&f.normalized);
+                    self.physical.extend(&f.physical);
+                    self.ranges.extend(f.ranges);
+                }
+                None => {
+                    for column in [&mut self.chebyshev, &mut self.normalized, &mut self.physical] {
+                        column.extend(std::iter::repeat_n(f64::NAN, self.p));
+                    }
+                    self.ranges.extend(nan);
+                }
+            }
+            let scalars = row.fit.as_ref().map_or(nan, |f| f.scalars);
+            for (column, value) in self.scalars.iter_mut().zip(scalars) {
+                column.push(value);
+            }
+        }
+        if self.m > 0 {
+            match &row.record {
+                Some(rec) => {
+                    for (column, values) in self.records.iter_mut().zip([&rec.x, &rec.v, &rec.a, &rec.r, &rec.z]) {
+                        column.extend(values);
+                    }
+                    self.regime.extend(&rec.regime);
+                }
+                None => {
+                    for column in &mut self.records {
+                        column.extend(std::iter::repeat_n(f64::NAN, self.m));
+                    }
+                    self.regime.extend(std::iter::repeat_n(0i8, self.m));
+                }
+            }
+        }
+    }
+}
+
 /// Fits every row of (n, T) arrays x, v, r in parallel; returns stacked forms and statuses.
 #[pyfunction]
 #[pyo3(signature = (x, v, r, order, basis, bounds, rank_policy, rcond, n_threads))]
@@ -472,14 +558,19 @@ fn run_ensemble<'py>(
         ens = ens.with_load_per_sample(random).map_err(PyBlhError)?;
     }
     let chunk = chunk_size.max(1);
-    let mut rows: Vec<Row> = Vec::with_capacity(n);
+    let m = grid.n_samples();
+    // each chunk's rows go straight into the output columns, so the peak memory is the
+    // columns plus one chunk (not n Rows with their fits and record headers)
+    let mut cols = Columns::new(n, p, keep_records.then_some(m));
     let mut a = start;
     while a < stop {
         let b = (a + chunk).min(stop);
         let part = run_detached(py, || {
             ens.run(a..b, n_threads, None, |s| make_row(summarize_sample(s, fit_opts.as_ref(), keep_records)))
         })?;
-        rows.extend(part);
+        for row in part {
+            cols.push(row);
+        }
         py.check_signals()?;
         if let Some(cb) = &progress {
             cb.call1((b - start, n))?;
@@ -488,29 +579,27 @@ fn run_ensemble<'py>(
     }
 
     let d = PyDict::new(py);
-    d.set_item("params", flat_array(py, n, 6, rows.iter().flat_map(|r| r.params).collect()))?;
-    d.set_item("status", rows.iter().map(|r| r.status.code()).collect::<Vec<u8>>().into_pyarray(py))?;
-    d.set_item("messages", rows.iter().map(|r| r.status.message()).collect::<Vec<String>>())?;
-    for (k, name) in SUMMARY_NAMES.iter().enumerate() {
-        d.set_item(*name, rows.iter().map(|r| r.summary[k]).collect::<Vec<f64>>().into_pyarray(py))?;
+    let Columns { params, status, messages, summaries, chebyshev, normalized, physical, ranges, scalars, records, regime, .. } = cols;
+    d.set_item("params", flat_array(py, n, 6, params))?;
+    d.set_item("status", status.into_pyarray(py))?;
+    d.set_item("messages", messages)?;
+    for (name, column) in SUMMARY_NAMES.iter().zip(summaries) {
+        d.set_item(*name, column.into_pyarray(py))?;
     }
     if p > 0 {
-        let fits: Vec<Option<&FitRow>> = rows.iter().map(|r| r.fit.as_ref()).collect();
-        set_fit_arrays(py, &d, &fits, p)?;
+        d.set_item("chebyshev", flat_array(py, n, p, chebyshev))?;
+        d.set_item("normalized", flat_array(py, n, p, normalized))?;
+        d.set_item("physical", flat_array(py, n, p, physical))?;
+        d.set_item("ranges", flat_array(py, n, 4, ranges))?;
+        for (name, column) in ["nmse", "eps", "rank", "condition"].iter().zip(scalars) {
+            d.set_item(*name, column.into_pyarray(py))?;
+        }
     }
     let t: Vec<f64> = (0..grid.n_samples()).map(|i| grid.time(i)).collect();
     if keep_records {
-        let m = grid.n_samples();
-        let nan = vec![f64::NAN; m];
-        let pick = |f: fn(&blh::Record) -> &Vec<f64>| -> Vec<f64> {
-            rows.iter().flat_map(|r| r.record.as_ref().map_or(&nan, f).iter().copied()).collect()
-        };
-        d.set_item("x", flat_array(py, n, m, pick(|r| &r.x)))?;
-        d.set_item("v", flat_array(py, n, m, pick(|r| &r.v)))?;
-        d.set_item("a", flat_array(py, n, m, pick(|r| &r.a)))?;
-        d.set_item("r", flat_array(py, n, m, pick(|r| &r.r)))?;
-        d.set_item("z", flat_array(py, n, m, pick(|r| &r.z)))?;
-        let regime: Vec<i8> = rows.iter().flat_map(|r| r.record.as_ref().map_or(vec![0i8; m], |rec| rec.regime.clone())).collect();
+        for (name, column) in ["x", "v", "a", "r", "z"].iter().zip(records) {
+            d.set_item(*name, flat_array(py, n, m, column))?;
+        }
         d.set_item("regime", Array2::from_shape_vec((n, m), regime).expect("shape").into_pyarray(py))?;
     }
     let f: Vec<f64> = t.iter().map(|&ti| load.force(ti)).collect();

@@ -1,0 +1,421 @@
+"""Same-run comparison of blh-rs against what users would write instead (issue 6).
+
+The reference workload: the paper's four cases x N samples (default 2000), 5 s records at
+dt = 0.01 s under the paper's swept sine, each sample simulated, identified (Chebyshev
+3 x 3 restoring-force fit) and summarized (mean and std of x_RMS and of every a_mn). Every
+contender gets the same parameter draws (taken from blh-rs's streams, seed 0) and the same
+load, and its accuracy is measured in the same run against a converged reference (blh-rs
+at 32 RK4 substeps, converged to ~1e-12): the largest relative error over the samples of
+x_RMS and of a10 (the physical linear stiffness coefficient).
+
+Contenders:
+  1. scipy solve_ivp (RK45, z as a state, switching right-hand side, rtol 1e-6,
+     atol 1e-9, max_step dt) per sample, then numpy.linalg.lstsq per sample; timed on
+     --ivp-samples samples per case and scaled to N (the per-sample cost is flat);
+  2. numba @njit(parallel=True): fixed-step RK4 with the same event location
+     (Illinois regula falsi on the step length) over samples, per-sample numpy lstsq;
+  3. numpy, all samples advanced together by RK4 with the switching right-hand side
+     (no event location; z clipped to the yield surface), per-sample numpy lstsq.
+
+Run:  OPENBLAS_NUM_THREADS=1 python benches/compare.py [--n 2000] [--ivp-samples 25]
+Writes benches/results/compare.json (and prints the table). Not a test: nothing asserts
+a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import blh_rs
+from blh_rs import IntegratorOptions, paper_case, run_ensemble
+
+DURATION, DT = 5.0, 0.01
+ORDER = (3, 3)
+K0 = 4 * math.pi**2
+F0, W_L, W_U, T_S = 0.02 * K0, 0.9 * 2 * math.pi, 1.1 * 2 * math.pi, 10.0
+
+
+def force(t):
+    """The paper's sweep ("paper" phase law): f0 sin((w_l + (w_u - w_l) t / T_s) t)."""
+    return F0 * np.sin((W_L + (W_U - W_L) * t / T_S) * t)
+
+
+# ---------------------------------------------------------------- shared post-processing
+def a10_from_chebyshev(c, ranges):
+    """Physical a10 (coefficient of x^1 v^0) of a Chebyshev surface C (4 x 4) on the
+    normalized states u = (x - xm) / xh, w = (v - vm) / vh."""
+    xm, xh, vm, vh = ranges
+    tx, tv = (np.array([_pad(np.polynomial.chebyshev.cheb2poly(e), m) for e in np.eye(m)]) for m in c.shape)
+    norm = tx.T @ c @ tv  # a'_kl on u^k w^l
+    k = np.arange(c.shape[0])[:, None]
+    l = np.arange(c.shape[1])[None, :]
+    with np.errstate(invalid="ignore"):
+        dx = np.where(k >= 1, k / xh * (-xm / xh) ** np.maximum(k - 1, 0), 0.0)
+    return float(np.sum(norm * dx * (-vm / vh) ** l))
+
+
+def _pad(a, n):
+    out = np.zeros(n)
+    out[: len(a)] = a
+    return out
+
+
+def lstsq_fit(x, v, r):
+    """What a user writes: Chebyshev design on the record's own ranges, numpy lstsq."""
+    xm, xh = 0.5 * (x.max() + x.min()), 0.5 * (x.max() - x.min())
+    vm, vh = 0.5 * (v.max() + v.min()), 0.5 * (v.max() - v.min())
+    a = np.polynomial.chebyshev.chebvander2d((x - xm) / xh, (v - vm) / vh, ORDER)
+    c = np.linalg.lstsq(a, r, rcond=None)[0].reshape(ORDER[0] + 1, ORDER[1] + 1)
+    return c, (xm, xh, vm, vh)
+
+
+def identify_all(x, v, r):
+    """Per-sample fit + the statistics; returns x_rms and a10 per sample."""
+    n = x.shape[0]
+    x_rms = np.sqrt(np.mean(x * x, axis=1))
+    a10 = np.empty(n)
+    cheb = np.empty((n, ORDER[0] + 1, ORDER[1] + 1))
+    for i in range(n):
+        cheb[i], rng = lstsq_fit(x[i], v[i], r[i])
+        a10[i] = a10_from_chebyshev(cheb[i], rng)
+    _stats = (x_rms.mean(), x_rms.std(), cheb.mean(axis=0), cheb.std(axis=0), a10.mean(), a10.std())
+    return x_rms, a10
+
+
+# ---------------------------------------------------------------- contender 1: solve_ivp
+def run_solve_ivp(params):
+    from scipy.integrate import solve_ivp
+
+    t_eval = np.arange(int(round(DURATION / DT)) + 1) * DT
+    xs, vs, rs = [], [], []
+    for m, xy, k1, k2, c1, c2 in params:
+        dk = k1 - k2
+
+        def rhs(t, y):
+            x, v, z = y
+            yielding = abs(z) >= xy and z * v > 0
+            c = c2 if yielding else c1
+            r = k2 * x + dk * z + c * v
+            return [v, (F0 * math.sin((W_L + (W_U - W_L) * t / T_S) * t) - r) / m, 0.0 if yielding else v]
+
+        sol = solve_ivp(rhs, (0.0, t_eval[-1]), [0.0, 0.0, 0.0], method="RK45", t_eval=t_eval, rtol=1e-6, atol=1e-9, max_step=DT)
+        x, v, z = sol.y
+        z = np.clip(z, -xy, xy)
+        yielding = (np.abs(z) >= xy) & (z * v > 0)
+        xs.append(x)
+        vs.append(v)
+        rs.append(k2 * x + dk * z + np.where(yielding, c2, c1) * v)
+    return identify_all(np.array(xs), np.array(vs), np.array(rs))
+
+
+# ---------------------------------------------------------------- contender 2: numba
+_numba_kernel = None
+
+
+def numba_kernel():
+    global _numba_kernel
+    if _numba_kernel is not None:
+        return _numba_kernel
+    import numba as nb
+
+    @nb.njit(inline="always")
+    def deriv(x, v, z, regime, f, m, k2, dk, c1, c2):
+        if regime == 0:
+            return v, (f - (k2 * x + dk * z + c1 * v)) / m, v
+        return v, (f - (k2 * x + dk * z + c2 * v)) / m, 0.0
+
+    @nb.njit(inline="always")
+    def rk4(x, v, z, regime, h, f0, fm, f1, m, k2, dk, c1, c2):
+        a1, b1, e1 = deriv(x, v, z, regime, f0, m, k2, dk, c1, c2)
+        a2, b2, e2 = deriv(x + 0.5 * h * a1, v + 0.5 * h * b1, z + 0.5 * h * e1, regime, fm, m, k2, dk, c1, c2)
+        a3, b3, e3 = deriv(x + 0.5 * h * a2, v + 0.5 * h * b2, z + 0.5 * h * e2, regime, fm, m, k2, dk, c1, c2)
+        a4, b4, e4 = deriv(x + h * a3, v + h * b3, z + h * e3, regime, f1, m, k2, dk, c1, c2)
+        h6 = h / 6.0
+        return (x + h6 * (a1 + 2.0 * (a2 + a3) + a4), v + h6 * (b1 + 2.0 * (b2 + b3) + b4), z + h6 * (e1 + 2.0 * (e2 + e3) + e4))
+
+    @nb.njit(inline="always")
+    def guard(v, z, regime, xy):
+        if regime == 0:
+            return abs(z) - xy
+        return -regime * v
+
+    @nb.njit(inline="always")
+    def load(t):
+        return F0 * math.sin((W_L + (W_U - W_L) * t / T_S) * t)
+
+    @nb.njit(parallel=True)
+    def simulate_all(params, node_f, mid_f, substeps, n_out, out_x, out_v, out_r):
+        h = DT / substeps
+        n_steps = (n_out - 1) * substeps
+        for s in nb.prange(params.shape[0]):
+            m, xy, k1, k2, c1, c2 = params[s]
+            dk = k1 - k2
+            x = v = z = 0.0
+            regime = 0
+            t = 0.0
+            f_now = node_f[0]
+            on_node = True
+            out_x[s, 0] = 0.0
+            out_v[s, 0] = 0.0
+            out_r[s, 0] = 0.0
+            for k in range(n_steps):
+                t_target = (k + 1) * h
+                while True:
+                    hh = t_target - t
+                    f_end = node_f[k + 1]
+                    f_mid = mid_f[k] if on_node else load(t + 0.5 * hh)
+                    xn, vn, zn = rk4(x, v, z, regime, hh, f_now, f_mid, f_end, m, k2, dk, c1, c2)
+                    if guard(vn, zn, regime, xy) > 0.0:
+                        # Illinois regula falsi on the step length
+                        lo, g_lo = 0.0, min(guard(v, z, regime, xy), 0.0)
+                        hi, g_hi = hh, guard(vn, zn, regime, xy)
+                        yx, yv, yz, f_hi = xn, vn, zn, f_end
+                        side = 0
+                        tol = 4.0 * 2.220446049250313e-16 * (abs(t) + hh)
+                        for _ in range(200):
+                            if hi - lo <= tol:
+                                break
+                            mm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+                            if not (lo < mm < hi):
+                                mm = 0.5 * (lo + hi)
+                            fm_ = load(t + mm)
+                            tx, tv, tz = rk4(x, v, z, regime, mm, f_now, load(t + 0.5 * mm), fm_, m, k2, dk, c1, c2)
+                            g = guard(tv, tz, regime, xy)
+                            if g >= 0.0:
+                                hi, g_hi, yx, yv, yz, f_hi = mm, g, tx, tv, tz, fm_
+                                if side == 1:
+                                    g_lo *= 0.5
+                                side = 1
+                                if g == 0.0:
+                                    break
+                            else:
+                                lo, g_lo = mm, g
+                                if side == -1:
+                                    g_hi *= 0.5
+                                side = -1
+                        x, v, z = yx, yv, yz
+                        t += hi
+                        f_now = f_hi
+                        on_node = False
+                        if regime == 0:
+                            sg = 1 if z > 0.0 else -1
+                            z = sg * xy
+                            if v * sg > 0.0:
+                                regime = sg
+                        else:
+                            regime = 0
+                        continue
+                    x, v, z = xn, vn, zn
+                    t = t_target
+                    f_now = f_end
+                    on_node = True
+                    break
+                if (k + 1) % substeps == 0:
+                    i = (k + 1) // substeps
+                    c = c1 if regime == 0 else c2
+                    out_x[s, i] = x
+                    out_v[s, i] = v
+                    out_r[s, i] = k2 * x + dk * z + c * v
+
+    _numba_kernel = simulate_all
+    return simulate_all
+
+
+def run_numba(params, substeps):
+    kernel = numba_kernel()
+    n_out = int(round(DURATION / DT)) + 1
+    h = DT / substeps
+    nodes = np.arange((n_out - 1) * substeps + 1) * h
+    node_f, mid_f = force(nodes), force(nodes[:-1] + 0.5 * h)
+    n = params.shape[0]
+    x, v, r = np.empty((n, n_out)), np.empty((n, n_out)), np.empty((n, n_out))
+    kernel(np.ascontiguousarray(params), node_f, mid_f, substeps, n_out, x, v, r)
+    return identify_all(x, v, r)
+
+
+# ---------------------------------------------------------------- contender 3: numpy
+def run_numpy(params, substeps):
+    m, xy, k1, k2, c1, c2 = (params[:, k].copy() for k in range(6))
+    dk = k1 - k2
+    n_out = int(round(DURATION / DT)) + 1
+    h = DT / substeps
+    n = params.shape[0]
+    x, v, z = np.zeros(n), np.zeros(n), np.zeros(n)
+    xs, vs, rs = np.zeros((n_out, n)), np.zeros((n_out, n)), np.zeros((n_out, n))
+
+    def rhs(x, v, z, f):
+        yielding = (np.abs(z) >= xy) & (z * v > 0)
+        r = k2 * x + dk * z + np.where(yielding, c2, c1) * v
+        return v, (f - r) / m, np.where(yielding, 0.0, v)
+
+    for k in range((n_out - 1) * substeps):
+        t = k * h
+        f0, fm, f1 = force(t), force(t + 0.5 * h), force(t + h)
+        a1, b1, e1 = rhs(x, v, z, f0)
+        a2, b2, e2 = rhs(x + 0.5 * h * a1, v + 0.5 * h * b1, z + 0.5 * h * e1, fm)
+        a3, b3, e3 = rhs(x + 0.5 * h * a2, v + 0.5 * h * b2, z + 0.5 * h * e2, fm)
+        a4, b4, e4 = rhs(x + h * a3, v + h * b3, z + h * e3, f1)
+        x = x + h / 6 * (a1 + 2 * (a2 + a3) + a4)
+        v = v + h / 6 * (b1 + 2 * (b2 + b3) + b4)
+        z = np.clip(z + h / 6 * (e1 + 2 * (e2 + e3) + e4), -xy, xy)
+        if (k + 1) % substeps == 0:
+            i = (k + 1) // substeps
+            yielding = (np.abs(z) >= xy) & (z * v > 0)
+            xs[i], vs[i] = x, v
+            rs[i] = k2 * x + dk * z + np.where(yielding, c2, c1) * v
+    return identify_all(xs.T.copy(), vs.T.copy(), rs.T.copy())
+
+
+# ---------------------------------------------------------------- blh-rs
+def run_blh(n, substeps, n_threads=0):
+    out = []
+    for case in (1, 2, 3, 4):
+        res = run_ensemble(paper_case(case), n=n, seed=0, options=IntegratorOptions(substeps=substeps), n_threads=n_threads)
+        # the statistics of the study: moments of x_RMS and of every coefficient
+        x_rms = res.summaries["x_rms"]
+        _stats = (x_rms.mean(), x_rms.std(), res.chebyshev.mean(axis=0), res.chebyshev.std(axis=0), res.physical.mean(axis=0), res.physical.std(axis=0))
+        out.append(res)
+    return out
+
+
+def best_of(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        value = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times)), value
+
+
+def accuracy(x_rms, a10, ref_x, ref_a10):
+    return float(np.max(np.abs(x_rms - ref_x) / ref_x)), float(np.max(np.abs(a10 - ref_a10) / np.abs(ref_a10)))
+
+
+def peak_memory_100k():
+    """Peak RSS (VmHWM: ru_maxrss would include the forking parent's pages) of a fresh
+    interpreter running a 100,000-sample summaries-only ensemble (case 4, with fits), and
+    of one that only imports blh_rs."""
+    hwm = "print(next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')))\n"
+    code = "import blh_rs\nr = blh_rs.run_ensemble(blh_rs.paper_case(4), n=100_000, seed=0)\n" + hwm
+    base = "import blh_rs\n" + hwm
+    peak = int(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()[-1])
+    idle = int(subprocess.run([sys.executable, "-c", base], capture_output=True, text=True, check=True).stdout.split()[-1])
+    return peak / 1024, idle / 1024
+
+
+def flop_estimate(n_samples, substeps, n_points=501, p=16):
+    """Floating-point operations of the workload, counted from the algorithms: an RK4 step
+    of the 6-state system (x, v, z and three energy quadratures) is 4 right-hand sides of
+    ~11 flops, 3 stage updates and the combination of 6 states (~120 flops); the
+    normal-equations fit builds 18 basis columns (3 flops a value), one (7 x 501) x (501 x
+    11) product (2 flops a multiply-add), the residual (16 x 3 flops a point) and p x p
+    work (~p^3)."""
+    steps = (n_points - 1) * substeps
+    simulate = 120 * steps
+    fit = 18 * n_points * 3 + 2 * 7 * 11 * n_points + 16 * 3 * n_points + 3 * p**3
+    return n_samples * (simulate + fit)
+
+
+def cpu_ghz():
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("cpu MHz"):
+                return float(line.split(":")[1]) / 1000
+    except OSError:
+        pass
+    return float("nan")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=2000, help="samples per case (default 2000)")
+    ap.add_argument("--ivp-samples", type=int, default=25, help="solve_ivp samples per case actually run (default 25); its time is scaled to --n")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--skip", nargs="*", default=[], choices=["solve_ivp", "numba", "numpy", "memory"])
+    ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "compare.json")
+    args = ap.parse_args()
+    n = args.n
+    n_cores = os.cpu_count()
+    print(f"blh-rs {blh_rs.__version__}; {platform.processor() or platform.machine()}, {n_cores} cores, {cpu_ghz():.2f} GHz; N = {n} per case")
+
+    # same parameters and reference for everyone
+    ref = run_blh(n, substeps=32)
+    params = [r.params for r in ref]
+    ref_x = np.concatenate([r.summaries["x_rms"] for r in ref])
+    ref_a10 = np.concatenate([r.physical[:, 1, 0] for r in ref])
+    # the contenders' a10 conversion checked against blh-rs's own physical form
+    check = ref[0]
+    assert abs(a10_from_chebyshev(check.chebyshev[0], check.ranges[0]) - check.physical[0, 1, 0]) < 1e-9 * abs(check.physical[0, 1, 0])
+
+    rows = []
+
+    def add(name, seconds, acc, note=""):
+        rows.append(dict(name=name, seconds=seconds, x_rms_max_rel_err=acc[0], a10_max_rel_err=acc[1], note=note))
+        print(f"  {name:<44s} {seconds:9.3f} s   x_RMS {acc[0]:.1e}   a10 {acc[1]:.1e}  {note}", flush=True)
+
+    print("timing (best of repeats; accuracy = max relative error over all samples vs 32 substeps):")
+    for substeps in (2, 1):
+        t_best, t_med, res = best_of(lambda: run_blh(n, substeps), args.repeats)
+        x = np.concatenate([r.summaries["x_rms"] for r in res])
+        a = np.concatenate([r.physical[:, 1, 0] for r in res])
+        add(f"blh-rs, {n_cores} threads, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), f"median {t_med:.3f} s")
+        if substeps == 2:
+            t1, _, _ = best_of(lambda: run_blh(n, substeps, n_threads=1), max(2, args.repeats // 2))
+            add(f"blh-rs, 1 thread, {substeps} substep(s)", t1, accuracy(x, a, ref_x, ref_a10), f"2-thread speed-up {t1 / t_best:.2f}x")
+
+    blh_time = rows[0]["seconds"]
+    if "numba" not in args.skip:
+        run_numba(params[0][:2], 2)  # compile outside the timing
+        for substeps in (2, 1):
+            t_best, _, res = best_of(lambda: [run_numba(p, substeps) for p in params], max(2, args.repeats // 2))
+            x = np.concatenate([r[0] for r in res])
+            a = np.concatenate([r[1] for r in res])
+            add(f"numba parallel RK4 + events, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), "JIT compile excluded")
+    if "numpy" not in args.skip:
+        t0 = time.perf_counter()
+        res = [run_numpy(p, 2) for p in params]
+        t = time.perf_counter() - t0
+        add("numpy vectorized RK4, 2 substeps", t, accuracy(np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x, ref_a10), "no event location")
+    if "solve_ivp" not in args.skip:
+        m = min(args.ivp_samples, n)
+        t0 = time.perf_counter()
+        res = [run_solve_ivp(p[:m]) for p in params]
+        t = (time.perf_counter() - t0) * n / m
+        idx = np.concatenate([np.arange(m) + c * n for c in range(4)])
+        add("scipy solve_ivp RK45 + lstsq", t, accuracy(np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x[idx], ref_a10[idx]), f"timed on {m}/case, scaled x{n / m:.0f}")
+
+    flops = flop_estimate(4 * n, 2)
+    peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
+    print(f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the {peak_gflops:.0f} GFLOP/s AVX2-FMA peak of the cores "
+          f"that is {flops / (peak_gflops * 1e9) * 1e3:.1f} ms; blh-rs takes {blh_time / (flops / (peak_gflops * 1e9)):.0f}x that "
+          f"({flops / blh_time / 1e9:.1f} GFLOP/s)")
+    memory = None
+    if "memory" not in args.skip:
+        peak, idle = peak_memory_100k()
+        memory = dict(peak_mb=peak, interpreter_and_import_mb=idle)
+        print(f"peak RSS of a 100,000-sample summaries-only ensemble (case 4, with fits): {peak:.0f} MB ({idle:.0f} MB of it the interpreter and imports)")
+
+    print("\n| contender | time [s] | vs blh-rs | x_RMS max rel. err | a10 max rel. err | note |\n|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['name']} | {r['seconds']:.3f} | {r['seconds'] / blh_time:.1f}x | {r['x_rms_max_rel_err']:.1e} | {r['a10_max_rel_err']:.1e} | {r['note']} |")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(dict(
+        machine=dict(processor=platform.processor(), cores=n_cores, ghz=cpu_ghz(), python=sys.version.split()[0], blh_rs=blh_rs.__version__),
+        n_per_case=n, rows=rows, flops=flops, peak_gflops=peak_gflops, memory_100k=memory,
+    ), indent=2))
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
