@@ -6,6 +6,7 @@
 //! ensembles ([`ensemble`]) and the Masri-Caughey restoring-force fit
 //! ([`fit::fit_surface`]).
 
+pub mod accumulate;
 pub mod ensemble;
 pub mod error;
 pub mod fit;

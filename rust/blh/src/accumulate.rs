@@ -1,0 +1,590 @@
+//! Streaming, mergeable ensemble statistics (issue 7): an ensemble of any size is reduced
+//! to per-time moments of its histories and moments plus quantile sketches of per-sample
+//! scalars, never holding n x T arrays.
+//!
+//! Determinism: samples are grouped in fixed index blocks `[k B, (k + 1) B)`. A block is
+//! accumulated sample by sample in index order (whatever threads simulated it), and blocks
+//! are merged by [`TreeReducer`] in a fixed pairwise tree that depends only on the number
+//! of blocks. So for a given block size the result is bit-identical for any thread count,
+//! any grouping of blocks into tasks and any worker count or completion order. Counts and
+//! sketches are integers and merge exactly in any order.
+
+use crate::ensemble::{Ensemble, SampleSummary, summarize_sample};
+use crate::error::{BlhError, Result};
+use crate::fit::FitOptions;
+use std::ops::Range;
+use std::sync::atomic::AtomicBool;
+
+/// Count, mean, sum of squared deviations (Welford; Chan's update to merge), min and max.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Moments {
+    pub count: u64,
+    pub mean: f64,
+    pub m2: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self { count: 0, mean: 0.0, m2: 0.0, min: f64::INFINITY, max: f64::NEG_INFINITY }
+    }
+}
+
+impl Moments {
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        self.count += 1;
+        let delta = x - self.mean;
+        self.mean += delta / self.count as f64;
+        self.m2 += delta * (x - self.mean);
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
+    }
+
+    /// Chan et al.'s pairwise update: `self` becomes the moments of both sets.
+    pub fn merge(&mut self, other: &Moments) {
+        if other.count == 0 {
+            return;
+        }
+        if self.count == 0 {
+            *self = *other;
+            return;
+        }
+        let (na, nb) = (self.count as f64, other.count as f64);
+        let n = na + nb;
+        let delta = other.mean - self.mean;
+        self.mean += delta * (nb / n);
+        self.m2 += other.m2 + delta * delta * (na * nb / n);
+        self.count += other.count;
+        self.min = self.min.min(other.min);
+        self.max = self.max.max(other.max);
+    }
+
+    /// Unbiased variance (NaN below two values).
+    pub fn variance(&self) -> f64 {
+        if self.count < 2 { f64::NAN } else { self.m2 / (self.count - 1) as f64 }
+    }
+}
+
+/// Counts on consecutive integer keys starting at `offset`, grown on demand.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct DenseStore {
+    offset: i64,
+    counts: Vec<u64>,
+}
+
+impl DenseStore {
+    fn add(&mut self, key: i64, count: u64) {
+        if self.counts.is_empty() {
+            self.offset = key;
+            self.counts.push(0);
+        }
+        if key < self.offset {
+            let grow = (self.offset - key) as usize;
+            self.counts.splice(0..0, std::iter::repeat_n(0, grow));
+            self.offset = key;
+        }
+        let i = (key - self.offset) as usize;
+        if i >= self.counts.len() {
+            self.counts.resize(i + 1, 0);
+        }
+        self.counts[i] += count;
+    }
+
+    fn merge(&mut self, other: &DenseStore) {
+        for (i, &c) in other.counts.iter().enumerate() {
+            if c > 0 {
+                self.add(other.offset + i as i64, c);
+            }
+        }
+    }
+
+    fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+}
+
+/// A DDSketch-style quantile sketch (Masson, Rim & Lee, VLDB 2019) with relative accuracy
+/// `alpha`: |x| is binned by `ceil(log_gamma |x|)`, `gamma = (1 + alpha) / (1 - alpha)`,
+/// positives and negatives apart, |x| < `min_value` in a zero bin. Every quantile it
+/// returns is within `alpha |x_q|` of the exact order statistic `x_q` at rank
+/// `floor(q (n - 1))` (within `min_value` for |x_q| < `min_value`). Merging adds integer
+/// counts, so it is exact and independent of the order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuantileSketch {
+    alpha: f64,
+    min_value: f64,
+    ln_gamma: f64,
+    positive: DenseStore,
+    negative: DenseStore,
+    zero: u64,
+    /// non-finite values are counted here and never binned
+    pub non_finite: u64,
+}
+
+impl QuantileSketch {
+    pub const DEFAULT_ALPHA: f64 = 0.005;
+    pub const DEFAULT_MIN_VALUE: f64 = 1e-12;
+
+    pub fn new(alpha: f64, min_value: f64) -> Result<Self> {
+        crate::error::check("alpha", alpha, |a| a > 0.0 && a < 0.5, "in (0, 0.5)")?;
+        crate::error::positive("min_value", min_value)?;
+        let gamma = (1.0 + alpha) / (1.0 - alpha);
+        Ok(Self { alpha, min_value, ln_gamma: gamma.ln(), positive: DenseStore::default(), negative: DenseStore::default(), zero: 0, non_finite: 0 })
+    }
+
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    #[inline]
+    fn key(&self, magnitude: f64) -> i64 {
+        (magnitude.ln() / self.ln_gamma).ceil() as i64
+    }
+
+    /// Representative value of a key: within alpha of every value binned there.
+    #[inline]
+    fn value(&self, key: i64) -> f64 {
+        let gamma = self.ln_gamma.exp();
+        2.0 * (key as f64 * self.ln_gamma).exp() / (1.0 + gamma)
+    }
+
+    pub fn add(&mut self, x: f64) {
+        if !x.is_finite() {
+            self.non_finite += 1;
+        } else if x.abs() < self.min_value {
+            self.zero += 1;
+        } else if x > 0.0 {
+            let k = self.key(x);
+            self.positive.add(k, 1);
+        } else {
+            let k = self.key(-x);
+            self.negative.add(k, 1);
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.positive.total() + self.negative.total() + self.zero
+    }
+
+    pub fn merge(&mut self, other: &QuantileSketch) -> Result<()> {
+        if other.alpha != self.alpha || other.min_value != self.min_value {
+            return Err(BlhError::InvalidInput { name: "sketch", reason: "sketches with different alpha or min_value cannot be merged".into() });
+        }
+        self.positive.merge(&other.positive);
+        self.negative.merge(&other.negative);
+        self.zero += other.zero;
+        self.non_finite += other.non_finite;
+        Ok(())
+    }
+
+    /// The q-quantile (q in [0, 1]) of the finite values; NaN if there are none.
+    pub fn quantile(&self, q: f64) -> Result<f64> {
+        crate::error::check("q", q, |q| (0.0..=1.0).contains(&q), "in [0, 1]")?;
+        let n = self.count();
+        if n == 0 {
+            return Ok(f64::NAN);
+        }
+        let rank = (q * (n - 1) as f64).floor() as u64;
+        let mut seen = 0u64;
+        // most negative first: negative keys from the largest magnitude down
+        for (i, &c) in self.negative.counts.iter().enumerate().rev() {
+            seen += c;
+            if seen > rank {
+                return Ok(-self.value(self.negative.offset + i as i64));
+            }
+        }
+        seen += self.zero;
+        if seen > rank {
+            return Ok(0.0);
+        }
+        for (i, &c) in self.positive.counts.iter().enumerate() {
+            seen += c;
+            if seen > rank {
+                return Ok(self.value(self.positive.offset + i as i64));
+            }
+        }
+        Ok(f64::NAN)
+    }
+}
+
+/// Which per-sample scalars the accumulator keeps (moments and a sketch each).
+pub const SCALAR_NAMES: [&str; 5] = ["x_rms", "peak_x", "hysteretic_energy", "input_work", "eps"];
+
+/// Options of an accumulated ensemble run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccumulatorOptions {
+    /// relative accuracy of the quantile sketches
+    pub alpha: f64,
+    /// magnitudes below it fall in the sketches' zero bin
+    pub min_value: f64,
+    /// keep a quantile sketch of x(t) at every output time (percentile bands)
+    pub history_bands: bool,
+}
+
+impl Default for AccumulatorOptions {
+    fn default() -> Self {
+        Self { alpha: QuantileSketch::DEFAULT_ALPHA, min_value: QuantileSketch::DEFAULT_MIN_VALUE, history_bands: true }
+    }
+}
+
+/// Mergeable statistics of an ensemble (or of one block of it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleAccumulator {
+    /// samples seen, and how many ended with each status code 0..=3
+    pub n_samples: u64,
+    pub status_counts: [u64; 4],
+    /// per output time: moments of x(t) and r(t) over the samples whose record exists
+    pub x: Vec<Moments>,
+    pub r: Vec<Moments>,
+    /// per output time: quantile sketch of x(t) (empty unless `history_bands`)
+    pub x_bands: Vec<QuantileSketch>,
+    /// [`SCALAR_NAMES`], then the physical coefficients a_mn (row-major) when fitted
+    pub scalar_names: Vec<String>,
+    pub scalars: Vec<Moments>,
+    pub scalar_sketches: Vec<QuantileSketch>,
+}
+
+impl EnsembleAccumulator {
+    pub fn new(n_times: usize, fit: Option<&FitOptions>, options: &AccumulatorOptions) -> Result<Self> {
+        let sketch = QuantileSketch::new(options.alpha, options.min_value)?;
+        let mut scalar_names: Vec<String> = SCALAR_NAMES.iter().map(|s| s.to_string()).collect();
+        if let Some(f) = fit {
+            for m in 0..=f.order_x {
+                for k in 0..=f.order_v {
+                    scalar_names.push(format!("a{m}{k}"));
+                }
+            }
+        } else {
+            scalar_names.retain(|s| s != "eps");
+        }
+        let ns = scalar_names.len();
+        Ok(Self {
+            n_samples: 0,
+            status_counts: [0; 4],
+            x: vec![Moments::default(); n_times],
+            r: vec![Moments::default(); n_times],
+            x_bands: if options.history_bands { vec![sketch.clone(); n_times] } else { Vec::new() },
+            scalar_names,
+            scalars: vec![Moments::default(); ns],
+            scalar_sketches: vec![sketch; ns],
+        })
+    }
+
+    /// The scalars of one sample in [`Self::scalar_names`] order (None: no record).
+    pub fn sample_scalars(&self, s: &SampleSummary) -> Option<Vec<f64>> {
+        let m = s.summary?;
+        let mut out = vec![m.x_rms, m.peak_x, m.hysteretic_energy, m.input_work];
+        if self.scalar_names.len() > 4 && self.scalar_names[4] == "eps" {
+            match &s.fit {
+                Some(f) => {
+                    out.push(f.eps);
+                    match f.power_series() {
+                        Ok(a) => out.extend(a),
+                        Err(_) => out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 5)),
+                    }
+                }
+                None => out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 4)),
+            }
+        }
+        Some(out)
+    }
+
+    /// Adds one sample; its histories x(t), r(t) (when it has a record) feed the
+    /// per-time statistics.
+    pub fn add(&mut self, s: &SampleSummary, history: Option<(&[f64], &[f64])>) {
+        self.n_samples += 1;
+        self.status_counts[usize::from(s.status.code())] += 1;
+        if let Some((xs, rs)) = history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len()) {
+            for ((mx, mr), (&x, &r)) in self.x.iter_mut().zip(self.r.iter_mut()).zip(xs.iter().zip(rs)) {
+                mx.add(x);
+                mr.add(r);
+            }
+            for (sk, &x) in self.x_bands.iter_mut().zip(xs) {
+                sk.add(x);
+            }
+        }
+        if let Some(values) = self.sample_scalars(s) {
+            for ((m, sk), v) in self.scalars.iter_mut().zip(self.scalar_sketches.iter_mut()).zip(values) {
+                if v.is_finite() {
+                    m.add(v);
+                }
+                sk.add(v);
+            }
+        }
+    }
+
+    /// `self` becomes the statistics of both (`self`'s samples first).
+    pub fn merge(&mut self, other: &EnsembleAccumulator) -> Result<()> {
+        if other.x.len() != self.x.len() || other.scalar_names != self.scalar_names || other.x_bands.len() != self.x_bands.len() {
+            return Err(BlhError::InvalidInput { name: "accumulator", reason: "accumulators of different ensembles (grid, fit or options) cannot be merged".into() });
+        }
+        self.n_samples += other.n_samples;
+        for (a, b) in self.status_counts.iter_mut().zip(other.status_counts) {
+            *a += b;
+        }
+        for (a, b) in self.x.iter_mut().zip(&other.x).chain(self.r.iter_mut().zip(&other.r)).chain(self.scalars.iter_mut().zip(&other.scalars)) {
+            a.merge(b);
+        }
+        for (a, b) in self.x_bands.iter_mut().zip(&other.x_bands).chain(self.scalar_sketches.iter_mut().zip(&other.scalar_sketches)) {
+            a.merge(b)?;
+        }
+        Ok(())
+    }
+}
+
+/// Merges block accumulators in a fixed pairwise tree over block indices: blocks may be
+/// offered in any order; they are reduced in index order, like a binary counter (two
+/// subtrees of equal size merge as soon as both exist), and [`finish`](Self::finish)
+/// folds what remains from the right. The tree depends only on the number of blocks.
+#[derive(Debug, Default)]
+pub struct TreeReducer {
+    stack: Vec<(u32, EnsembleAccumulator)>,
+    pending: std::collections::BTreeMap<usize, EnsembleAccumulator>,
+    next: usize,
+}
+
+impl TreeReducer {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Offers block `index` (0-based, each index once).
+    pub fn push(&mut self, index: usize, block: EnsembleAccumulator) -> Result<()> {
+        if index < self.next || self.pending.contains_key(&index) {
+            return Err(BlhError::InvalidInput { name: "index", reason: format!("block {index} was offered twice") });
+        }
+        self.pending.insert(index, block);
+        while let Some(block) = self.pending.remove(&self.next) {
+            self.next += 1;
+            let (mut level, mut acc) = (0u32, block);
+            while self.stack.last().is_some_and(|(l, _)| *l == level) {
+                let (_, mut left) = self.stack.pop().expect("checked");
+                left.merge(&acc)?;
+                acc = left;
+                level += 1;
+            }
+            self.stack.push((level, acc));
+        }
+        Ok(())
+    }
+
+    /// Blocks waiting for an earlier one.
+    pub fn n_pending(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// The merged statistics; every block 0..n must have been offered.
+    pub fn finish(mut self) -> Result<Option<EnsembleAccumulator>> {
+        if let Some((&first, _)) = self.pending.iter().next() {
+            return Err(BlhError::InvalidInput { name: "blocks", reason: format!("block {} is missing (block {first} was offered)", self.next) });
+        }
+        let Some((_, mut acc)) = self.stack.pop() else { return Ok(None) };
+        while let Some((_, mut left)) = self.stack.pop() {
+            left.merge(&acc)?;
+            acc = left;
+        }
+        Ok(Some(acc))
+    }
+}
+
+/// Per-sample output of a block, for writing to disk: parameters, status and the
+/// accumulator's scalars (row-major n x n_scalars, NaN where there is no value).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BlockSamples {
+    pub params: Vec<[f64; 6]>,
+    pub status: Vec<u8>,
+    pub scalars: Vec<f64>,
+}
+
+/// Accumulates samples `range` of `ensemble` as one block: simulated (and fitted) on
+/// `n_threads` threads, added in index order. Memory: x(t) and r(t) of one block.
+pub fn accumulate_block(
+    ensemble: &Ensemble<'_>,
+    range: Range<usize>,
+    fit: Option<&FitOptions>,
+    options: &AccumulatorOptions,
+    n_threads: usize,
+    cancel: Option<&AtomicBool>,
+    keep_samples: bool,
+) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
+    let mut acc = EnsembleAccumulator::new(ensemble.grid().n_samples(), fit, options)?;
+    let samples = ensemble.run(range, n_threads, cancel, |run| {
+        let mut s = summarize_sample(run, fit, true);
+        let history = s.record.take().map(|rec| (rec.x, rec.r));
+        (s, history)
+    })?;
+    let mut out = keep_samples.then(BlockSamples::default);
+    for (s, history) in &samples {
+        acc.add(s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+        if let Some(out) = out.as_mut() {
+            out.params.push(s.params.to_array());
+            out.status.push(s.status.code());
+            match acc.sample_scalars(s) {
+                Some(v) => out.scalars.extend(v),
+                None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+            }
+        }
+    }
+    Ok((acc, out))
+}
+
+/// Accumulates samples `range` in fixed blocks of `block_size` (block k covers
+/// `[range.start + k B, ...)`) merged by [`TreeReducer`].
+pub fn accumulate(
+    ensemble: &Ensemble<'_>,
+    range: Range<usize>,
+    block_size: usize,
+    fit: Option<&FitOptions>,
+    options: &AccumulatorOptions,
+    n_threads: usize,
+    cancel: Option<&AtomicBool>,
+) -> Result<EnsembleAccumulator> {
+    if block_size == 0 {
+        return Err(BlhError::InvalidParameter { name: "block_size", value: 0.0, allowed: "an integer >= 1" });
+    }
+    let mut reducer = TreeReducer::new();
+    for (k, a) in range.clone().step_by(block_size).enumerate() {
+        let b = (a + block_size).min(range.end);
+        let (acc, _) = accumulate_block(ensemble, a..b, fit, options, n_threads, cancel, false)?;
+        reducer.push(k, acc)?;
+    }
+    match reducer.finish()? {
+        Some(acc) => Ok(acc),
+        None => EnsembleAccumulator::new(ensemble.grid().n_samples(), fit, options),
+    }
+}
+
+// ---- serialization (a small little-endian format, so accumulators travel between
+// processes and machines as bytes; f64 bits are kept exactly)
+
+const MAGIC: &[u8; 8] = b"BLHACC01";
+
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+    fn moments(&mut self, m: &Moments) {
+        self.u64(m.count);
+        for v in [m.mean, m.m2, m.min, m.max] {
+            self.f64(v);
+        }
+    }
+    fn sketch(&mut self, s: &QuantileSketch) {
+        self.f64(s.alpha);
+        self.f64(s.min_value);
+        self.u64(s.zero);
+        self.u64(s.non_finite);
+        for store in [&s.positive, &s.negative] {
+            self.u64(store.offset as u64);
+            self.u64(store.counts.len() as u64);
+            for &c in &store.counts {
+                self.u64(c);
+            }
+        }
+    }
+}
+
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn u64(&mut self) -> Result<u64> {
+        if self.0.len() < 8 {
+            return Err(corrupt());
+        }
+        let (head, rest) = self.0.split_at(8);
+        self.0 = rest;
+        Ok(u64::from_le_bytes(head.try_into().expect("8 bytes")))
+    }
+    fn f64(&mut self) -> Result<f64> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+    fn len(&mut self, max: usize) -> Result<usize> {
+        let n = self.u64()? as usize;
+        if n > max { Err(corrupt()) } else { Ok(n) }
+    }
+    fn moments(&mut self) -> Result<Moments> {
+        Ok(Moments { count: self.u64()?, mean: self.f64()?, m2: self.f64()?, min: self.f64()?, max: self.f64()? })
+    }
+    fn sketch(&mut self) -> Result<QuantileSketch> {
+        let (alpha, min_value) = (self.f64()?, self.f64()?);
+        let mut s = QuantileSketch::new(alpha, min_value).map_err(|_| corrupt())?;
+        s.zero = self.u64()?;
+        s.non_finite = self.u64()?;
+        for i in 0..2 {
+            let offset = self.u64()? as i64;
+            let n = self.len(self.0.len() / 8)?;
+            let counts = (0..n).map(|_| self.u64()).collect::<Result<Vec<_>>>()?;
+            let store = DenseStore { offset, counts };
+            if i == 0 { s.positive = store } else { s.negative = store }
+        }
+        Ok(s)
+    }
+}
+
+fn corrupt() -> BlhError {
+    BlhError::InvalidInput { name: "accumulator", reason: "the bytes are not a blh accumulator (truncated or corrupt)".into() }
+}
+
+impl EnsembleAccumulator {
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer(MAGIC.to_vec());
+        w.u64(self.n_samples);
+        for c in self.status_counts {
+            w.u64(c);
+        }
+        w.u64(self.x.len() as u64);
+        for m in self.x.iter().chain(&self.r) {
+            w.moments(m);
+        }
+        w.u64(self.x_bands.len() as u64);
+        for s in &self.x_bands {
+            w.sketch(s);
+        }
+        w.u64(self.scalar_names.len() as u64);
+        for (name, (m, s)) in self.scalar_names.iter().zip(self.scalars.iter().zip(&self.scalar_sketches)) {
+            w.u64(name.len() as u64);
+            w.0.extend_from_slice(name.as_bytes());
+            w.moments(m);
+            w.sketch(s);
+        }
+        w.0
+    }
+
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+            return Err(corrupt());
+        }
+        let mut r = Reader(&bytes[8..]);
+        let n_samples = r.u64()?;
+        let mut status_counts = [0u64; 4];
+        for c in &mut status_counts {
+            *c = r.u64()?;
+        }
+        let nt = r.len(bytes.len() / 40)?;
+        let x = (0..nt).map(|_| r.moments()).collect::<Result<Vec<_>>>()?;
+        let rr = (0..nt).map(|_| r.moments()).collect::<Result<Vec<_>>>()?;
+        let nb = r.len(bytes.len() / 48)?;
+        let x_bands = (0..nb).map(|_| r.sketch()).collect::<Result<Vec<_>>>()?;
+        let ns = r.len(bytes.len() / 48)?;
+        let (mut scalar_names, mut scalars, mut scalar_sketches) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..ns {
+            let len = r.len(r.0.len())?;
+            let (name, rest) = r.0.split_at(len);
+            r.0 = rest;
+            scalar_names.push(String::from_utf8(name.to_vec()).map_err(|_| corrupt())?);
+            scalars.push(r.moments()?);
+            scalar_sketches.push(r.sketch()?);
+        }
+        if !r.0.is_empty() {
+            return Err(corrupt());
+        }
+        Ok(Self { n_samples, status_counts, x, r: rr, x_bands, scalar_names, scalars, scalar_sketches })
+    }
+}
