@@ -17,6 +17,7 @@ Quick start
 from __future__ import annotations
 
 from . import _core
+from .accumulate import AccumulatedEnsemble, accumulate_ensemble
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import STATUS_NAMES, EnsembleCase, EnsembleResult, paper_case, run_ensemble, sample_parameters
 from .exceptions import (
@@ -69,6 +70,7 @@ __all__ = [
     "simulate", "Record", "Summary", "Events", "IntegratorOptions",
     "identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER",
     "EnsembleCase", "EnsembleResult", "paper_case", "run_ensemble", "sample_parameters", "STATUS_NAMES",
+    "accumulate_ensemble", "AccumulatedEnsemble",
     "BlhError", "InvalidArgumentError", "LoadCoverageError", "IdentificationError", "RankDeficientError",
     "SimulationError", "DivergenceError", "SamplingError", "CancelledError", "InternalError",
     "load_study", "RNG_ALGORITHM", "__version__",

@@ -107,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep-phase", choices=("paper", "chirp"), default="paper",
                    help="phase law of the swept sine: 'paper' phi = w(t) t reproduces the published tables; 'chirp' has a linear instantaneous frequency")
     p.add_argument("--threads", type=_nonneg_int("--threads", 4096), default=0, help="worker threads (0: all cores); results do not depend on it")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the Monte Carlo blocks on this Dask scheduler (e.g. tcp://host:8786; needs blh-rs[distributed]); same results")
     p.add_argument("--out", default="./blh-paper", help="output directory (written atomically)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (tables, study file and report only)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the dt / record-length sensitivity table")
@@ -223,6 +225,17 @@ def run_paper(args) -> int:
         raise UsageError(f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record")
     if args.duration / args.dt > 1e7:
         raise UsageError(f"--duration / --dt = {args.duration / args.dt:.3g} samples per record is above the limit of 1e7")
+    client = None
+    if args.scheduler is not None:
+        from .distributed import require_dask
+
+        try:
+            dd = require_dask()
+            client = dd.Client(args.scheduler, timeout="15s")
+        except ImportError as e:
+            raise UsageError(str(e)) from None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise UsageError(f"--scheduler {args.scheduler}: cannot connect ({e})") from None
     tmp = _prepare_out(args.out, args.force)
     bars = {}
     t_start = time.perf_counter()
@@ -243,7 +256,7 @@ def run_paper(args) -> int:
             print("blh-rs paper: simulating and identifying", file=sys.stderr)
         st = study_mod.paper(n=args.n, seed=args.seed, cases=args.cases, duration=args.duration, dt=args.dt,
                              order=args.order, sweep_phase=args.sweep_phase, n_threads=args.threads,
-                             sensitivity=not args.no_sensitivity, pce=not args.no_pce, progress=progress)
+                             sensitivity=not args.no_sensitivity, pce=not args.no_pce, progress=progress, client=client)
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
         written = st.save(tmp, figures=not args.no_figures, progress=say)
@@ -254,6 +267,9 @@ def run_paper(args) -> int:
             b.close()
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if client is not None:
+            client.close()
     if not args.quiet:
         out = os.path.abspath(args.out)
         n_fig = sum(1 for w in written if w.endswith(".png"))

@@ -256,6 +256,36 @@ class _HistoryAccumulator:
         return out
 
 
+def _paper_block(k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chunk_size: int = 256, progress=None) -> EnsembleResult:
+    """Samples [a, b) of case k with their fits and the x, r records (a Dask task, or
+    one local step of the study)."""
+    ens = run_ensemble(paper_case(k, method=spec["method"]), spec["load"], n=b - a, start=a, seed=spec["seed"], duration=spec["duration"],
+                       dt=spec["dt"], sink="records", order=spec["order"], n_threads=n_threads, chunk_size=chunk_size, progress=progress)
+    return EnsembleResult(**{**ens.__dict__, "records": {q: ens.records[q] for q in ("x", "r")}})
+
+
+def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress):
+    """Submits every block, then yields the results in block order; progress as blocks
+    finish; Ctrl-C (or any error) cancels what is outstanding."""
+    from .distributed import require_dask
+
+    dd = require_dask()
+    futures = [client.submit(_paper_block, k, a, b, spec, pure=False, retries=3) for k, a, b in blocks]
+    try:
+        if progress is not None:
+            done = {}
+            for fut in dd.as_completed(futures):
+                k, a, b = blocks[futures.index(fut)]
+                done[k] = done.get(k, 0) + (b - a)
+                progress(f"case {k}", done[k], n)
+        for fut in futures:
+            yield fut.result()
+            fut.release()
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
 PCE_TARGETS = ("a10", "a01", "a30")
 PCE_DEGREES = (1, 2, 3, 4, 5, 6)
 
@@ -314,6 +344,7 @@ def paper(
     block_size: int = 2000,
     pce: bool = True,
     progress: Callable[[str, int, int], None] | None = None,
+    client=None,
 ) -> PaperStudy:
     """Run the paper study: the reference case and the Monte Carlo cases of SPEC §4.
 
@@ -346,6 +377,9 @@ def paper(
         Add the polynomial-chaos section (implied PDFs, error vs degree, NISP against
         Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis).
     progress : callable(stage, done, total), optional
+    client : dask.distributed.Client, optional
+        Run the Monte Carlo blocks on a Dask cluster (one thread per task); the study is
+        bit-identical to the local one.
     """
     n = as_count("n", n, minimum=2)
     percentile_samples = as_count("percentile_samples", percentile_samples, minimum=2)
@@ -368,20 +402,25 @@ def paper(
     timings["reference case"] = time.perf_counter() - t0
 
     results = {}
-    for k in cases:
-        t0 = time.perf_counter()
-        # blocks of records keep memory bounded for any n; the study keeps the summaries
-        acc = _HistoryAccumulator(percentile_samples)
-        parts = []
-        for a in range(0, n, block_size):
-            b = min(a + block_size, n)
+    blocks = [(k, a, min(a + block_size, n)) for k in cases for a in range(0, n, block_size)]
+    spec = dict(method=method, load=load, seed=seed, duration=duration, dt=dt, order=order)
+    if client is None:
+        def run_block(k, a, b):
             cb = None if progress is None else (lambda done, total, k=k, a=a: progress(f"case {k}", a + done, n))
-            ens = run_ensemble(paper_case(k, method=method), load, n=b - a, start=a, seed=seed, duration=duration, dt=dt,
-                               sink="records", order=order, n_threads=n_threads, chunk_size=min(max(64, n // 20), 512), progress=cb)
-            acc.add(ens.records, ens.ok)
-            parts.append(EnsembleResult(**{**ens.__dict__, "records": None}))
-        results[k] = CaseResult(k, EnsembleResult.concatenate(parts), acc.result())
-        timings[f"case {k}"] = time.perf_counter() - t0
+            return _paper_block(k, a, b, spec, n_threads=n_threads, chunk_size=min(max(64, n // 20), 512), progress=cb)
+        block_results = (run_block(*blk) for blk in blocks)
+    else:
+        block_results = _blocks_on_client(client, blocks, spec, n, progress)
+    # merged in (case, index) order whatever ran them, so the study is the same bits
+    acc, parts, t0 = None, [], time.perf_counter()
+    for (k, a, b), ens in zip(blocks, block_results):
+        if a == 0:
+            acc, parts, t0 = _HistoryAccumulator(percentile_samples), [], time.perf_counter()
+        acc.add(ens.records, ens.ok)
+        parts.append(EnsembleResult(**{**ens.__dict__, "records": None}))
+        if b == n:
+            results[k] = CaseResult(k, EnsembleResult.concatenate(parts), acc.result())
+            timings[f"case {k}"] = time.perf_counter() - t0
 
     sens = []
     if sensitivity:
