@@ -115,3 +115,20 @@ def test_paper_study_on_the_cluster_is_the_local_study(client):
     for name in local:
         a, b = np.asarray(local[name]), np.asarray(dist[name])
         assert a.shape == b.shape and a.tobytes() == b.tobytes(), name
+
+
+def test_interrupt_cancels_the_outstanding_futures(client):
+    """KeyboardInterrupt (what Ctrl-C raises) during a distributed run propagates, its tasks
+    are cancelled (none is left running) and the cluster stays usable."""
+    import time
+
+    def interrupt(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        accumulate_ensemble(paper_case(4), n=4000, block_size=50, seed=1, client=client, progress=interrupt)
+    deadline = time.time() + 30
+    while time.time() < deadline and any(client.processing().values()):
+        time.sleep(0.1)
+    assert not any(client.processing().values()), "tasks are still running after the interrupt"
+    assert client.run(lambda: 1)  # the cluster is still usable
