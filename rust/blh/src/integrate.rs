@@ -11,7 +11,7 @@
 
 use crate::error::{BlhError, Result, positive};
 use crate::load::Load;
-use crate::model::{EventKind, RestoringForce};
+use crate::model::{EventKind, LinearRegime, RestoringForce};
 
 /// Uniform output grid `t_i = i dt`, `i = 0..=n_intervals`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -275,6 +275,108 @@ fn node_time(grid: &TimeGrid, substeps: usize, k: usize) -> f64 {
     }
 }
 
+/// The RK4 step of length h of a linear regime as an affine map of
+/// `u = (x, v, z, f(t), f(t + h/2), f(t + h))`: the new state `N u`, and the stage inputs'
+/// v and z rows (`S_i`), from which the energy quadratures follow exactly as the general
+/// RK4 forms them. The state recurrence is then one 3 x 6 product per step instead of
+/// four right-hand sides in a dependency chain.
+#[derive(Debug, Clone, Copy)]
+struct LinearStep {
+    next: [[f64; 6]; 3],
+    stage_v: [[f64; 6]; 4],
+    stage_z: [[f64; 6]; 4],
+    c: f64,
+    ph: f64,
+    h: f64,
+    hysteresis: Hysteresis,
+}
+
+impl LinearStep {
+    fn new(law: &LinearRegime, mass: f64, h: f64) -> Self {
+        // y' = A y + b f with y = (x, v, z)
+        let a = [[0.0, 1.0, 0.0], [-law.kx / mass, -law.c / mass, -law.kz / mass], [0.0, law.zv, 0.0]];
+        let b = [0.0, 1.0 / mass, 0.0];
+        let rate = |y: &[f64; 3], f: f64| -> [f64; 3] {
+            let mut out = [0.0; 3];
+            for i in 0..3 {
+                out[i] = a[i][0] * y[0] + a[i][1] * y[1] + a[i][2] * y[2] + b[i] * f;
+            }
+            out
+        };
+        let shift = |y: &[f64; 3], s: f64, k: &[f64; 3]| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
+        let hysteresis = if law.ph == 0.0 {
+            Hysteresis::None
+        } else if law.zv == 0.0 {
+            Hysteresis::ConstantZ
+        } else {
+            Hysteresis::General
+        };
+        let mut step = Self { next: [[0.0; 6]; 3], stage_v: [[0.0; 6]; 4], stage_z: [[0.0; 6]; 4], c: law.c, ph: law.ph, h, hysteresis };
+        // the map is linear in u: its columns are the images of the unit vectors
+        for j in 0..6 {
+            let mut y = [0.0; 3];
+            let mut f = [0.0; 3];
+            if j < 3 { y[j] = 1.0 } else { f[j - 3] = 1.0 }
+            let k1 = rate(&y, f[0]);
+            let y2 = shift(&y, 0.5 * h, &k1);
+            let k2 = rate(&y2, f[1]);
+            let y3 = shift(&y, 0.5 * h, &k2);
+            let k3 = rate(&y3, f[1]);
+            let y4 = shift(&y, h, &k3);
+            let k4 = rate(&y4, f[2]);
+            for i in 0..3 {
+                step.next[i][j] = y[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            }
+            for (s, yi) in [y, y2, y3, y4].iter().enumerate() {
+                step.stage_v[s][j] = yi[1];
+                step.stage_z[s][j] = yi[2];
+            }
+        }
+        step
+    }
+
+    #[inline]
+    fn apply(&self, y: &State, f0: f64, fm: f64, f1: f64) -> State {
+        let u = [y[0], y[1], y[2], f0, fm, f1];
+        let dot = |row: &[f64; 6]| {
+            // the state part and the load part in two independent chains
+            (row[0] * u[0] + row[1] * u[1] + row[2] * u[2]) + (row[3] * u[3] + row[4] * u[4] + row[5] * u[5])
+        };
+        // stage inputs' velocities (the first stage is the state itself)
+        let (v1, v2, v3, v4) = (y[1], dot(&self.stage_v[1]), dot(&self.stage_v[2]), dot(&self.stage_v[3]));
+        let work = f0 * v1 + 2.0 * fm * (v2 + v3) + f1 * v4;
+        let visc = v1 * v1 + 2.0 * (v2 * v2 + v3 * v3) + v4 * v4;
+        let hyst = match self.hysteresis {
+            Hysteresis::None => 0.0,
+            // z' = 0: every stage has the state's z
+            Hysteresis::ConstantZ => y[2] * (v1 + 2.0 * (v2 + v3) + v4),
+            Hysteresis::General => {
+                let (z2, z3, z4) = (dot(&self.stage_z[1]), dot(&self.stage_z[2]), dot(&self.stage_z[3]));
+                y[2] * v1 + 2.0 * (z2 * v2 + z3 * v3) + z4 * v4
+            }
+        };
+        let h6 = self.h / 6.0;
+        [
+            dot(&self.next[0]),
+            dot(&self.next[1]),
+            dot(&self.next[2]),
+            y[3] + h6 * work,
+            y[4] + h6 * (self.c * visc),
+            y[5] + h6 * (self.ph * hyst),
+        ]
+    }
+}
+
+/// How a linear regime's hysteretic power ph z v is integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Hysteresis {
+    /// ph = 0
+    None,
+    /// z' = 0 inside the regime
+    ConstantZ,
+    General,
+}
+
 /// An oscillator `m a + r = f` with a restoring-force law `M`.
 #[derive(Debug, Clone, Copy)]
 pub struct Oscillator<'m, M: RestoringForce> {
@@ -344,7 +446,10 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             summary: Summary::default(),
         };
 
+        let h_regular = grid.dt() / s as f64;
+        let linear_step = |regime: M::Regime| self.model.linear_regime(regime).map(|law| LinearStep::new(&law, self.mass, h_regular));
         let (mut regime, z0) = self.model.initial();
+        let mut linear = linear_step(regime);
         let mut y: State = [0.0, 0.0, z0, 0.0, 0.0, 0.0];
         let mut t = 0.0;
         let mut f_now = load.node[0];
@@ -355,8 +460,16 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let mut n_yield = 0usize;
         self.write_sample(&mut rec, 0, 0.0, &y, regime, f_now);
 
+        // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
+        let (mut i_out, mut j_sub) = (0usize, 0usize);
+        let sub_dt = grid.dt() / s as f64;
         for k in 0..n_regular {
-            let t_target = node_time(&grid, s, k + 1);
+            j_sub += 1;
+            if j_sub == s {
+                (i_out, j_sub) = (i_out + 1, 0);
+            }
+            let t_target = if j_sub == 0 { grid.time(i_out) } else { grid.time(i_out) + j_sub as f64 * sub_dt };
+            debug_assert_eq!(t_target, node_time(&grid, s, k + 1));
             loop {
                 while bp.peek().is_some_and(|&b| b <= t + node_tol) {
                     bp.next();
@@ -369,7 +482,10 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 let h = t_stop - t;
                 let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
                 let f_mid = if regular { load.mid[k] } else { load.force(t + 0.5 * h) };
-                let trial = self.rk4(&y, regime, h, f_now, f_mid, f_end);
+                let trial = match (&linear, regular) {
+                    (Some(map), true) => map.apply(&y, f_now, f_mid, f_end),
+                    _ => self.rk4(&y, regime, h, f_now, f_mid, f_end),
+                };
                 n_steps += 1;
                 if n_steps > max_steps {
                     return Err(BlhError::StepLimit { limit: max_steps, t });
@@ -382,6 +498,9 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                     on_node = false;
                     let (new_regime, kind) =
                         self.model.switch(y[0], y[1], &mut y[2], regime, f_now, self.mass);
+                    if new_regime != regime {
+                        linear = linear_step(new_regime);
+                    }
                     regime = new_regime;
                     if let Some(kind) = kind {
                         if matches!(kind, EventKind::Yield(_)) {
@@ -411,9 +530,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 }
                 on_node = false;
             }
-            if (k + 1) % s == 0 {
-                let i = (k + 1) / s;
-                self.write_sample(&mut rec, i, grid.time(i), &y, regime, f_now);
+            if j_sub == 0 {
+                self.write_sample(&mut rec, i_out, grid.time(i_out), &y, regime, f_now);
             }
         }
         rec.summary = self.summarize(&rec, &y, n_steps, n_yield);

@@ -72,6 +72,25 @@ pub trait RestoringForce: Debug + Send + Sync {
     fn divergence(&self, _x: f64, _v: f64) -> Option<String> {
         None
     }
+    /// For laws linear in (x, v, z) inside `regime`: the coefficients of
+    /// `r = kx x + kz z + c v`, `z' = zv v`, viscous power `c v^2` and hysteretic power
+    /// `ph z v`. The integrator then precomputes the RK4 map of a regular step
+    /// (default None: the general right-hand side every stage).
+    fn linear_regime(&self, _regime: Self::Regime) -> Option<LinearRegime> {
+        None
+    }
+}
+
+/// A regime in which the law is linear (see [`RestoringForce::linear_regime`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearRegime {
+    pub kx: f64,
+    pub kz: f64,
+    pub c: f64,
+    /// dz/dt = zv v
+    pub zv: f64,
+    /// hysteretic power = ph z v
+    pub ph: f64,
 }
 
 /// Regime of the BLH element.
@@ -187,5 +206,13 @@ impl RestoringForce for BilinearHysteretic {
             BlhRegime::Elastic => 0,
             BlhRegime::Yielding(s) => s,
         }
+    }
+
+    fn linear_regime(&self, regime: BlhRegime) -> Option<LinearRegime> {
+        let dk = self.k1 - self.k2;
+        Some(match regime {
+            BlhRegime::Elastic => LinearRegime { kx: self.k2, kz: dk, c: self.c1, zv: 1.0, ph: 0.0 },
+            BlhRegime::Yielding(_) => LinearRegime { kx: self.k2, kz: dk, c: self.c2, zv: 0.0, ph: dk },
+        })
     }
 }
