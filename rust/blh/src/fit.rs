@@ -23,7 +23,7 @@ use crate::error::{BlhError, Result, check};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::qr::col_pivoting;
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Highest polynomial order accepted per state (the power forms lose accuracy fast
 /// above it: converting T_n to powers multiplies coefficients by up to 2^(n-1)).
@@ -473,7 +473,7 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
     let basis = options.basis;
     let n = x.len();
     // columns B_0..B_{2I}(u) and B_0..B_{2J}(w), then B_0..B_J(w) r (column-major)
-    with_scratch(n * (mx + mv + iv + 1), |scratch| {
+    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| {
     let (cols_u, rest) = scratch.split_at_mut(n * mx);
     let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
     for ((cu, cw), (&xi, &vi)) in cols_u[..n].iter_mut().zip(&mut cols_w[..n]).zip(x.iter().zip(v)) {
@@ -536,15 +536,15 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
         .map(|i| (0..p).map(|j| inverse_gram[i * p + j] * rhs[j] / scale[j]).sum())
         .collect();
     // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
-    // rhat = sum_ij c_ij B_i(u) B_j(w), column by column
+    // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
+    let c_t = Mat::<f64>::from_fn(iv, ix, |j, i| solution[i * iv + j] / scale[i * iv + j]);
+    let (rhat, t_cols) = rhat.split_at_mut(n);
+    let mut t = MatMut::from_column_major_slice_mut(t_cols, n, ix);
+    matmul(t.as_mut(), Accum::Replace, MatRef::from_column_major_slice(&cols_w[..n * iv], n, iv), c_t.as_ref(), 1.0, Par::Seq);
     rhat.fill(0.0);
     for i in 0..ix {
-        let bi = &cols_u[i * n..(i + 1) * n];
-        for j in 0..iv {
-            let c = solution[i * iv + j] / scale[i * iv + j];
-            for ((o, a), b) in rhat.iter_mut().zip(bi).zip(&cols_w[j * n..(j + 1) * n]) {
-                *o += c * (a * b);
-            }
+        for ((o, a), b) in rhat.iter_mut().zip(&cols_u[i * n..(i + 1) * n]).zip(t.as_ref().col(i).try_as_col_major().expect("contiguous").as_slice()) {
+            *o += a * b;
         }
     }
     let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();

@@ -458,7 +458,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let node_tol = 1e-9 * grid.dt() / s as f64;
         let mut n_steps = 0usize;
         let mut n_yield = 0usize;
-        self.write_sample(&mut rec, 0, 0.0, &y, regime, f_now);
+        let y_start = y;
+        self.write_sample(&mut rec, 0, 0.0, &y_start, regime, f_now);
 
         // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
         let (mut i_out, mut j_sub) = (0usize, 0usize);
@@ -491,7 +492,10 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                     return Err(BlhError::StepLimit { limit: max_steps, t });
                 }
                 if self.guard(&trial, regime) > 0.0 {
-                    let (h_ev, y_ev, f_ev) = self.locate_event(load, &y, regime, t, h, f_now, trial, f_end);
+                    // copies: a state whose address escapes stays in memory, and the hot
+                    // loop would store and reload it every step
+                    let y_start = y;
+                    let (h_ev, y_ev, f_ev) = self.locate_event(load, &y_start, regime, t, h, f_now, trial, f_end);
                     y = y_ev;
                     t += h_ev;
                     f_now = f_ev;
@@ -518,7 +522,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 f_now = f_end;
                 // checked every step so a runaway is caught (and timed) where it happens
                 // (the sum is finite whenever every component is; the full test only on doubt)
-                if !y.iter().sum::<f64>().is_finite() && !y.iter().all(|c| c.is_finite()) {
+                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !y.iter().all(|c| c.is_finite()) {
                     return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
                 }
                 if let Some(reason) = self.model.divergence(y[0], y[1]) {
@@ -531,10 +535,12 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 on_node = false;
             }
             if j_sub == 0 {
-                self.write_sample(&mut rec, i_out, grid.time(i_out), &y, regime, f_now);
+                let sample = y;
+                self.write_sample(&mut rec, i_out, grid.time(i_out), &sample, regime, f_now);
             }
         }
-        rec.summary = self.summarize(&rec, &y, n_steps, n_yield);
+        let y_end = y;
+        rec.summary = self.summarize(&rec, &y_end, n_steps, n_yield);
         Ok(rec)
     }
 
