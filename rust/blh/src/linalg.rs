@@ -103,26 +103,39 @@ fn tridiagonal_qr(d: &mut [f64], e: &mut [f64]) {
         let b2 = e[hi - 1] * e[hi - 1];
         let sign = if delta >= 0.0 { 1.0 } else { -1.0 };
         let mu = d[hi] - b2 / (delta + sign * (delta * delta + b2).sqrt());
-        let mut x = d[lo] - mu;
-        let mut z = e[lo];
-        for k in lo..hi {
+        // one implicit QR sweep over the block, the running diagonal entry carried in a
+        // register (the sweep is a dependency chain: its latency is the cost)
+        let (d, e) = (&mut d[lo..=hi], &mut e[lo..hi]);
+        let m = e.len();
+        let mut x = d[0] - mu;
+        let mut z = e[0];
+        let mut dk = d[0];
+        for k in 0..m {
             // Givens rotation zeroing z against x (no hypot: it costs more than the rest of
             // the step, and the fit's Gram entries are far from overflow)
             let r = (x * x + z * z).sqrt();
-            let (c, s) = if r == 0.0 { (1.0, 0.0) } else { (x / r, -z / r) };
-            if k > lo {
+            let (c, s) = if r == 0.0 {
+                (1.0, 0.0)
+            } else {
+                let inv = 1.0 / r;
+                (x * inv, -z * inv)
+            };
+            if k > 0 {
                 e[k - 1] = r;
             }
-            let (dk, dk1, ek) = (d[k], d[k + 1], e[k]);
-            d[k] = c * c * dk - 2.0 * c * s * ek + s * s * dk1;
-            d[k + 1] = s * s * dk + 2.0 * c * s * ek + c * c * dk1;
-            e[k] = c * s * (dk - dk1) + (c * c - s * s) * ek;
-            if k + 1 < hi {
-                x = e[k];
+            let (dk1, ek) = (d[k + 1], e[k]);
+            let (cc, ss, cs) = (c * c, s * s, c * s);
+            d[k] = cc * dk - 2.0 * cs * ek + ss * dk1;
+            let ek_new = cs * (dk - dk1) + (cc - ss) * ek;
+            dk = ss * dk + 2.0 * cs * ek + cc * dk1;
+            e[k] = ek_new;
+            if k + 1 < m {
+                x = ek_new;
                 z = -s * e[k + 1];
                 e[k + 1] *= c;
             }
         }
+        d[m] = dk;
     }
 }
 
