@@ -239,8 +239,13 @@ def run_numba(params, substeps):
     node_f, mid_f = force(nodes), force(nodes[:-1] + 0.5 * h)
     n = params.shape[0]
     x, v, r = np.empty((n, n_out)), np.empty((n, n_out)), np.empty((n, n_out))
+    t0 = time.perf_counter()
     kernel(np.ascontiguousarray(params), node_f, mid_f, substeps, n_out, x, v, r)
+    _numba_simulation_seconds.append(time.perf_counter() - t0)
     return identify_all(x, v, r)
+
+
+_numba_simulation_seconds: list = []
 
 
 # ---------------------------------------------------------------- contender 3: numpy
@@ -377,10 +382,13 @@ def main() -> int:
     if "numba" not in args.skip:
         run_numba(params[0][:2], 2)  # compile outside the timing
         for substeps in (2, 1):
-            t_best, _, res = best_of(lambda: [run_numba(p, substeps) for p in params], max(2, args.repeats // 2))
+            _numba_simulation_seconds.clear()
+            repeats = max(2, args.repeats // 2)
+            t_best, _, res = best_of(lambda: [run_numba(p, substeps) for p in params], repeats)
             x = np.concatenate([r[0] for r in res])
             a = np.concatenate([r[1] for r in res])
-            add(f"numba parallel RK4 + events, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), "JIT compile excluded")
+            sim = min(sum(_numba_simulation_seconds[i : i + 4]) for i in range(0, len(_numba_simulation_seconds), 4))
+            add(f"numba parallel RK4 + events, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), f"JIT compile excluded; simulation {sim:.3f} s of it")
     if "numpy" not in args.skip:
         t0 = time.perf_counter()
         res = [run_numpy(p, 2) for p in params]

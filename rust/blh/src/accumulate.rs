@@ -399,7 +399,8 @@ pub struct BlockSamples {
 }
 
 /// Accumulates samples `range` of `ensemble` as one block: simulated (and fitted) on
-/// `n_threads` threads, added in index order. Memory: x(t) and r(t) of one block.
+/// `n_threads` threads, added in index order. Memory: x(t) and r(t) of 64 samples per
+/// thread, whatever the block size.
 pub fn accumulate_block(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
@@ -410,20 +411,26 @@ pub fn accumulate_block(
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
     let mut acc = EnsembleAccumulator::new(ensemble.grid().n_samples(), fit, options)?;
-    let samples = ensemble.run(range, n_threads, cancel, |run| {
-        let mut s = summarize_sample(run, fit, true);
-        let history = s.record.take().map(|rec| (rec.x, rec.r));
-        (s, history)
-    })?;
     let mut out = keep_samples.then(BlockSamples::default);
-    for (s, history) in &samples {
-        acc.add(s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
-        if let Some(out) = out.as_mut() {
-            out.params.push(s.params.to_array());
-            out.status.push(s.status.code());
-            match acc.sample_scalars(s) {
-                Some(v) => out.scalars.extend(v),
-                None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+    // sub-chunks run in parallel and are added in index order, so memory is bounded by
+    // the chunk (not the block) and the result does not depend on it
+    let chunk = 64 * crate::ensemble::resolve_threads(n_threads).max(1);
+    for a in range.clone().step_by(chunk) {
+        let b = (a + chunk).min(range.end);
+        let samples = ensemble.run(a..b, n_threads, cancel, |run| {
+            let mut s = summarize_sample(run, fit, true);
+            let history = s.record.take().map(|rec| (rec.x, rec.r));
+            (s, history)
+        })?;
+        for (s, history) in &samples {
+            acc.add(s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+            if let Some(out) = out.as_mut() {
+                out.params.push(s.params.to_array());
+                out.status.push(s.status.code());
+                match acc.sample_scalars(s) {
+                    Some(v) => out.scalars.extend(v),
+                    None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+                }
             }
         }
     }
