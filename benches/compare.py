@@ -282,10 +282,13 @@ def run_numpy(params, substeps):
 
 
 # ---------------------------------------------------------------- blh-rs
-def run_blh(n, substeps, n_threads=0):
+def run_blh(n, substeps, n_threads=0, fit=True):
     out = []
     for case in (1, 2, 3, 4):
-        res = run_ensemble(paper_case(case), n=n, seed=0, options=IntegratorOptions(substeps=substeps), n_threads=n_threads)
+        res = run_ensemble(paper_case(case), n=n, seed=0, options=IntegratorOptions(substeps=substeps), n_threads=n_threads, fit=fit)
+        if not fit:
+            out.append(res)
+            continue
         # the statistics of the study: moments of x_RMS and of every coefficient
         x_rms = res.summaries["x_rms"]
         _stats = (x_rms.mean(), x_rms.std(), res.chebyshev.mean(axis=0), res.chebyshev.std(axis=0), res.physical.mean(axis=0), res.physical.std(axis=0))
@@ -377,6 +380,9 @@ def main() -> int:
         if substeps == 2:
             t1, _, _ = best_of(lambda: run_blh(n, substeps, n_threads=1), max(2, args.repeats // 2))
             add(f"blh-rs, 1 thread, {substeps} substep(s)", t1, accuracy(x, a, ref_x, ref_a10), f"2-thread speed-up {t1 / t_best:.2f}x")
+            t_sim, _, _ = best_of(lambda: run_blh(n, substeps, fit=False), args.repeats)
+            rows[-1]["note"] += f"; simulation alone (2 threads, no fit) {t_sim:.3f} s"
+            print(f"    simulation alone, {n_cores} threads: {t_sim:.3f} s", flush=True)
 
     blh_time = rows[0]["seconds"]
     if "numba" not in args.skip:

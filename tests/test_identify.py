@@ -130,3 +130,17 @@ def test_batch_fit_equals_single_fits_and_reports_bad_rows():
     np.testing.assert_array_equal(batch.chebyshev[np.r_[0:7, 8:40]], res.chebyshev[np.r_[0:7, 8:40]])
     with pytest.raises(blh_rs.InvalidArgumentError, match="shape"):
         blh_rs.identify_batch(x, v[:, :-1], r)
+
+
+def test_solver_is_reported_and_both_agree_with_numpy(reference_record):
+    """The well-conditioned paper fit takes the normal equations; an ill-conditioned power
+    basis falls back to the pivoted QR; both equal numpy's lstsq."""
+    rec = reference_record
+    for order, basis, method in (((3, 3), "chebyshev", "normal_equations"), ((7, 7), "power", "pivoted_qr")):
+        fit = identify(rec.x, rec.v, rec.r, order=order, basis=basis)
+        assert fit.method == method, (order, basis, fit.condition)
+        u = (rec.x - fit.ranges.x_mid) / fit.ranges.x_half
+        w = (rec.v - fit.ranges.v_mid) / fit.ranges.v_half
+        a = np.polynomial.polynomial.polyvander2d(u, w, order) if basis == "power" else C.chebvander2d(u, w, order)
+        ref = np.linalg.lstsq(a, rec.r, rcond=None)[0]
+        np.testing.assert_allclose(a @ fit.coefficients.ravel(), a @ ref, rtol=0, atol=1e-9 * np.abs(rec.r).max())

@@ -102,3 +102,27 @@ def simulate_surfaces(
     first_realization: int = 0,
 ) -> dict[str, Any]: ...
 def _after_fork_in_child() -> None: ...
+def accumulate_block(
+    source: tuple[Any, ...],
+    load: tuple[Any, ...],
+    duration: float,
+    dt: float,
+    substeps: int,
+    max_steps: int | None,
+    max_events: int,
+    start: int,
+    stop: int,
+    fit: tuple[Any, ...] | None,
+    n_threads: int,
+    alpha: float,
+    min_value: float,
+    history_bands: bool,
+    keep_samples: bool,
+) -> tuple[bytes, dict[str, Any] | None]: ...
+def accumulator_result(acc: bytes, quantiles: list[float]) -> dict[str, Any]: ...
+
+class BlockReducer:
+    def __init__(self) -> None: ...
+    def push(self, index: int, block: bytes) -> None: ...
+    def n_pending(self) -> int: ...
+    def finish(self) -> bytes | None: ...

@@ -95,6 +95,9 @@ class RestoringForceFit:
     n_points: int
     #: True if the minimum-norm solution of a rank-deficient design was returned
     min_norm: bool
+    #: the algorithm that ran: "normal_equations" (well-conditioned designs, cond <= 1e3),
+    #: "pivoted_qr" or "min_norm_svd"
+    method: str = "normal_equations"
 
     def _flat(self) -> np.ndarray:
         return np.ascontiguousarray(self.coefficients.ravel())
@@ -183,6 +186,7 @@ def identify(
         eps=d["eps"],
         n_points=d["n_points"],
         min_norm=d["min_norm"],
+        method=d["method"],
     )
 
 

@@ -184,6 +184,11 @@ fn fit_surface<'py>(
     d.set_item("eps", fit.eps)?;
     d.set_item("n_points", fit.n_points)?;
     d.set_item("min_norm", fit.min_norm)?;
+    d.set_item("method", match fit.method {
+        blh::FitMethod::NormalEquations => "normal_equations",
+        blh::FitMethod::PivotedQr => "pivoted_qr",
+        blh::FitMethod::MinNormSvd => "min_norm_svd",
+    })?;
     Ok(d)
 }
 

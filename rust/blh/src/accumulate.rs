@@ -398,9 +398,14 @@ pub struct BlockSamples {
     pub scalars: Vec<f64>,
 }
 
-/// Accumulates samples `range` of `ensemble` as one block: simulated (and fitted) on
-/// `n_threads` threads, added in index order. Memory: x(t) and r(t) of 64 samples per
-/// thread, whatever the block size.
+/// Samples per sub-block: a block is accumulated as fixed sub-blocks of this many samples
+/// (each in index order, in parallel), merged by a [`TreeReducer`] in index order.
+pub const SUB_BLOCK: usize = 64;
+
+/// Accumulates samples `range` of `ensemble` as one block on `n_threads` threads (0: all
+/// cores). The block is cut into fixed sub-blocks of [`SUB_BLOCK`] samples that run and
+/// accumulate in parallel and merge in a fixed tree, so the result depends on the block
+/// alone, never on the threads. Memory: a few sub-blocks per thread.
 pub fn accumulate_block(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
@@ -410,27 +415,59 @@ pub fn accumulate_block(
     cancel: Option<&AtomicBool>,
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
-    let mut acc = EnsembleAccumulator::new(ensemble.grid().n_samples(), fit, options)?;
+    use rayon::prelude::*;
+    ensemble.check_range(&range)?;
+    let n_times = ensemble.grid().n_samples();
+    let empty = EnsembleAccumulator::new(n_times, fit, options)?;
+    let subs: Vec<Range<usize>> = range.clone().step_by(SUB_BLOCK).map(|a| a..(a + SUB_BLOCK).min(range.end)).collect();
+    let wave = 4 * crate::ensemble::resolve_threads(n_threads);
+    let mut reducer = TreeReducer::new();
     let mut out = keep_samples.then(BlockSamples::default);
-    // sub-chunks run in parallel and are added in index order, so memory is bounded by
-    // the chunk (not the block) and the result does not depend on it
-    let chunk = 64 * crate::ensemble::resolve_threads(n_threads).max(1);
-    for a in range.clone().step_by(chunk) {
-        let b = (a + chunk).min(range.end);
-        let samples = ensemble.run(a..b, n_threads, cancel, |run| {
-            let mut s = summarize_sample(run, fit, true);
-            let history = s.record.take().map(|rec| (rec.x, rec.r));
-            (s, history)
-        })?;
-        for (s, history) in &samples {
-            acc.add(s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
-            if let Some(out) = out.as_mut() {
-                out.params.push(s.params.to_array());
-                out.status.push(s.status.code());
-                match acc.sample_scalars(s) {
-                    Some(v) => out.scalars.extend(v),
-                    None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+    crate::ensemble::with_threads(n_threads, || -> Result<()> {
+        for (w, group) in subs.chunks(wave).enumerate() {
+            let parts: Vec<Result<(EnsembleAccumulator, Option<BlockSamples>)>> =
+                group.par_iter().map(|sub| accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)).collect();
+            for (j, part) in parts.into_iter().enumerate() {
+                let (acc, samples) = part?;
+                reducer.push(w * wave + j, acc)?;
+                if let (Some(out), Some(s)) = (out.as_mut(), samples) {
+                    out.params.extend(s.params);
+                    out.status.extend(s.status);
+                    out.scalars.extend(s.scalars);
                 }
+            }
+        }
+        Ok(())
+    })??;
+    Ok((reducer.finish()?.unwrap_or(empty), out))
+}
+
+/// One sub-block, sample by sample in index order on the calling thread.
+fn accumulate_sub_block(
+    ensemble: &Ensemble<'_>,
+    range: Range<usize>,
+    fit: Option<&FitOptions>,
+    empty: &EnsembleAccumulator,
+    cancel: Option<&AtomicBool>,
+    keep_samples: bool,
+) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
+    use std::panic::{AssertUnwindSafe, catch_unwind};
+    let mut acc = empty.clone();
+    let mut out = keep_samples.then(BlockSamples::default);
+    for i in range {
+        if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+            return Err(BlhError::Cancelled);
+        }
+        let mut s = catch_unwind(AssertUnwindSafe(|| summarize_sample(ensemble.run_sample(i), fit, true)))
+            .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
+        let history = s.record.take().map(|rec| (rec.x, rec.r));
+        acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+        if let Some(out) = out.as_mut() {
+            out.params.push(s.params.to_array());
+            out.status.push(s.status.code());
+            match acc.sample_scalars(&s) {
+                Some(v) => out.scalars.extend(v),
+                None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
             }
         }
     }
