@@ -93,10 +93,24 @@ impl DenseStore {
     }
 
     fn merge(&mut self, other: &DenseStore) {
-        for (i, &c) in other.counts.iter().enumerate() {
-            if c > 0 {
-                self.add(other.offset + i as i64, c);
-            }
+        if other.counts.is_empty() {
+            return;
+        }
+        if self.counts.is_empty() {
+            *self = other.clone();
+            return;
+        }
+        // grow once to cover both key ranges, then add the counts slice-wise
+        let lo = self.offset.min(other.offset);
+        let hi = (self.offset + self.counts.len() as i64).max(other.offset + other.counts.len() as i64);
+        if lo < self.offset {
+            self.counts.splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
+            self.offset = lo;
+        }
+        self.counts.resize((hi - lo) as usize, 0);
+        let start = (other.offset - self.offset) as usize;
+        for (a, b) in self.counts[start..start + other.counts.len()].iter_mut().zip(&other.counts) {
+            *a += b;
         }
     }
 
@@ -400,12 +414,12 @@ pub struct BlockSamples {
 
 /// Samples per sub-block: a block is accumulated as fixed sub-blocks of this many samples
 /// (each in index order, in parallel), merged by a [`TreeReducer`] in index order.
-pub const SUB_BLOCK: usize = 64;
+pub const SUB_BLOCK: usize = 512;
 
 /// Accumulates samples `range` of `ensemble` as one block on `n_threads` threads (0: all
 /// cores). The block is cut into fixed sub-blocks of [`SUB_BLOCK`] samples that run and
 /// accumulate in parallel and merge in a fixed tree, so the result depends on the block
-/// alone, never on the threads. Memory: a few sub-blocks per thread.
+/// alone, never on the threads. Memory: a few sub-blocks' accumulators per thread.
 pub fn accumulate_block(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
@@ -420,7 +434,7 @@ pub fn accumulate_block(
     let n_times = ensemble.grid().n_samples();
     let empty = EnsembleAccumulator::new(n_times, fit, options)?;
     let subs: Vec<Range<usize>> = range.clone().step_by(SUB_BLOCK).map(|a| a..(a + SUB_BLOCK).min(range.end)).collect();
-    let wave = 4 * crate::ensemble::resolve_threads(n_threads);
+    let wave = 2 * crate::ensemble::resolve_threads(n_threads);
     let mut reducer = TreeReducer::new();
     let mut out = keep_samples.then(BlockSamples::default);
     crate::ensemble::with_threads(n_threads, || -> Result<()> {

@@ -130,3 +130,20 @@ fn accumulation_is_bit_identical_for_threads_and_block_order() {
     let k = reference.scalar_names.iter().position(|s| s == "a10").unwrap();
     assert!((reference.scalars[k].mean - a10.iter().sum::<f64>() / n as f64).abs() < 1e-12 * a10[0].abs());
 }
+
+/// Blocks larger than a sub-block: the sub-blocks run in parallel and merge in their
+/// fixed tree, so 1 and 2 threads still give the same bits.
+#[test]
+fn sub_blocks_merge_the_same_for_any_thread_count() {
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let ens = ensemble(&load);
+    let opts = AccumulatorOptions::default();
+    let n = 2 * SUB_BLOCK + 77;
+    let one = accumulate(&ens, 0..n, n, None, &opts, 1, None).unwrap();
+    let two = accumulate(&ens, 0..n, n, None, &opts, 2, None).unwrap();
+    assert_eq!(one, two);
+    assert_eq!(one.n_samples, n as u64);
+    let samples = ens.run(0..n, 0, None, |s| summarize_sample(s, None, false)).unwrap();
+    let mean = samples.iter().map(|s| s.summary.unwrap().x_rms).sum::<f64>() / n as f64;
+    assert!((one.scalars[0].mean - mean).abs() < 1e-14 * mean);
+}
