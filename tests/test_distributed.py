@@ -132,3 +132,19 @@ def test_interrupt_cancels_the_outstanding_futures(client):
         time.sleep(0.1)
     assert not any(client.processing().values()), "tasks are still running after the interrupt"
     assert client.run(lambda: 1)  # the cluster is still usable
+
+
+def test_cli_paper_on_a_scheduler_matches_the_local_run(client, tmp_path):
+    import subprocess
+
+    common = ["paper", "--n", "120", "--cases", "1,4", "--no-figures", "--no-pce", "--no-sensitivity", "--quiet"]
+    run = lambda *extra: subprocess.run([sys.executable, "-m", "blh_rs.cli", *common, *extra], capture_output=True, text=True, timeout=300)
+    local = run("--out", str(tmp_path / "local"))
+    dist = run("--out", str(tmp_path / "dist"), "--scheduler", client.scheduler.address)
+    assert local.returncode == 0 and dist.returncode == 0, dist.stderr
+    for table in sorted((tmp_path / "local" / "tables").glob("*.csv")):
+        assert table.read_text() == (tmp_path / "dist" / "tables" / table.name).read_text(), table.name
+    a, b = np.load(tmp_path / "local" / "study.npz"), np.load(tmp_path / "dist" / "study.npz")
+    for k in a.files:
+        if a[k].dtype.kind in "fiub":
+            assert a[k].tobytes() == b[k].tobytes(), k
