@@ -88,7 +88,8 @@ def identify_all(x, v, r):
     for i in range(n):
         cheb[i], rng = lstsq_fit(x[i], v[i], r[i])
         a10[i] = a10_from_chebyshev(cheb[i], rng)
-    _stats = (x_rms.mean(), x_rms.std(), cheb.mean(axis=0), cheb.std(axis=0), a10.mean(), a10.std())
+    stats = (x_rms.mean(), x_rms.std(), cheb.mean(axis=0), cheb.std(axis=0), a10.mean(), a10.std())
+    assert all(np.all(np.isfinite(s)) for s in stats)
     return x_rms, a10
 
 
@@ -291,7 +292,8 @@ def run_blh(n, substeps, n_threads=0, fit=True):
             continue
         # the statistics of the study: moments of x_RMS and of every coefficient
         x_rms = res.summaries["x_rms"]
-        _stats = (x_rms.mean(), x_rms.std(), res.chebyshev.mean(axis=0), res.chebyshev.std(axis=0), res.physical.mean(axis=0), res.physical.std(axis=0))
+        stats = (x_rms.mean(), x_rms.std(), res.chebyshev.mean(axis=0), res.chebyshev.std(axis=0), res.physical.mean(axis=0), res.physical.std(axis=0))
+        assert all(np.all(np.isfinite(s)) for s in stats)
         out.append(res)
     return out
 

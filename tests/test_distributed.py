@@ -9,7 +9,6 @@ import sys
 import numpy as np
 import pytest
 
-import blh_rs
 from blh_rs import accumulate_ensemble, paper_case, run_ensemble
 
 N = 600

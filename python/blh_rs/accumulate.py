@@ -18,10 +18,10 @@ from typing import Callable
 import numpy as np
 
 from . import _core
-from ._arrays import as_count, as_finite_float, as_seed
-from .ensemble import EnsembleCase, _bounds, _order_pair, _source, paper_case
+from ._arrays import as_count, as_finite_float
+from .ensemble import EnsembleCase, _ensemble_inputs, paper_case
 from .exceptions import InvalidArgumentError
-from .loads import Load, SweptSine
+from .loads import Load
 from .simulation import IntegratorOptions
 
 __all__ = ["AccumulatedEnsemble", "accumulate_ensemble"]
@@ -168,27 +168,17 @@ def accumulate_ensemble(
         ``progress(samples_done, n)`` as blocks finish.
     """
     parameters = paper_case(4) if parameters is None else parameters
-    seed = as_seed(seed)
-    start = as_count("start", start, minimum=0)
-    n = as_count("n", n, minimum=1)
+    c = _ensemble_inputs(parameters, load, n=n, seed=seed, start=start, duration=duration, dt=dt, fit=fit, order=order,
+                         basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, options=options)
+    seed, start, n, src, load, options, duration, dt, fit_spec = (
+        c["seed"], c["start"], c["n"], c["source"], c["load"], c["options"], c["duration"], c["dt"], c["fit_spec"])
     block_size = as_count("block_size", block_size, minimum=1)
     blocks_per_task = as_count("blocks_per_task", blocks_per_task, minimum=1)
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
-    src, n_explicit, _label = _source(parameters, seed)
-    if n_explicit is not None and start + n > n_explicit:
-        raise InvalidArgumentError(f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets")
-    load = SweptSine.paper() if load is None else load
-    if not isinstance(load, Load):
-        raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
-    options = IntegratorOptions() if options is None else options
-    duration, dt = as_finite_float("duration", duration), as_finite_float("dt", dt)
     alpha, min_value = as_finite_float("alpha", alpha), as_finite_float("min_value", min_value)
     quantiles = tuple(as_finite_float("quantiles", q) for q in np.atleast_1d(quantiles))
     if not all(0.0 <= q <= 1.0 for q in quantiles):
         raise InvalidArgumentError(f"invalid quantiles = {quantiles}: each must be in [0, 1]")
-    fit_spec = None
-    if fit:
-        fit_spec = (_order_pair(order), basis, _bounds(ranges), rank_deficient, rcond)
     head = (src, load._spec(), duration, dt, *options._args())
     tail = (fit_spec, 1 if client is not None else n_threads, alpha, min_value, bool(history_bands))
     # validates everything (and learns the scalar names) on an empty range

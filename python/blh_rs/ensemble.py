@@ -192,6 +192,31 @@ class EnsembleResult:
         raise KeyError(name)
 
 
+def _ensemble_inputs(parameters, load, *, n, seed, start, duration, dt, fit, order, basis, ranges, rank_deficient, rcond, options) -> dict:
+    """The validated inputs shared by :func:`run_ensemble` and
+    :func:`blh_rs.accumulate_ensemble` (n=None: 2000 for a case, else every explicit set)."""
+    seed = as_seed(seed)
+    start = as_count("start", start, minimum=0)
+    src, n_explicit, label = _source(parameters, seed)
+    if n is None:
+        n = 2000 if n_explicit is None else n_explicit - start
+    n = as_count("n", n, minimum=1)
+    if n_explicit is not None and start + n > n_explicit:
+        raise InvalidArgumentError(f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets")
+    load = SweptSine.paper() if load is None else load
+    if not isinstance(load, Load):
+        raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
+    options = IntegratorOptions() if options is None else options
+    duration = as_finite_float("duration", duration)
+    dt = as_finite_float("dt", dt)
+    fit_spec, ox, ov = None, None, None
+    if fit:
+        ox, ov = _order_pair(order)
+        fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
+    return dict(seed=seed, start=start, n=n, source=src, label=label, load=load, options=options, duration=duration, dt=dt,
+                fit_spec=fit_spec, order=(ox, ov))
+
+
 def run_ensemble(
     parameters: EnsembleCase | BLHParams | list | np.ndarray,
     load: Load | None = None,
@@ -248,29 +273,15 @@ def run_ensemble(
         every sample with the realization it was constructed with ("shared", the default,
         like the paper's deterministic sweep), or sample i with realization i.
     """
-    seed = as_seed(seed)
-    start = as_count("start", start, minimum=0)
-    src, n_explicit, label = _source(parameters, seed)
-    if n is None:
-        n = 2000 if n_explicit is None else n_explicit - start
-    n = as_count("n", n, minimum=1)
-    if n_explicit is not None and start + n > n_explicit:
-        raise InvalidArgumentError(f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets")
+    c = _ensemble_inputs(parameters, load, n=n, seed=seed, start=start, duration=duration, dt=dt, fit=fit, order=order,
+                         basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, options=options)
+    seed, start, n, src, label, load, options, duration, dt, fit_spec = (
+        c["seed"], c["start"], c["n"], c["source"], c["label"], c["load"], c["options"], c["duration"], c["dt"], c["fit_spec"])
+    ox, ov = c["order"]
     if sink not in ("summaries", "records"):
         raise InvalidArgumentError(f"invalid sink = {sink!r}: must be 'summaries' or 'records'")
-    load = SweptSine.paper() if load is None else load
-    if not isinstance(load, Load):
-        raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
-    options = IntegratorOptions() if options is None else options
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
     chunk_size = as_count("chunk_size", chunk_size, minimum=1)
-    duration = as_finite_float("duration", duration)
-    dt = as_finite_float("dt", dt)
-    fit_spec = None
-    ox = ov = None
-    if fit:
-        ox, ov = _order_pair(order)
-        fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
     if realizations not in ("shared", "per_sample"):
         raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
     d = _core.run_ensemble(

@@ -512,6 +512,20 @@ fn fit_batch<'py>(
     Ok(d)
 }
 
+/// The fit of an ensemble as Python passes it: (order, basis, bounds, rank policy, rcond).
+type FitSpec = Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>;
+
+fn fit_spec_options(fit: &FitSpec) -> PyResult<Option<FitOptions>> {
+    fit.as_ref().map(|(order, basis, bounds, policy, rcond)| fit_options(*order, basis, *bounds, policy, *rcond)).transpose()
+}
+
+fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
+    if start > stop {
+        return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
+    }
+    Ok(())
+}
+
 fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound<'py, PyAny> {
     Array2::from_shape_vec((n, m), flat).expect("shape").into_pyarray(py).into_any()
 }
@@ -531,7 +545,7 @@ fn run_ensemble<'py>(
     max_events: usize,
     start: usize,
     stop: usize,
-    fit: Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>,
+    fit: FitSpec,
     keep_records: bool,
     n_threads: usize,
     chunk_size: usize,
@@ -542,15 +556,10 @@ fn run_ensemble<'py>(
     let src = convert::parameter_source(source)?;
     let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
     let load = convert::load(load)?;
-    let fit_opts = match &fit {
-        None => None,
-        Some((order, basis, bounds, policy, rcond)) => Some(fit_options(*order, basis, *bounds, policy, *rcond)?),
-    };
+    let fit_opts = fit_spec_options(&fit)?;
     let opts = integrator(substeps, max_steps, max_events);
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    if start > stop {
-        return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
-    }
+    check_start_stop(start, stop)?;
     let n = stop - start;
     // per-sample arrays always kept: params, summaries, fit forms
     let p = fit_opts.map_or(0, |f| f.n_coef());
@@ -630,7 +639,7 @@ fn accumulate_block<'py>(
     max_events: usize,
     start: usize,
     stop: usize,
-    fit: Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>,
+    fit: FitSpec,
     n_threads: usize,
     alpha: f64,
     min_value: f64,
@@ -639,14 +648,9 @@ fn accumulate_block<'py>(
 ) -> PyResult<(Bound<'py, PyBytes>, Option<Bound<'py, PyDict>>)> {
     let src = convert::parameter_source(source)?;
     let load = convert::load(load)?;
-    let fit_opts = match &fit {
-        None => None,
-        Some((order, basis, bounds, policy, rcond)) => Some(fit_options(*order, basis, *bounds, policy, *rcond)?),
-    };
+    let fit_opts = fit_spec_options(&fit)?;
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    if start > stop {
-        return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
-    }
+    check_start_stop(start, stop)?;
     let options = blh::accumulate::AccumulatorOptions { alpha, min_value, history_bands };
     let ens = Ensemble::new(src, &*load, grid, integrator(substeps, max_steps, max_events)).map_err(PyBlhError)?;
     let (acc, samples) = run_detached(py, || blh::accumulate::accumulate_block(&ens, start..stop, fit_opts.as_ref(), &options, n_threads, None, keep_samples))?;
