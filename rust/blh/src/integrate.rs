@@ -335,7 +335,7 @@ impl LinearStep {
         step
     }
 
-    #[inline]
+    #[inline(always)]
     fn apply(&self, y: &State, f0: f64, fm: f64, f1: f64) -> State {
         let u = [y[0], y[1], y[2], f0, fm, f1];
         let dot = |row: &[f64; 6]| {
@@ -522,7 +522,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 f_now = f_end;
                 // checked every step so a runaway is caught (and timed) where it happens
                 // (the sum is finite whenever every component is; the full test only on doubt)
-                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !y.iter().all(|c| c.is_finite()) {
+                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !all_finite(y) {
                     return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
                 }
                 if let Some(reason) = self.model.divergence(y[0], y[1]) {
@@ -634,6 +634,11 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             n_steps,
         }
     }
+}
+
+#[cold]
+fn all_finite(y: State) -> bool {
+    y.iter().all(|c| c.is_finite())
 }
 
 #[inline]
