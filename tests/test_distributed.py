@@ -147,3 +147,21 @@ def test_cli_paper_on_a_scheduler_matches_the_local_run(client, tmp_path):
     for k in a.files:
         if a[k].dtype.kind in "fiub":
             assert a[k].tobytes() == b[k].tobytes(), k
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(alpha=0.7), "alpha"),
+    (dict(alpha=0.0), "alpha"),
+    (dict(min_value=-1.0), "min_value"),
+    (dict(quantiles=[0.5, 1.5]), "quantiles"),
+    (dict(block_size=0), "block_size"),
+    (dict(blocks_per_task=0), "blocks_per_task"),
+    (dict(client=object()), "client"),
+    (dict(n=0), "n"),
+])
+def test_bad_accumulator_input_names_the_argument(kwargs, words):
+    from blh_rs import InvalidArgumentError
+
+    args = dict(n=10) | kwargs
+    with pytest.raises(InvalidArgumentError, match=words):
+        accumulate_ensemble(paper_case(1), **args)

@@ -159,8 +159,8 @@ def accumulate_ensemble(
     history_bands : bool
         Keep the per-time sketches of x(t) (the quantile bands).
     summaries_path : path, optional
-        Write per-sample parameters, statuses and scalars to this zarr group, block by
-        block.
+        Write per-sample parameters, statuses and scalars to this zarr group (replaced if
+        it exists), block by block.
     client : dask.distributed.Client, optional
         Run the blocks on a Dask cluster (one thread per task, ``blocks_per_task`` blocks
         per task); see :mod:`blh_rs.distributed`. Results are identical to the local run.
@@ -179,6 +179,8 @@ def accumulate_ensemble(
     quantiles = tuple(as_finite_float("quantiles", q) for q in np.atleast_1d(quantiles))
     if not all(0.0 <= q <= 1.0 for q in quantiles):
         raise InvalidArgumentError(f"invalid quantiles = {quantiles}: each must be in [0, 1]")
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise InvalidArgumentError(f"invalid client: must be a dask.distributed.Client, got {type(client).__name__}")
     head = (src, load._spec(), duration, dt, *options._args())
     tail = (fit_spec, 1 if client is not None else n_threads, alpha, min_value, bool(history_bands))
     # validates everything (and learns the scalar names) on an empty range
