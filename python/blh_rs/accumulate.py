@@ -11,7 +11,6 @@ order. Per-sample scalars can be streamed to a zarr store block by block.
 
 from __future__ import annotations
 
-import uuid
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -107,14 +106,18 @@ class _SummaryWriter:
         self.scalars[i:j] = samples["scalars"]
 
 
-def _run_blocks(args: tuple, blocks: list, keep_samples: bool) -> list:
-    """Runs blocks [(index, a, b), ...] one after another on one thread (a Dask task)."""
+def _iter_blocks(args: tuple, blocks: list, keep_samples: bool):
+    """Runs blocks [(index, a, b), ...] one after another; yields (index, a, accumulator,
+    samples)."""
     head, tail = args
-    out = []
     for k, a, b in blocks:
         acc, samples = _core.accumulate_block(*head, a, b, *tail, keep_samples)
-        out.append((k, a, acc, samples))
-    return out
+        yield k, a, acc, samples
+
+
+def _run_blocks(args: tuple, blocks: list, keep_samples: bool) -> list:
+    """A Dask task: its blocks, on the worker's one thread."""
+    return list(_iter_blocks(args, blocks, keep_samples))
 
 
 def accumulate_ensemble(
@@ -202,14 +205,18 @@ def accumulate_ensemble(
             progress(done, n)
 
     if client is None:
-        for k, a, b in blocks:
-            acc, samples = _core.accumulate_block(*head, a, b, *tail, keep)
-            on_block(k, a, acc, samples)
+        for block in _iter_blocks((head, tail), blocks, keep):
+            on_block(*block)
     else:
         from .distributed import run_tasks
 
         tasks = [blocks[i : i + blocks_per_task] for i in range(0, len(blocks), blocks_per_task)]
-        run_tasks(client, _run_blocks, (head, tail), tasks, keep, on_block, name=f"blh-{uuid.uuid4().hex[:8]}")
+
+        def on_task(_i: int, task_blocks: list) -> None:
+            for block in task_blocks:
+                on_block(*block)
+
+        run_tasks(client, _run_blocks, [((head, tail), task, keep) for task in tasks], on_task)
     merged = reducer.finish()
     d = _core.accumulator_result(merged, list(quantiles))
     t = np.arange(len(d["x_mean"])) * dt

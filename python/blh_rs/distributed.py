@@ -36,16 +36,15 @@ def client_for(address: str):
     return dd.Client(address)
 
 
-def run_tasks(client, fn: Callable, args, tasks: list, keep_samples: bool, on_block: Callable, *, name: str, retries: int = 3) -> None:
-    """Submits ``fn(args, task, keep_samples)`` per task and hands each returned block to
-    ``on_block(k, a, acc, samples)`` as tasks complete; cancels everything on any error
-    or KeyboardInterrupt."""
+def run_tasks(client, fn: Callable, calls: list, on_result: Callable, *, retries: int = 3) -> None:
+    """Submits ``fn(*calls[i])`` for every i and hands each result to ``on_result(i,
+    result)`` as tasks complete; cancels everything on any error or KeyboardInterrupt."""
     dd = require_dask()
-    futures = [client.submit(fn, args, task, keep_samples, key=f"{name}-{i}", pure=False, retries=retries) for i, task in enumerate(tasks)]
+    futures = [client.submit(fn, *args, pure=False, retries=retries) for args in calls]
+    index = {fut.key: i for i, fut in enumerate(futures)}
     try:
         for fut in dd.as_completed(futures):
-            for k, a, acc, samples in fut.result():
-                on_block(k, a, acc, samples)
+            on_result(index[fut.key], fut.result())
             fut.release()
     except BaseException:
         client.cancel(futures)

@@ -264,26 +264,23 @@ def _paper_block(k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chun
     return EnsembleResult(**{**ens.__dict__, "records": {q: ens.records[q] for q in ("x", "r")}})
 
 
-def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress):
-    """Submits every block, then yields the results in block order; progress as blocks
-    finish; Ctrl-C (or any error) cancels what is outstanding."""
-    from .distributed import require_dask
+def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress) -> list:
+    """Every block on the cluster, returned in block order; progress as blocks finish;
+    Ctrl-C (or any error) cancels what is outstanding."""
+    from .distributed import run_tasks
 
-    dd = require_dask()
-    futures = [client.submit(_paper_block, k, a, b, spec, pure=False, retries=3) for k, a, b in blocks]
-    try:
+    results = [None] * len(blocks)
+    done = {}
+
+    def on_result(i: int, ens: EnsembleResult) -> None:
+        results[i] = ens
+        k, a, b = blocks[i]
+        done[k] = done.get(k, 0) + (b - a)
         if progress is not None:
-            done = {}
-            for fut in dd.as_completed(futures):
-                k, a, b = blocks[futures.index(fut)]
-                done[k] = done.get(k, 0) + (b - a)
-                progress(f"case {k}", done[k], n)
-        for fut in futures:
-            yield fut.result()
-            fut.release()
-    except BaseException:
-        client.cancel(futures)
-        raise
+            progress(f"case {k}", done[k], n)
+
+    run_tasks(client, _paper_block, [(k, a, b, spec) for k, a, b in blocks], on_result)
+    return results
 
 
 PCE_TARGETS = ("a10", "a01", "a30")

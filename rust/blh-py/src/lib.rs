@@ -373,19 +373,61 @@ fn fit_row(f: &blh::SurfaceFit) -> blh::Result<FitRow> {
     })
 }
 
-/// Stacks fit rows (None: failed) into the arrays shared by ensembles and batch fits.
-fn set_fit_arrays(py: Python<'_>, d: &Bound<'_, PyDict>, fits: &[Option<&FitRow>], p: usize) -> PyResult<()> {
-    let n = fits.len();
-    let nan = vec![f64::NAN; p];
-    let pick = |f: fn(&FitRow) -> &Vec<f64>| -> Vec<f64> { fits.iter().flat_map(|r| r.map_or(&nan, f).iter().copied()).collect() };
-    d.set_item("chebyshev", flat_array(py, n, p, pick(|f| &f.chebyshev)))?;
-    d.set_item("normalized", flat_array(py, n, p, pick(|f| &f.normalized)))?;
-    d.set_item("physical", flat_array(py, n, p, pick(|f| &f.physical)))?;
-    d.set_item("ranges", flat_array(py, n, 4, fits.iter().flat_map(|r| r.map_or([f64::NAN; 4], |f| f.ranges)).collect()))?;
-    for (k, name) in ["nmse", "eps", "rank", "condition"].iter().enumerate() {
-        d.set_item(*name, fits.iter().map(|r| r.map_or(f64::NAN, |f| f.scalars[k])).collect::<Vec<f64>>().into_pyarray(py))?;
+/// The fit columns shared by ensembles and batch fits, filled row by row (None: no fit).
+struct FitColumns {
+    chebyshev: Vec<f64>,
+    normalized: Vec<f64>,
+    physical: Vec<f64>,
+    ranges: Vec<f64>,
+    /// nmse, eps, rank, condition
+    scalars: [Vec<f64>; 4],
+    p: usize,
+}
+
+impl FitColumns {
+    fn new(n: usize, p: usize) -> Self {
+        Self {
+            chebyshev: Vec::with_capacity(n * p),
+            normalized: Vec::with_capacity(n * p),
+            physical: Vec::with_capacity(n * p),
+            ranges: Vec::with_capacity(n * 4),
+            scalars: std::array::from_fn(|_| Vec::with_capacity(n)),
+            p,
+        }
     }
-    Ok(())
+
+    fn push(&mut self, fit: Option<&FitRow>) {
+        let nan = [f64::NAN; 4];
+        match fit {
+            Some(f) => {
+                self.chebyshev.extend(&f.chebyshev);
+                self.normalized.extend(&f.normalized);
+                self.physical.extend(&f.physical);
+                self.ranges.extend(f.ranges);
+            }
+            None => {
+                for column in [&mut self.chebyshev, &mut self.normalized, &mut self.physical] {
+                    column.extend(std::iter::repeat_n(f64::NAN, self.p));
+                }
+                self.ranges.extend(nan);
+            }
+        }
+        for (column, value) in self.scalars.iter_mut().zip(fit.map_or(nan, |f| f.scalars)) {
+            column.push(value);
+        }
+    }
+
+    fn set_items(self, py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<()> {
+        let n = self.ranges.len() / 4;
+        d.set_item("chebyshev", flat_array(py, n, self.p, self.chebyshev))?;
+        d.set_item("normalized", flat_array(py, n, self.p, self.normalized))?;
+        d.set_item("physical", flat_array(py, n, self.p, self.physical))?;
+        d.set_item("ranges", flat_array(py, n, 4, self.ranges))?;
+        for (name, column) in ["nmse", "eps", "rank", "condition"].iter().zip(self.scalars) {
+            d.set_item(*name, column.into_pyarray(py))?;
+        }
+        Ok(())
+    }
 }
 
 /// The per-sample output columns of an ensemble, filled row by row.
@@ -394,35 +436,25 @@ struct Columns {
     status: Vec<u8>,
     messages: Vec<String>,
     summaries: Vec<Vec<f64>>,
-    chebyshev: Vec<f64>,
-    normalized: Vec<f64>,
-    physical: Vec<f64>,
-    ranges: Vec<f64>,
-    scalars: Vec<Vec<f64>>,
+    /// when fitted
+    fits: Option<FitColumns>,
     /// x, v, a, r, z (n x m each) when records are kept
     records: Vec<Vec<f64>>,
     regime: Vec<i8>,
-    p: usize,
     m: usize,
 }
 
 impl Columns {
     fn new(n: usize, p: usize, record_len: Option<usize>) -> Self {
         let m = record_len.unwrap_or(0);
-        let fit_n = if p > 0 { n } else { 0 };
         Self {
             params: Vec::with_capacity(6 * n),
             status: Vec::with_capacity(n),
             messages: Vec::with_capacity(n),
             summaries: (0..SUMMARY_NAMES.len()).map(|_| Vec::with_capacity(n)).collect(),
-            chebyshev: Vec::with_capacity(fit_n * p),
-            normalized: Vec::with_capacity(fit_n * p),
-            physical: Vec::with_capacity(fit_n * p),
-            ranges: Vec::with_capacity(fit_n * 4),
-            scalars: (0..4).map(|_| Vec::with_capacity(fit_n)).collect(),
+            fits: (p > 0).then(|| FitColumns::new(n, p)),
             records: (0..if m > 0 { 5 } else { 0 }).map(|_| Vec::with_capacity(n * m)).collect(),
             regime: Vec::with_capacity(n * m),
-            p,
             m,
         }
     }
@@ -434,26 +466,8 @@ impl Columns {
         for (column, value) in self.summaries.iter_mut().zip(row.summary) {
             column.push(value);
         }
-        if self.p > 0 {
-            let nan = [f64::NAN; 4];
-            match &row.fit {
-                Some(f) => {
-                    self.chebyshev.extend(&f.chebyshev);
-                    self.normalized.extend(&f.normalized);
-                    self.physical.extend(&f.physical);
-                    self.ranges.extend(f.ranges);
-                }
-                None => {
-                    for column in [&mut self.chebyshev, &mut self.normalized, &mut self.physical] {
-                        column.extend(std::iter::repeat_n(f64::NAN, self.p));
-                    }
-                    self.ranges.extend(nan);
-                }
-            }
-            let scalars = row.fit.as_ref().map_or(nan, |f| f.scalars);
-            for (column, value) in self.scalars.iter_mut().zip(scalars) {
-                column.push(value);
-            }
+        if let Some(fits) = self.fits.as_mut() {
+            fits.push(row.fit.as_ref());
         }
         if self.m > 0 {
             match &row.record {
@@ -505,8 +519,11 @@ fn fit_batch<'py>(
         Ok(out.into_iter().map(|f| f.and_then(|f| fit_row(&f))).collect::<Vec<_>>())
     })?;
     let d = PyDict::new(py);
-    let ok: Vec<Option<&FitRow>> = fits.iter().map(|f| f.as_ref().ok()).collect();
-    set_fit_arrays(py, &d, &ok, opts.n_coef())?;
+    let mut columns = FitColumns::new(fits.len(), opts.n_coef());
+    for f in &fits {
+        columns.push(f.as_ref().ok());
+    }
+    columns.set_items(py, &d)?;
     d.set_item("status", fits.iter().map(|f| if f.is_ok() { 0u8 } else { 3u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
     d.set_item("messages", fits.iter().map(|f| match f { Ok(_) => "ok".to_string(), Err(e) => format!("fit: {e}") }).collect::<Vec<String>>())?;
     Ok(d)
@@ -593,21 +610,15 @@ fn run_ensemble<'py>(
     }
 
     let d = PyDict::new(py);
-    let Columns { params, status, messages, summaries, chebyshev, normalized, physical, ranges, scalars, records, regime, .. } = cols;
+    let Columns { params, status, messages, summaries, fits, records, regime, .. } = cols;
     d.set_item("params", flat_array(py, n, 6, params))?;
     d.set_item("status", status.into_pyarray(py))?;
     d.set_item("messages", messages)?;
     for (name, column) in SUMMARY_NAMES.iter().zip(summaries) {
         d.set_item(*name, column.into_pyarray(py))?;
     }
-    if p > 0 {
-        d.set_item("chebyshev", flat_array(py, n, p, chebyshev))?;
-        d.set_item("normalized", flat_array(py, n, p, normalized))?;
-        d.set_item("physical", flat_array(py, n, p, physical))?;
-        d.set_item("ranges", flat_array(py, n, 4, ranges))?;
-        for (name, column) in ["nmse", "eps", "rank", "condition"].iter().zip(scalars) {
-            d.set_item(*name, column.into_pyarray(py))?;
-        }
+    if let Some(fits) = fits {
+        fits.set_items(py, &d)?;
     }
     let t: Vec<f64> = (0..grid.n_samples()).map(|i| grid.time(i)).collect();
     if keep_records {

@@ -75,39 +75,30 @@ struct DenseStore {
 }
 
 impl DenseStore {
-    fn add(&mut self, key: i64, count: u64) {
+    /// Grows (with zero counts) to cover keys `lo..hi`.
+    fn cover(&mut self, lo: i64, hi: i64) {
         if self.counts.is_empty() {
-            self.offset = key;
-            self.counts.push(0);
+            self.offset = lo;
+        } else if lo < self.offset {
+            self.counts.splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
+            self.offset = lo;
         }
-        if key < self.offset {
-            let grow = (self.offset - key) as usize;
-            self.counts.splice(0..0, std::iter::repeat_n(0, grow));
-            self.offset = key;
+        let len = (hi - self.offset) as usize;
+        if len > self.counts.len() {
+            self.counts.resize(len, 0);
         }
-        let i = (key - self.offset) as usize;
-        if i >= self.counts.len() {
-            self.counts.resize(i + 1, 0);
-        }
-        self.counts[i] += count;
+    }
+
+    fn add(&mut self, key: i64, count: u64) {
+        self.cover(key, key + 1);
+        self.counts[(key - self.offset) as usize] += count;
     }
 
     fn merge(&mut self, other: &DenseStore) {
         if other.counts.is_empty() {
             return;
         }
-        if self.counts.is_empty() {
-            *self = other.clone();
-            return;
-        }
-        // grow once to cover both key ranges, then add the counts slice-wise
-        let lo = self.offset.min(other.offset);
-        let hi = (self.offset + self.counts.len() as i64).max(other.offset + other.counts.len() as i64);
-        if lo < self.offset {
-            self.counts.splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
-            self.offset = lo;
-        }
-        self.counts.resize((hi - lo) as usize, 0);
+        self.cover(other.offset, other.offset + other.counts.len() as i64);
         let start = (other.offset - self.offset) as usize;
         for (a, b) in self.counts[start..start + other.counts.len()].iter_mut().zip(&other.counts) {
             *a += b;
@@ -306,8 +297,8 @@ impl EnsembleAccumulator {
     }
 
     /// Adds one sample; its histories x(t), r(t) (when it has a record) feed the
-    /// per-time statistics.
-    pub fn add(&mut self, s: &SampleSummary, history: Option<(&[f64], &[f64])>) {
+    /// per-time statistics. Returns the sample's scalars as added.
+    pub fn add(&mut self, s: &SampleSummary, history: Option<(&[f64], &[f64])>) -> Option<Vec<f64>> {
         self.n_samples += 1;
         self.status_counts[usize::from(s.status.code())] += 1;
         if let Some((xs, rs)) = history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len()) {
@@ -319,14 +310,14 @@ impl EnsembleAccumulator {
                 sk.add(x);
             }
         }
-        if let Some(values) = self.sample_scalars(s) {
-            for ((m, sk), v) in self.scalars.iter_mut().zip(self.scalar_sketches.iter_mut()).zip(values) {
-                if v.is_finite() {
-                    m.add(v);
-                }
-                sk.add(v);
+        let values = self.sample_scalars(s)?;
+        for ((m, sk), &v) in self.scalars.iter_mut().zip(self.scalar_sketches.iter_mut()).zip(&values) {
+            if v.is_finite() {
+                m.add(v);
             }
+            sk.add(v);
         }
+        Some(values)
     }
 
     /// `self` becomes the statistics of both (`self`'s samples first).
@@ -475,11 +466,11 @@ fn accumulate_sub_block(
         let mut s = catch_unwind(AssertUnwindSafe(|| summarize_sample(ensemble.run_sample(i), fit, true)))
             .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
         let history = s.record.take().map(|rec| (rec.x, rec.r));
-        acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+        let scalars = acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
         if let Some(out) = out.as_mut() {
             out.params.push(s.params.to_array());
             out.status.push(s.status.code());
-            match acc.sample_scalars(&s) {
+            match scalars {
                 Some(v) => out.scalars.extend(v),
                 None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
             }

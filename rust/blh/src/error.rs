@@ -139,3 +139,19 @@ pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
 pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64> {
     check(name, value, |_| true, "finite")
 }
+
+/// Whether every value is finite (x * 0 is NaN exactly for infinities and NaN).
+pub(crate) fn all_finite(a: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = a.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k] * 0.0;
+        }
+    }
+    for &x in tail {
+        acc[0] += x * 0.0;
+    }
+    (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
+}

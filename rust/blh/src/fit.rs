@@ -19,7 +19,7 @@
 //! column-pivoted Householder QR on unit-norm columns (`Solver::Qr` always does), whose
 //! rank is read from `|R_kk| / |R_00|`.
 
-use crate::error::{BlhError, Result, check};
+use crate::error::{BlhError, Result, all_finite, check};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::qr::col_pivoting;
 use faer::linalg::matmul::matmul;
@@ -87,16 +87,6 @@ pub enum Solver {
     Auto,
     /// always column-pivoted Householder QR on the design matrix
     Qr,
-}
-
-impl Solver {
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "auto" => Some(Self::Auto),
-            "qr" => Some(Self::Qr),
-            _ => None,
-        }
-    }
 }
 
 impl Basis {
@@ -223,21 +213,6 @@ fn min_max(a: &[f64]) -> (f64, f64) {
     (lo.iter().fold(f64::INFINITY, |m, &x| m.min(x)), hi.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)))
 }
 
-/// Whether every value is finite (x * 0 is NaN exactly for infinities and NaN).
-fn all_finite(a: &[f64]) -> bool {
-    let mut acc = [0.0f64; 4];
-    let chunks = a.chunks_exact(4);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for k in 0..4 {
-            acc[k] += c[k] * 0.0;
-        }
-    }
-    for &x in tail {
-        acc[0] += x * 0.0;
-    }
-    (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
-}
 
 /// Options of [`fit_surface`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -469,11 +444,19 @@ struct Solved {
 fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
+    let n = x.len();
+    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| normal_equations_in(scratch, x, v, r, ranges, options, rcond))
+}
+
+/// [`solve_normal_equations`] on a scratch buffer: the columns B_0..B_{2I}(u) and
+/// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major), then the fitted values and one
+/// n x (I + 1) product.
+fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+    let (ix, iv) = (options.order_x + 1, options.order_v + 1);
+    let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
     let p = ix * iv;
     let basis = options.basis;
     let n = x.len();
-    // columns B_0..B_{2I}(u) and B_0..B_{2J}(w), then B_0..B_J(w) r (column-major)
-    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| {
     let (cols_u, rest) = scratch.split_at_mut(n * mx);
     let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
     for ((cu, cw), (&xi, &vi)) in cols_u[..n].iter_mut().zip(&mut cols_w[..n]).zip(x.iter().zip(v)) {
@@ -549,7 +532,7 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
     }
     let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();
     Ok(Some(Solved { solution, rank: p, inverse_gram, scale, ssr, singular_values, method: FitMethod::NormalEquations }))
-    })
+
 }
 
 thread_local! {
@@ -787,20 +770,6 @@ fn to_power_matrix(basis: Basis, order: usize) -> Vec<f64> {
     t
 }
 
-/// Inverse of a unit-free lower-triangular matrix (forward substitution).
-fn invert_lower(t: &[f64], m: usize) -> Vec<f64> {
-    let mut s = vec![0.0; m * m];
-    for col in 0..m {
-        for row in col..m {
-            let mut acc = if row == col { 1.0 } else { 0.0 };
-            for k in col..row {
-                acc -= t[row * m + k] * s[k * m + col];
-            }
-            s[row * m + col] = acc / t[row * m + row];
-        }
-    }
-    s
-}
 
 /// `out[k][l] = sum_ij c[i][j] tx[i][k] tv[j][l]` for row-major square-per-axis matrices.
 fn transform_2d(c: &[f64], tx: &[f64], tv: &[f64], ix: usize, iv: usize) -> Vec<f64> {
@@ -874,8 +843,8 @@ impl Surface {
             Basis::Chebyshev => self.coefficients.clone(),
             Basis::Power => {
                 let (ix, iv) = (self.order_x + 1, self.order_v + 1);
-                let sx = invert_lower(&to_power_matrix(Basis::Chebyshev, self.order_x), ix);
-                let sv = invert_lower(&to_power_matrix(Basis::Chebyshev, self.order_v), iv);
+                let sx = crate::linalg::lower_triangular_inverse(&to_power_matrix(Basis::Chebyshev, self.order_x), ix);
+                let sv = crate::linalg::lower_triangular_inverse(&to_power_matrix(Basis::Chebyshev, self.order_v), iv);
                 transform_2d(&self.coefficients, &sx, &sv, ix, iv)
             }
         }

@@ -267,7 +267,12 @@ fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
 
 #[inline]
 fn node_time(grid: &TimeGrid, substeps: usize, k: usize) -> f64 {
-    let (i, j) = (k / substeps, k % substeps);
+    substep_time(grid, substeps, k / substeps, k % substeps)
+}
+
+/// Time of substep j of output interval i.
+#[inline]
+fn substep_time(grid: &TimeGrid, substeps: usize, i: usize, j: usize) -> f64 {
     if j == 0 {
         grid.time(i)
     } else {
@@ -450,12 +455,14 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         let linear_step = |regime: M::Regime| self.model.linear_regime(regime).map(|law| LinearStep::new(&law, self.mass, h_regular));
         let (mut regime, z0) = self.model.initial();
         let mut linear = linear_step(regime);
+        // y's address never escapes (callees get copies), so it stays in registers: a
+        // state in memory would be stored and reloaded every step
         let mut y: State = [0.0, 0.0, z0, 0.0, 0.0, 0.0];
         let mut t = 0.0;
         let mut f_now = load.node[0];
         let mut on_node = true;
         let mut bp = load.breakpoints.iter().copied().peekable();
-        let node_tol = 1e-9 * grid.dt() / s as f64;
+        let node_tol = 1e-9 * h_regular;
         let mut n_steps = 0usize;
         let mut n_yield = 0usize;
         let y_start = y;
@@ -463,14 +470,12 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
 
         // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
         let (mut i_out, mut j_sub) = (0usize, 0usize);
-        let sub_dt = grid.dt() / s as f64;
         for k in 0..n_regular {
             j_sub += 1;
             if j_sub == s {
                 (i_out, j_sub) = (i_out + 1, 0);
             }
-            let t_target = if j_sub == 0 { grid.time(i_out) } else { grid.time(i_out) + j_sub as f64 * sub_dt };
-            debug_assert_eq!(t_target, node_time(&grid, s, k + 1));
+            let t_target = substep_time(&grid, s, i_out, j_sub);
             loop {
                 while bp.peek().is_some_and(|&b| b <= t + node_tol) {
                     bp.next();
@@ -492,8 +497,6 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                     return Err(BlhError::StepLimit { limit: max_steps, t });
                 }
                 if self.guard(&trial, regime) > 0.0 {
-                    // copies: a state whose address escapes stays in memory, and the hot
-                    // loop would store and reload it every step
                     let y_start = y;
                     let (h_ev, y_ev, f_ev) = self.locate_event(load, &y_start, regime, t, h, f_now, trial, f_end);
                     y = y_ev;
@@ -522,7 +525,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
                 f_now = f_end;
                 // checked every step so a runaway is caught (and timed) where it happens
                 // (the sum is finite whenever every component is; the full test only on doubt)
-                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !all_finite(y) {
+                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !crate::error::all_finite(&{ y }) {
                     return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
                 }
                 if let Some(reason) = self.model.divergence(y[0], y[1]) {
@@ -634,11 +637,6 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             n_steps,
         }
     }
-}
-
-#[cold]
-fn all_finite(y: State) -> bool {
-    y.iter().all(|c| c.is_finite())
 }
 
 #[inline]

@@ -1,4 +1,5 @@
-//! Small dense symmetric kernels for the fit's p x p normal equations (p <= 121).
+//! Small dense kernels for the fit's p x p normal equations (p <= 121) and its basis
+//! conversions.
 //!
 //! General-purpose libraries pay a fixed cost per call (workspace queries, dispatch,
 //! blocking) that dominates at these sizes; these are the textbook algorithms, written
@@ -156,17 +157,9 @@ pub fn spd_inverse(a: &[f64], p: usize) -> Option<Vec<f64>> {
             }
         }
     }
-    // L^-1 (lower) by forward substitution, stored transposed so rows are contiguous
-    let mut linv_t = vec![0.0; p * p];
-    for col in 0..p {
-        for row in col..p {
-            let mut s = if row == col { 1.0 } else { 0.0 };
-            for k in col..row {
-                s -= l[row * p + k] * linv_t[col * p + k];
-            }
-            linv_t[col * p + row] = s / l[row * p + row];
-        }
-    }
+    // L^-1, transposed so that the columns used below are contiguous rows
+    let linv = lower_triangular_inverse(&l, p);
+    let linv_t: Vec<f64> = (0..p * p).map(|k| linv[(k % p) * p + k / p]).collect();
     // a^-1 = L^-T L^-1: entry (i, j) = sum_k>=max(i,j) L^-1[k][i] L^-1[k][j]
     let mut inv = vec![0.0; p * p];
     for i in 0..p {
@@ -177,6 +170,21 @@ pub fn spd_inverse(a: &[f64], p: usize) -> Option<Vec<f64>> {
         }
     }
     Some(inv)
+}
+
+/// Inverse of the lower-triangular `t` (row-major `m x m`) by forward substitution.
+pub fn lower_triangular_inverse(t: &[f64], m: usize) -> Vec<f64> {
+    let mut s = vec![0.0; m * m];
+    for col in 0..m {
+        for row in col..m {
+            let mut acc = if row == col { 1.0 } else { 0.0 };
+            for k in col..row {
+                acc -= t[row * m + k] * s[k * m + col];
+            }
+            s[row * m + col] = acc / t[row * m + row];
+        }
+    }
+    s
 }
 
 #[inline]
