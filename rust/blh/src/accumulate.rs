@@ -459,20 +459,25 @@ fn accumulate_sub_block(
     use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut acc = empty.clone();
     let mut out = keep_samples.then(BlockSamples::default);
-    for i in range {
+    for lo in range.clone().step_by(crate::integrate::LANES) {
         if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             return Err(BlhError::Cancelled);
         }
-        let mut s = catch_unwind(AssertUnwindSafe(|| summarize_sample(ensemble.run_sample(i), fit, true)))
+        let group = lo..(lo + crate::integrate::LANES).min(range.end);
+        let runs = catch_unwind(AssertUnwindSafe(|| ensemble.run_samples(group)))
             .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
-        let history = s.record.take().map(|rec| (rec.x, rec.r));
-        let scalars = acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
-        if let Some(out) = out.as_mut() {
-            out.params.push(s.params.to_array());
-            out.status.push(s.status.code());
-            match scalars {
-                Some(v) => out.scalars.extend(v),
-                None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+        for run in runs {
+            let mut s = catch_unwind(AssertUnwindSafe(|| summarize_sample(run, fit, true)))
+                .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
+            let history = s.record.take().map(|rec| (rec.x, rec.r));
+            let scalars = acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+            if let Some(out) = out.as_mut() {
+                out.params.push(s.params.to_array());
+                out.status.push(s.status.code());
+                match scalars {
+                    Some(v) => out.scalars.extend(v),
+                    None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+                }
             }
         }
     }

@@ -9,7 +9,7 @@
 
 use crate::error::{BlhError, Result};
 use crate::fit::{FitOptions, SurfaceFit, fit_surface};
-use crate::integrate::{IntegratorOptions, Oscillator, Record, Summary, TabulatedLoad, TimeGrid};
+use crate::integrate::{IntegratorOptions, LANES, Oscillator, Record, Summary, TabulatedLoad, TimeGrid, simulate_group};
 use crate::load::Load;
 use crate::model::BilinearHysteretic;
 use crate::params::{BlhParams, Parameter};
@@ -227,28 +227,45 @@ impl<'a> Ensemble<'a> {
 
     /// Runs one sample.
     pub fn run_sample(&self, index: usize) -> SampleRun {
-        let params = match self.parameters.params(index) {
-            Ok(p) => p,
-            Err(e) => {
-                return SampleRun { index, params: BlhParams::default(), record: Err(SampleStatus::Parameters(e)) };
-            }
+        self.run_samples(index..index + 1).pop().expect("one sample")
+    }
+
+    /// Runs the samples `range` in index order on the calling thread, [`LANES`] at a
+    /// time through [`simulate_group`] (bit-identical to one at a time).
+    pub fn run_samples(&self, range: Range<usize>) -> Vec<SampleRun> {
+        let drawn: Vec<(usize, std::result::Result<BlhParams, SampleStatus>)> = range
+            .map(|index| {
+                let params = self.parameters.params(index).and_then(|p| p.validate().map(|()| p));
+                (index, params.map_err(SampleStatus::Parameters))
+            })
+            .collect();
+        let valid = || drawn.iter().filter_map(|(i, p)| p.as_ref().ok().map(|p| (*i, p)));
+        let models: Vec<BilinearHysteretic> = valid().map(|(_, p)| BilinearHysteretic::from_params(p)).collect();
+        let oscillators: Vec<Oscillator<'_, BilinearHysteretic>> =
+            valid().zip(&models).map(|((_, p), model)| Oscillator { mass: p.mass, model }).collect();
+        let records: Vec<Result<Record>> = match &self.per_sample {
+            None => simulate_group(&oscillators, &self.table, &self.integrator),
+            Some(random) => valid()
+                .zip(&oscillators)
+                .map(|((index, _), osc)| {
+                    let load = random.realize(index as u64)?;
+                    let table = TabulatedLoad::new(load.as_ref(), self.table.grid(), self.integrator.substeps)?;
+                    osc.simulate(&table, &self.integrator)
+                })
+                .collect(),
         };
-        let record = match params.validate() {
-            Err(e) => Err(SampleStatus::Parameters(e)),
-            Ok(()) => {
-                let model = BilinearHysteretic::from_params(&params);
-                let osc = Oscillator { mass: params.mass, model: &model };
-                match &self.per_sample {
-                    None => osc.simulate(&self.table, &self.integrator),
-                    Some(random) => random.realize(index as u64).and_then(|load| {
-                        let table = TabulatedLoad::new(load.as_ref(), self.table.grid(), self.integrator.substeps)?;
-                        osc.simulate(&table, &self.integrator)
-                    }),
+        let mut records = records.into_iter();
+        drawn
+            .into_iter()
+            .map(|(index, params)| match params {
+                // a failed draw reports the defaults, an invalid one the drawn values
+                Err(status) => SampleRun { index, params: self.parameters.params(index).unwrap_or_default(), record: Err(status) },
+                Ok(params) => {
+                    let record = records.next().expect("one record per valid sample").map_err(SampleStatus::Simulation);
+                    SampleRun { index, params, record }
                 }
-                .map_err(SampleStatus::Simulation)
-            }
-        };
-        SampleRun { index, params, record }
+            })
+            .collect()
     }
 
     /// Runs samples `range` on `n_threads` threads (0: all cores) and maps each through
@@ -262,31 +279,36 @@ impl<'a> Ensemble<'a> {
     {
         self.check_range(&range)?;
         let cancelled = AtomicBool::new(false);
-        let work = |i: usize| -> Option<std::thread::Result<T>> {
+        // groups of LANES consecutive samples, the unit of the vectorized integrator
+        let n_groups = range.len().div_ceil(LANES);
+        let work = |g: usize| -> Option<std::thread::Result<Vec<T>>> {
             if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 cancelled.store(true, Ordering::Relaxed);
                 return None;
             }
+            let lo = range.start + g * LANES;
+            let group = lo..(lo + LANES).min(range.end);
             Some(catch_unwind(AssertUnwindSafe(|| {
-                if self.panic_at == Some(i) {
+                if let Some(i) = self.panic_at.filter(|i| group.contains(i)) {
                     panic!("test hook: deliberate panic in sample {i}");
                 }
-                sink(self.run_sample(i))
+                self.run_samples(group.clone()).into_iter().map(&sink).collect()
             })))
         };
-        let results: Vec<Option<std::thread::Result<T>>> =
-            with_threads(n_threads, || range.clone().into_par_iter().map(work).collect())?;
+        let results: Vec<Option<std::thread::Result<Vec<T>>>> =
+            with_threads(n_threads, || (0..n_groups).into_par_iter().map(work).collect())?;
         if cancelled.load(Ordering::Relaxed) {
             return Err(BlhError::Cancelled);
         }
-        results
-            .into_iter()
-            .map(|r| match r {
-                Some(Ok(t)) => Ok(t),
-                Some(Err(payload)) => Err(BlhError::Internal(panic_message(&payload))),
-                None => Err(BlhError::Cancelled),
-            })
-            .collect()
+        let mut out = Vec::with_capacity(range.len());
+        for r in results {
+            match r {
+                Some(Ok(t)) => out.extend(t),
+                Some(Err(payload)) => return Err(BlhError::Internal(panic_message(&payload))),
+                None => return Err(BlhError::Cancelled),
+            }
+        }
+        Ok(out)
     }
 }
 

@@ -205,6 +205,8 @@ pub struct TabulatedLoad<'a> {
     node: Vec<f64>,
     mid: Vec<f64>,
     breakpoints: Vec<f64>,
+    /// interval k has no breakpoint inside, so its step from the node is a regular one
+    regular: Vec<bool>,
 }
 
 impl<'a> TabulatedLoad<'a> {
@@ -237,6 +239,12 @@ impl<'a> TabulatedLoad<'a> {
             .iter()
             .copied()
             .filter(|&b| b > 0.0 && b < end)
+            .collect::<Vec<f64>>();
+        // the integrator's own stop rule (see `stop_point`) applied from each node
+        let node_tol = node_tolerance(&grid, substeps);
+        let mut next_bp = 0usize;
+        let regular = (0..n_nodes - 1)
+            .map(|k| stop_point(&breakpoints, &mut next_bp, node_time(k), node_time(k + 1), node_tol).1)
             .collect();
         Ok(Self {
             load,
@@ -245,6 +253,7 @@ impl<'a> TabulatedLoad<'a> {
             node,
             mid,
             breakpoints,
+            regular,
         })
     }
 
@@ -265,6 +274,25 @@ fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
     BlhError::MemoryLimit { what, bytes: bytes as u128, gib: gib(bytes), limit_gib: gib(limit) }
 }
 
+/// Breakpoints within this distance of a node are the node (records sampled on the grid).
+fn node_tolerance(grid: &TimeGrid, substeps: usize) -> f64 {
+    1e-9 * (grid.dt() / substeps as f64)
+}
+
+/// Where a step from `t` towards the node `t_target` stops: at the first breakpoint
+/// strictly between them (false: not a regular step), else at the node (true).
+/// `next` indexes the first breakpoint not yet passed and is advanced past `t`.
+#[inline]
+fn stop_point(breakpoints: &[f64], next: &mut usize, t: f64, t_target: f64, tol: f64) -> (f64, bool) {
+    while breakpoints.get(*next).is_some_and(|&b| b <= t + tol) {
+        *next += 1;
+    }
+    match breakpoints.get(*next) {
+        Some(&b) if b < t_target - tol => (b, false),
+        _ => (t_target, true),
+    }
+}
+
 #[inline]
 fn node_time(grid: &TimeGrid, substeps: usize, k: usize) -> f64 {
     substep_time(grid, substeps, k / substeps, k % substeps)
@@ -281,19 +309,18 @@ fn substep_time(grid: &TimeGrid, substeps: usize, i: usize, j: usize) -> f64 {
 }
 
 /// The RK4 step of length h of a linear regime as an affine map of
-/// `u = (x, v, z, f(t), f(t + h/2), f(t + h))`: the new state `N u`, and the stage inputs'
-/// v and z rows (`S_i`), from which the energy quadratures follow exactly as the general
-/// RK4 forms them. The state recurrence is then one 3 x 6 product per step instead of
-/// four right-hand sides in a dependency chain.
+/// `u = (x, v, z, f(t), f(t + h/2), f(t + h))`: the rows giving the new x, v, z, then the
+/// v and the z of stages 2..4 (stage 1 is the state itself), from which the energy
+/// quadratures follow exactly as the general RK4 forms them. The state recurrence is
+/// then a few independent dot products per step instead of four right-hand sides in a
+/// dependency chain.
 #[derive(Debug, Clone, Copy)]
 struct LinearStep {
-    next: [[f64; 6]; 3],
-    stage_v: [[f64; 6]; 4],
-    stage_z: [[f64; 6]; 4],
+    rows: [[f64; 6]; 9],
     c: f64,
     ph: f64,
-    h: f64,
-    hysteresis: Hysteresis,
+    /// the stages' z differ from the state's (z' != 0 and ph != 0): the z rows are needed
+    general: bool,
 }
 
 impl LinearStep {
@@ -309,14 +336,7 @@ impl LinearStep {
             out
         };
         let shift = |y: &[f64; 3], s: f64, k: &[f64; 3]| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
-        let hysteresis = if law.ph == 0.0 {
-            Hysteresis::None
-        } else if law.zv == 0.0 {
-            Hysteresis::ConstantZ
-        } else {
-            Hysteresis::General
-        };
-        let mut step = Self { next: [[0.0; 6]; 3], stage_v: [[0.0; 6]; 4], stage_z: [[0.0; 6]; 4], c: law.c, ph: law.ph, h, hysteresis };
+        let mut rows = [[0.0; 6]; 9];
         // the map is linear in u: its columns are the images of the unit vectors
         for j in 0..6 {
             let mut y = [0.0; 3];
@@ -330,63 +350,144 @@ impl LinearStep {
             let y4 = shift(&y, h, &k3);
             let k4 = rate(&y4, f[2]);
             for i in 0..3 {
-                step.next[i][j] = y[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+                rows[i][j] = y[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
             }
-            for (s, yi) in [y, y2, y3, y4].iter().enumerate() {
-                step.stage_v[s][j] = yi[1];
-                step.stage_z[s][j] = yi[2];
+            for (s, yi) in [y2, y3, y4].iter().enumerate() {
+                rows[3 + s][j] = yi[1];
+                rows[6 + s][j] = yi[2];
             }
         }
-        step
-    }
-
-    #[inline(always)]
-    fn apply(&self, y: &State, f0: f64, fm: f64, f1: f64) -> State {
-        let u = [y[0], y[1], y[2], f0, fm, f1];
-        let dot = |row: &[f64; 6]| {
-            // the state part and the load part in two independent chains
-            (row[0] * u[0] + row[1] * u[1] + row[2] * u[2]) + (row[3] * u[3] + row[4] * u[4] + row[5] * u[5])
-        };
-        // stage inputs' velocities (the first stage is the state itself)
-        let (v1, v2, v3, v4) = (y[1], dot(&self.stage_v[1]), dot(&self.stage_v[2]), dot(&self.stage_v[3]));
-        let work = f0 * v1 + 2.0 * fm * (v2 + v3) + f1 * v4;
-        let visc = v1 * v1 + 2.0 * (v2 * v2 + v3 * v3) + v4 * v4;
-        let hyst = match self.hysteresis {
-            Hysteresis::None => 0.0,
-            // z' = 0: every stage has the state's z
-            Hysteresis::ConstantZ => y[2] * (v1 + 2.0 * (v2 + v3) + v4),
-            Hysteresis::General => {
-                let (z2, z3, z4) = (dot(&self.stage_z[1]), dot(&self.stage_z[2]), dot(&self.stage_z[3]));
-                y[2] * v1 + 2.0 * (z2 * v2 + z3 * v3) + z4 * v4
-            }
-        };
-        let h6 = self.h / 6.0;
-        [
-            dot(&self.next[0]),
-            dot(&self.next[1]),
-            dot(&self.next[2]),
-            y[3] + h6 * work,
-            y[4] + h6 * (self.c * visc),
-            y[5] + h6 * (self.ph * hyst),
-        ]
+        // z' = 0: every stage has the state's z; ph = 0: the hysteretic power is not needed
+        Self { rows, c: law.c, ph: law.ph, general: law.zv != 0.0 && law.ph != 0.0 }
     }
 }
 
-/// How a linear regime's hysteretic power ph z v is integrated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Hysteresis {
-    /// ph = 0
-    None,
-    /// z' = 0 inside the regime
-    ConstantZ,
-    General,
+/// Samples advanced side by side by [`simulate_group`]: one AVX2 register of f64.
+pub const LANES: usize = 4;
+
+/// The states of L samples, component-major (`y[i][l]`: component i of lane l).
+type Lanes<const L: usize> = [[f64; L]; NSTATE];
+
+/// The linear-regime maps of L samples, laid out so that one regular step of all of
+/// them is elementwise arithmetic on `[f64; L]` (which the compiler vectorizes). Each
+/// lane does exactly the operations of a lone sample, so the bits do not depend on L.
+#[derive(Debug, Clone, Copy)]
+struct LaneMaps<const L: usize> {
+    rows: [[[f64; L]; 6]; 9],
+    c: [f64; L],
+    ph: [f64; L],
+    general: [bool; L],
+}
+
+impl<const L: usize> LaneMaps<L> {
+    fn new() -> Self {
+        Self { rows: [[[0.0; L]; 6]; 9], c: [0.0; L], ph: [0.0; L], general: [false; L] }
+    }
+
+    fn set(&mut self, lane: usize, step: &LinearStep) {
+        for (r, row) in self.rows.iter_mut().zip(&step.rows) {
+            for (coef, value) in r.iter_mut().zip(row) {
+                coef[lane] = *value;
+            }
+        }
+        self.c[lane] = step.c;
+        self.ph[lane] = step.ph;
+        self.general[lane] = step.general;
+    }
+
+    /// An all-zero map for a lane that has stopped (its state is then zero too, so no
+    /// lane computes with infinities or subnormals).
+    fn clear(&mut self, lane: usize) {
+        self.set(lane, &LinearStep { rows: [[0.0; 6]; 9], c: 0.0, ph: 0.0, general: false });
+    }
+
+    /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
+    #[inline(always)]
+    fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
+        let dot = |r: usize| -> [f64; L] {
+            let row = &self.rows[r];
+            // the state part and the load part in two independent chains
+            std::array::from_fn(|l| (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l]) + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1))
+        };
+        let (x, v, z) = (dot(0), dot(1), dot(2));
+        let (v2, v3, v4) = (dot(3), dot(4), dot(5));
+        // the stages' z only where some lane's law needs them (never for the BLH element)
+        let constant_z = |l: usize| y[2][l] * (y[1][l] + 2.0 * (v2[l] + v3[l]) + v4[l]);
+        let hyst: [f64; L] = if self.general.iter().any(|g| *g) {
+            let (z2, z3, z4) = (dot(6), dot(7), dot(8));
+            std::array::from_fn(|l| {
+                if self.general[l] {
+                    y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l]
+                } else {
+                    constant_z(l)
+                }
+            })
+        } else {
+            std::array::from_fn(constant_z)
+        };
+        let mut out = [[0.0; L]; NSTATE];
+        for l in 0..L {
+            let v1 = y[1][l];
+            let work = f0 * v1 + 2.0 * fm * (v2[l] + v3[l]) + f1 * v4[l];
+            let visc = v1 * v1 + 2.0 * (v2[l] * v2[l] + v3[l] * v3[l]) + v4[l] * v4[l];
+            out[0][l] = x[l];
+            out[1][l] = v[l];
+            out[2][l] = z[l];
+            out[3][l] = y[3][l] + h6 * work;
+            out[4][l] = y[4][l] + h6 * (self.c[l] * visc);
+            out[5][l] = y[5][l] + h6 * (self.ph[l] * hyst[l]);
+        }
+        out
+    }
+}
+
+#[inline(always)]
+fn lane<const L: usize>(y: &Lanes<L>, l: usize) -> State {
+    std::array::from_fn(|i| y[i][l])
+}
+
+#[inline(always)]
+fn set_lane<const L: usize>(y: &mut Lanes<L>, l: usize, s: &State) {
+    for i in 0..NSTATE {
+        y[i][l] = s[i];
+    }
 }
 
 /// An oscillator `m a + r = f` with a restoring-force law `M`.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug)]
 pub struct Oscillator<'m, M: RestoringForce> {
     pub mass: f64,
     pub model: &'m M,
+}
+
+// by hand: a derive would ask `M: Copy`, but only the reference is copied
+impl<M: RestoringForce> Clone for Oscillator<'_, M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M: RestoringForce> Copy for Oscillator<'_, M> {}
+
+/// Limits of one record's integration.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    max_steps: usize,
+    max_events: usize,
+}
+
+/// The integration of one sample between nodes: everything but the state itself (which
+/// the caller keeps in registers or in a lane).
+struct Sample<'m, M: RestoringForce> {
+    osc: Oscillator<'m, M>,
+    regime: M::Regime,
+    linear: Option<LinearStep>,
+    /// the linear maps of the regimes met so far (a switch back reuses its map)
+    maps: Vec<(M::Regime, Option<LinearStep>)>,
+    /// first breakpoint not yet passed
+    next_bp: usize,
+    n_steps: usize,
+    n_yield: usize,
+    rec: Record,
 }
 
 impl<'m, M: RestoringForce> Oscillator<'m, M> {
@@ -425,126 +526,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
 
     /// Simulates from rest over the tabulated load's grid.
     pub fn simulate(&self, load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Result<Record> {
-        options.validate()?;
-        positive("mass", self.mass)?;
-        let grid = load.grid;
-        let s = load.substeps;
-        debug_assert_eq!(s, options.substeps);
-        let n_regular = grid.n_intervals() * s;
-        let max_steps = options.max_steps.unwrap_or(10 * n_regular + 100_000);
-        let n_out = grid.n_samples();
-
-        // every output array is written by index (no per-sample push and capacity check)
-        let mut rec = Record {
-            t: vec![0.0; n_out],
-            x: vec![0.0; n_out],
-            v: vec![0.0; n_out],
-            a: vec![0.0; n_out],
-            r: vec![0.0; n_out],
-            f: vec![0.0; n_out],
-            z: vec![0.0; n_out],
-            regime: vec![0; n_out],
-            input_work: vec![0.0; n_out],
-            viscous_energy: vec![0.0; n_out],
-            hysteretic_energy: vec![0.0; n_out],
-            events: Vec::new(),
-            summary: Summary::default(),
-        };
-
-        let h_regular = grid.dt() / s as f64;
-        let linear_step = |regime: M::Regime| self.model.linear_regime(regime).map(|law| LinearStep::new(&law, self.mass, h_regular));
-        let (mut regime, z0) = self.model.initial();
-        let mut linear = linear_step(regime);
-        // y's address never escapes (callees get copies), so it stays in registers: a
-        // state in memory would be stored and reloaded every step
-        let mut y: State = [0.0, 0.0, z0, 0.0, 0.0, 0.0];
-        let mut t = 0.0;
-        let mut f_now = load.node[0];
-        let mut on_node = true;
-        let mut bp = load.breakpoints.iter().copied().peekable();
-        let node_tol = 1e-9 * h_regular;
-        let mut n_steps = 0usize;
-        let mut n_yield = 0usize;
-        let y_start = y;
-        self.write_sample(&mut rec, 0, 0.0, &y_start, regime, f_now);
-
-        // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
-        let (mut i_out, mut j_sub) = (0usize, 0usize);
-        for k in 0..n_regular {
-            j_sub += 1;
-            if j_sub == s {
-                (i_out, j_sub) = (i_out + 1, 0);
-            }
-            let t_target = substep_time(&grid, s, i_out, j_sub);
-            loop {
-                while bp.peek().is_some_and(|&b| b <= t + node_tol) {
-                    bp.next();
-                }
-                // a knot within rounding of the node is the node (records sampled on the grid)
-                let (t_stop, regular) = match bp.peek() {
-                    Some(&b) if b < t_target - node_tol => (b, false),
-                    _ => (t_target, on_node),
-                };
-                let h = t_stop - t;
-                let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
-                let f_mid = if regular { load.mid[k] } else { load.force(t + 0.5 * h) };
-                let trial = match (&linear, regular) {
-                    (Some(map), true) => map.apply(&y, f_now, f_mid, f_end),
-                    _ => self.rk4(&y, regime, h, f_now, f_mid, f_end),
-                };
-                n_steps += 1;
-                if n_steps > max_steps {
-                    return Err(BlhError::StepLimit { limit: max_steps, t });
-                }
-                if self.guard(&trial, regime) > 0.0 {
-                    let y_start = y;
-                    let (h_ev, y_ev, f_ev) = self.locate_event(load, &y_start, regime, t, h, f_now, trial, f_end);
-                    y = y_ev;
-                    t += h_ev;
-                    f_now = f_ev;
-                    on_node = false;
-                    let (new_regime, kind) =
-                        self.model.switch(y[0], y[1], &mut y[2], regime, f_now, self.mass);
-                    if new_regime != regime {
-                        linear = linear_step(new_regime);
-                    }
-                    regime = new_regime;
-                    if let Some(kind) = kind {
-                        if matches!(kind, EventKind::Yield(_)) {
-                            n_yield += 1;
-                        }
-                        rec.events.push(Event { t, x: y[0], v: y[1], z: y[2], kind });
-                        if rec.events.len() > options.max_events {
-                            return Err(BlhError::EventLimit { limit: options.max_events, t });
-                        }
-                    }
-                    continue;
-                }
-                y = trial;
-                t = t_stop;
-                f_now = f_end;
-                // checked every step so a runaway is caught (and timed) where it happens
-                // (the sum is finite whenever every component is; the full test only on doubt)
-                if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !crate::error::all_finite(&{ y }) {
-                    return Err(BlhError::Diverged { t, reason: "the state is not finite".into() });
-                }
-                if let Some(reason) = self.model.divergence(y[0], y[1]) {
-                    return Err(BlhError::Diverged { t, reason });
-                }
-                if t_stop == t_target {
-                    on_node = true;
-                    break;
-                }
-                on_node = false;
-            }
-            if j_sub == 0 {
-                let sample = y;
-                self.write_sample(&mut rec, i_out, grid.time(i_out), &sample, regime, f_now);
-            }
-        }
-        let y_end = y;
-        rec.summary = self.summarize(&rec, &y_end, n_steps, n_yield);
-        Ok(rec)
+        let [record] = simulate_lanes(&[*self], load, options);
+        record
     }
 
     /// Root-finds the step length at which the guard crosses zero (Illinois variant of
@@ -600,22 +583,6 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         (hi, y_hi, f_hi)
     }
 
-    #[inline]
-    fn write_sample(&self, rec: &mut Record, i: usize, t: f64, y: &State, regime: M::Regime, f: f64) {
-        let r = self.model.rates(y[0], y[1], y[2], regime).force;
-        rec.t[i] = t;
-        rec.x[i] = y[0];
-        rec.v[i] = y[1];
-        rec.a[i] = (f - r) / self.mass;
-        rec.r[i] = r;
-        rec.f[i] = f;
-        rec.z[i] = y[2];
-        rec.regime[i] = self.model.regime_code(regime);
-        rec.input_work[i] = y[3];
-        rec.viscous_energy[i] = y[4];
-        rec.hysteretic_energy[i] = y[5];
-    }
-
     fn summarize(&self, rec: &Record, y: &State, n_steps: usize, n_yield: usize) -> Summary {
         let peak_x = rec
             .x
@@ -637,6 +604,314 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             n_steps,
         }
     }
+}
+
+impl<'m, M: RestoringForce> Sample<'m, M> {
+    /// A sample at rest with its record allocated (every array is written by index).
+    fn new(osc: Oscillator<'m, M>, n_out: usize, h: f64) -> (Self, State) {
+        let (regime, z0) = osc.model.initial();
+        let rec = Record {
+            t: vec![0.0; n_out],
+            x: vec![0.0; n_out],
+            v: vec![0.0; n_out],
+            a: vec![0.0; n_out],
+            r: vec![0.0; n_out],
+            f: vec![0.0; n_out],
+            z: vec![0.0; n_out],
+            regime: vec![0; n_out],
+            input_work: vec![0.0; n_out],
+            viscous_energy: vec![0.0; n_out],
+            hysteretic_energy: vec![0.0; n_out],
+            events: Vec::new(),
+            summary: Summary::default(),
+        };
+        let mut sample = Self { osc, regime, linear: None, maps: Vec::new(), next_bp: 0, n_steps: 0, n_yield: 0, rec };
+        sample.enter(regime, h);
+        (sample, [0.0, 0.0, z0, 0.0, 0.0, 0.0])
+    }
+
+    /// Switches to `regime` and its linear map (built once per regime met).
+    fn enter(&mut self, regime: M::Regime, h: f64) {
+        self.regime = regime;
+        self.linear = match self.maps.iter().find(|(r, _)| *r == regime) {
+            Some((_, map)) => *map,
+            None => {
+                let map = self.osc.model.linear_regime(regime).map(|law| LinearStep::new(&law, self.osc.mass, h));
+                self.maps.push((regime, map));
+                map
+            }
+        };
+    }
+
+    #[inline(always)]
+    fn count_step(&mut self, t: f64, limits: &Limits) -> Result<()> {
+        self.n_steps += 1;
+        if self.n_steps > limits.max_steps {
+            return Err(step_limit(limits.max_steps, t));
+        }
+        Ok(())
+    }
+
+    /// Checked every step so a runaway is caught (and timed) where it happens.
+    #[inline(always)]
+    fn check_state(&self, y: &State, t: f64) -> Result<()> {
+        // the sum is finite whenever every component is; the full test only on doubt
+        if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !crate::error::all_finite(y) {
+            return Err(not_finite(t));
+        }
+        if let Some(reason) = self.osc.model.divergence(y[0], y[1]) {
+            return Err(BlhError::Diverged { t, reason });
+        }
+        Ok(())
+    }
+
+    /// Integrates from node k (time `t`, state `y`) to node k + 1 at `t_target`, locating
+    /// every regime switch and stopping at breakpoints. `first` is the regular step from
+    /// the node when the caller has already taken (and counted) it.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_interval(
+        &mut self,
+        load: &TabulatedLoad<'_>,
+        mut y: State,
+        mut t: f64,
+        k: usize,
+        t_target: f64,
+        mut first: Option<State>,
+        h_regular: f64,
+        limits: &Limits,
+    ) -> Result<State> {
+        let osc = self.osc;
+        let node_tol = node_tolerance(&load.grid, load.substeps);
+        let mut f_now = load.node[k];
+        let mut on_node = true;
+        loop {
+            let (t_stop, no_breakpoint) = stop_point(&load.breakpoints, &mut self.next_bp, t, t_target, node_tol);
+            let regular = on_node && no_breakpoint;
+            let h = t_stop - t;
+            let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
+            let trial = match first.take() {
+                Some(trial) => trial,
+                None => {
+                    debug_assert!(!(regular && self.linear.is_some()), "a regular linear step is taken by the lanes");
+                    let f_mid = if regular { load.mid[k] } else { load.force(t + 0.5 * h) };
+                    self.count_step(t, limits)?;
+                    osc.rk4(&y, self.regime, h, f_now, f_mid, f_end)
+                }
+            };
+            if osc.guard(&trial, self.regime) > 0.0 {
+                let (h_ev, y_ev, f_ev) = osc.locate_event(load, &y, self.regime, t, h, f_now, trial, f_end);
+                y = y_ev;
+                t += h_ev;
+                f_now = f_ev;
+                on_node = false;
+                let (new_regime, kind) = osc.model.switch(y[0], y[1], &mut y[2], self.regime, f_now, osc.mass);
+                if new_regime != self.regime {
+                    self.enter(new_regime, h_regular);
+                }
+                if let Some(kind) = kind {
+                    if matches!(kind, EventKind::Yield(_)) {
+                        self.n_yield += 1;
+                    }
+                    self.rec.events.push(Event { t, x: y[0], v: y[1], z: y[2], kind });
+                    if self.rec.events.len() > limits.max_events {
+                        return Err(BlhError::EventLimit { limit: limits.max_events, t });
+                    }
+                }
+                continue;
+            }
+            y = trial;
+            t = t_stop;
+            f_now = f_end;
+            self.check_state(&y, t)?;
+            if t_stop == t_target {
+                return Ok(y);
+            }
+            on_node = false;
+        }
+    }
+
+    #[inline]
+    fn write_sample(&mut self, i: usize, t: f64, y: &State, f: f64) {
+        let (osc, rec) = (self.osc, &mut self.rec);
+        let r = osc.model.rates(y[0], y[1], y[2], self.regime).force;
+        rec.t[i] = t;
+        rec.x[i] = y[0];
+        rec.v[i] = y[1];
+        rec.a[i] = (f - r) / osc.mass;
+        rec.r[i] = r;
+        rec.f[i] = f;
+        rec.z[i] = y[2];
+        rec.regime[i] = osc.model.regime_code(self.regime);
+        rec.input_work[i] = y[3];
+        rec.viscous_energy[i] = y[4];
+        rec.hysteretic_energy[i] = y[5];
+    }
+
+    fn finish(mut self, y: &State) -> Record {
+        self.rec.summary = self.osc.summarize(&self.rec, y, self.n_steps, self.n_yield);
+        self.rec
+    }
+}
+
+#[cold]
+fn step_limit(limit: usize, t: f64) -> BlhError {
+    BlhError::StepLimit { limit, t }
+}
+
+#[cold]
+fn not_finite(t: f64) -> BlhError {
+    BlhError::Diverged { t, reason: "the state is not finite".into() }
+}
+
+/// Simulates each oscillator from rest over the tabulated load's grid; the same records,
+/// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
+/// share their regular steps (about 3x faster for the BLH element).
+pub fn simulate_group<M: RestoringForce>(oscillators: &[Oscillator<'_, M>], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Vec<Result<Record>> {
+    let mut out = Vec::with_capacity(oscillators.len());
+    let mut groups = oscillators.chunks_exact(LANES);
+    for group in &mut groups {
+        let group: &[Oscillator<'_, M>; LANES] = group.try_into().expect("chunks_exact");
+        out.extend(simulate_lanes_dispatch(group, load, options));
+    }
+    for osc in groups.remainder() {
+        out.push(osc.simulate(load, options));
+    }
+    out
+}
+
+/// [`simulate_lanes`] compiled for AVX2 where the processor has it. FMA stays off, so
+/// both builds round identically.
+fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn simulate_lanes_avx2<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+            simulate_lanes(oscillators, load, options)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { simulate_lanes_avx2(oscillators, load, options) };
+        }
+    }
+    simulate_lanes(oscillators, load, options)
+}
+
+/// [`Sample::finish_interval`] for lane `l`, then the lane's map for the regime it ended in.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn finish_lane<M: RestoringForce, const L: usize>(
+    sample: &mut Sample<'_, M>,
+    maps: &mut LaneMaps<L>,
+    l: usize,
+    load: &TabulatedLoad<'_>,
+    y: State,
+    t: f64,
+    k: usize,
+    t_target: f64,
+    first: Option<State>,
+    h_regular: f64,
+    limits: &Limits,
+) -> Result<State> {
+    let y = sample.finish_interval(load, y, t, k, t_target, first, h_regular, limits);
+    if let Some(map) = &sample.linear {
+        maps.set(l, map);
+    }
+    y
+}
+
+/// The integrator proper: L samples node by node. A sample in a linear regime takes its
+/// regular step in the shared vectorized map; any other step (a regime switch inside the
+/// step, a breakpoint, a nonlinear law) is finished for that sample alone.
+#[inline(always)]
+fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+    if let Err(e) = options.validate() {
+        return std::array::from_fn(|_| Err(e.clone()));
+    }
+    let grid = load.grid;
+    let s = load.substeps;
+    debug_assert_eq!(s, options.substeps);
+    let n_regular = grid.n_intervals() * s;
+    let limits = Limits { max_steps: options.max_steps.unwrap_or(10 * n_regular + 100_000), max_events: options.max_events };
+    let h_regular = grid.dt() / s as f64;
+    let h6 = h_regular / 6.0;
+
+    let mut results: [Option<Result<Record>>; L] = std::array::from_fn(|_| None);
+    let mut samples: [Option<Sample<'_, M>>; L] = std::array::from_fn(|_| None);
+    let mut maps = LaneMaps::<L>::new();
+    let mut ys: Lanes<L> = [[0.0; L]; NSTATE];
+    for (l, osc) in oscillators.iter().enumerate() {
+        if let Err(e) = positive("mass", osc.mass) {
+            results[l] = Some(Err(e));
+            continue;
+        }
+        let (mut sample, y0) = Sample::new(*osc, grid.n_samples(), h_regular);
+        sample.write_sample(0, 0.0, &y0, load.node[0]);
+        if let Some(map) = &sample.linear {
+            maps.set(l, map);
+        }
+        set_lane(&mut ys, l, &y0);
+        samples[l] = Some(sample);
+    }
+
+    // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
+    let (mut i_out, mut j_sub) = (0usize, 0usize);
+    let mut t = 0.0;
+    for k in 0..n_regular {
+        j_sub += 1;
+        if j_sub == s {
+            (i_out, j_sub) = (i_out + 1, 0);
+        }
+        let t_target = substep_time(&grid, s, i_out, j_sub);
+        let regular = load.regular[k];
+        let f_end = load.node[k + 1];
+        let trials = if regular { maps.apply(&ys, load.node[k], load.mid[k], f_end, h6) } else { ys };
+        // each lane's finiteness test as one vector sum (finite iff every component is)
+        let sums: [f64; L] = std::array::from_fn(|l| trials[0][l] + trials[1][l] + trials[2][l] + trials[3][l] + trials[4][l] + trials[5][l]);
+        let mut next = trials;
+        for (l, slot) in samples.iter_mut().enumerate() {
+            let Some(sample) = slot else { continue };
+            // the common case inline; the rest (an event, a breakpoint, a nonlinear law) cold
+            // Ok(None): the vectorized trial stands (it is already in `next`)
+            let step = if regular && sample.linear.is_some() {
+                let trial = lane(&trials, l);
+                match sample.count_step(t, &limits) {
+                    Err(e) => Err(e),
+                    Ok(()) if sample.osc.guard(&trial, sample.regime) > 0.0 => {
+                        finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, Some(trial), h_regular, &limits).map(Some)
+                    }
+                    Ok(()) if sums[l].is_finite() && sample.osc.model.divergence(trial[0], trial[1]).is_none() => Ok(None),
+                    Ok(()) => sample.check_state(&trial, t_target).map(|()| None),
+                }
+            } else {
+                finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, None, h_regular, &limits).map(Some)
+            };
+            match step {
+                Ok(y) => {
+                    if let Some(y) = y {
+                        set_lane(&mut next, l, &y);
+                    }
+                    if j_sub == 0 {
+                        let y = lane(&next, l);
+                        sample.write_sample(i_out, grid.time(i_out), &y, f_end);
+                    }
+                }
+                Err(e) => {
+                    results[l] = Some(Err(e));
+                    *slot = None;
+                    set_lane(&mut next, l, &[0.0; NSTATE]);
+                    maps.clear(l);
+                }
+            }
+        }
+        ys = next;
+        t = t_target;
+    }
+    for (l, slot) in samples.into_iter().enumerate() {
+        if let Some(sample) = slot {
+            results[l] = Some(Ok(sample.finish(&lane(&ys, l))));
+        }
+    }
+    results.map(|r| r.expect("every lane ends with a record or an error"))
 }
 
 #[inline]

@@ -245,3 +245,59 @@ fn kanai_tajimi_record_has_the_requested_peak_and_envelope() {
     let rec = simulate(&BlhParams::default(), &base, 20.0, 0.01, &IntegratorOptions::default()).unwrap();
     assert!(rec.summary.energy_residual().abs() <= 1e-6 * rec.summary.input_work.abs().max(rec.summary.hysteretic_energy));
 }
+
+/// Samples advanced side by side in lanes give each sample's lone record bit for bit,
+/// whatever their neighbours do: events at different times, a breakpointed load, lanes
+/// that fail (step limit, bad mass) mid-group, and a group size that leaves a remainder.
+#[test]
+fn lanes_reproduce_lone_simulations_bit_for_bit() {
+    let base = BlhParams::default();
+    let params: Vec<BlhParams> = (0..11)
+        .map(|i| BlhParams {
+            yield_displacement: base.yield_displacement * (0.3 + 0.2 * i as f64),
+            k2: base.k2 * (0.5 + 0.1 * i as f64),
+            c1: 0.01 + 0.05 * i as f64,
+            mass: if i == 6 { -1.0 } else { 1.0 },
+            ..base
+        })
+        .collect();
+    let models: Vec<BilinearHysteretic> = params.iter().map(BilinearHysteretic::from_params).collect();
+    let oscillators: Vec<Oscillator<'_, BilinearHysteretic>> =
+        params.iter().zip(&models).map(|(p, model)| Oscillator { mass: p.mass, model }).collect();
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let sampled = {
+        let times: Vec<f64> = (0..=137).map(|k| k as f64 * 5.0 / 137.0).collect();
+        let values = times.iter().map(|t| 4.0 * (5.0 * t).sin() + 2.0 * (13.0 * t).cos()).collect();
+        SampledForce::new(times, values).unwrap()
+    };
+    let swept = reference_load();
+    let loads: [&dyn Load; 2] = [&swept, &sampled];
+    let mut mid_run = 0;
+    for load in loads {
+        for options in [IntegratorOptions::default(), IntegratorOptions { substeps: 1, max_events: 18, ..Default::default() }] {
+            let table = TabulatedLoad::new(load, grid, options.substeps).unwrap();
+            let grouped = simulate_group(&oscillators, &table, &options);
+            assert_eq!(grouped.len(), oscillators.len());
+            let mut n_events = 0;
+            for (osc, g) in oscillators.iter().zip(&grouped) {
+                let alone = osc.simulate(&table, &options);
+                match (g, &alone) {
+                    (Ok(g), Ok(a)) => {
+                        n_events += a.events.len();
+                        // PartialEq on f64 would let -0.0 == 0.0 pass: compare the bits
+                        let bits = |r: &Record| [&r.x, &r.v, &r.r, &r.a, &r.z, &r.input_work, &r.viscous_energy, &r.hysteretic_energy].map(|c| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+                        assert_eq!(bits(g), bits(a));
+                        assert_eq!((&g.events, &g.regime, g.summary), (&a.events, &a.regime, a.summary));
+                    }
+                    (Err(g), Err(a)) => assert_eq!(g, a),
+                    _ => panic!("grouped {g:?} vs alone {alone:?}"),
+                }
+            }
+            assert!(n_events > 50, "the samples must switch regimes ({n_events} events, {:?})", grouped.iter().map(|r| r.as_ref().map(|r| r.events.len()).map_err(|e| e.to_string())).collect::<Vec<_>>());
+            let failed = |e: fn(&BlhError) -> bool| grouped.iter().filter(|r| r.as_ref().is_err_and(e)).count();
+            assert_eq!(failed(|e| matches!(e, BlhError::InvalidParameter { name: "mass", .. })), 1);
+            mid_run += failed(|e| matches!(e, BlhError::EventLimit { .. }));
+        }
+    }
+    assert!(mid_run >= 2, "lanes must fail mid-run ({mid_run})");
+}
