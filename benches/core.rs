@@ -13,7 +13,8 @@ fn bench(c: &mut Criterion) {
     let load = SweptSine::paper(SweepPhase::Paper);
     let grid = TimeGrid::new(5.0, 0.01).unwrap();
     let opts = IntegratorOptions::default();
-    let fit = FitOptions::default();
+    // as the study's ensembles: no per-sample covariance
+    let fit = FitOptions { covariance: false, ..Default::default() };
     let p = BlhParams::default();
     c.bench_function("simulate reference case (501 samples)", |b| {
         b.iter(|| simulate(black_box(&p), &load, 5.0, 0.01, &opts).unwrap())

@@ -504,7 +504,8 @@ fn fit_batch<'py>(
     rcond: Option<f64>,
     n_threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = fit_options(order, basis, bounds, rank_policy, rcond)?;
+    // the batch's columns keep no covariance
+    let opts = FitOptions { covariance: false, ..fit_options(order, basis, bounds, rank_policy, rcond)? };
     let shape = x.shape().to_vec();
     for (name, a) in [("v", &v), ("r", &r)] {
         if a.shape() != shape.as_slice() {
@@ -532,8 +533,11 @@ fn fit_batch<'py>(
 /// The fit of an ensemble as Python passes it: (order, basis, bounds, rank policy, rcond).
 type FitSpec = Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>;
 
+/// The per-sample fit of an ensemble: its columns keep no covariance, so none is computed.
 fn fit_spec_options(fit: &FitSpec) -> PyResult<Option<FitOptions>> {
-    fit.as_ref().map(|(order, basis, bounds, policy, rcond)| fit_options(*order, basis, *bounds, policy, *rcond)).transpose()
+    fit.as_ref()
+        .map(|(order, basis, bounds, policy, rcond)| Ok(FitOptions { covariance: false, ..fit_options(*order, basis, *bounds, policy, *rcond)? }))
+        .transpose()
 }
 
 fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {

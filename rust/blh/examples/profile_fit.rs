@@ -3,7 +3,7 @@
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
-    let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(FitOptions::default);
+    let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(|| FitOptions { covariance: false, ..Default::default() });
     let load = SweptSine::paper(SweepPhase::Paper);
     let base = BlhParams::default();
     let source = ParameterSource::Random { base, random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(), seed: 0 };

@@ -92,32 +92,40 @@ pub enum Solver {
 impl Basis {
     /// Column-major `n x m` values `B_k(u_row)`, k < m, in place: on entry the first
     /// `n` entries hold u.
+    #[inline(always)]
     fn columns(self, out: &mut [f64], n: usize, m: usize) {
         if m == 0 {
             return;
         }
-        if m > 1 {
-            out.copy_within(0..n, n);
-        }
-        out[..n].fill(1.0);
-        for k in 2..m {
-            let (done, rest) = out.split_at_mut(k * n);
-            let (prev2, prev) = (&done[(k - 2) * n..(k - 1) * n], &done[(k - 1) * n..k * n]);
-            let u = &done[n..2 * n];
-            let col = &mut rest[..n];
-            match self {
-                Self::Chebyshev => {
-                    for (((o, &a), &b), &ui) in col.iter_mut().zip(prev).zip(prev2).zip(u) {
-                        *o = 2.0 * ui * a - b;
-                    }
-                }
-                Self::Power => {
-                    for ((o, &a), &ui) in col.iter_mut().zip(prev).zip(u) {
-                        *o = ui * a;
-                    }
-                }
+        // one pass over the rows, four at a time with the recurrence in registers (a pass
+        // per column would read two earlier columns back for every one it writes)
+        let (u_col, rest) = out.split_at_mut(n);
+        let next = |u: &[f64; 4], prev: &[f64; 4], prev2: &[f64; 4]| -> [f64; 4] {
+            std::array::from_fn(|l| match self {
+                Self::Chebyshev => 2.0 * u[l] * prev[l] - prev2[l],
+                Self::Power => u[l] * prev[l],
+            })
+        };
+        let full = n - n % 4;
+        for rows in (0..full).step_by(4) {
+            let u: [f64; 4] = u_col[rows..rows + 4].try_into().expect("4 rows");
+            let (mut prev2, mut prev) = ([1.0; 4], u);
+            for k in 1..m {
+                // a fixed-size store (a copy of run-time length would be a memmove call)
+                let col: &mut [f64; 4] = (&mut rest[(k - 1) * n + rows..(k - 1) * n + rows + 4]).try_into().expect("4 rows");
+                *col = prev;
+                (prev2, prev) = (prev, next(&u, &prev, &prev2));
             }
         }
+        for row in full..n {
+            let u = u_col[row];
+            let (mut prev2, mut prev) = (1.0, u);
+            for k in 1..m {
+                rest[(k - 1) * n + row] = prev;
+                (prev2, prev) = (prev, next(&[u; 4], &[prev; 4], &[prev2; 4])[0]);
+            }
+        }
+        u_col.fill(1.0);
     }
 
     /// Linearization of `B_i B_k` as up to two terms `(index, weight)`.
@@ -229,6 +237,9 @@ pub struct FitOptions {
     /// solution); None: n_points x machine epsilon, numpy's polyfit default
     pub rcond: Option<f64>,
     pub solver: Solver,
+    /// compute [`SurfaceFit::covariance`] (a p x p inverse; ensembles that keep only the
+    /// coefficients turn it off, and the coefficients do not depend on it)
+    pub covariance: bool,
 }
 
 impl Default for FitOptions {
@@ -241,6 +252,7 @@ impl Default for FitOptions {
             rank_policy: RankPolicy::Error,
             rcond: None,
             solver: Solver::Auto,
+            covariance: true,
         }
     }
 }
@@ -302,7 +314,8 @@ pub struct SurfaceFit {
     /// singular values of the design matrix, descending
     pub singular_values: Vec<f64>,
     /// coefficient covariance sigma^2 (A^T A)^-1 (pseudo-inverse for min-norm),
-    /// row-major n_coef x n_coef, with sigma^2 the residual variance below
+    /// row-major n_coef x n_coef, with sigma^2 the residual variance below; empty
+    /// when [`FitOptions::covariance`] is false
     pub covariance: Vec<f64>,
     /// residual variance sum((r - rhat)^2) / (n - n_coef)
     pub residual_variance: f64,
@@ -381,11 +394,15 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s * r_scale).collect();
     let residual_variance_unit = ssr / (n - p) as f64;
     let nmse = (ssr / n as f64) / r_var;
-    let mut covariance = vec![0.0; p * p];
-    for i in 0..p {
-        for j in 0..p {
-            // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
-            covariance[i * p + j] = (residual_variance_unit * inverse_gram[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
+    let mut covariance = Vec::new();
+    if options.covariance {
+        let inverse_gram = inverse_gram.ok_or_else(|| BlhError::Internal("the solver returned no inverse Gram matrix".into()))?;
+        covariance = vec![0.0; p * p];
+        for i in 0..p {
+            for j in 0..p {
+                // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
+                covariance[i * p + j] = (residual_variance_unit * inverse_gram[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
+            }
         }
     }
     let residual_variance = residual_variance_unit * r_scale * r_scale;
@@ -429,8 +446,8 @@ fn normalized(ranges: &Ranges, x: f64, v: f64, row: usize) -> Result<(f64, f64)>
 struct Solved {
     solution: Vec<f64>,
     rank: usize,
-    /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p
-    inverse_gram: Vec<f64>,
+    /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p, if asked for
+    inverse_gram: Option<Vec<f64>>,
     scale: Vec<f64>,
     /// sum of squared residuals
     ssr: f64,
@@ -445,12 +462,28 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
     let n = x.len();
-    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| normal_equations_in(scratch, x, v, r, ranges, options, rcond))
+    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // the basis columns and the small loops vectorize twice as wide; no FMA, so
+            // both builds round alike
+            #[target_feature(enable = "avx2")]
+            fn normal_equations_avx2(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+                normal_equations_in(scratch, x, v, r, ranges, options, rcond)
+            }
+            if crate::simd::has_avx2() {
+                // SAFETY: the processor supports AVX2 (checked just above).
+                return unsafe { normal_equations_avx2(scratch, x, v, r, ranges, options, rcond) };
+            }
+        }
+        normal_equations_in(scratch, x, v, r, ranges, options, rcond)
+    })
 }
 
 /// [`solve_normal_equations`] on a scratch buffer: the columns B_0..B_{2I}(u) and
 /// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major), then the fitted values and one
 /// n x (I + 1) product.
+#[inline(always)]
 fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
@@ -482,20 +515,20 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r: one product
     let mut prod = Mat::<f64>::zeros(mx, mv + iv);
     matmul(prod.as_mut(), Accum::Replace, bu.transpose(), bw, 1.0, Par::Seq);
-    let moments = |a: usize, b: usize| prod[(a, b)];
-    let rhs: Vec<f64> = (0..p).map(|c| prod[(c / iv, mv + c % iv)]).collect();
+    // the moments as a plain row-major table (no index checks in the assembly below)
+    let width = mv + iv;
+    let table: Vec<f64> = (0..mx * width).map(|k| prod[(k / width, k % width)]).collect();
+    let moments = |a: usize, b: usize| table[a * width + b];
+    let rhs: Vec<f64> = (0..p).map(|c| moments(c / iv, mv + c % iv)).collect();
     // Gram matrix of the unscaled design from the product rule
     let mut gram = vec![0.0; p * p];
     for c1 in 0..p {
         let (i, j) = (c1 / iv, c1 % iv);
         for c2 in c1..p {
             let (k, l) = (c2 / iv, c2 % iv);
-            let mut g = 0.0;
-            for (a, wa) in basis.product(i, k) {
-                for (b, wb) in basis.product(j, l) {
-                    g += wa * wb * moments(a, b);
-                }
-            }
+            let [(a0, wa0), (a1, wa1)] = basis.product(i, k);
+            let [(b0, wb0), (b1, wb1)] = basis.product(j, l);
+            let g = wa0 * (wb0 * moments(a0, b0) + wb1 * moments(a0, b1)) + wa1 * (wb0 * moments(a1, b0) + wb1 * moments(a1, b1));
             gram[c1 * p + c2] = g;
             gram[c2 * p + c1] = g;
         }
@@ -511,13 +544,14 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0) {
         return Ok(None);
     }
-    let gram_scaled: Vec<f64> = (0..p * p).map(|k| gram[k] / (scale[k / p] * scale[k % p])).collect();
-    let Some(inverse_gram) = crate::linalg::spd_inverse(&gram_scaled, p) else {
+    let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
+    let gram_scaled: Vec<f64> = (0..p * p).map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p]).collect();
+    let Some(factor) = crate::linalg::Cholesky::new(&gram_scaled, p) else {
         return Ok(None);
     };
-    let solution: Vec<f64> = (0..p)
-        .map(|i| (0..p).map(|j| inverse_gram[i * p + j] * rhs[j] / scale[j]).sum())
-        .collect();
+    let rhs_scaled: Vec<f64> = rhs.iter().zip(&inv_scale).map(|(b, s)| b * s).collect();
+    let solution = factor.solve(&rhs_scaled);
+    let inverse_gram = options.covariance.then(|| factor.inverse());
     // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
     // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
     let c_t = Mat::<f64>::from_fn(iv, ix, |j, i| solution[i * iv + j] / scale[i * iv + j]);
@@ -617,7 +651,7 @@ fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &F
             .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?
     };
     let method = if min_norm { FitMethod::MinNormSvd } else { FitMethod::PivotedQr };
-    Ok(Solved { solution: y, rank, inverse_gram, scale, ssr, singular_values, method })
+    Ok(Solved { solution: y, rank, inverse_gram: Some(inverse_gram), scale, ssr, singular_values, method })
 }
 
 /// Fits many records in parallel on `n_threads` threads (0: all cores); each fit runs

@@ -788,7 +788,7 @@ fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(oscillators: &[Osc
         fn simulate_lanes_avx2<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
             simulate_lanes(oscillators, load, options)
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::simd::has_avx2() {
             // SAFETY: the processor supports AVX2 (checked just above).
             return unsafe { simulate_lanes_avx2(oscillators, load, options) };
         }

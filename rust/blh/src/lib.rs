@@ -16,6 +16,7 @@ pub mod load;
 pub mod model;
 pub mod params;
 pub mod sampling;
+pub mod simd;
 pub mod surface_model;
 
 pub use error::{BlhError, Result};

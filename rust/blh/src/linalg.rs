@@ -13,6 +13,12 @@
 pub fn symmetric_eigenvalues(a: &mut [f64], p: usize) -> Vec<f64> {
     assert_eq!(a.len(), p * p, "symmetric_eigenvalues: a is not p x p");
     let (mut d, mut e) = tridiagonalize(a, p);
+    // the QL sweep converges at the top: put the smaller end there (LAPACK's choice
+    // for graded matrices; the fit's Gram matrices take about a quarter fewer sweeps)
+    if p >= 2 && d[p - 1].abs() < d[0].abs() {
+        d.reverse();
+        e[..p - 1].reverse();
+    }
     tridiagonal_qr(&mut d, &mut e);
     d.sort_by(|x, y| y.total_cmp(x));
     d
@@ -73,103 +79,181 @@ fn tridiagonalize(a: &mut [f64], p: usize) -> (Vec<f64>, Vec<f64>) {
     (d, e)
 }
 
-/// Implicit symmetric QR with Wilkinson shifts on the tridiagonal (d, e); the
-/// eigenvalues are left in `d`.
+/// Eigenvalues of the symmetric tridiagonal (d, e) into `d`: the root-free implicit QL
+/// iteration of Pal, Walker and Kahan on the squared couplings (LAPACK's `dsterf`). With
+/// no square root in the sweep, its dependency chain (the cost at this size) is about a
+/// third shorter than a Givens sweep's.
 fn tridiagonal_qr(d: &mut [f64], e: &mut [f64]) {
     let p = d.len();
     if p < 2 {
         return;
     }
-    let mut hi = p - 1;
-    let mut sweeps = 0usize;
-    while hi > 0 {
-        // deflate converged couplings at the bottom
-        if e[hi - 1].abs() <= f64::EPSILON * (d[hi - 1].abs() + d[hi].abs()) {
-            e[hi - 1] = 0.0;
-            hi -= 1;
+    let eps2 = f64::EPSILON * f64::EPSILON;
+    // e2[k] = e[k]^2 couples k and k + 1
+    let mut e2: Vec<f64> = e[..p - 1].iter().map(|x| x * x).collect();
+    let mut l = 0;
+    let mut iterations = 0usize;
+    while l < p {
+        // the unreduced block [l, m]
+        let mut m = l;
+        while m + 1 < p && !(e2[m] <= eps2 * (d[m] * d[m + 1]).abs()) {
+            m += 1;
+        }
+        if m + 1 < p {
+            e2[m] = 0.0;
+        }
+        if m == l {
+            l += 1;
             continue;
         }
-        // the unreduced block [lo, hi]
-        let mut lo = hi - 1;
-        while lo > 0 && e[lo - 1].abs() > f64::EPSILON * (d[lo - 1].abs() + d[lo].abs()) {
-            lo -= 1;
+        if m == l + 1 {
+            (d[l], d[l + 1]) = eigenvalues_2x2(d[l], e2[l].sqrt(), d[l + 1]);
+            e2[l] = 0.0;
+            l += 2;
+            continue;
         }
-        sweeps += 1;
-        if sweeps > 60 * p {
+        iterations += 1;
+        if iterations > 30 * p {
             // never seen; the matrix is tiny, so stop rather than loop
             break;
         }
-        // Wilkinson shift from the trailing 2 x 2
-        let delta = 0.5 * (d[hi - 1] - d[hi]);
-        let b2 = e[hi - 1] * e[hi - 1];
-        let sign = if delta >= 0.0 { 1.0 } else { -1.0 };
-        let mu = d[hi] - b2 / (delta + sign * (delta * delta + b2).sqrt());
-        // one implicit QR sweep over the block, the running diagonal entry carried in a
-        // register (the sweep is a dependency chain: its latency is the cost)
-        let (d, e) = (&mut d[lo..=hi], &mut e[lo..hi]);
-        let m = e.len();
-        let mut x = d[0] - mu;
-        let mut z = e[0];
-        let mut dk = d[0];
-        for k in 0..m {
-            // Givens rotation zeroing z against x (no hypot: it costs more than the rest of
-            // the step, and the fit's Gram entries are far from overflow)
-            let r = (x * x + z * z).sqrt();
-            let (c, s) = if r == 0.0 {
-                (1.0, 0.0)
-            } else {
-                let inv = 1.0 / r;
-                (x * inv, -z * inv)
-            };
-            if k > 0 {
-                e[k - 1] = r;
+        // shift from the leading 2 x 2 (Wilkinson), one sweep from the bottom up
+        let rte = e2[l].sqrt();
+        let sigma = (d[l + 1] - d[l]) / (2.0 * rte);
+        // hypot(sigma, 1) without libm's hypot (slow); sigma^2 overflows only past 1e154
+        let r = if sigma.abs() < 1e150 { (sigma * sigma + 1.0).sqrt() } else { sigma.abs() };
+        let sigma = d[l] - rte / (sigma + r.copysign(sigma));
+        let (mut c, mut s) = (1.0, 0.0);
+        let mut gamma = d[m] - sigma;
+        let mut q = gamma * gamma;
+        for i in (l..m).rev() {
+            let bb = e2[i];
+            let r = q + bb;
+            if i != m - 1 {
+                e2[i + 1] = s * r;
             }
-            let (dk1, ek) = (d[k + 1], e[k]);
-            let (cc, ss, cs) = (c * c, s * s, c * s);
-            d[k] = cc * dk - 2.0 * cs * ek + ss * dk1;
-            let ek_new = cs * (dk - dk1) + (cc - ss) * ek;
-            dk = ss * dk + 2.0 * cs * ek + cc * dk1;
-            e[k] = ek_new;
-            if k + 1 < m {
-                x = ek_new;
-                z = -s * e[k + 1];
-                e[k + 1] *= c;
+            let old_c = c;
+            c = q / r;
+            s = bb / r;
+            let old_gamma = gamma;
+            let alpha = d[i];
+            gamma = c * (alpha - sigma) - s * old_gamma;
+            d[i + 1] = old_gamma + (alpha - gamma);
+            q = if c != 0.0 { gamma * gamma / c } else { old_c * bb };
+        }
+        e2[l] = s * q;
+        d[l] = sigma + gamma;
+    }
+}
+
+/// Eigenvalues of `[[a, b], [b, c]]`, larger first (LAPACK's `dlae2`: the smaller one
+/// from the determinant, so it keeps its relative accuracy).
+fn eigenvalues_2x2(a: f64, b: f64, c: f64) -> (f64, f64) {
+    let (sm, df) = (a + c, a - c);
+    let rt = df.hypot(2.0 * b);
+    let (acmx, acmn) = if a.abs() > c.abs() { (a, c) } else { (c, a) };
+    if sm > 0.0 {
+        let rt1 = 0.5 * (sm + rt);
+        (rt1, (acmx / rt1) * acmn - (b / rt1) * b)
+    } else if sm < 0.0 {
+        let rt1 = 0.5 * (sm - rt);
+        ((acmx / rt1) * acmn - (b / rt1) * b, rt1)
+    } else {
+        (0.5 * rt, -0.5 * rt)
+    }
+}
+
+/// The Cholesky factor `L` (`a = L L^T`) of a symmetric positive definite matrix.
+#[derive(Debug, Clone)]
+pub struct Cholesky {
+    /// row-major p x p, in the lower triangle (the upper one is not used)
+    l: Vec<f64>,
+    /// 1 / L_ii (the substitutions multiply: a division is a long dependency)
+    inv_diag: Vec<f64>,
+    p: usize,
+}
+
+impl Cholesky {
+    /// Factors `a` (row-major `p x p`; the lower triangle is read), or None if a pivot
+    /// is not positive.
+    pub fn new(a: &[f64], p: usize) -> Option<Self> {
+        assert_eq!(a.len(), p * p, "Cholesky: a is not p x p");
+        // right-looking: after column k is final, the trailing lower triangle is updated
+        // at once (independent entries, where the row-by-row order chains its dot products)
+        // (the strict upper triangle is carried along unread)
+        let mut l = a.to_vec();
+        let mut inv_diag = vec![0.0; p];
+        let mut col = vec![0.0; p];
+        for k in 0..p {
+            let pivot = l[k * p + k];
+            if !(pivot > 0.0) {
+                return None;
+            }
+            let lkk = pivot.sqrt();
+            l[k * p + k] = lkk;
+            inv_diag[k] = 1.0 / lkk;
+            // column k below the diagonal, contiguous for the update
+            for i in k + 1..p {
+                l[i * p + k] *= inv_diag[k];
+                col[i] = l[i * p + k];
+            }
+            for i in k + 1..p {
+                let lik = col[i];
+                for (lij, ljk) in l[i * p + k + 1..i * p + i + 1].iter_mut().zip(&col[k + 1..=i]) {
+                    *lij -= lik * ljk;
+                }
             }
         }
-        d[m] = dk;
+        Some(Self { l, inv_diag, p })
+    }
+
+    /// The solution of `a x = b`.
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let (l, p) = (&self.l, self.p);
+        assert_eq!(b.len(), p, "Cholesky::solve: b has the wrong length");
+        // L y = b, then L^T x = y
+        let mut y = vec![0.0; p];
+        for i in 0..p {
+            y[i] = (b[i] - dot(&l[i * p..i * p + i], &y[..i])) * self.inv_diag[i];
+        }
+        for i in (0..p).rev() {
+            let s: f64 = (i + 1..p).map(|k| l[k * p + i] * y[k]).sum();
+            y[i] = (y[i] - s) * self.inv_diag[i];
+        }
+        y
+    }
+
+    /// `a^-1` (row-major p x p) as `L^-T L^-1`.
+    pub fn inverse(&self) -> Vec<f64> {
+        let p = self.p;
+        // L^-1 column by column, stored transposed so that the sums below run over rows
+        let mut linv_t = vec![0.0; p * p];
+        for col in 0..p {
+            for row in col..p {
+                let mut acc = if row == col { 1.0 } else { 0.0 };
+                for k in col..row {
+                    acc -= self.l[row * p + k] * linv_t[col * p + k];
+                }
+                linv_t[col * p + row] = acc * self.inv_diag[row];
+            }
+        }
+        // a^-1 = L^-T L^-1: entry (i, j) = sum_k>=max(i,j) L^-1[k][i] L^-1[k][j]
+        let mut inv = vec![0.0; p * p];
+        for i in 0..p {
+            for j in i..p {
+                let s = dot(&linv_t[i * p + j..(i + 1) * p], &linv_t[j * p + j..(j + 1) * p]);
+                inv[i * p + j] = s;
+                inv[j * p + i] = s;
+            }
+        }
+        inv
     }
 }
 
 /// Inverse of the symmetric positive definite `a` (row-major `p x p`) by Cholesky,
 /// or None if a pivot is not positive.
 pub fn spd_inverse(a: &[f64], p: usize) -> Option<Vec<f64>> {
-    let mut l = vec![0.0; p * p];
-    for i in 0..p {
-        for j in 0..=i {
-            let s = a[i * p + j] - dot(&l[i * p..i * p + j], &l[j * p..j * p + j]);
-            if i == j {
-                if !(s > 0.0) {
-                    return None;
-                }
-                l[i * p + i] = s.sqrt();
-            } else {
-                l[i * p + j] = s / l[j * p + j];
-            }
-        }
-    }
-    // L^-1, transposed so that the columns used below are contiguous rows
-    let linv = lower_triangular_inverse(&l, p);
-    let linv_t: Vec<f64> = (0..p * p).map(|k| linv[(k % p) * p + k / p]).collect();
-    // a^-1 = L^-T L^-1: entry (i, j) = sum_k>=max(i,j) L^-1[k][i] L^-1[k][j]
-    let mut inv = vec![0.0; p * p];
-    for i in 0..p {
-        for j in i..p {
-            let s = dot(&linv_t[i * p + j..(i + 1) * p], &linv_t[j * p + j..(j + 1) * p]);
-            inv[i * p + j] = s;
-            inv[j * p + i] = s;
-        }
-    }
-    Some(inv)
+    Cholesky::new(a, p).map(|c| c.inverse())
 }
 
 /// Inverse of the lower-triangular `t` (row-major `m x m`) by forward substitution.
@@ -271,5 +355,24 @@ mod tests {
             }
         }
         assert!(spd_inverse(&[1.0, 2.0, 2.0, 1.0], 2).is_none(), "indefinite");
+    }
+
+    #[test]
+    fn cholesky_solves() {
+        for p in 1..=16 {
+            let r = random_symmetric(p, 200 + p as u64);
+            let mut a = vec![0.0; p * p];
+            for i in 0..p {
+                for j in 0..p {
+                    a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>() + if i == j { 0.5 } else { 0.0 };
+                }
+            }
+            let b: Vec<f64> = (0..p).map(|i| (i as f64 * 0.7).sin()).collect();
+            let x = Cholesky::new(&a, p).unwrap().solve(&b);
+            for i in 0..p {
+                let ax: f64 = (0..p).map(|k| a[i * p + k] * x[k]).sum();
+                assert!((ax - b[i]).abs() < 1e-11, "p = {p}: row {i} {ax} vs {}", b[i]);
+            }
+        }
     }
 }
