@@ -10,6 +10,7 @@
 /// Householder reduction to tridiagonal form, then the implicit symmetric QR iteration
 /// with Wilkinson shifts (Golub & Van Loan, Algorithms 8.3.1 and 8.3.3). Backward stable:
 /// each eigenvalue is exact for a matrix within ~p eps ||a|| of `a`.
+#[inline(always)] // so that the fit's AVX2 build vectorizes the reduction
 pub fn symmetric_eigenvalues(a: &mut [f64], p: usize) -> Vec<f64> {
     assert_eq!(a.len(), p * p, "symmetric_eigenvalues: a is not p x p");
     let (mut d, mut e) = tridiagonalize(a, p);
@@ -26,6 +27,7 @@ pub fn symmetric_eigenvalues(a: &mut [f64], p: usize) -> Vec<f64> {
 
 /// Householder tridiagonalization; returns the diagonal and the subdiagonal (`e[k]`
 /// couples k and k + 1; `e[p - 1] = 0`).
+#[inline(always)]
 fn tridiagonalize(a: &mut [f64], p: usize) -> (Vec<f64>, Vec<f64>) {
     let mut d = vec![0.0; p];
     let mut e = vec![0.0; p];
@@ -176,6 +178,7 @@ pub struct Cholesky {
 impl Cholesky {
     /// Factors `a` (row-major `p x p`; the lower triangle is read), or None if a pivot
     /// is not positive.
+    #[inline(always)] // so that the fit's AVX2 build vectorizes the updates
     pub fn new(a: &[f64], p: usize) -> Option<Self> {
         assert_eq!(a.len(), p * p, "Cholesky: a is not p x p");
         // right-looking: after column k is final, the trailing lower triangle is updated
