@@ -13,6 +13,8 @@ fn bench(c: &mut Criterion) {
     let load = SweptSine::paper(SweepPhase::Paper);
     let grid = TimeGrid::new(5.0, 0.01).unwrap();
     let opts = IntegratorOptions::default();
+    // the study's ensembles keep summaries and fits, not records
+    let lean = IntegratorOptions { arrays: RecordArrays::FitInputs, ..opts };
     // as the study's ensembles: no per-sample covariance
     let fit = FitOptions { covariance: false, ..Default::default() };
     let p = BlhParams::default();
@@ -25,7 +27,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("ensemble");
     g.sample_size(10);
     for threads in [1, 2] {
-        let ens = Ensemble::new(source(4), &load, grid, opts).unwrap();
+        let ens = Ensemble::new(source(4), &load, grid, lean).unwrap();
         g.bench_function(format!("2000 simulations, {threads} thread(s)"), |b| {
             b.iter(|| ens.run(0..2000, threads, None, |s| s.record.map(|r| r.summary.x_rms).ok()).unwrap())
         });
@@ -33,7 +35,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| ens.run(0..2000, threads, None, |s| summarize_sample(s, Some(&fit), false)).unwrap())
         });
     }
-    let records: Vec<Record> = Ensemble::new(source(4), &load, grid, opts)
+    let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()
         .run(0..2000, 0, None, |s| s.record.unwrap())
         .unwrap();
@@ -47,7 +49,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     for substeps in [2, 1] {
-        let opts = IntegratorOptions { substeps, ..opts };
+        let opts = IntegratorOptions { substeps, ..lean };
         let name = format!("study core: 4 cases x 2000 simulate + fit + summaries, {substeps} substep(s)");
         g.bench_function(name, |b| {
             b.iter(|| {

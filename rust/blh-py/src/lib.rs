@@ -33,7 +33,7 @@ fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> blh::Result<T> + Se
 }
 
 fn integrator(substeps: usize, max_steps: Option<usize>, max_events: usize) -> IntegratorOptions {
-    IntegratorOptions { substeps, max_steps, max_events }
+    IntegratorOptions { substeps, max_steps, max_events, ..Default::default() }
 }
 
 type Tuple6 = (f64, f64, f64, f64, f64, f64);
@@ -588,7 +588,9 @@ fn run_ensemble<'py>(
     if keep_records {
         check_memory("the records (n x samples x 6 arrays)", n, 8 * 6 * grid.n_samples()).map_err(PyBlhError)?;
     }
-    let mut ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?.with_test_panic(test_panic_at);
+    // records that are not returned need only what the fit and the summaries read
+    let arrays = if keep_records { blh::RecordArrays::All } else { blh::RecordArrays::FitInputs };
+    let mut ens = Ensemble::new(src, &*load, grid, IntegratorOptions { arrays, ..opts }).map_err(PyBlhError)?.with_test_panic(test_panic_at);
     if let Some(random) = per_sample {
         ens = ens.with_load_per_sample(random).map_err(PyBlhError)?;
     }
@@ -667,7 +669,9 @@ fn accumulate_block<'py>(
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_start_stop(start, stop)?;
     let options = blh::accumulate::AccumulatorOptions { alpha, min_value, history_bands };
-    let ens = Ensemble::new(src, &*load, grid, integrator(substeps, max_steps, max_events)).map_err(PyBlhError)?;
+    // the accumulator reads x and r of each record
+    let opts = IntegratorOptions { arrays: blh::RecordArrays::FitInputs, ..integrator(substeps, max_steps, max_events) };
+    let ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?;
     let (acc, samples) = run_detached(py, || blh::accumulate::accumulate_block(&ens, start..stop, fit_opts.as_ref(), &options, n_threads, None, keep_samples))?;
     let bytes = PyBytes::new(py, &acc.to_bytes());
     let samples = match samples {

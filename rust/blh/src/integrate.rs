@@ -67,7 +67,7 @@ impl TimeGrid {
     }
 }
 
-/// Internal step control and guards.
+/// Internal step control and guards, and which arrays a record fills.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntegratorOptions {
     /// RK4 steps per output interval (internal step h = dt / substeps).
@@ -76,6 +76,19 @@ pub struct IntegratorOptions {
     pub max_steps: Option<usize>,
     /// Bound on regime switches per record (guards against chatter).
     pub max_events: usize,
+    /// The arrays of each [`Record`] (the summary and the events are always complete).
+    pub arrays: RecordArrays,
+}
+
+/// Which arrays a [`Record`] fills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RecordArrays {
+    /// every array (default)
+    #[default]
+    All,
+    /// x, v and r only, what the restoring-force fit reads (the others stay empty): for
+    /// ensembles that keep summaries and fits, not records
+    FitInputs,
 }
 
 impl Default for IntegratorOptions {
@@ -86,6 +99,7 @@ impl Default for IntegratorOptions {
             substeps: 2,
             max_steps: None,
             max_events: 100_000,
+            arrays: RecordArrays::All,
         }
     }
 }
@@ -164,7 +178,8 @@ impl Summary {
     }
 }
 
-/// A simulated response on the output grid.
+/// A simulated response on the output grid (under [`RecordArrays::FitInputs`] only x, v
+/// and r are filled; the other arrays are empty).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Record {
     pub t: Vec<f64>,
@@ -487,6 +502,8 @@ struct Sample<'m, M: RestoringForce> {
     next_bp: usize,
     n_steps: usize,
     n_yield: usize,
+    /// the record fills every array (else x, v, r only)
+    all: bool,
     rec: Record,
 }
 
@@ -608,24 +625,26 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
 
 impl<'m, M: RestoringForce> Sample<'m, M> {
     /// A sample at rest with its record allocated (every array is written by index).
-    fn new(osc: Oscillator<'m, M>, n_out: usize, h: f64) -> (Self, State) {
+    fn new(osc: Oscillator<'m, M>, n_out: usize, h: f64, arrays: RecordArrays) -> (Self, State) {
         let (regime, z0) = osc.model.initial();
+        let all = arrays == RecordArrays::All;
+        let other = if all { n_out } else { 0 };
         let rec = Record {
-            t: vec![0.0; n_out],
+            t: vec![0.0; other],
             x: vec![0.0; n_out],
             v: vec![0.0; n_out],
-            a: vec![0.0; n_out],
+            a: vec![0.0; other],
             r: vec![0.0; n_out],
-            f: vec![0.0; n_out],
-            z: vec![0.0; n_out],
-            regime: vec![0; n_out],
-            input_work: vec![0.0; n_out],
-            viscous_energy: vec![0.0; n_out],
-            hysteretic_energy: vec![0.0; n_out],
+            f: vec![0.0; other],
+            z: vec![0.0; other],
+            regime: vec![0; other],
+            input_work: vec![0.0; other],
+            viscous_energy: vec![0.0; other],
+            hysteretic_energy: vec![0.0; other],
             events: Vec::new(),
             summary: Summary::default(),
         };
-        let mut sample = Self { osc, regime, linear: None, maps: Vec::new(), next_bp: 0, n_steps: 0, n_yield: 0, rec };
+        let mut sample = Self { osc, regime, linear: None, maps: Vec::new(), next_bp: 0, n_steps: 0, n_yield: 0, all, rec };
         sample.enter(regime, h);
         (sample, [0.0, 0.0, z0, 0.0, 0.0, 0.0])
     }
@@ -734,11 +753,14 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
     fn write_sample(&mut self, i: usize, t: f64, y: &State, f: f64) {
         let (osc, rec) = (self.osc, &mut self.rec);
         let r = osc.model.rates(y[0], y[1], y[2], self.regime).force;
-        rec.t[i] = t;
         rec.x[i] = y[0];
         rec.v[i] = y[1];
-        rec.a[i] = (f - r) / osc.mass;
         rec.r[i] = r;
+        if !self.all {
+            return;
+        }
+        rec.t[i] = t;
+        rec.a[i] = (f - r) / osc.mass;
         rec.f[i] = f;
         rec.z[i] = y[2];
         rec.regime[i] = osc.model.regime_code(self.regime);
@@ -844,7 +866,7 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
             results[l] = Some(Err(e));
             continue;
         }
-        let (mut sample, y0) = Sample::new(*osc, grid.n_samples(), h_regular);
+        let (mut sample, y0) = Sample::new(*osc, grid.n_samples(), h_regular, options.arrays);
         sample.write_sample(0, 0.0, &y0, load.node[0]);
         if let Some(map) = &sample.linear {
             maps.set(l, map);

@@ -21,7 +21,7 @@ pub mod surface_model;
 
 pub use error::{BlhError, Result};
 pub use fit::{Basis, FitMethod, FitOptions, Form, RankPolicy, Ranges, Solver, SurfaceFit, fit_surface};
-pub use integrate::{Event, IntegratorOptions, LANES, Oscillator, Record, Summary, TabulatedLoad, TimeGrid, simulate_group};
+pub use integrate::{Event, IntegratorOptions, LANES, Oscillator, Record, RecordArrays, Summary, TabulatedLoad, TimeGrid, simulate_group};
 pub use load::{RealizationLoad, BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};

@@ -301,3 +301,19 @@ fn lanes_reproduce_lone_simulations_bit_for_bit() {
     }
     assert!(mid_run >= 2, "lanes must fail mid-run ({mid_run})");
 }
+
+/// A record that fills only the fit's inputs has the full record's x, v, r, events and
+/// summary, bit for bit, and empty other arrays.
+#[test]
+fn fit_inputs_record_is_the_full_one_without_the_other_arrays() {
+    let p = BlhParams::default();
+    let full = simulate(&p, &reference_load(), 5.0, 0.01, &IntegratorOptions::default()).unwrap();
+    let lean = simulate(&p, &reference_load(), 5.0, 0.01, &IntegratorOptions { arrays: RecordArrays::FitInputs, ..Default::default() }).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+    for (a, b) in [(&full.x, &lean.x), (&full.v, &lean.v), (&full.r, &lean.r)] {
+        assert_eq!(bits(a), bits(b));
+    }
+    assert_eq!((&full.events, full.summary), (&lean.events, lean.summary));
+    assert!(full.events.len() > 10);
+    assert!(lean.t.is_empty() && lean.a.is_empty() && lean.z.is_empty() && lean.regime.is_empty() && lean.hysteretic_energy.is_empty());
+}
