@@ -23,6 +23,10 @@ fn bench(c: &mut Criterion) {
     });
     let rec = simulate(&p, &load, 5.0, 0.01, &opts).unwrap();
     c.bench_function("fit 501 points, orders 3x3", |b| b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &fit).unwrap()));
+    let with_covariance = FitOptions { covariance: true, ..fit };
+    c.bench_function("fit 501 points, orders 3x3, with covariance", |b| {
+        b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &with_covariance).unwrap())
+    });
 
     let mut g = c.benchmark_group("ensemble");
     g.sample_size(10);

@@ -787,7 +787,8 @@ fn not_finite(t: f64) -> BlhError {
 
 /// Simulates each oscillator from rest over the tabulated load's grid; the same records,
 /// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
-/// share their regular steps (about 3x faster for the BLH element).
+/// share their regular steps (the BLH reference ensemble simulates 1.3x faster than one
+/// sample at a time; the README says how that was measured).
 pub fn simulate_group<M: RestoringForce>(oscillators: &[Oscillator<'_, M>], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Vec<Result<Record>> {
     let mut out = Vec::with_capacity(oscillators.len());
     let mut groups = oscillators.chunks_exact(LANES);
