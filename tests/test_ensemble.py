@@ -88,7 +88,7 @@ def test_the_gil_is_released_during_a_long_run():
     assert len(during) >= 10, (len(during), t1 - t0)
 
 
-def test_keyboard_interrupt_stops_a_run():
+def test_keyboard_interrupt_stops_a_run(default_sigint):
     timer = threading.Timer(0.2, _thread.interrupt_main)
     timer.start()
     t0 = time.perf_counter()

@@ -90,8 +90,10 @@ def test_fork_after_parallel_use_does_not_deadlock():
     assert proc.exitcode == 0 and q.get(timeout=5) == expected
 
 
-def test_sigint_ends_the_cli_quickly_and_leaves_no_output(tmp_path):
+def test_sigint_ends_the_cli_quickly_and_leaves_no_output(tmp_path, default_sigint):
     out = tmp_path / "out"
+    # with Python's handler installed here, the child starts with the default disposition
+    # (an ignored SIGINT would be inherited across exec, and Python installs no handler then)
     proc = subprocess.Popen([sys.executable, "-m", "blh_rs.cli", "paper", "--n", "400000", "--no-figures", "--quiet", "--out", str(out)],
                             stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)  # well inside a run of a minute or more
