@@ -300,6 +300,18 @@ mod tests {
         a
     }
 
+    /// `r r^T + shift I` for a random symmetric r: positive definite for shift > 0.
+    fn random_spd(p: usize, seed: u64, shift: f64) -> Vec<f64> {
+        let r = random_symmetric(p, seed);
+        let mut a = vec![0.0; p * p];
+        for i in 0..p {
+            for j in 0..p {
+                a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>() + if i == j { shift } else { 0.0 };
+            }
+        }
+        a
+    }
+
     /// Against faer's eigensolver (an independent implementation), including a graded
     /// Gram matrix like the fit's and repeated eigenvalues.
     #[test]
@@ -341,14 +353,7 @@ mod tests {
     #[test]
     fn spd_inverse_is_an_inverse() {
         for p in 1..=16 {
-            let r = random_symmetric(p, 100 + p as u64);
-            // a = r r^T + I is positive definite
-            let mut a = vec![0.0; p * p];
-            for i in 0..p {
-                for j in 0..p {
-                    a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>() + if i == j { 1.0 } else { 0.0 };
-                }
-            }
+            let a = random_spd(p, 100 + p as u64, 1.0);
             let inv = spd_inverse(&a, p).unwrap();
             for i in 0..p {
                 for j in 0..p {
@@ -363,13 +368,7 @@ mod tests {
     #[test]
     fn cholesky_solves() {
         for p in 1..=16 {
-            let r = random_symmetric(p, 200 + p as u64);
-            let mut a = vec![0.0; p * p];
-            for i in 0..p {
-                for j in 0..p {
-                    a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>() + if i == j { 0.5 } else { 0.0 };
-                }
-            }
+            let a = random_spd(p, 200 + p as u64, 0.5);
             let b: Vec<f64> = (0..p).map(|i| (i as f64 * 0.7).sin()).collect();
             let x = Cholesky::new(&a, p).unwrap().solve(&b);
             for i in 0..p {
