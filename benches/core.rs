@@ -39,6 +39,29 @@ fn bench(c: &mut Criterion) {
             b.iter(|| ens.run(0..2000, threads, None, |s| summarize_sample(s, Some(&fit), false)).unwrap())
         });
     }
+    // the lanes' gain: the same 2000 samples one at a time and in groups of LANES
+    let params: Vec<BlhParams> = (0..2000).map(|i| source(4).params(i).unwrap()).collect();
+    let models: Vec<BilinearHysteretic> = params.iter().map(BilinearHysteretic::from_params).collect();
+    let oscillators: Vec<Oscillator<'_, BilinearHysteretic>> = params.iter().zip(&models).map(|(p, model)| Oscillator { mass: p.mass, model }).collect();
+    let table = TabulatedLoad::new(&load, grid, lean.substeps).unwrap();
+    g.bench_function("2000 simulations, 2 threads, one sample at a time", |b| {
+        b.iter(|| {
+            blh::ensemble::with_threads(2, || {
+                use rayon::prelude::*;
+                oscillators.par_iter().map(|o| o.simulate(&table, &lean).unwrap().summary.x_rms).sum::<f64>()
+            })
+            .unwrap()
+        })
+    });
+    g.bench_function("2000 simulations, 2 threads, in groups of LANES", |b| {
+        b.iter(|| {
+            blh::ensemble::with_threads(2, || {
+                use rayon::prelude::*;
+                oscillators.par_chunks(LANES).map(|c| simulate_group(c, &table, &lean).into_iter().map(|r| r.unwrap().summary.x_rms).sum::<f64>()).sum::<f64>()
+            })
+            .unwrap()
+        })
+    });
     let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()
         .run(0..2000, 0, None, |s| s.record.unwrap())

@@ -377,8 +377,9 @@ impl LinearStep {
     }
 }
 
-/// Samples advanced side by side by [`simulate_group`]: one AVX2 register of f64.
-pub const LANES: usize = 4;
+/// Samples advanced side by side by [`simulate_group`]: two AVX2 registers of f64 (on
+/// the reference ensemble 8 lanes beat 4 and 16: `cargo bench -- LANES`).
+pub const LANES: usize = 8;
 
 /// The states of L samples, component-major (`y[i][l]`: component i of lane l).
 type Lanes<const L: usize> = [[f64; L]; NSTATE];
@@ -787,8 +788,8 @@ fn not_finite(t: f64) -> BlhError {
 
 /// Simulates each oscillator from rest over the tabulated load's grid; the same records,
 /// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
-/// share their regular steps (the BLH reference ensemble simulates 1.3x faster than one
-/// sample at a time; the README says how that was measured).
+/// share their regular steps (the BLH reference ensemble simulates about 1.2x faster
+/// than one sample at a time: `cargo bench -- LANES`).
 pub fn simulate_group<M: RestoringForce>(oscillators: &[Oscillator<'_, M>], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Vec<Result<Record>> {
     let mut out = Vec::with_capacity(oscillators.len());
     let mut groups = oscillators.chunks_exact(LANES);

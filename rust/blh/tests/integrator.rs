@@ -252,7 +252,8 @@ fn kanai_tajimi_record_has_the_requested_peak_and_envelope() {
 #[test]
 fn lanes_reproduce_lone_simulations_bit_for_bit() {
     let base = BlhParams::default();
-    let params: Vec<BlhParams> = (0..11)
+    // two full groups and a remainder
+    let params: Vec<BlhParams> = (0..2 * LANES + 3)
         .map(|i| BlhParams {
             yield_displacement: base.yield_displacement * (0.3 + 0.2 * i as f64),
             k2: base.k2 * (0.5 + 0.1 * i as f64),
