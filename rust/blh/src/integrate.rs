@@ -377,9 +377,9 @@ impl LinearStep {
     }
 }
 
-/// Samples advanced side by side by [`simulate_group`]: two AVX2 registers of f64 (on
-/// the reference ensemble 8 lanes beat 4 and 16: `cargo bench -- LANES`).
-pub const LANES: usize = 8;
+/// Samples advanced side by side by [`simulate_group`]: one AVX2 register of f64 (8
+/// lanes run the reference ensemble no faster, and leave larger remainders to run alone).
+pub const LANES: usize = 4;
 
 /// The states of L samples, component-major (`y[i][l]`: component i of lane l).
 type Lanes<const L: usize> = [[f64; L]; NSTATE];
@@ -418,12 +418,17 @@ impl<const L: usize> LaneMaps<L> {
     }
 
     /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
+    /// (Plain loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
     #[inline(always)]
     fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
         let dot = |r: usize| -> [f64; L] {
             let row = &self.rows[r];
             // the state part and the load part in two independent chains
-            std::array::from_fn(|l| (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l]) + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1))
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l]) + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1);
+            }
+            out
         };
         let (x, v, z) = (dot(0), dot(1), dot(2));
         let (v2, v3, v4) = (dot(3), dot(4), dot(5));
@@ -431,15 +436,17 @@ impl<const L: usize> LaneMaps<L> {
         let constant_z = |l: usize| y[2][l] * (y[1][l] + 2.0 * (v2[l] + v3[l]) + v4[l]);
         let hyst: [f64; L] = if self.general.iter().any(|g| *g) {
             let (z2, z3, z4) = (dot(6), dot(7), dot(8));
-            std::array::from_fn(|l| {
-                if self.general[l] {
-                    y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l]
-                } else {
-                    constant_z(l)
-                }
-            })
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = if self.general[l] { y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l] } else { constant_z(l) };
+            }
+            out
         } else {
-            std::array::from_fn(constant_z)
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = constant_z(l);
+            }
+            out
         };
         let mut out = [[0.0; L]; NSTATE];
         for l in 0..L {
@@ -459,7 +466,7 @@ impl<const L: usize> LaneMaps<L> {
 
 #[inline(always)]
 fn lane<const L: usize>(y: &Lanes<L>, l: usize) -> State {
-    std::array::from_fn(|i| y[i][l])
+    [y[0][l], y[1][l], y[2][l], y[3][l], y[4][l], y[5][l]]
 }
 
 #[inline(always)]
@@ -890,7 +897,10 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
         let f_end = load.node[k + 1];
         let trials = if regular { maps.apply(&ys, load.node[k], load.mid[k], f_end, h6) } else { ys };
         // each lane's finiteness test as one vector sum (finite iff every component is)
-        let sums: [f64; L] = std::array::from_fn(|l| trials[0][l] + trials[1][l] + trials[2][l] + trials[3][l] + trials[4][l] + trials[5][l]);
+        let mut sums = [0.0; L];
+        for l in 0..L {
+            sums[l] = trials[0][l] + trials[1][l] + trials[2][l] + trials[3][l] + trials[4][l] + trials[5][l];
+        }
         let mut next = trials;
         for (l, slot) in samples.iter_mut().enumerate() {
             let Some(sample) = slot else { continue };
