@@ -540,6 +540,37 @@ fn fit_spec_options(fit: &FitSpec) -> PyResult<Option<FitOptions>> {
         .transpose()
 }
 
+/// What both ensemble entry points convert first: the parameter source, the load, the
+/// per-sample fit, the grid and the integrator options, with the sample range checked.
+struct EnsembleInputs {
+    source: blh::ensemble::ParameterSource,
+    load: std::sync::Arc<dyn blh::Load>,
+    fit: Option<FitOptions>,
+    grid: TimeGrid,
+    integrator: IntegratorOptions,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn ensemble_inputs(
+    source: &Bound<'_, PyTuple>,
+    load: &Bound<'_, PyTuple>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+    start: usize,
+    stop: usize,
+    fit: &FitSpec,
+) -> PyResult<EnsembleInputs> {
+    let source = convert::parameter_source(source)?;
+    let load = convert::load(load)?;
+    let fit = fit_spec_options(fit)?;
+    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
+    check_start_stop(start, stop)?;
+    Ok(EnsembleInputs { source, load, fit, grid, integrator: integrator(substeps, max_steps, max_events) })
+}
+
 fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
     if start > stop {
         return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
@@ -574,13 +605,9 @@ fn run_ensemble<'py>(
     test_panic_at: Option<usize>,
     load_per_sample: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let src = convert::parameter_source(source)?;
+    let inputs = ensemble_inputs(source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit)?;
     let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
-    let load = convert::load(load)?;
-    let fit_opts = fit_spec_options(&fit)?;
-    let opts = integrator(substeps, max_steps, max_events);
-    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    check_start_stop(start, stop)?;
+    let EnsembleInputs { source: src, load, fit: fit_opts, grid, integrator: opts } = inputs;
     let n = stop - start;
     // per-sample arrays always kept: params, summaries, fit forms
     let p = fit_opts.map_or(0, |f| f.n_coef());
@@ -663,14 +690,11 @@ fn accumulate_block<'py>(
     history_bands: bool,
     keep_samples: bool,
 ) -> PyResult<(Bound<'py, PyBytes>, Option<Bound<'py, PyDict>>)> {
-    let src = convert::parameter_source(source)?;
-    let load = convert::load(load)?;
-    let fit_opts = fit_spec_options(&fit)?;
-    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    check_start_stop(start, stop)?;
+    let EnsembleInputs { source: src, load, fit: fit_opts, grid, integrator: opts } =
+        ensemble_inputs(source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit)?;
     let options = blh::accumulate::AccumulatorOptions { alpha, min_value, history_bands };
     // the accumulator reads x and r of each record
-    let opts = IntegratorOptions { arrays: blh::RecordArrays::FitInputs, ..integrator(substeps, max_steps, max_events) };
+    let opts = IntegratorOptions { arrays: blh::RecordArrays::FitInputs, ..opts };
     let ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?;
     let (acc, samples) = run_detached(py, || blh::accumulate::accumulate_block(&ens, start..stop, fit_opts.as_ref(), &options, n_threads, None, keep_samples))?;
     let bytes = PyBytes::new(py, &acc.to_bytes());

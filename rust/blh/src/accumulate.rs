@@ -459,16 +459,13 @@ fn accumulate_sub_block(
     use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut acc = empty.clone();
     let mut out = keep_samples.then(BlockSamples::default);
-    for lo in range.clone().step_by(crate::integrate::LANES) {
+    for group in crate::ensemble::lane_groups(range) {
         if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             return Err(BlhError::Cancelled);
         }
-        let group = lo..(lo + crate::integrate::LANES).min(range.end);
-        let runs = catch_unwind(AssertUnwindSafe(|| ensemble.run_samples(group)))
+        let summaries: Vec<_> = catch_unwind(AssertUnwindSafe(|| ensemble.run_samples(group).into_iter().map(|run| summarize_sample(run, fit, true)).collect()))
             .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
-        for run in runs {
-            let mut s = catch_unwind(AssertUnwindSafe(|| summarize_sample(run, fit, true)))
-                .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
+        for mut s in summaries {
             let history = s.record.take().map(|rec| (rec.x, rec.r));
             let scalars = acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
             if let Some(out) = out.as_mut() {

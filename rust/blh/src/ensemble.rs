@@ -279,24 +279,21 @@ impl<'a> Ensemble<'a> {
     {
         self.check_range(&range)?;
         let cancelled = AtomicBool::new(false);
-        // groups of LANES consecutive samples, the unit of the vectorized integrator
-        let n_groups = range.len().div_ceil(LANES);
-        let work = |g: usize| -> Option<std::thread::Result<Vec<T>>> {
+        let work = |group: Range<usize>| -> Option<std::thread::Result<Vec<T>>> {
             if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 cancelled.store(true, Ordering::Relaxed);
                 return None;
             }
-            let lo = range.start + g * LANES;
-            let group = lo..(lo + LANES).min(range.end);
             Some(catch_unwind(AssertUnwindSafe(|| {
                 if let Some(i) = self.panic_at.filter(|i| group.contains(i)) {
                     panic!("test hook: deliberate panic in sample {i}");
                 }
-                self.run_samples(group.clone()).into_iter().map(&sink).collect()
+                self.run_samples(group).into_iter().map(&sink).collect()
             })))
         };
+        let groups: Vec<Range<usize>> = lane_groups(range.clone()).collect();
         let results: Vec<Option<std::thread::Result<Vec<T>>>> =
-            with_threads(n_threads, || (0..n_groups).into_par_iter().map(work).collect())?;
+            with_threads(n_threads, || groups.into_par_iter().map(work).collect())?;
         if cancelled.load(Ordering::Relaxed) {
             return Err(BlhError::Cancelled);
         }
@@ -310,6 +307,13 @@ impl<'a> Ensemble<'a> {
         }
         Ok(out)
     }
+}
+
+/// `range` cut into runs of [`LANES`] consecutive samples (the last may be shorter): the
+/// unit of the vectorized integrator.
+pub fn lane_groups(range: Range<usize>) -> impl Iterator<Item = Range<usize>> {
+    let end = range.end;
+    range.step_by(LANES).map(move |lo| lo..(lo + LANES).min(end))
 }
 
 /// Per-sample result of [`summarize_sample`]: parameters, summaries, fit and status.

@@ -100,12 +100,11 @@ impl Basis {
         // one pass over the rows, four at a time with the recurrence in registers (a pass
         // per column would read two earlier columns back for every one it writes)
         let (u_col, rest) = out.split_at_mut(n);
-        let next = |u: &[f64; 4], prev: &[f64; 4], prev2: &[f64; 4]| -> [f64; 4] {
-            std::array::from_fn(|l| match self {
-                Self::Chebyshev => 2.0 * u[l] * prev[l] - prev2[l],
-                Self::Power => u[l] * prev[l],
-            })
+        let step = |u: f64, prev: f64, prev2: f64| match self {
+            Self::Chebyshev => 2.0 * u * prev - prev2,
+            Self::Power => u * prev,
         };
+        let next = |u: &[f64; 4], prev: &[f64; 4], prev2: &[f64; 4]| -> [f64; 4] { std::array::from_fn(|l| step(u[l], prev[l], prev2[l])) };
         let full = n - n % 4;
         for rows in (0..full).step_by(4) {
             let u: [f64; 4] = u_col[rows..rows + 4].try_into().expect("4 rows");
@@ -122,7 +121,7 @@ impl Basis {
             let (mut prev2, mut prev) = (1.0, u);
             for k in 1..m {
                 rest[(k - 1) * n + row] = prev;
-                (prev2, prev) = (prev, next(&[u; 4], &[prev; 4], &[prev2; 4])[0]);
+                (prev2, prev) = (prev, step(u, prev, prev2));
             }
         }
         u_col.fill(1.0);
@@ -651,7 +650,7 @@ fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &F
             .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?
     };
     let method = if min_norm { FitMethod::MinNormSvd } else { FitMethod::PivotedQr };
-    Ok(Solved { solution: y, rank, inverse_gram: Some(inverse_gram), scale, ssr, singular_values, method })
+    Ok(Solved { solution: y, rank, inverse_gram: options.covariance.then_some(inverse_gram), scale, ssr, singular_values, method })
 }
 
 /// Fits many records in parallel on `n_threads` threads (0: all cores); each fit runs

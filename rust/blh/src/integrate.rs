@@ -222,6 +222,8 @@ pub struct TabulatedLoad<'a> {
     breakpoints: Vec<f64>,
     /// interval k has no breakpoint inside, so its step from the node is a regular one
     regular: Vec<bool>,
+    /// breakpoints within this distance of a node are the node (records sampled on the grid)
+    node_tol: f64,
 }
 
 impl<'a> TabulatedLoad<'a> {
@@ -256,7 +258,7 @@ impl<'a> TabulatedLoad<'a> {
             .filter(|&b| b > 0.0 && b < end)
             .collect::<Vec<f64>>();
         // the integrator's own stop rule (see `stop_point`) applied from each node
-        let node_tol = node_tolerance(&grid, substeps);
+        let node_tol = 1e-9 * (grid.dt() / substeps as f64);
         let mut next_bp = 0usize;
         let regular = (0..n_nodes - 1)
             .map(|k| stop_point(&breakpoints, &mut next_bp, node_time(k), node_time(k + 1), node_tol).1)
@@ -269,6 +271,7 @@ impl<'a> TabulatedLoad<'a> {
             mid,
             breakpoints,
             regular,
+            node_tol,
         })
     }
 
@@ -287,11 +290,6 @@ impl<'a> TabulatedLoad<'a> {
 fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
     let gib = |b: f64| b / (1u64 << 30) as f64;
     BlhError::MemoryLimit { what, bytes: bytes as u128, gib: gib(bytes), limit_gib: gib(limit) }
-}
-
-/// Breakpoints within this distance of a node are the node (records sampled on the grid).
-fn node_tolerance(grid: &TimeGrid, substeps: usize) -> f64 {
-    1e-9 * (grid.dt() / substeps as f64)
 }
 
 /// Where a step from `t` towards the node `t_target` stops: at the first breakpoint
@@ -418,8 +416,9 @@ impl<const L: usize> LaneMaps<L> {
     }
 
     /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
-    /// (Plain loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
+    /// (Plain index loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)]
     fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
         let dot = |r: usize| -> [f64; L] {
             let row = &self.rows[r];
@@ -682,8 +681,15 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
     /// Checked every step so a runaway is caught (and timed) where it happens.
     #[inline(always)]
     fn check_state(&self, y: &State, t: f64) -> Result<()> {
+        self.check_state_summed(y, y[0] + y[1] + y[2] + y[3] + y[4] + y[5], t)
+    }
+
+    /// [`Self::check_state`] with the sum of the components already formed (the lanes
+    /// form it for all samples at once).
+    #[inline(always)]
+    fn check_state_summed(&self, y: &State, sum: f64, t: f64) -> Result<()> {
         // the sum is finite whenever every component is; the full test only on doubt
-        if !(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]).is_finite() && !crate::error::all_finite(y) {
+        if !sum.is_finite() && !crate::error::all_finite(y) {
             return Err(not_finite(t));
         }
         if let Some(reason) = self.osc.model.divergence(y[0], y[1]) {
@@ -708,11 +714,10 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
         limits: &Limits,
     ) -> Result<State> {
         let osc = self.osc;
-        let node_tol = node_tolerance(&load.grid, load.substeps);
         let mut f_now = load.node[k];
         let mut on_node = true;
         loop {
-            let (t_stop, no_breakpoint) = stop_point(&load.breakpoints, &mut self.next_bp, t, t_target, node_tol);
+            let (t_stop, no_breakpoint) = stop_point(&load.breakpoints, &mut self.next_bp, t, t_target, load.node_tol);
             let regular = on_node && no_breakpoint;
             let h = t_stop - t;
             let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
@@ -913,8 +918,7 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
                     Ok(()) if sample.osc.guard(&trial, sample.regime) > 0.0 => {
                         finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, Some(trial), h_regular, &limits).map(Some)
                     }
-                    Ok(()) if sums[l].is_finite() && sample.osc.model.divergence(trial[0], trial[1]).is_none() => Ok(None),
-                    Ok(()) => sample.check_state(&trial, t_target).map(|()| None),
+                    Ok(()) => sample.check_state_summed(&trial, sums[l], t_target).map(|()| None),
                 }
             } else {
                 finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, None, h_regular, &limits).map(Some)
