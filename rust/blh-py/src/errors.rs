@@ -18,14 +18,14 @@ impl From<BlhError> for PyBlhError {
 
 fn class_name(e: &BlhError) -> &'static str {
     match e {
-        BlhError::InvalidParameter { .. } | BlhError::InvalidInput { .. } | BlhError::MemoryLimit { .. } => {
-            "InvalidArgumentError"
-        }
+        BlhError::InvalidParameter { .. }
+        | BlhError::InvalidInput { .. }
+        | BlhError::MemoryLimit { .. } => "InvalidArgumentError",
         BlhError::LoadCoverage { .. } => "LoadCoverageError",
         BlhError::RankDeficient { .. } => "RankDeficientError",
-        BlhError::TooFewPoints { .. } | BlhError::ZeroRange { .. } | BlhError::Denormalization { .. } => {
-            "IdentificationError"
-        }
+        BlhError::TooFewPoints { .. }
+        | BlhError::ZeroRange { .. }
+        | BlhError::Denormalization { .. } => "IdentificationError",
         BlhError::StepLimit { .. } | BlhError::EventLimit { .. } => "SimulationError",
         BlhError::Diverged { .. } => "DivergenceError",
         BlhError::AcceptanceTooLow { .. } => "SamplingError",
@@ -37,7 +37,11 @@ fn class_name(e: &BlhError) -> &'static str {
 fn fields<'py>(py: Python<'py>, e: &BlhError) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     match e {
-        BlhError::InvalidParameter { name, value, allowed } => {
+        BlhError::InvalidParameter {
+            name,
+            value,
+            allowed,
+        } => {
             d.set_item("parameter", *name)?;
             d.set_item("value", *value)?;
             d.set_item("allowed", *allowed)?;

@@ -33,7 +33,12 @@ fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> blh::Result<T> + Se
 }
 
 fn integrator(substeps: usize, max_steps: Option<usize>, max_events: usize) -> IntegratorOptions {
-    IntegratorOptions { substeps, max_steps, max_events, ..Default::default() }
+    IntegratorOptions {
+        substeps,
+        max_steps,
+        max_events,
+        ..Default::default()
+    }
 }
 
 type Tuple6 = (f64, f64, f64, f64, f64, f64);
@@ -58,10 +63,16 @@ fn distribution_moments(spec: &Bound<'_, PyTuple>) -> PyResult<(f64, f64)> {
 
 /// f(t) of a load spec at the times `t`.
 #[pyfunction]
-fn evaluate_load<'py>(py: Python<'py>, spec: &Bound<'py, PyTuple>, t: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn evaluate_load<'py>(
+    py: Python<'py>,
+    spec: &Bound<'py, PyTuple>,
+    t: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let load = convert::load(spec)?;
     let t = convert::vec1(&t);
-    let out = run_detached(py, || Ok(t.iter().map(|&ti| load.force(ti)).collect::<Vec<f64>>()))?;
+    let out = run_detached(py, || {
+        Ok(t.iter().map(|&ti| load.force(ti)).collect::<Vec<f64>>())
+    })?;
     Ok(out.into_pyarray(py))
 }
 
@@ -80,11 +91,29 @@ fn record_dict<'py>(py: Python<'py>, rec: blh::Record) -> PyResult<Bound<'py, Py
     d.set_item("viscous_energy", rec.viscous_energy.into_pyarray(py))?;
     d.set_item("hysteretic_energy", rec.hysteretic_energy.into_pyarray(py))?;
     let ev = &rec.events;
-    d.set_item("event_t", ev.iter().map(|e| e.t).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("event_x", ev.iter().map(|e| e.x).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("event_v", ev.iter().map(|e| e.v).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("event_z", ev.iter().map(|e| e.z).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("event_kind", ev.iter().map(|e| e.kind.code()).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "event_t",
+        ev.iter().map(|e| e.t).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    d.set_item(
+        "event_x",
+        ev.iter().map(|e| e.x).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    d.set_item(
+        "event_v",
+        ev.iter().map(|e| e.v).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    d.set_item(
+        "event_z",
+        ev.iter().map(|e| e.z).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    d.set_item(
+        "event_kind",
+        ev.iter()
+            .map(|e| e.kind.code())
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
     let sd = PyDict::new(py);
     sd.set_item("x_rms", s.x_rms)?;
     sd.set_item("v_rms", s.v_rms)?;
@@ -149,7 +178,15 @@ fn fit_options(
             .into());
         }
     };
-    let o = FitOptions { order_x: order.0, order_v: order.1, basis: convert::basis(basis)?, ranges, rank_policy, rcond, ..Default::default() };
+    let o = FitOptions {
+        order_x: order.0,
+        order_v: order.1,
+        basis: convert::basis(basis)?,
+        ranges,
+        rank_policy,
+        rcond,
+        ..Default::default()
+    };
     o.validate().map_err(PyBlhError)?;
     Ok(o)
 }
@@ -177,24 +214,47 @@ fn fit_surface<'py>(
     d.set_item("ranges", ranges_tuple(&fit.ranges))?;
     d.set_item("rank", fit.rank)?;
     d.set_item("condition", fit.condition)?;
-    d.set_item("singular_values", fit.singular_values.clone().into_pyarray(py))?;
+    d.set_item(
+        "singular_values",
+        fit.singular_values.clone().into_pyarray(py),
+    )?;
     d.set_item("covariance", fit.covariance.clone().into_pyarray(py))?;
     d.set_item("residual_variance", fit.residual_variance)?;
     d.set_item("nmse", fit.nmse)?;
     d.set_item("eps", fit.eps)?;
     d.set_item("n_points", fit.n_points)?;
     d.set_item("min_norm", fit.min_norm)?;
-    d.set_item("method", match fit.method {
-        blh::FitMethod::NormalEquations => "normal_equations",
-        blh::FitMethod::PivotedQr => "pivoted_qr",
-        blh::FitMethod::MinNormSvd => "min_norm_svd",
-    })?;
+    d.set_item(
+        "method",
+        match fit.method {
+            blh::FitMethod::NormalEquations => "normal_equations",
+            blh::FitMethod::PivotedQr => "pivoted_qr",
+            blh::FitMethod::MinNormSvd => "min_norm_svd",
+        },
+    )?;
     Ok(d)
 }
 
-fn surface(coefficients: PyReadonlyArray1<'_, f64>, basis: &str, order: (usize, usize), ranges: (f64, f64, f64, f64)) -> PyResult<Surface> {
-    let r = Ranges { x_mid: ranges.0, x_half: ranges.1, v_mid: ranges.2, v_half: ranges.3 };
-    Ok(Surface::new(convert::basis(basis)?, order.0, order.1, convert::vec1(&coefficients), r).map_err(PyBlhError)?)
+fn surface(
+    coefficients: PyReadonlyArray1<'_, f64>,
+    basis: &str,
+    order: (usize, usize),
+    ranges: (f64, f64, f64, f64),
+) -> PyResult<Surface> {
+    let r = Ranges {
+        x_mid: ranges.0,
+        x_half: ranges.1,
+        v_mid: ranges.2,
+        v_half: ranges.3,
+    };
+    Ok(Surface::new(
+        convert::basis(basis)?,
+        order.0,
+        order.1,
+        convert::vec1(&coefficients),
+        r,
+    )
+    .map_err(PyBlhError)?)
 }
 
 /// Coefficients of a surface in the requested form: "chebyshev", "normalized" or "physical".
@@ -215,7 +275,9 @@ fn surface_form<'py>(
         other => {
             return Err(PyBlhError(BlhError::InvalidInput {
                 name: "form",
-                reason: format!("unknown form {other:?}: use \"chebyshev\", \"normalized\" or \"physical\""),
+                reason: format!(
+                    "unknown form {other:?}: use \"chebyshev\", \"normalized\" or \"physical\""
+                ),
             })
             .into());
         }
@@ -242,12 +304,24 @@ fn evaluate_surface<'py>(
         "normalized" => Form::NormalizedPower,
         "physical" => Form::PhysicalPower,
         other => {
-            return Err(PyBlhError(BlhError::InvalidInput { name: "form", reason: format!("unknown form {other:?}") }).into());
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "form",
+                reason: format!("unknown form {other:?}"),
+            })
+            .into());
         }
     };
     let (x, v) = (convert::vec1(&x), convert::vec1(&v));
     if x.len() != v.len() {
-        return Err(PyBlhError(BlhError::InvalidInput { name: "v", reason: format!("length {} differs from the length {} of x", v.len(), x.len()) }).into());
+        return Err(PyBlhError(BlhError::InvalidInput {
+            name: "v",
+            reason: format!(
+                "length {} differs from the length {} of x",
+                v.len(),
+                x.len()
+            ),
+        })
+        .into());
     }
     let out = run_detached(py, || {
         let (coef, basis) = match form {
@@ -258,7 +332,11 @@ fn evaluate_surface<'py>(
         Ok(x.iter()
             .zip(&v)
             .map(|(&xi, &vi)| {
-                let (u, w) = if form == Form::PhysicalPower { (xi, vi) } else { s.ranges.normalize(xi, vi) };
+                let (u, w) = if form == Form::PhysicalPower {
+                    (xi, vi)
+                } else {
+                    s.ranges.normalize(xi, vi)
+                };
                 evaluate(basis, &coef, s.order_x, s.order_v, u, w)
             })
             .collect::<Vec<f64>>())
@@ -278,7 +356,9 @@ fn sample_parameters<'py>(
     src.validate().map_err(PyBlhError)?;
     check_memory("the parameter array", stop.saturating_sub(start), 48).map_err(PyBlhError)?;
     let rows = run_detached(py, || {
-        Ok((start..stop).map(|i| src.params(i).and_then(|p| p.validate().map(|_| p))).collect::<Vec<_>>())
+        Ok((start..stop)
+            .map(|i| src.params(i).and_then(|p| p.validate().map(|_| p)))
+            .collect::<Vec<_>>())
     })?;
     let mut flat = Vec::with_capacity(rows.len() * 6);
     let mut codes = Vec::with_capacity(rows.len());
@@ -298,7 +378,10 @@ fn sample_parameters<'py>(
         }
     }
     let n = codes.len();
-    let arr = Array2::from_shape_vec((n, 6), flat).expect("shape").into_pyarray(py).into_any();
+    let arr = Array2::from_shape_vec((n, 6), flat)
+        .expect("shape")
+        .into_pyarray(py)
+        .into_any();
     Ok((arr, codes, msgs))
 }
 
@@ -359,7 +442,13 @@ fn make_row(s: blh::ensemble::SampleSummary) -> Row {
             None
         }
     });
-    Row { params: s.params.to_array(), status, summary, fit, record: s.record }
+    Row {
+        params: s.params.to_array(),
+        status,
+        summary,
+        fit,
+        record: s.record,
+    }
 }
 
 /// The three forms and the diagnostics of one fit (the physical form may be refused).
@@ -368,7 +457,12 @@ fn fit_row(f: &blh::SurfaceFit) -> blh::Result<FitRow> {
         physical: f.power_series()?,
         chebyshev: f.chebyshev(),
         normalized: f.normalized_power_series(),
-        ranges: [f.ranges.x_mid, f.ranges.x_half, f.ranges.v_mid, f.ranges.v_half],
+        ranges: [
+            f.ranges.x_mid,
+            f.ranges.x_half,
+            f.ranges.v_mid,
+            f.ranges.v_half,
+        ],
         scalars: [f.nmse, f.eps, f.rank as f64, f.condition],
     })
 }
@@ -406,7 +500,11 @@ impl FitColumns {
                 self.ranges.extend(f.ranges);
             }
             None => {
-                for column in [&mut self.chebyshev, &mut self.normalized, &mut self.physical] {
+                for column in [
+                    &mut self.chebyshev,
+                    &mut self.normalized,
+                    &mut self.physical,
+                ] {
                     column.extend(std::iter::repeat_n(f64::NAN, self.p));
                 }
                 self.ranges.extend(nan);
@@ -423,7 +521,10 @@ impl FitColumns {
         d.set_item("normalized", flat_array(py, n, self.p, self.normalized))?;
         d.set_item("physical", flat_array(py, n, self.p, self.physical))?;
         d.set_item("ranges", flat_array(py, n, 4, self.ranges))?;
-        for (name, column) in ["nmse", "eps", "rank", "condition"].iter().zip(self.scalars) {
+        for (name, column) in ["nmse", "eps", "rank", "condition"]
+            .iter()
+            .zip(self.scalars)
+        {
             d.set_item(*name, column.into_pyarray(py))?;
         }
         Ok(())
@@ -451,9 +552,13 @@ impl Columns {
             params: Vec::with_capacity(6 * n),
             status: Vec::with_capacity(n),
             messages: Vec::with_capacity(n),
-            summaries: (0..SUMMARY_NAMES.len()).map(|_| Vec::with_capacity(n)).collect(),
+            summaries: (0..SUMMARY_NAMES.len())
+                .map(|_| Vec::with_capacity(n))
+                .collect(),
             fits: (p > 0).then(|| FitColumns::new(n, p)),
-            records: (0..if m > 0 { 5 } else { 0 }).map(|_| Vec::with_capacity(n * m)).collect(),
+            records: (0..if m > 0 { 5 } else { 0 })
+                .map(|_| Vec::with_capacity(n * m))
+                .collect(),
             regime: Vec::with_capacity(n * m),
             m,
         }
@@ -472,7 +577,11 @@ impl Columns {
         if self.m > 0 {
             match &row.record {
                 Some(rec) => {
-                    for (column, values) in self.records.iter_mut().zip([&rec.x, &rec.v, &rec.a, &rec.r, &rec.z]) {
+                    for (column, values) in self
+                        .records
+                        .iter_mut()
+                        .zip([&rec.x, &rec.v, &rec.a, &rec.r, &rec.z])
+                    {
                         column.extend(values);
                     }
                     self.regime.extend(&rec.regime);
@@ -505,19 +614,41 @@ fn fit_batch<'py>(
     n_threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     // the batch's columns keep no covariance
-    let opts = FitOptions { covariance: false, ..fit_options(order, basis, bounds, rank_policy, rcond)? };
+    let opts = FitOptions {
+        covariance: false,
+        ..fit_options(order, basis, bounds, rank_policy, rcond)?
+    };
     let shape = x.shape().to_vec();
     for (name, a) in [("v", &v), ("r", &r)] {
         if a.shape() != shape.as_slice() {
-            return Err(PyBlhError(BlhError::InvalidInput { name, reason: format!("shape {:?} differs from the shape {:?} of x", a.shape(), shape) }).into());
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name,
+                reason: format!(
+                    "shape {:?} differs from the shape {:?} of x",
+                    a.shape(),
+                    shape
+                ),
+            })
+            .into());
         }
     }
-    let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> { a.as_array().rows().into_iter().map(|r| r.to_vec()).collect() };
+    let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
+        a.as_array()
+            .rows()
+            .into_iter()
+            .map(|r| r.to_vec())
+            .collect()
+    };
     let (xs, vs, rs) = (rows(&x), rows(&v), rows(&r));
     let fits = run_detached(py, || {
-        let recs: Vec<(&[f64], &[f64], &[f64])> = (0..xs.len()).map(|i| (xs[i].as_slice(), vs[i].as_slice(), rs[i].as_slice())).collect();
+        let recs: Vec<(&[f64], &[f64], &[f64])> = (0..xs.len())
+            .map(|i| (xs[i].as_slice(), vs[i].as_slice(), rs[i].as_slice()))
+            .collect();
         let out = blh::fit::fit_batch(&recs, &opts, n_threads)?;
-        Ok(out.into_iter().map(|f| f.and_then(|f| fit_row(&f))).collect::<Vec<_>>())
+        Ok(out
+            .into_iter()
+            .map(|f| f.and_then(|f| fit_row(&f)))
+            .collect::<Vec<_>>())
     })?;
     let d = PyDict::new(py);
     let mut columns = FitColumns::new(fits.len(), opts.n_coef());
@@ -525,18 +656,43 @@ fn fit_batch<'py>(
         columns.push(f.as_ref().ok());
     }
     columns.set_items(py, &d)?;
-    d.set_item("status", fits.iter().map(|f| if f.is_ok() { 0u8 } else { 3u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
-    d.set_item("messages", fits.iter().map(|f| match f { Ok(_) => "ok".to_string(), Err(e) => format!("fit: {e}") }).collect::<Vec<String>>())?;
+    d.set_item(
+        "status",
+        fits.iter()
+            .map(|f| if f.is_ok() { 0u8 } else { 3u8 })
+            .collect::<Vec<u8>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "messages",
+        fits.iter()
+            .map(|f| match f {
+                Ok(_) => "ok".to_string(),
+                Err(e) => format!("fit: {e}"),
+            })
+            .collect::<Vec<String>>(),
+    )?;
     Ok(d)
 }
 
 /// The fit of an ensemble as Python passes it: (order, basis, bounds, rank policy, rcond).
-type FitSpec = Option<((usize, usize), String, Option<(f64, f64, f64, f64)>, String, Option<f64>)>;
+type FitSpec = Option<(
+    (usize, usize),
+    String,
+    Option<(f64, f64, f64, f64)>,
+    String,
+    Option<f64>,
+)>;
 
 /// The per-sample fit of an ensemble: its columns keep no covariance, so none is computed.
 fn fit_spec_options(fit: &FitSpec) -> PyResult<Option<FitOptions>> {
     fit.as_ref()
-        .map(|(order, basis, bounds, policy, rcond)| Ok(FitOptions { covariance: false, ..fit_options(*order, basis, *bounds, policy, *rcond)? }))
+        .map(|(order, basis, bounds, policy, rcond)| {
+            Ok(FitOptions {
+                covariance: false,
+                ..fit_options(*order, basis, *bounds, policy, *rcond)?
+            })
+        })
         .transpose()
 }
 
@@ -568,18 +724,31 @@ fn ensemble_inputs(
     let fit = fit_spec_options(fit)?;
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_start_stop(start, stop)?;
-    Ok(EnsembleInputs { source, load, fit, grid, integrator: integrator(substeps, max_steps, max_events) })
+    Ok(EnsembleInputs {
+        source,
+        load,
+        fit,
+        grid,
+        integrator: integrator(substeps, max_steps, max_events),
+    })
 }
 
 fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
     if start > stop {
-        return Err(PyBlhError(BlhError::InvalidInput { name: "start", reason: format!("start {start} is after stop {stop}") }).into());
+        return Err(PyBlhError(BlhError::InvalidInput {
+            name: "start",
+            reason: format!("start {start} is after stop {stop}"),
+        })
+        .into());
     }
     Ok(())
 }
 
 fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound<'py, PyAny> {
-    Array2::from_shape_vec((n, m), flat).expect("shape").into_pyarray(py).into_any()
+    Array2::from_shape_vec((n, m), flat)
+        .expect("shape")
+        .into_pyarray(py)
+        .into_any()
 }
 
 /// Runs samples [start, stop) of an ensemble; returns a dict of per-sample arrays.
@@ -605,19 +774,42 @@ fn run_ensemble<'py>(
     test_panic_at: Option<usize>,
     load_per_sample: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let inputs = ensemble_inputs(source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit)?;
-    let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
-    let EnsembleInputs { source: src, load, fit: fit_opts, grid, integrator: opts } = inputs;
+    let inputs = ensemble_inputs(
+        source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit,
+    )?;
+    let per_sample = if load_per_sample {
+        Some(convert::realization_load(load)?)
+    } else {
+        None
+    };
+    let EnsembleInputs {
+        source: src,
+        load,
+        fit: fit_opts,
+        grid,
+        integrator: opts,
+    } = inputs;
     let n = stop - start;
     // per-sample arrays always kept: params, summaries, fit forms
     let p = fit_opts.map_or(0, |f| f.n_coef());
     check_memory("the per-sample summaries", n, 8 * (6 + 12 + 3 * p + 8)).map_err(PyBlhError)?;
     if keep_records {
-        check_memory("the records (n x samples x 6 arrays)", n, 8 * 6 * grid.n_samples()).map_err(PyBlhError)?;
+        check_memory(
+            "the records (n x samples x 6 arrays)",
+            n,
+            8 * 6 * grid.n_samples(),
+        )
+        .map_err(PyBlhError)?;
     }
     // records that are not returned need only what the fit and the summaries read
-    let arrays = if keep_records { blh::RecordArrays::All } else { blh::RecordArrays::FitInputs };
-    let mut ens = Ensemble::new(src, &*load, grid, IntegratorOptions { arrays, ..opts }).map_err(PyBlhError)?.with_test_panic(test_panic_at);
+    let arrays = if keep_records {
+        blh::RecordArrays::All
+    } else {
+        blh::RecordArrays::FitInputs
+    };
+    let mut ens = Ensemble::new(src, &*load, grid, IntegratorOptions { arrays, ..opts })
+        .map_err(PyBlhError)?
+        .with_test_panic(test_panic_at);
     if let Some(random) = per_sample {
         ens = ens.with_load_per_sample(random).map_err(PyBlhError)?;
     }
@@ -630,7 +822,9 @@ fn run_ensemble<'py>(
     while a < stop {
         let b = (a + chunk).min(stop);
         let part = run_detached(py, || {
-            ens.run(a..b, n_threads, None, |s| make_row(summarize_sample(s, fit_opts.as_ref(), keep_records)))
+            ens.run(a..b, n_threads, None, |s| {
+                make_row(summarize_sample(s, fit_opts.as_ref(), keep_records))
+            })
         })?;
         for row in part {
             cols.push(row);
@@ -643,7 +837,16 @@ fn run_ensemble<'py>(
     }
 
     let d = PyDict::new(py);
-    let Columns { params, status, messages, summaries, fits, records, regime, .. } = cols;
+    let Columns {
+        params,
+        status,
+        messages,
+        summaries,
+        fits,
+        records,
+        regime,
+        ..
+    } = cols;
     d.set_item("params", flat_array(py, n, 6, params))?;
     d.set_item("status", status.into_pyarray(py))?;
     d.set_item("messages", messages)?;
@@ -658,7 +861,12 @@ fn run_ensemble<'py>(
         for (name, column) in ["x", "v", "a", "r", "z"].iter().zip(records) {
             d.set_item(*name, flat_array(py, n, m, column))?;
         }
-        d.set_item("regime", Array2::from_shape_vec((n, m), regime).expect("shape").into_pyarray(py))?;
+        d.set_item(
+            "regime",
+            Array2::from_shape_vec((n, m), regime)
+                .expect("shape")
+                .into_pyarray(py),
+        )?;
     }
     let f: Vec<f64> = t.iter().map(|&ti| load.force(ti)).collect();
     d.set_item("f", f.into_pyarray(py))?;
@@ -690,22 +898,52 @@ fn accumulate_block<'py>(
     history_bands: bool,
     keep_samples: bool,
 ) -> PyResult<(Bound<'py, PyBytes>, Option<Bound<'py, PyDict>>)> {
-    let EnsembleInputs { source: src, load, fit: fit_opts, grid, integrator: opts } =
-        ensemble_inputs(source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit)?;
-    let options = blh::accumulate::AccumulatorOptions { alpha, min_value, history_bands };
+    let EnsembleInputs {
+        source: src,
+        load,
+        fit: fit_opts,
+        grid,
+        integrator: opts,
+    } = ensemble_inputs(
+        source, load, duration, dt, substeps, max_steps, max_events, start, stop, &fit,
+    )?;
+    let options = blh::accumulate::AccumulatorOptions {
+        alpha,
+        min_value,
+        history_bands,
+    };
     // the accumulator reads x and r of each record
-    let opts = IntegratorOptions { arrays: blh::RecordArrays::FitInputs, ..opts };
+    let opts = IntegratorOptions {
+        arrays: blh::RecordArrays::FitInputs,
+        ..opts
+    };
     let ens = Ensemble::new(src, &*load, grid, opts).map_err(PyBlhError)?;
-    let (acc, samples) = run_detached(py, || blh::accumulate::accumulate_block(&ens, start..stop, fit_opts.as_ref(), &options, n_threads, None, keep_samples))?;
+    let (acc, samples) = run_detached(py, || {
+        blh::accumulate::accumulate_block(
+            &ens,
+            start..stop,
+            fit_opts.as_ref(),
+            &options,
+            n_threads,
+            None,
+            keep_samples,
+        )
+    })?;
     let bytes = PyBytes::new(py, &acc.to_bytes());
     let samples = match samples {
         None => None,
         Some(b) => {
             let d = PyDict::new(py);
             let n = b.status.len();
-            d.set_item("params", flat_array(py, n, 6, b.params.iter().flatten().copied().collect()))?;
+            d.set_item(
+                "params",
+                flat_array(py, n, 6, b.params.iter().flatten().copied().collect()),
+            )?;
             d.set_item("status", b.status.into_pyarray(py))?;
-            d.set_item("scalars", flat_array(py, n, acc.scalar_names.len(), b.scalars))?;
+            d.set_item(
+                "scalars",
+                flat_array(py, n, acc.scalar_names.len(), b.scalars),
+            )?;
             d.set_item("scalar_names", acc.scalar_names.clone())?;
             Some(d)
         }
@@ -731,7 +969,12 @@ impl BlockReducer {
     /// Offers block `index` (accumulator bytes); blocks may come in any order.
     fn push(&mut self, index: usize, block: &[u8]) -> PyResult<()> {
         let acc = accumulator(block)?;
-        let r = self.0.as_mut().ok_or_else(|| PyBlhError(BlhError::InvalidInput { name: "reducer", reason: "already finished".into() }))?;
+        let r = self.0.as_mut().ok_or_else(|| {
+            PyBlhError(BlhError::InvalidInput {
+                name: "reducer",
+                reason: "already finished".into(),
+            })
+        })?;
         Ok(r.push(index, acc).map_err(PyBlhError)?)
     }
 
@@ -742,24 +985,49 @@ impl BlockReducer {
 
     /// The merged accumulator as bytes (None if no block was offered).
     fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyBytes>>> {
-        let r = self.0.take().ok_or_else(|| PyBlhError(BlhError::InvalidInput { name: "reducer", reason: "already finished".into() }))?;
-        Ok(r.finish().map_err(PyBlhError)?.map(|acc| PyBytes::new(py, &acc.to_bytes())))
+        let r = self.0.take().ok_or_else(|| {
+            PyBlhError(BlhError::InvalidInput {
+                name: "reducer",
+                reason: "already finished".into(),
+            })
+        })?;
+        Ok(r.finish()
+            .map_err(PyBlhError)?
+            .map(|acc| PyBytes::new(py, &acc.to_bytes())))
     }
 }
 
 /// The statistics of an accumulator: counts, per-time moments of x and r, x quantile
 /// bands at `quantiles`, and moments and quantiles of the scalars.
 #[pyfunction]
-fn accumulator_result<'py>(py: Python<'py>, acc: &[u8], quantiles: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
+fn accumulator_result<'py>(
+    py: Python<'py>,
+    acc: &[u8],
+    quantiles: Vec<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let a = accumulator(acc)?;
     let d = PyDict::new(py);
     d.set_item("n_samples", a.n_samples)?;
     d.set_item("status_counts", a.status_counts.to_vec())?;
-    let col = |ms: &[blh::accumulate::Moments], f: fn(&blh::accumulate::Moments) -> f64| -> Vec<f64> { ms.iter().map(f).collect() };
+    let col = |ms: &[blh::accumulate::Moments],
+               f: fn(&blh::accumulate::Moments) -> f64|
+     -> Vec<f64> { ms.iter().map(f).collect() };
     for (name, ms) in [("x", &a.x), ("r", &a.r), ("scalar", &a.scalars)] {
-        d.set_item(format!("{name}_count"), ms.iter().map(|m| m.count).collect::<Vec<u64>>().into_pyarray(py))?;
-        d.set_item(format!("{name}_mean"), col(ms, |m| if m.count > 0 { m.mean } else { f64::NAN }).into_pyarray(py))?;
-        d.set_item(format!("{name}_std"), col(ms, |m| m.variance().sqrt()).into_pyarray(py))?;
+        d.set_item(
+            format!("{name}_count"),
+            ms.iter()
+                .map(|m| m.count)
+                .collect::<Vec<u64>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            format!("{name}_mean"),
+            col(ms, |m| if m.count > 0 { m.mean } else { f64::NAN }).into_pyarray(py),
+        )?;
+        d.set_item(
+            format!("{name}_std"),
+            col(ms, |m| m.variance().sqrt()).into_pyarray(py),
+        )?;
         d.set_item(format!("{name}_min"), col(ms, |m| m.min).into_pyarray(py))?;
         d.set_item(format!("{name}_max"), col(ms, |m| m.max).into_pyarray(py))?;
     }
@@ -772,10 +1040,24 @@ fn accumulator_result<'py>(py: Python<'py>, acc: &[u8], quantiles: Vec<f64>) -> 
         }
         Ok(out)
     };
-    d.set_item("x_quantiles", flat_array(py, quantiles.len(), a.x_bands.len(), bands(&a.x_bands)?))?;
-    d.set_item("scalar_quantiles", flat_array(py, quantiles.len(), a.scalars.len(), bands(&a.scalar_sketches)?))?;
+    d.set_item(
+        "x_quantiles",
+        flat_array(py, quantiles.len(), a.x_bands.len(), bands(&a.x_bands)?),
+    )?;
+    d.set_item(
+        "scalar_quantiles",
+        flat_array(
+            py,
+            quantiles.len(),
+            a.scalars.len(),
+            bands(&a.scalar_sketches)?,
+        ),
+    )?;
     d.set_item("scalar_names", a.scalar_names.clone())?;
-    d.set_item("alpha", a.scalar_sketches.first().map_or(f64::NAN, |s| s.alpha()))?;
+    d.set_item(
+        "alpha",
+        a.scalar_sketches.first().map_or(f64::NAN, |s| s.alpha()),
+    )?;
     Ok(d)
 }
 
@@ -806,45 +1088,109 @@ fn simulate_surfaces<'py>(
     first_realization: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     use blh::{SurfaceForm, SurfaceModel};
-    let per_sample = if load_per_sample { Some(convert::realization_load(load)?) } else { None };
+    let per_sample = if load_per_sample {
+        Some(convert::realization_load(load)?)
+    } else {
+        None
+    };
     let basis = convert::basis(basis)?;
     let form = match form {
         "chebyshev" | "fitted" => SurfaceForm::Fitted,
         "physical" => SurfaceForm::PhysicalPower,
-        other => return Err(PyBlhError(BlhError::InvalidInput { name: "form", reason: format!("unknown form {other:?}: use \"chebyshev\" or \"physical\"") }).into()),
+        other => {
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "form",
+                reason: format!("unknown form {other:?}: use \"chebyshev\" or \"physical\""),
+            })
+            .into());
+        }
     };
     let (c, rg) = (coefficients.as_array(), ranges.as_array());
     if rg.shape()[0] != c.shape()[0] || rg.shape()[1] != 4 {
-        return Err(PyBlhError(BlhError::InvalidInput { name: "ranges", reason: format!("shape {:?} must be ({}, 4)", rg.shape(), c.shape()[0]) }).into());
+        return Err(PyBlhError(BlhError::InvalidInput {
+            name: "ranges",
+            reason: format!("shape {:?} must be ({}, 4)", rg.shape(), c.shape()[0]),
+        })
+        .into());
     }
     let mut models = Vec::with_capacity(c.shape()[0]);
     for (row, r) in c.rows().into_iter().zip(rg.rows()) {
-        let surface = Surface::new(basis, order.0, order.1, row.to_vec(), Ranges { x_mid: r[0], x_half: r[1], v_mid: r[2], v_half: r[3] })
-            .map_err(PyBlhError)?;
+        let surface = Surface::new(
+            basis,
+            order.0,
+            order.1,
+            row.to_vec(),
+            Ranges {
+                x_mid: r[0],
+                x_half: r[1],
+                v_mid: r[2],
+                v_half: r[3],
+            },
+        )
+        .map_err(PyBlhError)?;
         models.push(SurfaceModel::new(surface, form, divergence_limit).map_err(PyBlhError)?);
     }
     let load = convert::load(load)?;
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    check_memory("the surface-model records (n x samples x 4 arrays)", models.len(), 8 * 4 * grid.n_samples()).map_err(PyBlhError)?;
+    check_memory(
+        "the surface-model records (n x samples x 4 arrays)",
+        models.len(),
+        8 * 4 * grid.n_samples(),
+    )
+    .map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
     let (n, m) = (models.len(), grid.n_samples());
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
     let out = run_detached(py, || {
         let load = match &per_sample {
             None => blh::SurfaceLoad::Shared(&*load),
-            Some(random) => blh::SurfaceLoad::PerRealization { load: random, first: first_realization },
+            Some(random) => blh::SurfaceLoad::PerRealization {
+                load: random,
+                first: first_realization,
+            },
         };
-        let [x, v, a, r] = &mut bufs[..] else { unreachable!("four buffers") };
+        let [x, v, a, r] = &mut bufs[..] else {
+            unreachable!("four buffers")
+        };
         blh::simulate_surfaces_into(&models, mass, load, grid, &opts, n_threads, x, v, a, r)
     })?;
     let d = PyDict::new(py);
     for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {
         d.set_item(*name, flat_array(py, n, m, buf))?;
     }
-    d.set_item("status", out.iter().map(|r| if r.is_ok() { 0u8 } else { 2u8 }).collect::<Vec<u8>>().into_pyarray(py))?;
-    d.set_item("messages", out.iter().map(|r| match r { Ok(_) => "ok".to_string(), Err(e) => format!("simulation: {e}") }).collect::<Vec<String>>())?;
-    d.set_item("divergence_time", out.iter().map(|r| match r { Err(BlhError::Diverged { t, .. }) => *t, _ => f64::NAN }).collect::<Vec<f64>>().into_pyarray(py))?;
-    d.set_item("t", (0..m).map(|i| grid.time(i)).collect::<Vec<f64>>().into_pyarray(py))?;
+    d.set_item(
+        "status",
+        out.iter()
+            .map(|r| if r.is_ok() { 0u8 } else { 2u8 })
+            .collect::<Vec<u8>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "messages",
+        out.iter()
+            .map(|r| match r {
+                Ok(_) => "ok".to_string(),
+                Err(e) => format!("simulation: {e}"),
+            })
+            .collect::<Vec<String>>(),
+    )?;
+    d.set_item(
+        "divergence_time",
+        out.iter()
+            .map(|r| match r {
+                Err(BlhError::Diverged { t, .. }) => *t,
+                _ => f64::NAN,
+            })
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "t",
+        (0..m)
+            .map(|i| grid.time(i))
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
     Ok(d)
 }
 

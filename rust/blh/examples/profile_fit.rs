@@ -3,12 +3,36 @@
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
-    let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(|| FitOptions { covariance: false, ..Default::default() });
+    let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(|| FitOptions {
+        covariance: false,
+        ..Default::default()
+    });
     let load = SweptSine::paper(SweepPhase::Paper);
     let base = BlhParams::default();
-    let source = ParameterSource::Random { base, random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(), seed: 0 };
-    let ens = Ensemble::new(source, &load, TimeGrid::new(5.0, 0.01).unwrap(), IntegratorOptions { arrays: RecordArrays::FitInputs, substeps: std::env::var("BLH_SUBSTEPS").map_or(2, |s| s.parse().unwrap()), ..Default::default() }).unwrap();
+    let source = ParameterSource::Random {
+        base,
+        random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(),
+        seed: 0,
+    };
+    let ens = Ensemble::new(
+        source,
+        &load,
+        TimeGrid::new(5.0, 0.01).unwrap(),
+        IntegratorOptions {
+            arrays: RecordArrays::FitInputs,
+            substeps: std::env::var("BLH_SUBSTEPS").map_or(2, |s| s.parse().unwrap()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let n: usize = std::env::var("BLH_SAMPLES").map_or(400, |s| s.parse().unwrap());
-    let out = ens.run(0..n, 1, None, |s| summarize_sample(s, fit.as_ref(), false)).unwrap();
-    println!("{}", out.iter().filter_map(|s| s.summary.map(|m| m.x_rms)).sum::<f64>());
+    let out = ens
+        .run(0..n, 1, None, |s| summarize_sample(s, fit.as_ref(), false))
+        .unwrap();
+    println!(
+        "{}",
+        out.iter()
+            .filter_map(|s| s.summary.map(|m| m.x_rms))
+            .sum::<f64>()
+    );
 }

@@ -27,7 +27,13 @@ pub struct Moments {
 
 impl Default for Moments {
     fn default() -> Self {
-        Self { count: 0, mean: 0.0, m2: 0.0, min: f64::INFINITY, max: f64::NEG_INFINITY }
+        Self {
+            count: 0,
+            mean: 0.0,
+            m2: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        }
     }
 }
 
@@ -63,7 +69,11 @@ impl Moments {
 
     /// Unbiased variance (NaN below two values).
     pub fn variance(&self) -> f64 {
-        if self.count < 2 { f64::NAN } else { self.m2 / (self.count - 1) as f64 }
+        if self.count < 2 {
+            f64::NAN
+        } else {
+            self.m2 / (self.count - 1) as f64
+        }
     }
 }
 
@@ -80,7 +90,8 @@ impl DenseStore {
         if self.counts.is_empty() {
             self.offset = lo;
         } else if lo < self.offset {
-            self.counts.splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
+            self.counts
+                .splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
             self.offset = lo;
         }
         let len = (hi - self.offset) as usize;
@@ -100,7 +111,10 @@ impl DenseStore {
         }
         self.cover(other.offset, other.offset + other.counts.len() as i64);
         let start = (other.offset - self.offset) as usize;
-        for (a, b) in self.counts[start..start + other.counts.len()].iter_mut().zip(&other.counts) {
+        for (a, b) in self.counts[start..start + other.counts.len()]
+            .iter_mut()
+            .zip(&other.counts)
+        {
             *a += b;
         }
     }
@@ -136,7 +150,15 @@ impl QuantileSketch {
         crate::error::check("alpha", alpha, |a| a > 0.0 && a < 0.5, "in (0, 0.5)")?;
         crate::error::positive("min_value", min_value)?;
         let gamma = (1.0 + alpha) / (1.0 - alpha);
-        Ok(Self { alpha, min_value, ln_gamma: gamma.ln(), positive: DenseStore::default(), negative: DenseStore::default(), zero: 0, non_finite: 0 })
+        Ok(Self {
+            alpha,
+            min_value,
+            ln_gamma: gamma.ln(),
+            positive: DenseStore::default(),
+            negative: DenseStore::default(),
+            zero: 0,
+            non_finite: 0,
+        })
     }
 
     pub fn alpha(&self) -> f64 {
@@ -175,7 +197,10 @@ impl QuantileSketch {
 
     pub fn merge(&mut self, other: &QuantileSketch) -> Result<()> {
         if other.alpha != self.alpha || other.min_value != self.min_value {
-            return Err(BlhError::InvalidInput { name: "sketch", reason: "sketches with different alpha or min_value cannot be merged".into() });
+            return Err(BlhError::InvalidInput {
+                name: "sketch",
+                reason: "sketches with different alpha or min_value cannot be merged".into(),
+            });
         }
         self.positive.merge(&other.positive);
         self.negative.merge(&other.negative);
@@ -230,7 +255,11 @@ pub struct AccumulatorOptions {
 
 impl Default for AccumulatorOptions {
     fn default() -> Self {
-        Self { alpha: QuantileSketch::DEFAULT_ALPHA, min_value: QuantileSketch::DEFAULT_MIN_VALUE, history_bands: true }
+        Self {
+            alpha: QuantileSketch::DEFAULT_ALPHA,
+            min_value: QuantileSketch::DEFAULT_MIN_VALUE,
+            history_bands: true,
+        }
     }
 }
 
@@ -252,7 +281,11 @@ pub struct EnsembleAccumulator {
 }
 
 impl EnsembleAccumulator {
-    pub fn new(n_times: usize, fit: Option<&FitOptions>, options: &AccumulatorOptions) -> Result<Self> {
+    pub fn new(
+        n_times: usize,
+        fit: Option<&FitOptions>,
+        options: &AccumulatorOptions,
+    ) -> Result<Self> {
         let sketch = QuantileSketch::new(options.alpha, options.min_value)?;
         let mut scalar_names: Vec<String> = SCALAR_NAMES.iter().map(|s| s.to_string()).collect();
         if let Some(f) = fit {
@@ -270,7 +303,11 @@ impl EnsembleAccumulator {
             status_counts: [0; 4],
             x: vec![Moments::default(); n_times],
             r: vec![Moments::default(); n_times],
-            x_bands: if options.history_bands { vec![sketch.clone(); n_times] } else { Vec::new() },
+            x_bands: if options.history_bands {
+                vec![sketch.clone(); n_times]
+            } else {
+                Vec::new()
+            },
             scalar_names,
             scalars: vec![Moments::default(); ns],
             scalar_sketches: vec![sketch; ns],
@@ -287,7 +324,9 @@ impl EnsembleAccumulator {
                     out.push(f.eps);
                     match f.power_series() {
                         Ok(a) => out.extend(a),
-                        Err(_) => out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 5)),
+                        Err(_) => {
+                            out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 5))
+                        }
                     }
                 }
                 None => out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 4)),
@@ -298,11 +337,22 @@ impl EnsembleAccumulator {
 
     /// Adds one sample; its histories x(t), r(t) (when it has a record) feed the
     /// per-time statistics. Returns the sample's scalars as added.
-    pub fn add(&mut self, s: &SampleSummary, history: Option<(&[f64], &[f64])>) -> Option<Vec<f64>> {
+    pub fn add(
+        &mut self,
+        s: &SampleSummary,
+        history: Option<(&[f64], &[f64])>,
+    ) -> Option<Vec<f64>> {
         self.n_samples += 1;
         self.status_counts[usize::from(s.status.code())] += 1;
-        if let Some((xs, rs)) = history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len()) {
-            for ((mx, mr), (&x, &r)) in self.x.iter_mut().zip(self.r.iter_mut()).zip(xs.iter().zip(rs)) {
+        if let Some((xs, rs)) =
+            history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len())
+        {
+            for ((mx, mr), (&x, &r)) in self
+                .x
+                .iter_mut()
+                .zip(self.r.iter_mut())
+                .zip(xs.iter().zip(rs))
+            {
                 mx.add(x);
                 mr.add(r);
             }
@@ -311,7 +361,12 @@ impl EnsembleAccumulator {
             }
         }
         let values = self.sample_scalars(s)?;
-        for ((m, sk), &v) in self.scalars.iter_mut().zip(self.scalar_sketches.iter_mut()).zip(&values) {
+        for ((m, sk), &v) in self
+            .scalars
+            .iter_mut()
+            .zip(self.scalar_sketches.iter_mut())
+            .zip(&values)
+        {
             if v.is_finite() {
                 m.add(v);
             }
@@ -322,17 +377,36 @@ impl EnsembleAccumulator {
 
     /// `self` becomes the statistics of both (`self`'s samples first).
     pub fn merge(&mut self, other: &EnsembleAccumulator) -> Result<()> {
-        if other.x.len() != self.x.len() || other.scalar_names != self.scalar_names || other.x_bands.len() != self.x_bands.len() {
-            return Err(BlhError::InvalidInput { name: "accumulator", reason: "accumulators of different ensembles (grid, fit or options) cannot be merged".into() });
+        if other.x.len() != self.x.len()
+            || other.scalar_names != self.scalar_names
+            || other.x_bands.len() != self.x_bands.len()
+        {
+            return Err(BlhError::InvalidInput {
+                name: "accumulator",
+                reason:
+                    "accumulators of different ensembles (grid, fit or options) cannot be merged"
+                        .into(),
+            });
         }
         self.n_samples += other.n_samples;
         for (a, b) in self.status_counts.iter_mut().zip(other.status_counts) {
             *a += b;
         }
-        for (a, b) in self.x.iter_mut().zip(&other.x).chain(self.r.iter_mut().zip(&other.r)).chain(self.scalars.iter_mut().zip(&other.scalars)) {
+        for (a, b) in self
+            .x
+            .iter_mut()
+            .zip(&other.x)
+            .chain(self.r.iter_mut().zip(&other.r))
+            .chain(self.scalars.iter_mut().zip(&other.scalars))
+        {
             a.merge(b);
         }
-        for (a, b) in self.x_bands.iter_mut().zip(&other.x_bands).chain(self.scalar_sketches.iter_mut().zip(&other.scalar_sketches)) {
+        for (a, b) in self
+            .x_bands
+            .iter_mut()
+            .zip(&other.x_bands)
+            .chain(self.scalar_sketches.iter_mut().zip(&other.scalar_sketches))
+        {
             a.merge(b)?;
         }
         Ok(())
@@ -358,7 +432,10 @@ impl TreeReducer {
     /// Offers block `index` (0-based, each index once).
     pub fn push(&mut self, index: usize, block: EnsembleAccumulator) -> Result<()> {
         if index < self.next || self.pending.contains_key(&index) {
-            return Err(BlhError::InvalidInput { name: "index", reason: format!("block {index} was offered twice") });
+            return Err(BlhError::InvalidInput {
+                name: "index",
+                reason: format!("block {index} was offered twice"),
+            });
         }
         self.pending.insert(index, block);
         while let Some(block) = self.pending.remove(&self.next) {
@@ -383,9 +460,14 @@ impl TreeReducer {
     /// The merged statistics; every block 0..n must have been offered.
     pub fn finish(mut self) -> Result<Option<EnsembleAccumulator>> {
         if let Some((&first, _)) = self.pending.iter().next() {
-            return Err(BlhError::InvalidInput { name: "blocks", reason: format!("block {} is missing (block {first} was offered)", self.next) });
+            return Err(BlhError::InvalidInput {
+                name: "blocks",
+                reason: format!("block {} is missing (block {first} was offered)", self.next),
+            });
         }
-        let Some((_, mut acc)) = self.stack.pop() else { return Ok(None) };
+        let Some((_, mut acc)) = self.stack.pop() else {
+            return Ok(None);
+        };
         while let Some((_, mut left)) = self.stack.pop() {
             left.merge(&acc)?;
             acc = left;
@@ -424,14 +506,22 @@ pub fn accumulate_block(
     ensemble.check_range(&range)?;
     let n_times = ensemble.grid().n_samples();
     let empty = EnsembleAccumulator::new(n_times, fit, options)?;
-    let subs: Vec<Range<usize>> = range.clone().step_by(SUB_BLOCK).map(|a| a..(a + SUB_BLOCK).min(range.end)).collect();
+    let subs: Vec<Range<usize>> = range
+        .clone()
+        .step_by(SUB_BLOCK)
+        .map(|a| a..(a + SUB_BLOCK).min(range.end))
+        .collect();
     let wave = 2 * crate::ensemble::resolve_threads(n_threads);
     let mut reducer = TreeReducer::new();
     let mut out = keep_samples.then(BlockSamples::default);
     crate::ensemble::with_threads(n_threads, || -> Result<()> {
         for (w, group) in subs.chunks(wave).enumerate() {
-            let parts: Vec<Result<(EnsembleAccumulator, Option<BlockSamples>)>> =
-                group.par_iter().map(|sub| accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)).collect();
+            let parts: Vec<Result<(EnsembleAccumulator, Option<BlockSamples>)>> = group
+                .par_iter()
+                .map(|sub| {
+                    accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)
+                })
+                .collect();
             for (j, part) in parts.into_iter().enumerate() {
                 let (acc, samples) = part?;
                 reducer.push(w * wave + j, acc)?;
@@ -463,17 +553,28 @@ fn accumulate_sub_block(
         if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             return Err(BlhError::Cancelled);
         }
-        let summaries: Vec<_> = catch_unwind(AssertUnwindSafe(|| ensemble.run_samples(group).into_iter().map(|run| summarize_sample(run, fit, true)).collect()))
-            .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
+        let summaries: Vec<_> = catch_unwind(AssertUnwindSafe(|| {
+            ensemble
+                .run_samples(group)
+                .into_iter()
+                .map(|run| summarize_sample(run, fit, true))
+                .collect()
+        }))
+        .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
         for mut s in summaries {
             let history = s.record.take().map(|rec| (rec.x, rec.r));
-            let scalars = acc.add(&s, history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())));
+            let scalars = acc.add(
+                &s,
+                history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())),
+            );
             if let Some(out) = out.as_mut() {
                 out.params.push(s.params.to_array());
                 out.status.push(s.status.code());
                 match scalars {
                     Some(v) => out.scalars.extend(v),
-                    None => out.scalars.extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
+                    None => out
+                        .scalars
+                        .extend(std::iter::repeat_n(f64::NAN, acc.scalar_names.len())),
                 }
             }
         }
@@ -493,7 +594,11 @@ pub fn accumulate(
     cancel: Option<&AtomicBool>,
 ) -> Result<EnsembleAccumulator> {
     if block_size == 0 {
-        return Err(BlhError::InvalidParameter { name: "block_size", value: 0.0, allowed: "an integer >= 1" });
+        return Err(BlhError::InvalidParameter {
+            name: "block_size",
+            value: 0.0,
+            allowed: "an integer >= 1",
+        });
     }
     let mut reducer = TreeReducer::new();
     for (k, a) in range.clone().step_by(block_size).enumerate() {
@@ -561,7 +666,13 @@ impl Reader<'_> {
         if n > max { Err(corrupt()) } else { Ok(n) }
     }
     fn moments(&mut self) -> Result<Moments> {
-        Ok(Moments { count: self.u64()?, mean: self.f64()?, m2: self.f64()?, min: self.f64()?, max: self.f64()? })
+        Ok(Moments {
+            count: self.u64()?,
+            mean: self.f64()?,
+            m2: self.f64()?,
+            min: self.f64()?,
+            max: self.f64()?,
+        })
     }
     fn sketch(&mut self) -> Result<QuantileSketch> {
         let (alpha, min_value) = (self.f64()?, self.f64()?);
@@ -573,14 +684,21 @@ impl Reader<'_> {
             let n = self.len(self.0.len() / 8)?;
             let counts = (0..n).map(|_| self.u64()).collect::<Result<Vec<_>>>()?;
             let store = DenseStore { offset, counts };
-            if i == 0 { s.positive = store } else { s.negative = store }
+            if i == 0 {
+                s.positive = store
+            } else {
+                s.negative = store
+            }
         }
         Ok(s)
     }
 }
 
 fn corrupt() -> BlhError {
-    BlhError::InvalidInput { name: "accumulator", reason: "the bytes are not a blh accumulator (truncated or corrupt)".into() }
+    BlhError::InvalidInput {
+        name: "accumulator",
+        reason: "the bytes are not a blh accumulator (truncated or corrupt)".into(),
+    }
 }
 
 impl EnsembleAccumulator {
@@ -599,7 +717,11 @@ impl EnsembleAccumulator {
             w.sketch(s);
         }
         w.u64(self.scalar_names.len() as u64);
-        for (name, (m, s)) in self.scalar_names.iter().zip(self.scalars.iter().zip(&self.scalar_sketches)) {
+        for (name, (m, s)) in self
+            .scalar_names
+            .iter()
+            .zip(self.scalars.iter().zip(&self.scalar_sketches))
+        {
             w.u64(name.len() as u64);
             w.0.extend_from_slice(name.as_bytes());
             w.moments(m);
@@ -624,7 +746,8 @@ impl EnsembleAccumulator {
         let nb = r.len(bytes.len() / 48)?;
         let x_bands = (0..nb).map(|_| r.sketch()).collect::<Result<Vec<_>>>()?;
         let ns = r.len(bytes.len() / 48)?;
-        let (mut scalar_names, mut scalars, mut scalar_sketches) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut scalar_names, mut scalars, mut scalar_sketches) =
+            (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..ns {
             let len = r.len(r.0.len())?;
             let (name, rest) = r.0.split_at(len);
@@ -636,6 +759,15 @@ impl EnsembleAccumulator {
         if !r.0.is_empty() {
             return Err(corrupt());
         }
-        Ok(Self { n_samples, status_counts, x, r: rr, x_bands, scalar_names, scalars, scalar_sketches })
+        Ok(Self {
+            n_samples,
+            status_counts,
+            x,
+            r: rr,
+            x_bands,
+            scalar_names,
+            scalars,
+            scalar_sketches,
+        })
     }
 }

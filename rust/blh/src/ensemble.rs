@@ -9,7 +9,9 @@
 
 use crate::error::{BlhError, Result};
 use crate::fit::{FitOptions, SurfaceFit, fit_surface};
-use crate::integrate::{IntegratorOptions, LANES, Oscillator, Record, Summary, TabulatedLoad, TimeGrid, simulate_group};
+use crate::integrate::{
+    IntegratorOptions, LANES, Oscillator, Record, Summary, TabulatedLoad, TimeGrid, simulate_group,
+};
 use crate::load::Load;
 use crate::model::BilinearHysteretic;
 use crate::params::{BlhParams, Parameter};
@@ -69,7 +71,10 @@ impl ParameterSource {
         match self {
             Self::Explicit(p) => p.get(index).copied().ok_or_else(|| BlhError::InvalidInput {
                 name: "range",
-                reason: format!("sample {index} is beyond the {} explicit parameter sets", p.len()),
+                reason: format!(
+                    "sample {index} is beyond the {} explicit parameter sets",
+                    p.len()
+                ),
             }),
             Self::Random { base, random, seed } => {
                 let mut out = *base;
@@ -181,7 +186,13 @@ impl<'a> Ensemble<'a> {
         parameters.validate()?;
         integrator.validate()?;
         let table = TabulatedLoad::new(load, grid, integrator.substeps)?;
-        Ok(Self { parameters, table, integrator, panic_at: None, per_sample: None })
+        Ok(Self {
+            parameters,
+            table,
+            integrator,
+            panic_at: None,
+            per_sample: None,
+        })
     }
 
     /// Drive sample i with realization i of `load` instead of the shared load (which then
@@ -218,7 +229,10 @@ impl<'a> Ensemble<'a> {
             if range.end > n {
                 return Err(BlhError::InvalidInput {
                     name: "range",
-                    reason: format!("end {} exceeds the {} explicit parameter sets", range.end, n),
+                    reason: format!(
+                        "end {} exceeds the {} explicit parameter sets",
+                        range.end, n
+                    ),
                 });
             }
         }
@@ -227,7 +241,9 @@ impl<'a> Ensemble<'a> {
 
     /// Runs one sample.
     pub fn run_sample(&self, index: usize) -> SampleRun {
-        self.run_samples(index..index + 1).pop().expect("one sample")
+        self.run_samples(index..index + 1)
+            .pop()
+            .expect("one sample")
     }
 
     /// Runs the samples `range` in index order on the calling thread, [`LANES`] at a
@@ -235,21 +251,39 @@ impl<'a> Ensemble<'a> {
     pub fn run_samples(&self, range: Range<usize>) -> Vec<SampleRun> {
         let drawn: Vec<(usize, std::result::Result<BlhParams, SampleStatus>)> = range
             .map(|index| {
-                let params = self.parameters.params(index).and_then(|p| p.validate().map(|()| p));
+                let params = self
+                    .parameters
+                    .params(index)
+                    .and_then(|p| p.validate().map(|()| p));
                 (index, params.map_err(SampleStatus::Parameters))
             })
             .collect();
-        let valid = || drawn.iter().filter_map(|(i, p)| p.as_ref().ok().map(|p| (*i, p)));
-        let models: Vec<BilinearHysteretic> = valid().map(|(_, p)| BilinearHysteretic::from_params(p)).collect();
-        let oscillators: Vec<Oscillator<'_, BilinearHysteretic>> =
-            valid().zip(&models).map(|((_, p), model)| Oscillator { mass: p.mass, model }).collect();
+        let valid = || {
+            drawn
+                .iter()
+                .filter_map(|(i, p)| p.as_ref().ok().map(|p| (*i, p)))
+        };
+        let models: Vec<BilinearHysteretic> = valid()
+            .map(|(_, p)| BilinearHysteretic::from_params(p))
+            .collect();
+        let oscillators: Vec<Oscillator<'_, BilinearHysteretic>> = valid()
+            .zip(&models)
+            .map(|((_, p), model)| Oscillator {
+                mass: p.mass,
+                model,
+            })
+            .collect();
         let records: Vec<Result<Record>> = match &self.per_sample {
             None => simulate_group(&oscillators, &self.table, &self.integrator),
             Some(random) => valid()
                 .zip(&oscillators)
                 .map(|((index, _), osc)| {
                     let load = random.realize(index as u64)?;
-                    let table = TabulatedLoad::new(load.as_ref(), self.table.grid(), self.integrator.substeps)?;
+                    let table = TabulatedLoad::new(
+                        load.as_ref(),
+                        self.table.grid(),
+                        self.integrator.substeps,
+                    )?;
                     osc.simulate(&table, &self.integrator)
                 })
                 .collect(),
@@ -259,10 +293,21 @@ impl<'a> Ensemble<'a> {
             .into_iter()
             .map(|(index, params)| match params {
                 // a failed draw reports the defaults, an invalid one the drawn values
-                Err(status) => SampleRun { index, params: self.parameters.params(index).unwrap_or_default(), record: Err(status) },
+                Err(status) => SampleRun {
+                    index,
+                    params: self.parameters.params(index).unwrap_or_default(),
+                    record: Err(status),
+                },
                 Ok(params) => {
-                    let record = records.next().expect("one record per valid sample").map_err(SampleStatus::Simulation);
-                    SampleRun { index, params, record }
+                    let record = records
+                        .next()
+                        .expect("one record per valid sample")
+                        .map_err(SampleStatus::Simulation);
+                    SampleRun {
+                        index,
+                        params,
+                        record,
+                    }
                 }
             })
             .collect()
@@ -272,7 +317,13 @@ impl<'a> Ensemble<'a> {
     /// `sink`; results come back in index order. `cancel`, when set by another thread,
     /// stops the run with [`BlhError::Cancelled`]. A panic in any sample (a bug) is
     /// caught and returned as [`BlhError::Internal`].
-    pub fn run<T, F>(&self, range: Range<usize>, n_threads: usize, cancel: Option<&AtomicBool>, sink: F) -> Result<Vec<T>>
+    pub fn run<T, F>(
+        &self,
+        range: Range<usize>,
+        n_threads: usize,
+        cancel: Option<&AtomicBool>,
+        sink: F,
+    ) -> Result<Vec<T>>
     where
         T: Send,
         F: Fn(SampleRun) -> T + Sync,
@@ -313,7 +364,9 @@ impl<'a> Ensemble<'a> {
 /// unit of the vectorized integrator.
 pub fn lane_groups(range: Range<usize>) -> impl Iterator<Item = Range<usize>> {
     let end = range.end;
-    range.step_by(LANES).map(move |lo| lo..(lo + LANES).min(end))
+    range
+        .step_by(LANES)
+        .map(move |lo| lo..(lo + LANES).min(end))
 }
 
 /// Per-sample result of [`summarize_sample`]: parameters, summaries, fit and status.
@@ -330,10 +383,25 @@ pub struct SampleSummary {
 
 /// The standard sink: summaries, the restoring-force fit (if `fit` is given) and,
 /// optionally, the record itself.
-pub fn summarize_sample(run: SampleRun, fit: Option<&FitOptions>, keep_record: bool) -> SampleSummary {
-    let SampleRun { index, params, record } = run;
+pub fn summarize_sample(
+    run: SampleRun,
+    fit: Option<&FitOptions>,
+    keep_record: bool,
+) -> SampleSummary {
+    let SampleRun {
+        index,
+        params,
+        record,
+    } = run;
     match record {
-        Err(status) => SampleSummary { index, params, summary: None, fit: None, status, record: None },
+        Err(status) => SampleSummary {
+            index,
+            params,
+            summary: None,
+            fit: None,
+            status,
+            record: None,
+        },
         Ok(rec) => {
             let (fit, status) = match fit {
                 None => (None, SampleStatus::Ok),
@@ -359,7 +427,12 @@ pub fn check_memory(what: &'static str, n_samples: usize, bytes_per_sample: usiz
     let bytes = n_samples as u128 * bytes_per_sample as u128;
     if bytes > MEMORY_LIMIT_BYTES {
         let gib = |b: u128| b as f64 / (1u64 << 30) as f64;
-        return Err(BlhError::MemoryLimit { what, bytes, gib: gib(bytes), limit_gib: gib(MEMORY_LIMIT_BYTES) });
+        return Err(BlhError::MemoryLimit {
+            what,
+            bytes,
+            gib: gib(bytes),
+            limit_gib: gib(MEMORY_LIMIT_BYTES),
+        });
     }
     Ok(())
 }
@@ -391,7 +464,11 @@ static FORKED: AtomicBool = AtomicBool::new(false);
 pub fn with_threads<R: Send>(n_threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
     let n = resolve_threads(n_threads);
     if n > 4096 {
-        return Err(BlhError::InvalidParameter { name: "n_threads", value: n as f64, allowed: "an integer in [0, 4096] (0: all cores)" });
+        return Err(BlhError::InvalidParameter {
+            name: "n_threads",
+            value: n as f64,
+            allowed: "an integer in [0, 4096] (0: all cores)",
+        });
     }
     let pool = {
         let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());

@@ -31,7 +31,9 @@ pub enum BlhError {
     #[error("too few points for the fit: {n_points} (distinct) points for {n_coef} coefficients (need at least {})", n_coef + 1)]
     TooFewPoints { n_points: usize, n_coef: usize },
     /// A state whose range over the record is zero cannot be normalized.
-    #[error("zero range of {name} over the record (min = max = {value}): the record never moves in {name}, so it cannot be normalized to [-1, 1]")]
+    #[error(
+        "zero range of {name} over the record (min = max = {value}): the record never moves in {name}, so it cannot be normalized to [-1, 1]"
+    )]
     ZeroRange { name: &'static str, value: f64 },
     /// Denormalizing a high-order fit would amplify rounding beyond use.
     #[error(
@@ -44,7 +46,9 @@ pub enum BlhError {
         limit: f64,
     },
     /// The integrator hit its step budget (a guard against runaway work).
-    #[error("step limit of {limit} internal steps reached at t = {t} s (raise max_steps or the internal step)")]
+    #[error(
+        "step limit of {limit} internal steps reached at t = {t} s (raise max_steps or the internal step)"
+    )]
     StepLimit { limit: usize, t: f64 },
     /// The integrator hit its event budget (a guard against event chatter).
     #[error("event limit of {limit} regime switches reached at t = {t} s (raise max_events)")]
@@ -53,14 +57,18 @@ pub enum BlhError {
     #[error("response diverged at t = {t} s: {reason}")]
     Diverged { t: f64, reason: String },
     /// Rejection sampling would need too many draws.
-    #[error("rejection sampling of {name}: acceptance probability {acceptance:.3e} is below {minimum:.1e}; use the inverse-CDF method")]
+    #[error(
+        "rejection sampling of {name}: acceptance probability {acceptance:.3e} is below {minimum:.1e}; use the inverse-CDF method"
+    )]
     AcceptanceTooLow {
         name: &'static str,
         acceptance: f64,
         minimum: f64,
     },
     /// A request whose memory would be absurd, refused before allocating.
-    #[error("{what} would need {bytes} bytes ({gib:.1} GiB), more than the limit of {limit_gib:.1} GiB; use a summaries-only sink or a smaller range")]
+    #[error(
+        "{what} would need {bytes} bytes ({gib:.1} GiB), more than the limit of {limit_gib:.1} GiB; use a summaries-only sink or a smaller range"
+    )]
     MemoryLimit {
         what: &'static str,
         bytes: u128,

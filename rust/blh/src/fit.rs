@@ -21,8 +21,8 @@
 
 use crate::error::{BlhError, Result, all_finite, check};
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::qr::col_pivoting;
 use faer::linalg::matmul::matmul;
+use faer::linalg::qr::col_pivoting;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// Highest polynomial order accepted per state (the power forms lose accuracy fast
@@ -104,14 +104,18 @@ impl Basis {
             Self::Chebyshev => 2.0 * u * prev - prev2,
             Self::Power => u * prev,
         };
-        let next = |u: &[f64; 4], prev: &[f64; 4], prev2: &[f64; 4]| -> [f64; 4] { std::array::from_fn(|l| step(u[l], prev[l], prev2[l])) };
+        let next = |u: &[f64; 4], prev: &[f64; 4], prev2: &[f64; 4]| -> [f64; 4] {
+            std::array::from_fn(|l| step(u[l], prev[l], prev2[l]))
+        };
         let full = n - n % 4;
         for rows in (0..full).step_by(4) {
             let u: [f64; 4] = u_col[rows..rows + 4].try_into().expect("4 rows");
             let (mut prev2, mut prev) = ([1.0; 4], u);
             for k in 1..m {
                 // a fixed-size store (a copy of run-time length would be a memmove call)
-                let col: &mut [f64; 4] = (&mut rest[(k - 1) * n + rows..(k - 1) * n + rows + 4]).try_into().expect("4 rows");
+                let col: &mut [f64; 4] = (&mut rest[(k - 1) * n + rows..(k - 1) * n + rows + 4])
+                    .try_into()
+                    .expect("4 rows");
                 *col = prev;
                 (prev2, prev) = (prev, next(&u, &prev, &prev2));
             }
@@ -176,7 +180,12 @@ impl Ranges {
 
     /// Ranges from explicit bounds [x_min, x_max] x [v_min, v_max].
     pub fn from_bounds(x_min: f64, x_max: f64, v_min: f64, v_max: f64) -> Result<Self> {
-        for (name, value) in [("x_min", x_min), ("x_max", x_max), ("v_min", v_min), ("v_max", v_max)] {
+        for (name, value) in [
+            ("x_min", x_min),
+            ("x_max", x_max),
+            ("v_min", v_min),
+            ("v_max", v_max),
+        ] {
             check(name, value, |_| true, "finite")?;
         }
         let r = Self {
@@ -186,17 +195,26 @@ impl Ranges {
             v_half: 0.5 * (v_max - v_min),
         };
         if !(r.x_half > 0.0) {
-            return Err(BlhError::ZeroRange { name: "x", value: x_min });
+            return Err(BlhError::ZeroRange {
+                name: "x",
+                value: x_min,
+            });
         }
         if !(r.v_half > 0.0) {
-            return Err(BlhError::ZeroRange { name: "v", value: v_min });
+            return Err(BlhError::ZeroRange {
+                name: "v",
+                value: v_min,
+            });
         }
         Ok(r)
     }
 
     #[inline]
     pub fn normalize(&self, x: f64, v: f64) -> (f64, f64) {
-        ((x - self.x_mid) / self.x_half, (v - self.v_mid) / self.v_half)
+        (
+            (x - self.x_mid) / self.x_half,
+            (v - self.v_mid) / self.v_half,
+        )
     }
 }
 
@@ -217,9 +235,11 @@ fn min_max(a: &[f64]) -> (f64, f64) {
         lo[0] = if x < lo[0] { x } else { lo[0] };
         hi[0] = if x > hi[0] { x } else { hi[0] };
     }
-    (lo.iter().fold(f64::INFINITY, |m, &x| m.min(x)), hi.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)))
+    (
+        lo.iter().fold(f64::INFINITY, |m, &x| m.min(x)),
+        hi.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)),
+    )
 }
-
 
 /// Options of [`fit_surface`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -272,7 +292,12 @@ impl FitOptions {
             }
         }
         if let Some(rc) = self.rcond {
-            check("rcond", rc, |r| (0.0..1.0).contains(&r), "finite and in [0, 1)")?;
+            check(
+                "rcond",
+                rc,
+                |r| (0.0..1.0).contains(&r),
+                "finite and in [0, 1)",
+            )?;
         }
         Ok(())
     }
@@ -358,7 +383,10 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     }
     let p = options.n_coef();
     if n <= p {
-        return Err(BlhError::TooFewPoints { n_points: n, n_coef: p });
+        return Err(BlhError::TooFewPoints {
+            n_points: n,
+            n_coef: p,
+        });
     }
     let ranges = match options.ranges {
         Some(r) => r,
@@ -368,14 +396,20 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     let (r_lo, r_hi) = min_max(r);
     let r_scale = r_hi.max(-r_lo);
     if !(r_scale > 0.0) {
-        return Err(BlhError::ZeroRange { name: "r", value: r[0] });
+        return Err(BlhError::ZeroRange {
+            name: "r",
+            value: r[0],
+        });
     }
     let r_owned: Vec<f64> = r.iter().map(|ri| ri / r_scale).collect();
     let r = r_owned.as_slice();
     let r_mean = r.iter().sum::<f64>() / n as f64;
     let r_var = r.iter().map(|ri| (ri - r_mean).powi(2)).sum::<f64>() / n as f64;
     if !(r_var > 0.0) {
-        return Err(BlhError::ZeroRange { name: "r", value: r[0] * r_scale });
+        return Err(BlhError::ZeroRange {
+            name: "r",
+            value: r[0] * r_scale,
+        });
     }
 
     let rcond = options.rcond.unwrap_or(n as f64 * f64::EPSILON);
@@ -387,20 +421,37 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         Some(s) => s,
         None => solve_design_qr(x, v, r, &ranges, options, rcond)?,
     };
-    let Solved { solution: y, rank, inverse_gram, scale, ssr, singular_values, method } = solved;
+    let Solved {
+        solution: y,
+        rank,
+        inverse_gram,
+        scale,
+        ssr,
+        singular_values,
+        method,
+    } = solved;
     let min_norm = method == FitMethod::MinNormSvd;
 
-    let coefficients: Vec<f64> = y.iter().zip(&scale).map(|(yi, s)| yi / s * r_scale).collect();
+    let coefficients: Vec<f64> = y
+        .iter()
+        .zip(&scale)
+        .map(|(yi, s)| yi / s * r_scale)
+        .collect();
     let residual_variance_unit = ssr / (n - p) as f64;
     let nmse = (ssr / n as f64) / r_var;
     let mut covariance = Vec::new();
     if options.covariance {
-        let inverse_gram = inverse_gram.ok_or_else(|| BlhError::Internal("the solver returned no inverse Gram matrix".into()))?;
+        let inverse_gram = inverse_gram.ok_or_else(|| {
+            BlhError::Internal("the solver returned no inverse Gram matrix".into())
+        })?;
         covariance = vec![0.0; p * p];
         for i in 0..p {
             for j in 0..p {
                 // (r_scale^2 sigma_unit^2) (A^T A)^-1, ordered to avoid overflow
-                covariance[i * p + j] = (residual_variance_unit * inverse_gram[i * p + j] / (scale[i] * scale[j])) * r_scale * r_scale;
+                covariance[i * p + j] = (residual_variance_unit * inverse_gram[i * p + j]
+                    / (scale[i] * scale[j]))
+                    * r_scale
+                    * r_scale;
             }
         }
     }
@@ -413,7 +464,13 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     }
     let condition = singular_values[0] / singular_values[rank - 1];
     Ok(SurfaceFit {
-        surface: Surface { basis: options.basis, order_x: options.order_x, order_v: options.order_v, coefficients, ranges },
+        surface: Surface {
+            basis: options.basis,
+            order_x: options.order_x,
+            order_v: options.order_v,
+            coefficients,
+            ranges,
+        },
         rank,
         condition,
         singular_values,
@@ -434,7 +491,9 @@ fn normalized(ranges: &Ranges, x: f64, v: f64, row: usize) -> Result<(f64, f64)>
     if !(u.is_finite() && w.is_finite()) {
         return Err(BlhError::InvalidInput {
             name: if u.is_finite() { "v" } else { "x" },
-            reason: format!("the range is too small (or the values too large) to normalize in double precision at sample {row}"),
+            reason: format!(
+                "the range is too small (or the values too large) to normalize in double precision at sample {row}"
+            ),
         });
     }
     Ok((u, w))
@@ -457,7 +516,14 @@ struct Solved {
 
 /// The moment-based normal equations (see the module notes), or None when the design is
 /// not well enough conditioned for them (the caller then uses QR).
-fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+fn solve_normal_equations(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    ranges: &Ranges,
+    options: &FitOptions,
+    rcond: f64,
+) -> Result<Option<Solved>> {
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
     let n = x.len();
@@ -467,7 +533,15 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
             // the basis columns and the small loops vectorize twice as wide; no FMA, so
             // both builds round alike
             #[target_feature(enable = "avx2")]
-            fn normal_equations_avx2(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+            fn normal_equations_avx2(
+                scratch: &mut [f64],
+                x: &[f64],
+                v: &[f64],
+                r: &[f64],
+                ranges: &Ranges,
+                options: &FitOptions,
+                rcond: f64,
+            ) -> Result<Option<Solved>> {
                 normal_equations_in(scratch, x, v, r, ranges, options, rcond)
             }
             if crate::simd::has_avx2() {
@@ -483,7 +557,15 @@ fn solve_normal_equations(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, opti
 /// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major), then the fitted values and one
 /// n x (I + 1) product.
 #[inline(always)]
-fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Option<Solved>> {
+fn normal_equations_in(
+    scratch: &mut [f64],
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    ranges: &Ranges,
+    options: &FitOptions,
+    rcond: f64,
+) -> Result<Option<Solved>> {
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
     let p = ix * iv;
@@ -491,7 +573,11 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     let n = x.len();
     let (cols_u, rest) = scratch.split_at_mut(n * mx);
     let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
-    for ((cu, cw), (&xi, &vi)) in cols_u[..n].iter_mut().zip(&mut cols_w[..n]).zip(x.iter().zip(v)) {
+    for ((cu, cw), (&xi, &vi)) in cols_u[..n]
+        .iter_mut()
+        .zip(&mut cols_w[..n])
+        .zip(x.iter().zip(v))
+    {
         (*cu, *cw) = ranges.normalize(xi, vi);
     }
     if !(all_finite(&cols_u[..n]) && all_finite(&cols_w[..n])) {
@@ -504,7 +590,11 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     {
         let (bw, bwr) = cols_w.split_at_mut(n * mv);
         for j in 0..iv {
-            for ((o, b), ri) in bwr[j * n..(j + 1) * n].iter_mut().zip(&bw[j * n..(j + 1) * n]).zip(r) {
+            for ((o, b), ri) in bwr[j * n..(j + 1) * n]
+                .iter_mut()
+                .zip(&bw[j * n..(j + 1) * n])
+                .zip(r)
+            {
                 *o = b * ri;
             }
         }
@@ -513,10 +603,19 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     let bw = MatRef::from_column_major_slice(cols_w, n, mv + iv);
     // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r: one product
     let mut prod = Mat::<f64>::zeros(mx, mv + iv);
-    matmul(prod.as_mut(), Accum::Replace, bu.transpose(), bw, 1.0, Par::Seq);
+    matmul(
+        prod.as_mut(),
+        Accum::Replace,
+        bu.transpose(),
+        bw,
+        1.0,
+        Par::Seq,
+    );
     // the moments as a plain row-major table (no index checks in the assembly below)
     let width = mv + iv;
-    let table: Vec<f64> = (0..mx * width).map(|k| prod[(k / width, k % width)]).collect();
+    let table: Vec<f64> = (0..mx * width)
+        .map(|k| prod[(k / width, k % width)])
+        .collect();
     let moments = |a: usize, b: usize| table[a * width + b];
     let rhs: Vec<f64> = (0..p).map(|c| moments(c / iv, mv + c % iv)).collect();
     // Gram matrix of the unscaled design from the product rule
@@ -527,7 +626,8 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
             let (k, l) = (c2 / iv, c2 % iv);
             let [(a0, wa0), (a1, wa1)] = basis.product(i, k);
             let [(b0, wb0), (b1, wb1)] = basis.product(j, l);
-            let g = wa0 * (wb0 * moments(a0, b0) + wb1 * moments(a0, b1)) + wa1 * (wb0 * moments(a1, b0) + wb1 * moments(a1, b1));
+            let g = wa0 * (wb0 * moments(a0, b0) + wb1 * moments(a0, b1))
+                + wa1 * (wb0 * moments(a1, b0) + wb1 * moments(a1, b1));
             gram[c1 * p + c2] = g;
             gram[c2 * p + c1] = g;
         }
@@ -540,11 +640,14 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     let singular_values: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
     let condition = singular_values[0] / singular_values[p - 1];
     // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
-    if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0) {
+    if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0)
+    {
         return Ok(None);
     }
     let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
-    let gram_scaled: Vec<f64> = (0..p * p).map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p]).collect();
+    let gram_scaled: Vec<f64> = (0..p * p)
+        .map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p])
+        .collect();
     let Some(factor) = crate::linalg::Cholesky::new(&gram_scaled, p) else {
         return Ok(None);
     };
@@ -556,16 +659,36 @@ fn normal_equations_in(scratch: &mut [f64], x: &[f64], v: &[f64], r: &[f64], ran
     let c_t = Mat::<f64>::from_fn(iv, ix, |j, i| solution[i * iv + j] / scale[i * iv + j]);
     let (rhat, t_cols) = rhat.split_at_mut(n);
     let mut t = MatMut::from_column_major_slice_mut(t_cols, n, ix);
-    matmul(t.as_mut(), Accum::Replace, MatRef::from_column_major_slice(&cols_w[..n * iv], n, iv), c_t.as_ref(), 1.0, Par::Seq);
+    matmul(
+        t.as_mut(),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&cols_w[..n * iv], n, iv),
+        c_t.as_ref(),
+        1.0,
+        Par::Seq,
+    );
     rhat.fill(0.0);
     for i in 0..ix {
-        for ((o, a), b) in rhat.iter_mut().zip(&cols_u[i * n..(i + 1) * n]).zip(t.as_ref().col(i).try_as_col_major().expect("contiguous").as_slice()) {
+        for ((o, a), b) in rhat.iter_mut().zip(&cols_u[i * n..(i + 1) * n]).zip(
+            t.as_ref()
+                .col(i)
+                .try_as_col_major()
+                .expect("contiguous")
+                .as_slice(),
+        ) {
             *o += a * b;
         }
     }
     let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();
-    Ok(Some(Solved { solution, rank: p, inverse_gram, scale, ssr, singular_values, method: FitMethod::NormalEquations }))
-
+    Ok(Some(Solved {
+        solution,
+        rank: p,
+        inverse_gram,
+        scale,
+        ssr,
+        singular_values,
+        method: FitMethod::NormalEquations,
+    }))
 }
 
 thread_local! {
@@ -591,7 +714,14 @@ fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
 }
 
 /// Column-pivoted QR on the equilibrated design matrix (any conditioning; rank policy).
-fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &FitOptions, rcond: f64) -> Result<Solved> {
+fn solve_design_qr(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    ranges: &Ranges,
+    options: &FitOptions,
+    rcond: f64,
+) -> Result<Solved> {
     let n = x.len();
     let p = options.n_coef();
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
@@ -626,7 +756,10 @@ fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &F
             if options.rank_policy == RankPolicy::Error {
                 let distinct = count_distinct(x, v);
                 if distinct <= p {
-                    return Err(BlhError::TooFewPoints { n_points: distinct, n_coef: p });
+                    return Err(BlhError::TooFewPoints {
+                        n_points: distinct,
+                        n_coef: p,
+                    });
                 }
                 return Err(BlhError::RankDeficient { rank, n_coef: p });
             }
@@ -649,8 +782,20 @@ fn solve_design_qr(x: &[f64], v: &[f64], r: &[f64], ranges: &Ranges, options: &F
             .singular_values()
             .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?
     };
-    let method = if min_norm { FitMethod::MinNormSvd } else { FitMethod::PivotedQr };
-    Ok(Solved { solution: y, rank, inverse_gram: options.covariance.then_some(inverse_gram), scale, ssr, singular_values, method })
+    let method = if min_norm {
+        FitMethod::MinNormSvd
+    } else {
+        FitMethod::PivotedQr
+    };
+    Ok(Solved {
+        solution: y,
+        rank,
+        inverse_gram: options.covariance.then_some(inverse_gram),
+        scale,
+        ssr,
+        singular_values,
+        method,
+    })
 }
 
 /// Fits many records in parallel on `n_threads` threads (0: all cores); each fit runs
@@ -663,7 +808,10 @@ pub fn fit_batch(
     use rayon::prelude::*;
     options.validate()?;
     crate::ensemble::with_threads(n_threads, || {
-        records.par_iter().map(|(x, v, r)| fit_surface(x, v, r, options)).collect()
+        records
+            .par_iter()
+            .map(|(x, v, r)| fit_surface(x, v, r, options))
+            .collect()
     })
 }
 
@@ -685,8 +833,17 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<QrSolv
     let mut perm = vec![0usize; p];
     let mut perm_inv = vec![0usize; p];
     let mut buf = MemBuffer::new(
-        col_pivoting::factor::qr_in_place_scratch::<usize, f64>(n, p, block, Par::Seq, Default::default())
-            .or(col_pivoting::solve::solve_lstsq_in_place_scratch::<usize, f64>(n, p, block, 1, Par::Seq)),
+        col_pivoting::factor::qr_in_place_scratch::<usize, f64>(
+            n,
+            p,
+            block,
+            Par::Seq,
+            Default::default(),
+        )
+        .or(col_pivoting::solve::solve_lstsq_in_place_scratch::<
+            usize,
+            f64,
+        >(n, p, block, 1, Par::Seq)),
     );
     let (_, col_perm) = col_pivoting::factor::qr_in_place(
         qr.as_mut(),
@@ -701,9 +858,16 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<QrSolv
     if !(r00 > 0.0) {
         return Ok(None);
     }
-    let rank = (0..p).take_while(|&k| qr[(k, k)].abs() > rcond * r00).count();
+    let rank = (0..p)
+        .take_while(|&k| qr[(k, k)].abs() > rcond * r00)
+        .count();
     if rank < p {
-        return Ok(Some(QrSolved { solution: Vec::new(), rank, inverse_gram: Vec::new(), r_unpivoted: Vec::new() }));
+        return Ok(Some(QrSolved {
+            solution: Vec::new(),
+            rank,
+            inverse_gram: Vec::new(),
+            r_unpivoted: Vec::new(),
+        }));
     }
     let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
     col_pivoting::solve::solve_lstsq_in_place(
@@ -741,13 +905,20 @@ fn solve_pivoted_qr(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<Option<QrSolv
             r_unpivoted[row * p + perm[k]] = qr[(row, k)];
         }
     }
-    Ok(Some(QrSolved { solution, rank, inverse_gram, r_unpivoted }))
+    Ok(Some(QrSolved {
+        solution,
+        rank,
+        inverse_gram,
+        r_unpivoted,
+    }))
 }
 
 /// Minimum-norm solution by truncated SVD.
 fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<QrSolved> {
     let p = a.ncols();
-    let svd = a.thin_svd().map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?;
+    let svd = a
+        .thin_svd()
+        .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))?;
     let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
     let (u, vmat) = (svd.U(), svd.V());
     let tol = rcond * s[0];
@@ -762,19 +933,33 @@ fn solve_min_norm(a: &Mat<f64>, r: &[f64], rcond: f64) -> Result<QrSolved> {
     let mut inverse_gram = vec![0.0; p * p];
     for i in 0..p {
         for j in 0..p {
-            inverse_gram[i * p + j] = (0..rank).map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k])).sum();
+            inverse_gram[i * p + j] = (0..rank)
+                .map(|k| vmat[(i, k)] * vmat[(j, k)] / (s[k] * s[k]))
+                .sum();
         }
     }
-    Ok(QrSolved { solution, rank, inverse_gram, r_unpivoted: Vec::new() })
+    Ok(QrSolved {
+        solution,
+        rank,
+        inverse_gram,
+        r_unpivoted: Vec::new(),
+    })
 }
 
 fn unscaled_singular_values(a_scaled: &Mat<f64>, scale: &[f64]) -> Result<Vec<f64>> {
-    let a = Mat::<f64>::from_fn(a_scaled.nrows(), a_scaled.ncols(), |i, j| a_scaled[(i, j)] * scale[j]);
-    a.singular_values().map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))
+    let a = Mat::<f64>::from_fn(a_scaled.nrows(), a_scaled.ncols(), |i, j| {
+        a_scaled[(i, j)] * scale[j]
+    });
+    a.singular_values()
+        .map_err(|e| BlhError::Internal(format!("SVD failed: {e:?}")))
 }
 
 fn count_distinct(x: &[f64], v: &[f64]) -> usize {
-    let mut pts: Vec<(u64, u64)> = x.iter().zip(v).map(|(a, b)| (a.to_bits(), b.to_bits())).collect();
+    let mut pts: Vec<(u64, u64)> = x
+        .iter()
+        .zip(v)
+        .map(|(a, b)| (a.to_bits(), b.to_bits()))
+        .collect();
     pts.sort_unstable();
     pts.dedup();
     pts.len()
@@ -793,7 +978,11 @@ fn to_power_matrix(basis: Basis, order: usize) -> Vec<f64> {
                 1 => t[m + 1] = 1.0,
                 _ => {
                     for k in 0..=i {
-                        let from_prev = if k > 0 { 2.0 * t[(i - 1) * m + k - 1] } else { 0.0 };
+                        let from_prev = if k > 0 {
+                            2.0 * t[(i - 1) * m + k - 1]
+                        } else {
+                            0.0
+                        };
                         t[i * m + k] = from_prev - t[(i - 2) * m + k];
                     }
                 }
@@ -802,7 +991,6 @@ fn to_power_matrix(basis: Basis, order: usize) -> Vec<f64> {
     }
     t
 }
-
 
 /// `out[k][l] = sum_ij c[i][j] tx[i][k] tv[j][l]` for row-major square-per-axis matrices.
 fn transform_2d(c: &[f64], tx: &[f64], tv: &[f64], ix: usize, iv: usize) -> Vec<f64> {
@@ -845,17 +1033,34 @@ fn affine_power_matrix(alpha: f64, beta: f64, order: usize) -> Vec<f64> {
 
 impl Surface {
     /// Checks coefficients against the orders and the cap.
-    pub fn new(basis: Basis, order_x: usize, order_v: usize, coefficients: Vec<f64>, ranges: Ranges) -> Result<Self> {
-        FitOptions { order_x, order_v, ..Default::default() }.validate()?;
+    pub fn new(
+        basis: Basis,
+        order_x: usize,
+        order_v: usize,
+        coefficients: Vec<f64>,
+        ranges: Ranges,
+    ) -> Result<Self> {
+        FitOptions {
+            order_x,
+            order_v,
+            ..Default::default()
+        }
+        .validate()?;
         let n = (order_x + 1) * (order_v + 1);
         if coefficients.len() != n {
             return Err(BlhError::InvalidInput {
                 name: "coefficients",
-                reason: format!("{} values for orders {order_x} x {order_v} (need {n})", coefficients.len()),
+                reason: format!(
+                    "{} values for orders {order_x} x {order_v} (need {n})",
+                    coefficients.len()
+                ),
             });
         }
         if let Some(i) = coefficients.iter().position(|c| !c.is_finite()) {
-            return Err(BlhError::InvalidInput { name: "coefficients", reason: format!("coefficient {i} is not finite") });
+            return Err(BlhError::InvalidInput {
+                name: "coefficients",
+                reason: format!("coefficient {i} is not finite"),
+            });
         }
         Ranges::from_bounds(
             ranges.x_mid - ranges.x_half,
@@ -863,7 +1068,13 @@ impl Surface {
             ranges.v_mid - ranges.v_half,
             ranges.v_mid + ranges.v_half,
         )?;
-        Ok(Self { basis, order_x, order_v, coefficients, ranges })
+        Ok(Self {
+            basis,
+            order_x,
+            order_v,
+            coefficients,
+            ranges,
+        })
     }
 
     pub fn n_coef(&self) -> usize {
@@ -876,8 +1087,14 @@ impl Surface {
             Basis::Chebyshev => self.coefficients.clone(),
             Basis::Power => {
                 let (ix, iv) = (self.order_x + 1, self.order_v + 1);
-                let sx = crate::linalg::lower_triangular_inverse(&to_power_matrix(Basis::Chebyshev, self.order_x), ix);
-                let sv = crate::linalg::lower_triangular_inverse(&to_power_matrix(Basis::Chebyshev, self.order_v), iv);
+                let sx = crate::linalg::lower_triangular_inverse(
+                    &to_power_matrix(Basis::Chebyshev, self.order_x),
+                    ix,
+                );
+                let sv = crate::linalg::lower_triangular_inverse(
+                    &to_power_matrix(Basis::Chebyshev, self.order_v),
+                    iv,
+                );
                 transform_2d(&self.coefficients, &sx, &sv, ix, iv)
             }
         }
@@ -915,13 +1132,26 @@ impl Surface {
         let r = &self.ranges;
         let mx = affine_power_matrix(1.0 / r.x_half, -r.x_mid / r.x_half, self.order_x);
         let mv = affine_power_matrix(1.0 / r.v_half, -r.v_mid / r.v_half, self.order_v);
-        Ok(transform_2d(&self.normalized_power_series(), &mx, &mv, ix, iv))
+        Ok(transform_2d(
+            &self.normalized_power_series(),
+            &mx,
+            &mv,
+            ix,
+            iv,
+        ))
     }
 
     /// rhat(x, v) from the fitted coefficients (any point; the fit is trusted on the ranges).
     pub fn predict(&self, x: f64, v: f64) -> f64 {
         let (u, w) = self.ranges.normalize(x, v);
-        evaluate(self.basis, &self.coefficients, self.order_x, self.order_v, u, w)
+        evaluate(
+            self.basis,
+            &self.coefficients,
+            self.order_x,
+            self.order_v,
+            u,
+            w,
+        )
     }
 }
 

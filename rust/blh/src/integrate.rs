@@ -39,7 +39,11 @@ impl TimeGrid {
         let ratio = duration / dt;
         let n = (ratio + 1e-9 * ratio.max(1.0)).floor();
         if n > Self::MAX_SAMPLES as f64 {
-            return Err(memory_limit("the record (duration / dt samples x 11 arrays)", n * 88.0, Self::MAX_SAMPLES as f64 * 88.0));
+            return Err(memory_limit(
+                "the record (duration / dt samples x 11 arrays)",
+                n * 88.0,
+                Self::MAX_SAMPLES as f64 * 88.0,
+            ));
         }
         Ok(Self {
             dt,
@@ -232,9 +236,16 @@ impl<'a> TabulatedLoad<'a> {
 
     pub fn new(load: &'a dyn Load, grid: TimeGrid, substeps: usize) -> Result<Self> {
         load.check_covers(grid.end())?;
-        let n_nodes = grid.n_intervals().saturating_mul(substeps).saturating_add(1);
+        let n_nodes = grid
+            .n_intervals()
+            .saturating_mul(substeps)
+            .saturating_add(1);
         if n_nodes > Self::MAX_NODES {
-            return Err(memory_limit("the tabulated load (duration / dt x substeps nodes)", n_nodes as f64 * 16.0, Self::MAX_NODES as f64 * 16.0));
+            return Err(memory_limit(
+                "the tabulated load (duration / dt x substeps nodes)",
+                n_nodes as f64 * 16.0,
+                Self::MAX_NODES as f64 * 16.0,
+            ));
         }
         let node_time = |k: usize| node_time(&grid, substeps, k);
         let node: Vec<f64> = (0..n_nodes).map(|k| load.force(node_time(k))).collect();
@@ -261,7 +272,16 @@ impl<'a> TabulatedLoad<'a> {
         let node_tol = 1e-9 * (grid.dt() / substeps as f64);
         let mut next_bp = 0usize;
         let regular = (0..n_nodes - 1)
-            .map(|k| stop_point(&breakpoints, &mut next_bp, node_time(k), node_time(k + 1), node_tol).1)
+            .map(|k| {
+                stop_point(
+                    &breakpoints,
+                    &mut next_bp,
+                    node_time(k),
+                    node_time(k + 1),
+                    node_tol,
+                )
+                .1
+            })
             .collect();
         Ok(Self {
             load,
@@ -289,14 +309,25 @@ impl<'a> TabulatedLoad<'a> {
 
 fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
     let gib = |b: f64| b / (1u64 << 30) as f64;
-    BlhError::MemoryLimit { what, bytes: bytes as u128, gib: gib(bytes), limit_gib: gib(limit) }
+    BlhError::MemoryLimit {
+        what,
+        bytes: bytes as u128,
+        gib: gib(bytes),
+        limit_gib: gib(limit),
+    }
 }
 
 /// Where a step from `t` towards the node `t_target` stops: at the first breakpoint
 /// strictly between them (false: not a regular step), else at the node (true).
 /// `next` indexes the first breakpoint not yet passed and is advanced past `t`.
 #[inline]
-fn stop_point(breakpoints: &[f64], next: &mut usize, t: f64, t_target: f64, tol: f64) -> (f64, bool) {
+fn stop_point(
+    breakpoints: &[f64],
+    next: &mut usize,
+    t: f64,
+    t_target: f64,
+    tol: f64,
+) -> (f64, bool) {
     while breakpoints.get(*next).is_some_and(|&b| b <= t + tol) {
         *next += 1;
     }
@@ -339,7 +370,11 @@ struct LinearStep {
 impl LinearStep {
     fn new(law: &LinearRegime, mass: f64, h: f64) -> Self {
         // y' = A y + b f with y = (x, v, z)
-        let a = [[0.0, 1.0, 0.0], [-law.kx / mass, -law.c / mass, -law.kz / mass], [0.0, law.zv, 0.0]];
+        let a = [
+            [0.0, 1.0, 0.0],
+            [-law.kx / mass, -law.c / mass, -law.kz / mass],
+            [0.0, law.zv, 0.0],
+        ];
         let b = [0.0, 1.0 / mass, 0.0];
         let rate = |y: &[f64; 3], f: f64| -> [f64; 3] {
             let mut out = [0.0; 3];
@@ -348,13 +383,19 @@ impl LinearStep {
             }
             out
         };
-        let shift = |y: &[f64; 3], s: f64, k: &[f64; 3]| [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]];
+        let shift = |y: &[f64; 3], s: f64, k: &[f64; 3]| {
+            [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2]]
+        };
         let mut rows = [[0.0; 6]; 9];
         // the map is linear in u: its columns are the images of the unit vectors
         for j in 0..6 {
             let mut y = [0.0; 3];
             let mut f = [0.0; 3];
-            if j < 3 { y[j] = 1.0 } else { f[j - 3] = 1.0 }
+            if j < 3 {
+                y[j] = 1.0
+            } else {
+                f[j - 3] = 1.0
+            }
             let k1 = rate(&y, f[0]);
             let y2 = shift(&y, 0.5 * h, &k1);
             let k2 = rate(&y2, f[1]);
@@ -371,7 +412,12 @@ impl LinearStep {
             }
         }
         // z' = 0: every stage has the state's z; ph = 0: the hysteretic power is not needed
-        Self { rows, c: law.c, ph: law.ph, general: law.zv != 0.0 && law.ph != 0.0 }
+        Self {
+            rows,
+            c: law.c,
+            ph: law.ph,
+            general: law.zv != 0.0 && law.ph != 0.0,
+        }
     }
 }
 
@@ -395,7 +441,12 @@ struct LaneMaps<const L: usize> {
 
 impl<const L: usize> LaneMaps<L> {
     fn new() -> Self {
-        Self { rows: [[[0.0; L]; 6]; 9], c: [0.0; L], ph: [0.0; L], general: [false; L] }
+        Self {
+            rows: [[[0.0; L]; 6]; 9],
+            c: [0.0; L],
+            ph: [0.0; L],
+            general: [false; L],
+        }
     }
 
     fn set(&mut self, lane: usize, step: &LinearStep) {
@@ -412,7 +463,15 @@ impl<const L: usize> LaneMaps<L> {
     /// An all-zero map for a lane that has stopped (its state is then zero too, so no
     /// lane computes with infinities or subnormals).
     fn clear(&mut self, lane: usize) {
-        self.set(lane, &LinearStep { rows: [[0.0; 6]; 9], c: 0.0, ph: 0.0, general: false });
+        self.set(
+            lane,
+            &LinearStep {
+                rows: [[0.0; 6]; 9],
+                c: 0.0,
+                ph: 0.0,
+                general: false,
+            },
+        );
     }
 
     /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
@@ -425,7 +484,8 @@ impl<const L: usize> LaneMaps<L> {
             // the state part and the load part in two independent chains
             let mut out = [0.0; L];
             for l in 0..L {
-                out[l] = (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l]) + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1);
+                out[l] = (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l])
+                    + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1);
             }
             out
         };
@@ -437,7 +497,11 @@ impl<const L: usize> LaneMaps<L> {
             let (z2, z3, z4) = (dot(6), dot(7), dot(8));
             let mut out = [0.0; L];
             for l in 0..L {
-                out[l] = if self.general[l] { y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l] } else { constant_z(l) };
+                out[l] = if self.general[l] {
+                    y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l]
+                } else {
+                    constant_z(l)
+                };
             }
             out
         } else {
@@ -549,7 +613,11 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
     }
 
     /// Simulates from rest over the tabulated load's grid.
-    pub fn simulate(&self, load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Result<Record> {
+    pub fn simulate(
+        &self,
+        load: &TabulatedLoad<'_>,
+        options: &IntegratorOptions,
+    ) -> Result<Record> {
         let [record] = simulate_lanes(&[*self], load, options);
         record
     }
@@ -651,7 +719,17 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
             events: Vec::new(),
             summary: Summary::default(),
         };
-        let mut sample = Self { osc, regime, linear: None, maps: Vec::new(), next_bp: 0, n_steps: 0, n_yield: 0, all, rec };
+        let mut sample = Self {
+            osc,
+            regime,
+            linear: None,
+            maps: Vec::new(),
+            next_bp: 0,
+            n_steps: 0,
+            n_yield: 0,
+            all,
+            rec,
+        };
         sample.enter(regime, h);
         (sample, [0.0, 0.0, z0, 0.0, 0.0, 0.0])
     }
@@ -662,7 +740,11 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
         self.linear = match self.maps.iter().find(|(r, _)| *r == regime) {
             Some((_, map)) => *map,
             None => {
-                let map = self.osc.model.linear_regime(regime).map(|law| LinearStep::new(&law, self.osc.mass, h));
+                let map = self
+                    .osc
+                    .model
+                    .linear_regime(regime)
+                    .map(|law| LinearStep::new(&law, self.osc.mass, h));
                 self.maps.push((regime, map));
                 map
             }
@@ -717,26 +799,46 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
         let mut f_now = load.node[k];
         let mut on_node = true;
         loop {
-            let (t_stop, no_breakpoint) = stop_point(&load.breakpoints, &mut self.next_bp, t, t_target, load.node_tol);
+            let (t_stop, no_breakpoint) = stop_point(
+                &load.breakpoints,
+                &mut self.next_bp,
+                t,
+                t_target,
+                load.node_tol,
+            );
             let regular = on_node && no_breakpoint;
             let h = t_stop - t;
-            let f_end = if t_stop == t_target { load.node[k + 1] } else { load.force(t_stop) };
+            let f_end = if t_stop == t_target {
+                load.node[k + 1]
+            } else {
+                load.force(t_stop)
+            };
             let trial = match first.take() {
                 Some(trial) => trial,
                 None => {
-                    debug_assert!(!(regular && self.linear.is_some()), "a regular linear step is taken by the lanes");
-                    let f_mid = if regular { load.mid[k] } else { load.force(t + 0.5 * h) };
+                    debug_assert!(
+                        !(regular && self.linear.is_some()),
+                        "a regular linear step is taken by the lanes"
+                    );
+                    let f_mid = if regular {
+                        load.mid[k]
+                    } else {
+                        load.force(t + 0.5 * h)
+                    };
                     self.count_step(t, limits)?;
                     osc.rk4(&y, self.regime, h, f_now, f_mid, f_end)
                 }
             };
             if osc.guard(&trial, self.regime) > 0.0 {
-                let (h_ev, y_ev, f_ev) = osc.locate_event(load, &y, self.regime, t, h, f_now, trial, f_end);
+                let (h_ev, y_ev, f_ev) =
+                    osc.locate_event(load, &y, self.regime, t, h, f_now, trial, f_end);
                 y = y_ev;
                 t += h_ev;
                 f_now = f_ev;
                 on_node = false;
-                let (new_regime, kind) = osc.model.switch(y[0], y[1], &mut y[2], self.regime, f_now, osc.mass);
+                let (new_regime, kind) =
+                    osc.model
+                        .switch(y[0], y[1], &mut y[2], self.regime, f_now, osc.mass);
                 if new_regime != self.regime {
                     self.enter(new_regime, h_regular);
                 }
@@ -744,9 +846,18 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
                     if matches!(kind, EventKind::Yield(_)) {
                         self.n_yield += 1;
                     }
-                    self.rec.events.push(Event { t, x: y[0], v: y[1], z: y[2], kind });
+                    self.rec.events.push(Event {
+                        t,
+                        x: y[0],
+                        v: y[1],
+                        z: y[2],
+                        kind,
+                    });
                     if self.rec.events.len() > limits.max_events {
-                        return Err(BlhError::EventLimit { limit: limits.max_events, t });
+                        return Err(BlhError::EventLimit {
+                            limit: limits.max_events,
+                            t,
+                        });
                     }
                 }
                 continue;
@@ -795,14 +906,21 @@ fn step_limit(limit: usize, t: f64) -> BlhError {
 
 #[cold]
 fn not_finite(t: f64) -> BlhError {
-    BlhError::Diverged { t, reason: "the state is not finite".into() }
+    BlhError::Diverged {
+        t,
+        reason: "the state is not finite".into(),
+    }
 }
 
 /// Simulates each oscillator from rest over the tabulated load's grid; the same records,
 /// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
 /// share their regular steps (the BLH reference ensemble simulates about 1.2x faster
 /// than one sample at a time: `cargo bench -- LANES`).
-pub fn simulate_group<M: RestoringForce>(oscillators: &[Oscillator<'_, M>], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> Vec<Result<Record>> {
+pub fn simulate_group<M: RestoringForce>(
+    oscillators: &[Oscillator<'_, M>],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> Vec<Result<Record>> {
     let mut out = Vec::with_capacity(oscillators.len());
     let mut groups = oscillators.chunks_exact(LANES);
     for group in &mut groups {
@@ -817,11 +935,19 @@ pub fn simulate_group<M: RestoringForce>(oscillators: &[Oscillator<'_, M>], load
 
 /// [`simulate_lanes`] compiled for AVX2 where the processor has it. FMA stays off, so
 /// both builds round identically.
-fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(
+    oscillators: &[Oscillator<'_, M>; L],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> [Result<Record>; L] {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2")]
-        fn simulate_lanes_avx2<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+        fn simulate_lanes_avx2<M: RestoringForce, const L: usize>(
+            oscillators: &[Oscillator<'_, M>; L],
+            load: &TabulatedLoad<'_>,
+            options: &IntegratorOptions,
+        ) -> [Result<Record>; L] {
             simulate_lanes(oscillators, load, options)
         }
         if crate::simd::has_avx2() {
@@ -859,7 +985,11 @@ fn finish_lane<M: RestoringForce, const L: usize>(
 /// regular step in the shared vectorized map; any other step (a regime switch inside the
 /// step, a breakpoint, a nonlinear law) is finished for that sample alone.
 #[inline(always)]
-fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'_, M>; L], load: &TabulatedLoad<'_>, options: &IntegratorOptions) -> [Result<Record>; L] {
+fn simulate_lanes<M: RestoringForce, const L: usize>(
+    oscillators: &[Oscillator<'_, M>; L],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> [Result<Record>; L] {
     if let Err(e) = options.validate() {
         return std::array::from_fn(|_| Err(e.clone()));
     }
@@ -867,7 +997,10 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
     let s = load.substeps;
     debug_assert_eq!(s, options.substeps);
     let n_regular = grid.n_intervals() * s;
-    let limits = Limits { max_steps: options.max_steps.unwrap_or(10 * n_regular + 100_000), max_events: options.max_events };
+    let limits = Limits {
+        max_steps: options.max_steps.unwrap_or(10 * n_regular + 100_000),
+        max_events: options.max_events,
+    };
     let h_regular = grid.dt() / s as f64;
     let h6 = h_regular / 6.0;
 
@@ -900,11 +1033,20 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
         let t_target = substep_time(&grid, s, i_out, j_sub);
         let regular = load.regular[k];
         let f_end = load.node[k + 1];
-        let trials = if regular { maps.apply(&ys, load.node[k], load.mid[k], f_end, h6) } else { ys };
+        let trials = if regular {
+            maps.apply(&ys, load.node[k], load.mid[k], f_end, h6)
+        } else {
+            ys
+        };
         // each lane's finiteness test as one vector sum (finite iff every component is)
         let mut sums = [0.0; L];
         for l in 0..L {
-            sums[l] = trials[0][l] + trials[1][l] + trials[2][l] + trials[3][l] + trials[4][l] + trials[5][l];
+            sums[l] = trials[0][l]
+                + trials[1][l]
+                + trials[2][l]
+                + trials[3][l]
+                + trials[4][l]
+                + trials[5][l];
         }
         let mut next = trials;
         for (l, slot) in samples.iter_mut().enumerate() {
@@ -915,13 +1057,39 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(oscillators: &[Oscillator<'
                 let trial = lane(&trials, l);
                 match sample.count_step(t, &limits) {
                     Err(e) => Err(e),
-                    Ok(()) if sample.osc.guard(&trial, sample.regime) > 0.0 => {
-                        finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, Some(trial), h_regular, &limits).map(Some)
-                    }
-                    Ok(()) => sample.check_state_summed(&trial, sums[l], t_target).map(|()| None),
+                    Ok(()) if sample.osc.guard(&trial, sample.regime) > 0.0 => finish_lane(
+                        sample,
+                        &mut maps,
+                        l,
+                        load,
+                        lane(&ys, l),
+                        t,
+                        k,
+                        t_target,
+                        Some(trial),
+                        h_regular,
+                        &limits,
+                    )
+                    .map(Some),
+                    Ok(()) => sample
+                        .check_state_summed(&trial, sums[l], t_target)
+                        .map(|()| None),
                 }
             } else {
-                finish_lane(sample, &mut maps, l, load, lane(&ys, l), t, k, t_target, None, h_regular, &limits).map(Some)
+                finish_lane(
+                    sample,
+                    &mut maps,
+                    l,
+                    load,
+                    lane(&ys, l),
+                    t,
+                    k,
+                    t_target,
+                    None,
+                    h_regular,
+                    &limits,
+                )
+                .map(Some)
             };
             match step {
                 Ok(y) => {

@@ -20,13 +20,23 @@ pub mod simd;
 pub mod surface_model;
 
 pub use error::{BlhError, Result};
-pub use fit::{Basis, FitMethod, FitOptions, Form, RankPolicy, Ranges, Solver, SurfaceFit, fit_surface};
-pub use integrate::{Event, IntegratorOptions, LANES, Oscillator, Record, RecordArrays, Summary, TabulatedLoad, TimeGrid, simulate_group};
-pub use load::{RealizationLoad, BandLimitedNoise, BaseExcitation, Harmonic, Load, SampledForce, SweepPhase, SweptSine, ZeroLoad};
+pub use fit::{
+    Basis, FitMethod, FitOptions, Form, Ranges, RankPolicy, Solver, SurfaceFit, fit_surface,
+};
+pub use integrate::{
+    Event, IntegratorOptions, LANES, Oscillator, Record, RecordArrays, Summary, TabulatedLoad,
+    TimeGrid, simulate_group,
+};
+pub use load::{
+    BandLimitedNoise, BaseExcitation, Harmonic, Load, RealizationLoad, SampledForce, SweepPhase,
+    SweptSine, ZeroLoad,
+};
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
 pub use sampling::{Distribution, TruncationMethod};
-pub use surface_model::{SurfaceForm, SurfaceLoad, SurfaceModel, simulate_surfaces, simulate_surfaces_into};
+pub use surface_model::{
+    SurfaceForm, SurfaceLoad, SurfaceModel, simulate_surfaces, simulate_surfaces_into,
+};
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).
@@ -42,5 +52,9 @@ pub fn simulate(
     let grid = TimeGrid::new(duration, dt)?;
     let table = TabulatedLoad::new(load, grid, options.substeps)?;
     let model = BilinearHysteretic::from_params(params);
-    Oscillator { mass: params.mass, model: &model }.simulate(&table, options)
+    Oscillator {
+        mass: params.mass,
+        model: &model,
+    }
+    .simulate(&table, options)
 }

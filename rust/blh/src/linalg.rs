@@ -123,7 +123,11 @@ fn tridiagonal_qr(d: &mut [f64], e: &mut [f64]) {
         let rte = e2[l].sqrt();
         let sigma = (d[l + 1] - d[l]) / (2.0 * rte);
         // hypot(sigma, 1) without libm's hypot (slow); sigma^2 overflows only past 1e154
-        let r = if sigma.abs() < 1e150 { (sigma * sigma + 1.0).sqrt() } else { sigma.abs() };
+        let r = if sigma.abs() < 1e150 {
+            (sigma * sigma + 1.0).sqrt()
+        } else {
+            sigma.abs()
+        };
         let sigma = d[l] - rte / (sigma + r.copysign(sigma));
         let (mut c, mut s) = (1.0, 0.0);
         let mut gamma = d[m] - sigma;
@@ -141,7 +145,11 @@ fn tridiagonal_qr(d: &mut [f64], e: &mut [f64]) {
             let alpha = d[i];
             gamma = c * (alpha - sigma) - s * old_gamma;
             d[i + 1] = old_gamma + (alpha - gamma);
-            q = if c != 0.0 { gamma * gamma / c } else { old_c * bb };
+            q = if c != 0.0 {
+                gamma * gamma / c
+            } else {
+                old_c * bb
+            };
         }
         e2[l] = s * q;
         d[l] = sigma + gamma;
@@ -202,7 +210,10 @@ impl Cholesky {
             }
             for i in k + 1..p {
                 let lik = col[i];
-                for (lij, ljk) in l[i * p + k + 1..i * p + i + 1].iter_mut().zip(&col[k + 1..=i]) {
+                for (lij, ljk) in l[i * p + k + 1..i * p + i + 1]
+                    .iter_mut()
+                    .zip(&col[k + 1..=i])
+                {
                     *lij -= lik * ljk;
                 }
             }
@@ -244,7 +255,10 @@ impl Cholesky {
         let mut inv = vec![0.0; p * p];
         for i in 0..p {
             for j in i..p {
-                let s = dot(&linv_t[i * p + j..(i + 1) * p], &linv_t[j * p + j..(j + 1) * p]);
+                let s = dot(
+                    &linv_t[i * p + j..(i + 1) * p],
+                    &linv_t[j * p + j..(j + 1) * p],
+                );
                 inv[i * p + j] = s;
                 inv[j * p + i] = s;
             }
@@ -286,7 +300,9 @@ mod tests {
     fn random_symmetric(p: usize, seed: u64) -> Vec<f64> {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let mut a = vec![0.0; p * p];
@@ -306,7 +322,8 @@ mod tests {
         let mut a = vec![0.0; p * p];
         for i in 0..p {
             for j in 0..p {
-                a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>() + if i == j { shift } else { 0.0 };
+                a[i * p + j] = (0..p).map(|k| r[i * p + k] * r[j * p + k]).sum::<f64>()
+                    + if i == j { shift } else { 0.0 };
             }
         }
         a
@@ -316,13 +333,17 @@ mod tests {
     /// Gram matrix like the fit's and repeated eigenvalues.
     #[test]
     fn eigenvalues_match_faer() {
-        let mut cases: Vec<(usize, Vec<f64>)> = (1..=20).map(|p| (p, random_symmetric(p, p as u64))).collect();
+        let mut cases: Vec<(usize, Vec<f64>)> = (1..=20)
+            .map(|p| (p, random_symmetric(p, p as u64)))
+            .collect();
         // Gram matrix of a graded design: eigenvalues over ~8 decades
         let p = 9;
         let mut g = vec![0.0; p * p];
         for row in 0..200 {
             let t = row as f64 / 199.0;
-            let phi: Vec<f64> = (0..p).map(|k| t.powi(k as i32) * (1.0 + k as f64)).collect();
+            let phi: Vec<f64> = (0..p)
+                .map(|k| t.powi(k as i32) * (1.0 + k as f64))
+                .collect();
             for i in 0..p {
                 for j in 0..p {
                     g[i * p + j] += phi[i] * phi[j];
@@ -345,7 +366,10 @@ mod tests {
             let norm = reference.iter().fold(0.0f64, |m, x| m.max(x.abs()));
             let ours = symmetric_eigenvalues(&mut a.clone(), p);
             for (x, y) in ours.iter().zip(&reference) {
-                assert!((x - y).abs() <= 50.0 * f64::EPSILON * norm * p as f64, "p = {p}: {x} vs {y}");
+                assert!(
+                    (x - y).abs() <= 50.0 * f64::EPSILON * norm * p as f64,
+                    "p = {p}: {x} vs {y}"
+                );
             }
         }
     }
@@ -358,11 +382,17 @@ mod tests {
             for i in 0..p {
                 for j in 0..p {
                     let s: f64 = (0..p).map(|k| a[i * p + k] * inv[k * p + j]).sum();
-                    assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12, "p = {p}");
+                    assert!(
+                        (s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12,
+                        "p = {p}"
+                    );
                 }
             }
         }
-        assert!(spd_inverse(&[1.0, 2.0, 2.0, 1.0], 2).is_none(), "indefinite");
+        assert!(
+            spd_inverse(&[1.0, 2.0, 2.0, 1.0], 2).is_none(),
+            "indefinite"
+        );
     }
 
     #[test]
@@ -373,7 +403,11 @@ mod tests {
             let x = Cholesky::new(&a, p).unwrap().solve(&b);
             for i in 0..p {
                 let ax: f64 = (0..p).map(|k| a[i * p + k] * x[k]).sum();
-                assert!((ax - b[i]).abs() < 1e-11, "p = {p}: row {i} {ax} vs {}", b[i]);
+                assert!(
+                    (ax - b[i]).abs() < 1e-11,
+                    "p = {p}: row {i} {ax} vs {}",
+                    b[i]
+                );
             }
         }
     }

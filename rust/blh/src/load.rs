@@ -80,7 +80,13 @@ pub struct SweptSine {
 }
 
 impl SweptSine {
-    pub fn new(amplitude: f64, omega_start: f64, omega_end: f64, sweep_period: f64, phase: SweepPhase) -> Result<Self> {
+    pub fn new(
+        amplitude: f64,
+        omega_start: f64,
+        omega_end: f64,
+        sweep_period: f64,
+        phase: SweepPhase,
+    ) -> Result<Self> {
         finite("amplitude", amplitude)?;
         non_negative("omega_start", omega_start)?;
         non_negative("omega_end", omega_end)?;
@@ -332,7 +338,9 @@ impl BandLimitedNoise {
         }
         let mut rng = crate::sampling::stream(seed, "band_limited_noise", realization);
         let dw = (omega_high - omega_low) / n_components as f64;
-        let omegas = (0..n_components).map(|k| omega_low + (k as f64 + 0.5) * dw).collect();
+        let omegas = (0..n_components)
+            .map(|k| omega_low + (k as f64 + 0.5) * dw)
+            .collect();
         let phases = (0..n_components)
             .map(|_| 2.0 * PI * crate::sampling::open_uniform(&mut rng))
             .collect();
@@ -431,7 +439,8 @@ impl KanaiTajimi {
         let rhs = |x: f64, v: f64, noise: f64| (v, -noise - c * v - w2 * x);
         for _ in 0..n {
             // unit-intensity white noise held over the step: N(0, 1 / dt)
-            let noise = crate::sampling::normal_quantile(crate::sampling::open_uniform(&mut rng)) / dt.sqrt();
+            let noise = crate::sampling::normal_quantile(crate::sampling::open_uniform(&mut rng))
+                / dt.sqrt();
             let (k1x, k1v) = rhs(x, v, noise);
             let (k2x, k2v) = rhs(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v, noise);
             let (k3x, k3v) = rhs(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v, noise);
@@ -472,7 +481,10 @@ pub enum RealizationLoad {
         seed: u64,
     },
     /// a Kanai-Tajimi ground acceleration, applied as f = -mass a_g when `mass` is given
-    KanaiTajimi { motion: KanaiTajimi, mass: Option<f64> },
+    KanaiTajimi {
+        motion: KanaiTajimi,
+        mass: Option<f64>,
+    },
 }
 
 impl RealizationLoad {

@@ -211,8 +211,20 @@ impl RestoringForce for BilinearHysteretic {
     fn linear_regime(&self, regime: BlhRegime) -> Option<LinearRegime> {
         let dk = self.k1 - self.k2;
         Some(match regime {
-            BlhRegime::Elastic => LinearRegime { kx: self.k2, kz: dk, c: self.c1, zv: 1.0, ph: 0.0 },
-            BlhRegime::Yielding(_) => LinearRegime { kx: self.k2, kz: dk, c: self.c2, zv: 0.0, ph: dk },
+            BlhRegime::Elastic => LinearRegime {
+                kx: self.k2,
+                kz: dk,
+                c: self.c1,
+                zv: 1.0,
+                ph: 0.0,
+            },
+            BlhRegime::Yielding(_) => LinearRegime {
+                kx: self.k2,
+                kz: dk,
+                c: self.c2,
+                zv: 0.0,
+                ph: dk,
+            },
         })
     }
 }

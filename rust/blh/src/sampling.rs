@@ -12,8 +12,7 @@ use rand::rngs::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
 
 /// Name of the random-number algorithm, for provenance.
-pub const RNG_ALGORITHM: &str =
-    "ChaCha8 (rand 0.10 / chacha20), key = SplitMix64(seed xor FNV-1a(parameter name)), stream = sample index; uniforms (k + 0.5) 2^-53 from the top 53 bits; normals by inverse CDF";
+pub const RNG_ALGORITHM: &str = "ChaCha8 (rand 0.10 / chacha20), key = SplitMix64(seed xor FNV-1a(parameter name)), stream = sample index; uniforms (k + 0.5) 2^-53 from the top 53 bits; normals by inverse CDF";
 
 /// Random stream of one parameter for one sample.
 pub fn stream(seed: u64, name: &str, sample: u64) -> ChaCha8Rng {
@@ -120,7 +119,11 @@ pub fn normal_quantile(p: f64) -> f64 {
     };
     for _ in 0..2 {
         // Halley step on Phi(x) - p, using the tail that is accurate at x
-        let e = if x < 0.0 { normal_cdf(x) - p } else { (1.0 - p) - normal_sf(x) };
+        let e = if x < 0.0 {
+            normal_cdf(x) - p
+        } else {
+            (1.0 - p) - normal_sf(x)
+        };
         let u = e * (2.0 * std::f64::consts::PI).sqrt() * (0.5 * x * x).exp();
         x -= u / (1.0 + 0.5 * x * u);
     }
@@ -159,7 +162,12 @@ pub enum Distribution {
 impl Distribution {
     /// The paper's law: Gaussian with the given mean and coefficient of variation,
     /// truncated below at `lower_fraction` x mean (paper: CV 0.5, 1 %).
-    pub fn paper(mean: f64, cv: f64, lower_fraction: f64, method: TruncationMethod) -> Result<Self> {
+    pub fn paper(
+        mean: f64,
+        cv: f64,
+        lower_fraction: f64,
+        method: TruncationMethod,
+    ) -> Result<Self> {
         let d = Self::TruncatedNormal {
             mean,
             std: cv * mean.abs(),
@@ -173,7 +181,13 @@ impl Distribution {
 
     pub fn validate(&self) -> Result<()> {
         match *self {
-            Self::TruncatedNormal { mean, std, lower, upper, method } => {
+            Self::TruncatedNormal {
+                mean,
+                std,
+                lower,
+                upper,
+                method,
+            } => {
                 finite("mean", mean)?;
                 check("std", std, |s| s > 0.0, "finite and > 0")?;
                 if lower.is_nan() || upper.is_nan() || !(lower < upper) {
@@ -222,7 +236,13 @@ impl Distribution {
     /// One draw from `rng` (consumes one uniform, or several for rejection).
     pub fn sample(&self, rng: &mut ChaCha8Rng) -> Result<f64> {
         Ok(match *self {
-            Self::TruncatedNormal { mean, std, lower, upper, method } => {
+            Self::TruncatedNormal {
+                mean,
+                std,
+                lower,
+                upper,
+                method,
+            } => {
                 let (a, b) = ((lower - mean) / std, (upper - mean) / std);
                 match method {
                     TruncationMethod::InverseCdf => {
@@ -258,7 +278,13 @@ impl Distribution {
     /// Exact mean and standard deviation of the distribution.
     pub fn moments(&self) -> (f64, f64) {
         match *self {
-            Self::TruncatedNormal { mean, std, lower, upper, .. } => {
+            Self::TruncatedNormal {
+                mean,
+                std,
+                lower,
+                upper,
+                ..
+            } => {
                 let (m, s) = truncated_standard_moments((lower - mean) / std, (upper - mean) / std);
                 (mean + std * m, std * s)
             }
@@ -274,7 +300,11 @@ impl Distribution {
 
 /// Probability mass of the standard normal in [a, b].
 pub fn truncated_mass(a: f64, b: f64) -> f64 {
-    if a > 0.0 { normal_sf(a) - normal_sf(b) } else { normal_cdf(b) - normal_cdf(a) }
+    if a > 0.0 {
+        normal_sf(a) - normal_sf(b)
+    } else {
+        normal_cdf(b) - normal_cdf(a)
+    }
 }
 
 /// Quantile of the standard normal truncated to [a, b] at probability u in (0, 1),

@@ -4,9 +4,9 @@
 //! state leaves a configurable multiple of the fitted ranges, and the integrator stops
 //! with [`BlhError::Diverged`](crate::BlhError::Diverged) at that time.
 
+use crate::ensemble::with_threads;
 use crate::error::Result;
 use crate::fit::{Basis, Surface, evaluate};
-use crate::ensemble::with_threads;
 use crate::integrate::{IntegratorOptions, Oscillator, Record, TabulatedLoad, TimeGrid};
 use crate::load::Load;
 use crate::model::{EventKind, ForceRates, RestoringForce};
@@ -50,7 +50,14 @@ impl SurfaceModel {
             SurfaceForm::PhysicalPower => (surface.power_series()?, Basis::Power),
         };
         let inv_half = (1.0 / surface.ranges.x_half, 1.0 / surface.ranges.v_half);
-        Ok(Self { surface, form, coefficients, basis, divergence_limit, inv_half })
+        Ok(Self {
+            surface,
+            form,
+            coefficients,
+            basis,
+            divergence_limit,
+            inv_half,
+        })
     }
 
     pub fn surface(&self) -> &Surface {
@@ -62,15 +69,28 @@ impl SurfaceModel {
         let r = &self.surface.ranges;
         match self.form {
             SurfaceForm::Fitted => {
-                let (u, w) = ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1);
-                evaluate(self.basis, &self.coefficients, self.surface.order_x, self.surface.order_v, u, w)
+                let (u, w) = (
+                    (x - r.x_mid) * self.inv_half.0,
+                    (v - r.v_mid) * self.inv_half.1,
+                );
+                evaluate(
+                    self.basis,
+                    &self.coefficients,
+                    self.surface.order_x,
+                    self.surface.order_v,
+                    u,
+                    w,
+                )
             }
             // nested Horner: the hot path of predictions, no basis arrays
             SurfaceForm::PhysicalPower => {
                 let iv = self.surface.order_v + 1;
-                self.coefficients.chunks_exact(iv).rev().fold(0.0, |acc, row| {
-                    acc * x + row.iter().rev().fold(0.0, |inner, &c| inner * v + c)
-                })
+                self.coefficients
+                    .chunks_exact(iv)
+                    .rev()
+                    .fold(0.0, |acc, row| {
+                        acc * x + row.iter().rev().fold(0.0, |inner, &c| inner * v + c)
+                    })
             }
         }
     }
@@ -88,14 +108,27 @@ impl RestoringForce for SurfaceModel {
     #[inline]
     fn rates(&self, x: f64, v: f64, _z: f64, _regime: ()) -> ForceRates {
         let r = self.force(x, v);
-        ForceRates { force: r, internal_rate: 0.0, viscous_power: 0.0, hysteretic_power: r * v }
+        ForceRates {
+            force: r,
+            internal_rate: 0.0,
+            viscous_power: 0.0,
+            hysteretic_power: r * v,
+        }
     }
 
     fn guard(&self, _x: f64, _v: f64, _z: f64, _regime: ()) -> f64 {
         -1.0
     }
 
-    fn switch(&self, _x: f64, _v: f64, _z: &mut f64, regime: (), _f: f64, _m: f64) -> ((), Option<EventKind>) {
+    fn switch(
+        &self,
+        _x: f64,
+        _v: f64,
+        _z: &mut f64,
+        regime: (),
+        _f: f64,
+        _m: f64,
+    ) -> ((), Option<EventKind>) {
         (regime, None)
     }
 
@@ -109,11 +142,24 @@ impl RestoringForce for SurfaceModel {
 
     fn divergence(&self, x: f64, v: f64) -> Option<String> {
         let r = &self.surface.ranges;
-        let (u, w) = ((x - r.x_mid) * self.inv_half.0, (v - r.v_mid) * self.inv_half.1);
+        let (u, w) = (
+            (x - r.x_mid) * self.inv_half.0,
+            (v - r.v_mid) * self.inv_half.1,
+        );
         if u.abs() > self.divergence_limit {
-            Some(format!("|x - x_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}", (x - r.x_mid).abs(), self.divergence_limit, r.x_half))
+            Some(format!(
+                "|x - x_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}",
+                (x - r.x_mid).abs(),
+                self.divergence_limit,
+                r.x_half
+            ))
         } else if w.abs() > self.divergence_limit {
-            Some(format!("|v - v_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}", (v - r.v_mid).abs(), self.divergence_limit, r.v_half))
+            Some(format!(
+                "|v - v_mid| = {:.3e} exceeds {} x the fitted half-range {:.3e}",
+                (v - r.v_mid).abs(),
+                self.divergence_limit,
+                r.v_half
+            ))
         } else {
             None
         }
@@ -125,7 +171,10 @@ impl RestoringForce for SurfaceModel {
 #[derive(Debug, Clone, Copy)]
 pub enum SurfaceLoad<'a> {
     Shared(&'a dyn Load),
-    PerRealization { load: &'a crate::load::RealizationLoad, first: u64 },
+    PerRealization {
+        load: &'a crate::load::RealizationLoad,
+        first: u64,
+    },
 }
 
 /// Drives each model from rest under `load`, in parallel on `n_threads` threads (0: all
@@ -140,11 +189,22 @@ pub fn simulate_surfaces(
 ) -> Result<Vec<Result<Record>>> {
     use rayon::prelude::*;
     let shared = prepare(mass, load, grid, options)?;
-    with_threads(n_threads, || models.par_iter().enumerate().map(|(i, m)| simulate_one(m, i, mass, load, shared.as_ref(), grid, options)).collect())
+    with_threads(n_threads, || {
+        models
+            .par_iter()
+            .enumerate()
+            .map(|(i, m)| simulate_one(m, i, mass, load, shared.as_ref(), grid, options))
+            .collect()
+    })
 }
 
 /// Validates the inputs and tabulates a shared load once (None for per-realization loads).
-fn prepare<'a>(mass: f64, load: SurfaceLoad<'a>, grid: TimeGrid, options: &IntegratorOptions) -> Result<Option<TabulatedLoad<'a>>> {
+fn prepare<'a>(
+    mass: f64,
+    load: SurfaceLoad<'a>,
+    grid: TimeGrid,
+    options: &IntegratorOptions,
+) -> Result<Option<TabulatedLoad<'a>>> {
     crate::error::positive("mass", mass)?;
     options.validate()?;
     match load {
@@ -170,7 +230,10 @@ fn simulate_one(
         (Some(table), _) => osc.simulate(table, options),
         (None, SurfaceLoad::PerRealization { load, first }) => {
             let l = load.realize(first + i as u64)?;
-            osc.simulate(&TabulatedLoad::new(l.as_ref(), grid, options.substeps)?, options)
+            osc.simulate(
+                &TabulatedLoad::new(l.as_ref(), grid, options.substeps)?,
+                options,
+            )
         }
         (None, SurfaceLoad::Shared(_)) => unreachable!("a shared load is always tabulated"),
     }
@@ -197,7 +260,14 @@ pub fn simulate_surfaces_into(
     let m = grid.n_samples();
     for (name, buf) in [("x", &*x), ("v", &*v), ("a", &*a), ("r", &*r)] {
         if buf.len() != models.len() * m {
-            return Err(crate::BlhError::InvalidInput { name, reason: format!("buffer of {} values for {} models x {m} samples", buf.len(), models.len()) });
+            return Err(crate::BlhError::InvalidInput {
+                name,
+                reason: format!(
+                    "buffer of {} values for {} models x {m} samples",
+                    buf.len(),
+                    models.len()
+                ),
+            });
         }
     }
     with_threads(n_threads, || {

@@ -7,7 +7,9 @@ use blh::*;
 fn lcg(seed: u64) -> impl FnMut() -> f64 {
     let mut s = seed;
     move || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
 }
@@ -27,7 +29,11 @@ fn moments_match_two_pass_and_merge_like_one_pass() {
     for m in [all, a] {
         assert_eq!(m.count, 10_000);
         assert!((m.mean - mean).abs() < 1e-12 * mean);
-        assert!((m.variance() - var).abs() < 1e-9 * var, "{} vs {var}", m.variance());
+        assert!(
+            (m.variance() - var).abs() < 1e-9 * var,
+            "{} vs {var}",
+            m.variance()
+        );
         assert_eq!(m.min, xs.iter().cloned().fold(f64::INFINITY, f64::min));
         assert_eq!(m.max, xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
     }
@@ -49,7 +55,10 @@ fn sketch_quantiles_are_within_their_relative_accuracy() {
         for q in [0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99, 1.0] {
             let exact = sorted[(q * (xs.len() - 1) as f64).floor() as usize];
             let got = sk.quantile(q).unwrap();
-            assert!((got - exact).abs() <= alpha * exact.abs() * (1.0 + 1e-12) + 1e-9, "alpha {alpha} q {q}: {got} vs {exact}");
+            assert!(
+                (got - exact).abs() <= alpha * exact.abs() * (1.0 + 1e-12) + 1e-9,
+                "alpha {alpha} q {q}: {got} vs {exact}"
+            );
         }
     }
     assert!(QuantileSketch::new(0.0, 1e-9).is_err() && QuantileSketch::new(0.01, 0.0).is_err());
@@ -78,13 +87,27 @@ fn sketch_merge_is_exact_and_order_free() {
         assert_eq!(w, forward.quantile(q).unwrap());
         assert_eq!(w, backward.quantile(q).unwrap());
     }
-    assert!(forward.merge(&QuantileSketch::new(0.02, 1e-12).unwrap()).is_err());
+    assert!(
+        forward
+            .merge(&QuantileSketch::new(0.02, 1e-12).unwrap())
+            .is_err()
+    );
 }
 
 fn ensemble(load: &SweptSine) -> Ensemble<'_> {
     let base = BlhParams::default();
-    let source = ParameterSource::Random { base, random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(), seed: 5 };
-    Ensemble::new(source, load, TimeGrid::new(5.0, 0.01).unwrap(), IntegratorOptions::default()).unwrap()
+    let source = ParameterSource::Random {
+        base,
+        random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(),
+        seed: 5,
+    };
+    Ensemble::new(
+        source,
+        load,
+        TimeGrid::new(5.0, 0.01).unwrap(),
+        IntegratorOptions::default(),
+    )
+    .unwrap()
 }
 
 /// Any thread count and any order of offering the blocks give the same bits; the
@@ -97,11 +120,18 @@ fn accumulation_is_bit_identical_for_threads_and_block_order() {
     let opts = AccumulatorOptions::default();
     let n = 230;
     let reference = accumulate(&ens, 0..n, 40, Some(&fit), &opts, 1, None).unwrap();
-    assert_eq!(reference, accumulate(&ens, 0..n, 40, Some(&fit), &opts, 2, None).unwrap());
+    assert_eq!(
+        reference,
+        accumulate(&ens, 0..n, 40, Some(&fit), &opts, 2, None).unwrap()
+    );
     // blocks offered out of order (as workers finish) reduce through the same tree
     let blocks: Vec<EnsembleAccumulator> = (0..n)
         .step_by(40)
-        .map(|a| accumulate_block(&ens, a..(a + 40).min(n), Some(&fit), &opts, 2, None, false).unwrap().0)
+        .map(|a| {
+            accumulate_block(&ens, a..(a + 40).min(n), Some(&fit), &opts, 2, None, false)
+                .unwrap()
+                .0
+        })
         .collect();
     let mut reducer = TreeReducer::new();
     for k in [3, 0, 5, 1, 4, 2] {
@@ -114,21 +144,36 @@ fn accumulation_is_bit_identical_for_threads_and_block_order() {
     assert!(EnsembleAccumulator::from_bytes(&reference.to_bytes()[..100]).is_err());
 
     // against the per-sample values
-    let samples = ens.run(0..n, 0, None, |s| summarize_sample(s, Some(&fit), true)).unwrap();
+    let samples = ens
+        .run(0..n, 0, None, |s| summarize_sample(s, Some(&fit), true))
+        .unwrap();
     let x_rms: Vec<f64> = samples.iter().map(|s| s.summary.unwrap().x_rms).collect();
     let mean = x_rms.iter().sum::<f64>() / n as f64;
     assert_eq!(reference.n_samples, n as u64);
     assert_eq!(reference.status_counts[0], n as u64);
     assert!((reference.scalars[0].mean - mean).abs() < 1e-14 * mean);
     let t = 300;
-    let xt: Vec<f64> = samples.iter().map(|s| s.record.as_ref().unwrap().x[t]).collect();
+    let xt: Vec<f64> = samples
+        .iter()
+        .map(|s| s.record.as_ref().unwrap().x[t])
+        .collect();
     let m = xt.iter().sum::<f64>() / n as f64;
     let var = xt.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1) as f64;
     assert!((reference.x[t].mean - m).abs() < 1e-13 * var.sqrt());
     assert!((reference.x[t].variance() - var).abs() < 1e-10 * var);
-    let a10: Vec<f64> = samples.iter().map(|s| s.fit.as_ref().unwrap().power_series().unwrap()[4]).collect();
-    let k = reference.scalar_names.iter().position(|s| s == "a10").unwrap();
-    assert!((reference.scalars[k].mean - a10.iter().sum::<f64>() / n as f64).abs() < 1e-12 * a10[0].abs());
+    let a10: Vec<f64> = samples
+        .iter()
+        .map(|s| s.fit.as_ref().unwrap().power_series().unwrap()[4])
+        .collect();
+    let k = reference
+        .scalar_names
+        .iter()
+        .position(|s| s == "a10")
+        .unwrap();
+    assert!(
+        (reference.scalars[k].mean - a10.iter().sum::<f64>() / n as f64).abs()
+            < 1e-12 * a10[0].abs()
+    );
 }
 
 /// Blocks larger than a sub-block: the sub-blocks run in parallel and merge in their
@@ -143,7 +188,13 @@ fn sub_blocks_merge_the_same_for_any_thread_count() {
     let two = accumulate(&ens, 0..n, n, None, &opts, 2, None).unwrap();
     assert_eq!(one, two);
     assert_eq!(one.n_samples, n as u64);
-    let samples = ens.run(0..n, 0, None, |s| summarize_sample(s, None, false)).unwrap();
-    let mean = samples.iter().map(|s| s.summary.unwrap().x_rms).sum::<f64>() / n as f64;
+    let samples = ens
+        .run(0..n, 0, None, |s| summarize_sample(s, None, false))
+        .unwrap();
+    let mean = samples
+        .iter()
+        .map(|s| s.summary.unwrap().x_rms)
+        .sum::<f64>()
+        / n as f64;
     assert!((one.scalars[0].mean - mean).abs() < 1e-14 * mean);
 }

@@ -6,7 +6,11 @@ use blh::*;
 
 fn case_source(case: u32, seed: u64) -> ParameterSource {
     let base = BlhParams::default();
-    ParameterSource::Random { base, random: paper_case(case, &base, TruncationMethod::InverseCdf).unwrap(), seed }
+    ParameterSource::Random {
+        base,
+        random: paper_case(case, &base, TruncationMethod::InverseCdf).unwrap(),
+        seed,
+    }
 }
 
 fn run(src: ParameterSource, range: std::ops::Range<usize>, threads: usize) -> Vec<SampleSummary> {
@@ -14,7 +18,10 @@ fn run(src: ParameterSource, range: std::ops::Range<usize>, threads: usize) -> V
     let grid = TimeGrid::new(5.0, 0.01).unwrap();
     let ens = Ensemble::new(src, &load, grid, IntegratorOptions::default()).unwrap();
     let fit = FitOptions::default();
-    ens.run(range, threads, None, |s| summarize_sample(s, Some(&fit), false)).unwrap()
+    ens.run(range, threads, None, |s| {
+        summarize_sample(s, Some(&fit), false)
+    })
+    .unwrap()
 }
 
 fn bits(s: &[SampleSummary]) -> Vec<u64> {
@@ -51,12 +58,18 @@ fn common_random_numbers_across_cases() {
     let c4 = case_source(4, 11);
     for i in [0usize, 5, 1999, 123_456] {
         let (a, b) = (c1.params(i).unwrap(), c4.params(i).unwrap());
-        assert_eq!(a.yield_displacement.to_bits(), b.yield_displacement.to_bits());
+        assert_eq!(
+            a.yield_displacement.to_bits(),
+            b.yield_displacement.to_bits()
+        );
         assert_eq!(a.k1, BlhParams::default().k1);
         assert_ne!(b.k1, BlhParams::default().k1);
     }
     let other_seed = case_source(1, 12).params(5).unwrap();
-    assert_ne!(other_seed.yield_displacement, c1.params(5).unwrap().yield_displacement);
+    assert_ne!(
+        other_seed.yield_displacement,
+        c1.params(5).unwrap().yield_displacement
+    );
 }
 
 #[test]
@@ -64,18 +77,26 @@ fn truncated_normal_moments_match_spec() {
     // CV 0.5, bound at 1 % of the mean: mean 1.029 mu, sd 0.470 mu, ~2.4 % rejected
     let d = Distribution::paper(1.0, 0.5, 0.01, TruncationMethod::InverseCdf).unwrap();
     let (m, s) = d.moments();
-    assert!((m - 1.029).abs() < 5e-4 && (s - 0.470).abs() < 5e-4, "{m} {s}");
+    assert!(
+        (m - 1.029).abs() < 5e-4 && (s - 0.470).abs() < 5e-4,
+        "{m} {s}"
+    );
     let rejected = normal_cdf(-1.98);
     assert!((rejected - 0.024).abs() < 5e-4);
     for method in [TruncationMethod::InverseCdf, TruncationMethod::Rejection] {
         let d = Distribution::paper(1.0, 0.5, 0.01, method).unwrap();
         let n = 200_000;
-        let xs: Vec<f64> = (0..n).map(|i| d.sample(&mut stream(3, "k1", i)).unwrap()).collect();
+        let xs: Vec<f64> = (0..n)
+            .map(|i| d.sample(&mut stream(3, "k1", i)).unwrap())
+            .collect();
         assert!(xs.iter().all(|&x| x >= 0.01));
         let mean = xs.iter().sum::<f64>() / n as f64;
         let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
         let se = s / (n as f64).sqrt();
-        assert!((mean - m).abs() < 4.0 * se, "{method:?}: mean {mean} vs {m}");
+        assert!(
+            (mean - m).abs() < 4.0 * se,
+            "{method:?}: mean {mean} vs {m}"
+        );
         assert!((sd - s).abs() < 4.0 * se, "{method:?}: sd {sd} vs {s}");
     }
 }
@@ -85,7 +106,10 @@ fn normal_quantile_inverts_the_cdf() {
     for i in 1..2000 {
         let p = i as f64 / 2000.0;
         let x = normal_quantile(p);
-        assert!((normal_cdf(x) - p).abs() <= 4e-16 * p.max(1e-300).max(1.0 - p) + 1e-17, "p = {p}");
+        assert!(
+            (normal_cdf(x) - p).abs() <= 4e-16 * p.max(1e-300).max(1.0 - p) + 1e-17,
+            "p = {p}"
+        );
     }
     for p in [1e-300, 1e-100, 1e-20, 1e-10] {
         let x = normal_quantile(p);
@@ -95,9 +119,24 @@ fn normal_quantile_inverts_the_cdf() {
 
 #[test]
 fn rejection_with_hopeless_acceptance_is_an_error() {
-    let d = Distribution::TruncatedNormal { mean: 0.0, std: 1.0, lower: 8.0, upper: f64::INFINITY, method: TruncationMethod::Rejection };
-    assert!(matches!(d.validate(), Err(BlhError::AcceptanceTooLow { .. })));
-    let d = Distribution::TruncatedNormal { mean: 0.0, std: 1.0, lower: 8.0, upper: f64::INFINITY, method: TruncationMethod::InverseCdf };
+    let d = Distribution::TruncatedNormal {
+        mean: 0.0,
+        std: 1.0,
+        lower: 8.0,
+        upper: f64::INFINITY,
+        method: TruncationMethod::Rejection,
+    };
+    assert!(matches!(
+        d.validate(),
+        Err(BlhError::AcceptanceTooLow { .. })
+    ));
+    let d = Distribution::TruncatedNormal {
+        mean: 0.0,
+        std: 1.0,
+        lower: 8.0,
+        upper: f64::INFINITY,
+        method: TruncationMethod::InverseCdf,
+    };
     let x = d.sample(&mut stream(1, "x", 0)).unwrap();
     assert!(x >= 8.0 && x < 12.0);
 }
@@ -117,15 +156,34 @@ fn one_bad_sample_never_aborts_the_run() {
 #[test]
 fn panic_inside_the_parallel_run_becomes_an_error() {
     let load = SweptSine::paper(SweepPhase::Paper);
-    let ens = Ensemble::new(case_source(1, 1), &load, TimeGrid::new(1.0, 0.01).unwrap(), IntegratorOptions::default()).unwrap().with_test_panic(Some(17));
+    let ens = Ensemble::new(
+        case_source(1, 1),
+        &load,
+        TimeGrid::new(1.0, 0.01).unwrap(),
+        IntegratorOptions::default(),
+    )
+    .unwrap()
+    .with_test_panic(Some(17));
     let res = ens.run(0..40, 2, None, |s| s.index);
-    assert!(matches!(res, Err(BlhError::Internal(ref m)) if m.contains("sample 17")), "{res:?}");
+    assert!(
+        matches!(res, Err(BlhError::Internal(ref m)) if m.contains("sample 17")),
+        "{res:?}"
+    );
 }
 
 #[test]
 fn cancellation_stops_the_run() {
     let load = SweptSine::paper(SweepPhase::Paper);
-    let ens = Ensemble::new(case_source(1, 1), &load, TimeGrid::new(1.0, 0.01).unwrap(), IntegratorOptions::default()).unwrap();
+    let ens = Ensemble::new(
+        case_source(1, 1),
+        &load,
+        TimeGrid::new(1.0, 0.01).unwrap(),
+        IntegratorOptions::default(),
+    )
+    .unwrap();
     let flag = std::sync::atomic::AtomicBool::new(true);
-    assert!(matches!(ens.run(0..10, 1, Some(&flag), |s| s.index), Err(BlhError::Cancelled)));
+    assert!(matches!(
+        ens.run(0..10, 1, Some(&flag), |s| s.index),
+        Err(BlhError::Cancelled)
+    ));
 }

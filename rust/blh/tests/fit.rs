@@ -6,8 +6,12 @@ use blh::*;
 
 /// Deterministic scattered points covering [-1, 1]^2 after normalization.
 fn scattered(n: usize) -> (Vec<f64>, Vec<f64>) {
-    let x = (0..n).map(|i| 0.03 * (0.37 * i as f64).sin() + 0.004).collect();
-    let v = (0..n).map(|i| 0.2 * (0.23 * i as f64 + 0.5).cos() - 0.01).collect();
+    let x = (0..n)
+        .map(|i| 0.03 * (0.37 * i as f64).sin() + 0.004)
+        .collect();
+    let v = (0..n)
+        .map(|i| 0.2 * (0.23 * i as f64 + 0.5).cos() - 0.01)
+        .collect();
     (x, v)
 }
 
@@ -20,7 +24,9 @@ fn recovers_an_exact_chebyshev_surface() {
     let (x, v) = scattered(400);
     for (ox, ov) in [(3, 3), (2, 4), (5, 1), (0, 2)] {
         let n = (ox + 1) * (ov + 1);
-        let c: Vec<f64> = (0..n).map(|k| ((k * 7 + 3) % 11) as f64 / 5.0 - 1.0).collect();
+        let c: Vec<f64> = (0..n)
+            .map(|k| ((k * 7 + 3) % 11) as f64 / 5.0 - 1.0)
+            .collect();
         let ranges = Ranges::from_data(&x, &v).unwrap();
         let r: Vec<f64> = x
             .iter()
@@ -30,9 +36,18 @@ fn recovers_an_exact_chebyshev_surface() {
                 evaluate(Basis::Chebyshev, &c, ox, ov, u, w)
             })
             .collect();
-        let opts = FitOptions { order_x: ox, order_v: ov, ..Default::default() };
+        let opts = FitOptions {
+            order_x: ox,
+            order_v: ov,
+            ..Default::default()
+        };
         let fit = fit_surface(&x, &v, &r, &opts).unwrap();
-        let err = fit.coefficients.iter().zip(&c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let err = fit
+            .coefficients
+            .iter()
+            .zip(&c)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(err <= 1e-10 * max_abs(&c), "orders {ox}x{ov}: {err:e}");
         assert!(fit.nmse < 1e-20);
         assert_eq!(fit.rank, n);
@@ -41,10 +56,22 @@ fn recovers_an_exact_chebyshev_surface() {
 
 #[test]
 fn three_forms_agree_on_the_data_range() {
-    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Paper), 5.0, 0.01, &Default::default()).unwrap();
+    let rec = simulate(
+        &BlhParams::default(),
+        &SweptSine::paper(SweepPhase::Paper),
+        5.0,
+        0.01,
+        &Default::default(),
+    )
+    .unwrap();
     for (ox, ov) in [(3, 3), (1, 2), (3, 0), (2, 3)] {
         for basis in [Basis::Chebyshev, Basis::Power] {
-            let opts = FitOptions { order_x: ox, order_v: ov, basis, ..Default::default() };
+            let opts = FitOptions {
+                order_x: ox,
+                order_v: ov,
+                basis,
+                ..Default::default()
+            };
             let fit = fit_surface(&rec.x, &rec.v, &rec.r, &opts).unwrap();
             let norm = fit.normalized_power_series();
             let phys = fit.power_series().unwrap();
@@ -57,7 +84,10 @@ fn three_forms_agree_on_the_data_range() {
                 let c = evaluate(Basis::Power, &phys, ox, ov, xi, vi);
                 let d = fit.predict(xi, vi);
                 for other in [b, c, d] {
-                    assert!((a - other).abs() <= 1e-10 * rmax, "{basis:?} {ox}x{ov}: {a} vs {other}");
+                    assert!(
+                        (a - other).abs() <= 1e-10 * rmax,
+                        "{basis:?} {ox}x{ov}: {a} vs {other}"
+                    );
                 }
             }
         }
@@ -66,10 +96,31 @@ fn three_forms_agree_on_the_data_range() {
 
 #[test]
 fn chebyshev_and_power_bases_give_the_same_surface() {
-    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Chirp), 5.0, 0.01, &Default::default()).unwrap();
+    let rec = simulate(
+        &BlhParams::default(),
+        &SweptSine::paper(SweepPhase::Chirp),
+        5.0,
+        0.01,
+        &Default::default(),
+    )
+    .unwrap();
     let cheb = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default()).unwrap();
-    let pow = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions { basis: Basis::Power, ..Default::default() }).unwrap();
-    let diff = cheb.chebyshev().iter().zip(pow.chebyshev()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let pow = fit_surface(
+        &rec.x,
+        &rec.v,
+        &rec.r,
+        &FitOptions {
+            basis: Basis::Power,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let diff = cheb
+        .chebyshev()
+        .iter()
+        .zip(pow.chebyshev())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(diff < 1e-10, "{diff:e}");
     assert!((cheb.nmse - pow.nmse).abs() < 1e-12);
 }
@@ -78,16 +129,32 @@ fn chebyshev_and_power_bases_give_the_same_surface() {
 fn reference_case_lands_near_the_paper() {
     // The paper's Table 2 (Chebyshev C_ij), rows T_i(u), columns T_j(w)
     let paper = [
-        -0.020, 0.399, 0.185, 0.080, 0.785, -0.159, -0.292, -0.060, 0.241, -0.168, 0.082, -0.067, -0.136, -0.095,
-        0.001, 0.011,
+        -0.020, 0.399, 0.185, 0.080, 0.785, -0.159, -0.292, -0.060, 0.241, -0.168, 0.082, -0.067,
+        -0.136, -0.095, 0.001, 0.011,
     ];
-    let rec = simulate(&BlhParams::default(), &SweptSine::paper(SweepPhase::Paper), 5.0, 0.01, &Default::default()).unwrap();
+    let rec = simulate(
+        &BlhParams::default(),
+        &SweptSine::paper(SweepPhase::Paper),
+        5.0,
+        0.01,
+        &Default::default(),
+    )
+    .unwrap();
     let fit = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default()).unwrap();
     for (k, (ours, theirs)) in fit.coefficients.iter().zip(paper).enumerate() {
-        assert!((ours - theirs).abs() <= 0.03, "C[{}][{}]: {ours} vs {theirs}", k / 4, k % 4);
+        assert!(
+            (ours - theirs).abs() <= 0.03,
+            "C[{}][{}]: {ours} vs {theirs}",
+            k / 4,
+            k % 4
+        );
     }
     assert!((fit.eps - 0.084).abs() < 0.01, "eps {}", fit.eps);
-    assert!(fit.condition > 10.0 && fit.condition < 100.0, "condition {}", fit.condition);
+    assert!(
+        fit.condition > 10.0 && fit.condition < 100.0,
+        "condition {}",
+        fit.condition
+    );
 }
 
 #[test]
@@ -106,18 +173,34 @@ fn steady_harmonic_record_is_rank_deficient() {
         }
         other => panic!("expected RankDeficient, got {other:?}"),
     }
-    let opts = FitOptions { rank_policy: RankPolicy::MinNorm, ..Default::default() };
+    let opts = FitOptions {
+        rank_policy: RankPolicy::MinNorm,
+        ..Default::default()
+    };
     let fit = fit_surface(&x, &v, &r, &opts).unwrap();
     assert!(fit.min_norm && fit.rank < 16);
-    assert!(fit.nmse < 1e-12, "the linear surface is in the span: nmse {}", fit.nmse);
+    assert!(
+        fit.nmse < 1e-12,
+        "the linear surface is in the span: nmse {}",
+        fit.nmse
+    );
     assert!(fit.coefficients.iter().all(|c| c.is_finite()));
 }
 
 #[test]
 fn covariance_matches_the_normal_equations() {
     let (x, v) = scattered(300);
-    let r: Vec<f64> = x.iter().zip(&v).enumerate().map(|(i, (a, b))| 30.0 * a + b * b + 0.01 * ((i * 37 % 17) as f64 - 8.0)).collect();
-    let opts = FitOptions { order_x: 2, order_v: 2, ..Default::default() };
+    let r: Vec<f64> = x
+        .iter()
+        .zip(&v)
+        .enumerate()
+        .map(|(i, (a, b))| 30.0 * a + b * b + 0.01 * ((i * 37 % 17) as f64 - 8.0))
+        .collect();
+    let opts = FitOptions {
+        order_x: 2,
+        order_v: 2,
+        ..Default::default()
+    };
     let fit = fit_surface(&x, &v, &r, &opts).unwrap();
     // independent: (A^T A) cov / sigma^2 = I
     let p = 9;
@@ -137,7 +220,10 @@ fn covariance_matches_the_normal_equations() {
     }
     for a in 0..p {
         for b in 0..p {
-            let prod: f64 = (0..p).map(|k| ata[a * p + k] * fit.covariance[k * p + b]).sum::<f64>() / fit.residual_variance;
+            let prod: f64 = (0..p)
+                .map(|k| ata[a * p + k] * fit.covariance[k * p + b])
+                .sum::<f64>()
+                / fit.residual_variance;
             let expected = if a == b { 1.0 } else { 0.0 };
             assert!((prod - expected).abs() < 1e-9, "({a},{b}): {prod}");
         }
@@ -150,14 +236,23 @@ fn bad_fit_inputs_are_named() {
     let r = x.clone();
     let err = |e: BlhError| e.to_string();
     let o = FitOptions::default();
-    assert!(matches!(fit_surface(&x[..10], &v[..10], &r[..10], &o), Err(BlhError::TooFewPoints { n_points: 10, .. })));
+    assert!(matches!(
+        fit_surface(&x[..10], &v[..10], &r[..10], &o),
+        Err(BlhError::TooFewPoints { n_points: 10, .. })
+    ));
     assert!(err(fit_surface(&x, &v[..50], &r, &o).unwrap_err()).contains("v"));
     let mut xn = x.clone();
     xn[7] = f64::NAN;
     assert!(err(fit_surface(&xn, &v, &r, &o).unwrap_err()).contains("x[7]"));
     let zeros = vec![0.0; 100];
-    assert!(matches!(fit_surface(&zeros, &v, &r, &o), Err(BlhError::ZeroRange { name: "x", .. })));
-    let high = FitOptions { order_x: 11, ..Default::default() };
+    assert!(matches!(
+        fit_surface(&zeros, &v, &r, &o),
+        Err(BlhError::ZeroRange { name: "x", .. })
+    ));
+    let high = FitOptions {
+        order_x: 11,
+        ..Default::default()
+    };
     let msg = err(fit_surface(&x, &v, &r, &high).unwrap_err());
     assert!(msg.contains("order_x") && msg.contains("[0, 10]"), "{msg}");
 }
@@ -166,12 +261,21 @@ fn bad_fit_inputs_are_named() {
 fn denormalization_of_off_centre_high_orders_is_refused() {
     // x far from zero relative to its range: (1 + |mid| / half)^I explodes
     let n = 400;
-    let x: Vec<f64> = (0..n).map(|i| 100.0 + 0.01 * (i as f64 * 0.1).sin()).collect();
+    let x: Vec<f64> = (0..n)
+        .map(|i| 100.0 + 0.01 * (i as f64 * 0.1).sin())
+        .collect();
     let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.13).cos()).collect();
     let r: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + b).collect();
-    let opts = FitOptions { order_x: 4, order_v: 1, ..Default::default() };
+    let opts = FitOptions {
+        order_x: 4,
+        order_v: 1,
+        ..Default::default()
+    };
     let fit = fit_surface(&x, &v, &r, &opts).unwrap();
-    assert!(matches!(fit.power_series(), Err(BlhError::Denormalization { .. })));
+    assert!(matches!(
+        fit.power_series(),
+        Err(BlhError::Denormalization { .. })
+    ));
 }
 
 #[test]
@@ -180,7 +284,11 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
     let x = [3.2126e-319, 0.0];
     let v = [0.0, 8.3657562063015e-310];
     let r = [1.6822e-319, -5.486124068793689e+303];
-    let opts = FitOptions { order_x: 0, order_v: 0, ..Default::default() };
+    let opts = FitOptions {
+        order_x: 0,
+        order_v: 0,
+        ..Default::default()
+    };
     match fit_surface(&x, &v, &r, &opts) {
         Ok(f) => assert!(f.nmse.is_finite() && f.coefficients.iter().all(|c| c.is_finite())),
         Err(e) => assert!(!matches!(e, BlhError::Internal(_)), "{e}"),
@@ -203,14 +311,29 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
 #[test]
 fn normal_equations_agree_with_qr() {
     let load = SweptSine::paper(SweepPhase::Paper);
-    let soft = BlhParams { k1: 0.3 * K0, yield_displacement: 0.005, ..Default::default() };
+    let soft = BlhParams {
+        k1: 0.3 * K0,
+        yield_displacement: 0.005,
+        ..Default::default()
+    };
     for p in [BlhParams::default(), soft] {
         let rec = simulate(&p, &load, 5.0, 0.01, &Default::default()).unwrap();
         for (ox, ov) in [(3, 3), (1, 2), (4, 4), (0, 3), (2, 0)] {
             for basis in [Basis::Chebyshev, Basis::Power] {
-                let auto = FitOptions { order_x: ox, order_v: ov, basis, ..Default::default() };
-                let qr = FitOptions { solver: Solver::Qr, ..auto };
-                let (a, b) = (fit_surface(&rec.x, &rec.v, &rec.r, &auto).unwrap(), fit_surface(&rec.x, &rec.v, &rec.r, &qr).unwrap());
+                let auto = FitOptions {
+                    order_x: ox,
+                    order_v: ov,
+                    basis,
+                    ..Default::default()
+                };
+                let qr = FitOptions {
+                    solver: Solver::Qr,
+                    ..auto
+                };
+                let (a, b) = (
+                    fit_surface(&rec.x, &rec.v, &rec.r, &auto).unwrap(),
+                    fit_surface(&rec.x, &rec.v, &rec.r, &qr).unwrap(),
+                );
                 let rel = |x: f64, y: f64, scale: f64| (x - y).abs() / scale;
                 let cmax = max_abs(&b.coefficients);
                 for (x, y) in a.coefficients.iter().zip(&b.coefficients) {
@@ -218,27 +341,62 @@ fn normal_equations_agree_with_qr() {
                 }
                 let vmax = max_abs(&b.covariance);
                 for (x, y) in a.covariance.iter().zip(&b.covariance) {
-                    assert!(rel(*x, *y, vmax) < 1e-8, "{basis:?} {ox}x{ov} covariance: {x} vs {y}");
+                    assert!(
+                        rel(*x, *y, vmax) < 1e-8,
+                        "{basis:?} {ox}x{ov} covariance: {x} vs {y}"
+                    );
                 }
-                assert!(rel(a.nmse, b.nmse, b.nmse) < 1e-9, "{} vs {}", a.nmse, b.nmse);
+                assert!(
+                    rel(a.nmse, b.nmse, b.nmse) < 1e-9,
+                    "{} vs {}",
+                    a.nmse,
+                    b.nmse
+                );
                 for (x, y) in a.singular_values.iter().zip(&b.singular_values) {
                     assert!(rel(*x, *y, *y) < 1e-9, "singular values {x} vs {y}");
                 }
                 assert!(rel(a.condition, b.condition, b.condition) < 1e-9);
                 assert_eq!(b.method, FitMethod::PivotedQr);
-                let expected = if b.condition <= blh::fit::NORMAL_EQUATIONS_MAX_CONDITION { FitMethod::NormalEquations } else { FitMethod::PivotedQr };
-                assert_eq!(a.method, expected, "{basis:?} {ox}x{ov}: condition {}", b.condition);
+                let expected = if b.condition <= blh::fit::NORMAL_EQUATIONS_MAX_CONDITION {
+                    FitMethod::NormalEquations
+                } else {
+                    FitMethod::PivotedQr
+                };
+                assert_eq!(
+                    a.method, expected,
+                    "{basis:?} {ox}x{ov}: condition {}",
+                    b.condition
+                );
                 if (ox, ov, basis) == (3, 3, Basis::Chebyshev) {
-                    assert_eq!(a.method, FitMethod::NormalEquations, "the paper's fit takes the fast path");
+                    assert_eq!(
+                        a.method,
+                        FitMethod::NormalEquations,
+                        "the paper's fit takes the fast path"
+                    );
                 }
             }
         }
     }
     // power basis at orders 8 x 8: far beyond the normal-equations bound, so QR is used
     let rec = simulate(&BlhParams::default(), &load, 5.0, 0.01, &Default::default()).unwrap();
-    let auto = FitOptions { order_x: 8, order_v: 8, basis: Basis::Power, rank_policy: RankPolicy::MinNorm, ..Default::default() };
+    let auto = FitOptions {
+        order_x: 8,
+        order_v: 8,
+        basis: Basis::Power,
+        rank_policy: RankPolicy::MinNorm,
+        ..Default::default()
+    };
     let a = fit_surface(&rec.x, &rec.v, &rec.r, &auto).unwrap();
-    let b = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions { solver: Solver::Qr, ..auto }).unwrap();
+    let b = fit_surface(
+        &rec.x,
+        &rec.v,
+        &rec.r,
+        &FitOptions {
+            solver: Solver::Qr,
+            ..auto
+        },
+    )
+    .unwrap();
     assert!(a.condition > blh::fit::NORMAL_EQUATIONS_MAX_CONDITION);
     assert_eq!(a, b);
     assert_eq!(a.method, FitMethod::PivotedQr);

@@ -4,22 +4,52 @@ use blh::*;
 use proptest::prelude::*;
 
 fn params() -> impl Strategy<Value = BlhParams> {
-    (0.1f64..10.0, 1e-3f64..0.1, 1.0f64..200.0, 0.0f64..1.0, 0.0f64..2.0, 0.0f64..2.0).prop_map(|(m, xy, k1, k2f, c1, c2)| {
-        BlhParams { mass: m, yield_displacement: xy, k1, k2: k2f * k1, c1, c2 }
-    })
+    (
+        0.1f64..10.0,
+        1e-3f64..0.1,
+        1.0f64..200.0,
+        0.0f64..1.0,
+        0.0f64..2.0,
+        0.0f64..2.0,
+    )
+        .prop_map(|(m, xy, k1, k2f, c1, c2)| BlhParams {
+            mass: m,
+            yield_displacement: xy,
+            k1,
+            k2: k2f * k1,
+            c1,
+            c2,
+        })
 }
 
 /// A load and the highest circular frequency it reaches within the 3 s record.
 fn loads() -> impl Strategy<Value = (Box<dyn Load>, f64)> {
     prop_oneof![
-        (0.0f64..20.0, 0.2f64..30.0, -3.0f64..3.0).prop_map(|(a, w, ph)| (Box::new(Harmonic::new(a, w, ph).unwrap()) as Box<dyn Load>, w)),
-        (0.0f64..20.0, 0.2f64..10.0, 0.2f64..20.0, 1.0f64..20.0, any::<bool>()).prop_map(|(a, w0, w1, ts, chirp)| {
-            let phase = if chirp { SweepPhase::Chirp } else { SweepPhase::Paper };
-            // instantaneous frequency: w0 + (w1 - w0) t / Ts (chirp) or twice that rate (paper)
-            let rate = if chirp { 1.0 } else { 2.0 } * (w1 - w0) / ts;
-            let w_max = w0.max(w0 + rate * 3.0).abs();
-            (Box::new(SweptSine::new(a, w0, w1, ts, phase).unwrap()) as Box<dyn Load>, w_max)
-        }),
+        (0.0f64..20.0, 0.2f64..30.0, -3.0f64..3.0).prop_map(|(a, w, ph)| (
+            Box::new(Harmonic::new(a, w, ph).unwrap()) as Box<dyn Load>,
+            w
+        )),
+        (
+            0.0f64..20.0,
+            0.2f64..10.0,
+            0.2f64..20.0,
+            1.0f64..20.0,
+            any::<bool>()
+        )
+            .prop_map(|(a, w0, w1, ts, chirp)| {
+                let phase = if chirp {
+                    SweepPhase::Chirp
+                } else {
+                    SweepPhase::Paper
+                };
+                // instantaneous frequency: w0 + (w1 - w0) t / Ts (chirp) or twice that rate (paper)
+                let rate = if chirp { 1.0 } else { 2.0 } * (w1 - w0) / ts;
+                let w_max = w0.max(w0 + rate * 3.0).abs();
+                (
+                    Box::new(SweptSine::new(a, w0, w1, ts, phase).unwrap()) as Box<dyn Load>,
+                    w_max,
+                )
+            }),
     ]
 }
 

@@ -7,9 +7,19 @@ use blh::*;
 fn run(baseline: bool) -> Vec<(Vec<u64>, Vec<u64>)> {
     blh::simd::force_baseline(baseline);
     let base = BlhParams::default();
-    let source = ParameterSource::Random { base, random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(), seed: 7 };
+    let source = ParameterSource::Random {
+        base,
+        random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(),
+        seed: 7,
+    };
     let load = SweptSine::paper(SweepPhase::Paper);
-    let ens = Ensemble::new(source, &load, TimeGrid::new(5.0, 0.01).unwrap(), IntegratorOptions::default()).unwrap();
+    let ens = Ensemble::new(
+        source,
+        &load,
+        TimeGrid::new(5.0, 0.01).unwrap(),
+        IntegratorOptions::default(),
+    )
+    .unwrap();
     let fit = FitOptions::default();
     let out = ens
         .run(0..37, 1, None, |s| {
