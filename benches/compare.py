@@ -109,7 +109,9 @@ def run_solve_ivp(params):
             r = k2 * x + dk * z + c * v
             return [v, (F0 * math.sin((W_L + (W_U - W_L) * t / T_S) * t) - r) / m, 0.0 if yielding else v]
 
-        sol = solve_ivp(rhs, (0.0, t_eval[-1]), [0.0, 0.0, 0.0], method="RK45", t_eval=t_eval, rtol=1e-6, atol=1e-9, max_step=DT)
+        sol = solve_ivp(
+            rhs, (0.0, t_eval[-1]), [0.0, 0.0, 0.0], method="RK45", t_eval=t_eval, rtol=1e-6, atol=1e-9, max_step=DT
+        )
         x, v, z = sol.y
         z = np.clip(z, -xy, xy)
         yielding = (np.abs(z) >= xy) & (z * v > 0)
@@ -142,7 +144,11 @@ def numba_kernel():
         a3, b3, e3 = deriv(x + 0.5 * h * a2, v + 0.5 * h * b2, z + 0.5 * h * e2, regime, fm, m, k2, dk, c1, c2)
         a4, b4, e4 = deriv(x + h * a3, v + h * b3, z + h * e3, regime, f1, m, k2, dk, c1, c2)
         h6 = h / 6.0
-        return (x + h6 * (a1 + 2.0 * (a2 + a3) + a4), v + h6 * (b1 + 2.0 * (b2 + b3) + b4), z + h6 * (e1 + 2.0 * (e2 + e3) + e4))
+        return (
+            x + h6 * (a1 + 2.0 * (a2 + a3) + a4),
+            v + h6 * (b1 + 2.0 * (b2 + b3) + b4),
+            z + h6 * (e1 + 2.0 * (e2 + e3) + e4),
+        )
 
     @nb.njit(inline="always")
     def guard(v, z, regime, xy):
@@ -286,13 +292,22 @@ def run_numpy(params, substeps):
 def run_blh(n, substeps, n_threads=0, fit=True):
     out = []
     for case in (1, 2, 3, 4):
-        res = run_ensemble(paper_case(case), n=n, seed=0, options=IntegratorOptions(substeps=substeps), n_threads=n_threads, fit=fit)
+        res = run_ensemble(
+            paper_case(case), n=n, seed=0, options=IntegratorOptions(substeps=substeps), n_threads=n_threads, fit=fit
+        )
         if not fit:
             out.append(res)
             continue
         # the statistics of the study: moments of x_RMS and of every coefficient
         x_rms = res.summaries["x_rms"]
-        stats = (x_rms.mean(), x_rms.std(), res.chebyshev.mean(axis=0), res.chebyshev.std(axis=0), res.physical.mean(axis=0), res.physical.std(axis=0))
+        stats = (
+            x_rms.mean(),
+            x_rms.std(),
+            res.chebyshev.mean(axis=0),
+            res.chebyshev.std(axis=0),
+            res.physical.mean(axis=0),
+            res.physical.std(axis=0),
+        )
         assert all(np.all(np.isfinite(s)) for s in stats)
         out.append(res)
     return out
@@ -318,8 +333,12 @@ def peak_memory_100k():
     hwm = "print(next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')))\n"
     code = "import blh_rs\nr = blh_rs.run_ensemble(blh_rs.paper_case(4), n=100_000, seed=0)\n" + hwm
     base = "import blh_rs\n" + hwm
-    peak = int(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()[-1])
-    idle = int(subprocess.run([sys.executable, "-c", base], capture_output=True, text=True, check=True).stdout.split()[-1])
+    peak = int(
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()[-1]
+    )
+    idle = int(
+        subprocess.run([sys.executable, "-c", base], capture_output=True, text=True, check=True).stdout.split()[-1]
+    )
     return peak / 1024, idle / 1024
 
 
@@ -349,14 +368,21 @@ def cpu_ghz():
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=2000, help="samples per case (default 2000)")
-    ap.add_argument("--ivp-samples", type=int, default=25, help="solve_ivp samples per case actually run (default 25); its time is scaled to --n")
+    ap.add_argument(
+        "--ivp-samples",
+        type=int,
+        default=25,
+        help="solve_ivp samples per case actually run (default 25); its time is scaled to --n",
+    )
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skip", nargs="*", default=[], choices=["solve_ivp", "numba", "numpy", "memory"])
     ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "compare.json")
     args = ap.parse_args()
     n = args.n
     n_cores = os.cpu_count()
-    print(f"blh-rs {blh_rs.__version__}; {platform.processor() or platform.machine()}, {n_cores} cores, {cpu_ghz():.2f} GHz; N = {n} per case")
+    print(
+        f"blh-rs {blh_rs.__version__}; {platform.processor() or platform.machine()}, {n_cores} cores, {cpu_ghz():.2f} GHz; N = {n} per case"
+    )
 
     # same parameters and reference for everyone
     ref = run_blh(n, substeps=32)
@@ -365,7 +391,9 @@ def main() -> int:
     ref_a10 = np.concatenate([r.physical[:, 1, 0] for r in ref])
     # the contenders' a10 conversion checked against blh-rs's own physical form
     check = ref[0]
-    assert abs(a10_from_chebyshev(check.chebyshev[0], check.ranges[0]) - check.physical[0, 1, 0]) < 1e-9 * abs(check.physical[0, 1, 0])
+    assert abs(a10_from_chebyshev(check.chebyshev[0], check.ranges[0]) - check.physical[0, 1, 0]) < 1e-9 * abs(
+        check.physical[0, 1, 0]
+    )
 
     rows = []
 
@@ -378,10 +406,20 @@ def main() -> int:
         t_best, t_med, res = best_of(lambda: run_blh(n, substeps), args.repeats)
         x = np.concatenate([r.summaries["x_rms"] for r in res])
         a = np.concatenate([r.physical[:, 1, 0] for r in res])
-        add(f"blh-rs, {n_cores} threads, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), f"median {t_med:.3f} s")
+        add(
+            f"blh-rs, {n_cores} threads, {substeps} substep(s)",
+            t_best,
+            accuracy(x, a, ref_x, ref_a10),
+            f"median {t_med:.3f} s",
+        )
         if substeps == 2:
             t1, _, _ = best_of(lambda: run_blh(n, substeps, n_threads=1), max(2, args.repeats // 2))
-            add(f"blh-rs, 1 thread, {substeps} substep(s)", t1, accuracy(x, a, ref_x, ref_a10), f"2-thread speed-up {t1 / t_best:.2f}x")
+            add(
+                f"blh-rs, 1 thread, {substeps} substep(s)",
+                t1,
+                accuracy(x, a, ref_x, ref_a10),
+                f"2-thread speed-up {t1 / t_best:.2f}x",
+            )
             t_sim, _, _ = best_of(lambda: run_blh(n, substeps, fit=False), args.repeats)
             rows[-1]["note"] += f"; simulation alone (2 threads, no fit) {t_sim:.3f} s"
             print(f"    simulation alone, {n_cores} threads: {t_sim:.3f} s", flush=True)
@@ -396,39 +434,79 @@ def main() -> int:
             x = np.concatenate([r[0] for r in res])
             a = np.concatenate([r[1] for r in res])
             sim = min(sum(_numba_simulation_seconds[i : i + 4]) for i in range(0, len(_numba_simulation_seconds), 4))
-            add(f"numba parallel RK4 + events, {substeps} substep(s)", t_best, accuracy(x, a, ref_x, ref_a10), f"JIT compile excluded; simulation {sim:.3f} s of it")
+            add(
+                f"numba parallel RK4 + events, {substeps} substep(s)",
+                t_best,
+                accuracy(x, a, ref_x, ref_a10),
+                f"JIT compile excluded; simulation {sim:.3f} s of it",
+            )
     if "numpy" not in args.skip:
         t0 = time.perf_counter()
         res = [run_numpy(p, 2) for p in params]
         t = time.perf_counter() - t0
-        add("numpy vectorized RK4, 2 substeps", t, accuracy(np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x, ref_a10), "no event location")
+        add(
+            "numpy vectorized RK4, 2 substeps",
+            t,
+            accuracy(np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x, ref_a10),
+            "no event location",
+        )
     if "solve_ivp" not in args.skip:
         m = min(args.ivp_samples, n)
         t0 = time.perf_counter()
         res = [run_solve_ivp(p[:m]) for p in params]
         t = (time.perf_counter() - t0) * n / m
         idx = np.concatenate([np.arange(m) + c * n for c in range(4)])
-        add("scipy solve_ivp RK45 + lstsq", t, accuracy(np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x[idx], ref_a10[idx]), f"timed on {m}/case, scaled x{n / m:.0f}")
+        add(
+            "scipy solve_ivp RK45 + lstsq",
+            t,
+            accuracy(
+                np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]), ref_x[idx], ref_a10[idx]
+            ),
+            f"timed on {m}/case, scaled x{n / m:.0f}",
+        )
 
     flops = flop_estimate(4 * n, 2)
     peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
-    print(f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the {peak_gflops:.0f} GFLOP/s AVX2-FMA peak of the cores "
-          f"that is {flops / (peak_gflops * 1e9) * 1e3:.1f} ms; blh-rs takes {blh_time / (flops / (peak_gflops * 1e9)):.0f}x that "
-          f"({flops / blh_time / 1e9:.1f} GFLOP/s)")
+    print(
+        f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the {peak_gflops:.0f} GFLOP/s AVX2-FMA peak of the cores "
+        f"that is {flops / (peak_gflops * 1e9) * 1e3:.1f} ms; blh-rs takes {blh_time / (flops / (peak_gflops * 1e9)):.0f}x that "
+        f"({flops / blh_time / 1e9:.1f} GFLOP/s)"
+    )
     memory = None
     if "memory" not in args.skip:
         peak, idle = peak_memory_100k()
         memory = dict(peak_mb=peak, interpreter_and_import_mb=idle)
-        print(f"peak RSS of a 100,000-sample summaries-only ensemble (case 4, with fits): {peak:.0f} MB ({idle:.0f} MB of it the interpreter and imports)")
+        print(
+            f"peak RSS of a 100,000-sample summaries-only ensemble (case 4, with fits): {peak:.0f} MB ({idle:.0f} MB of it the interpreter and imports)"
+        )
 
-    print("\n| contender | time [s] | vs blh-rs | x_RMS max rel. err | a10 max rel. err | note |\n|---|---|---|---|---|---|")
+    print(
+        "\n| contender | time [s] | vs blh-rs | x_RMS max rel. err | a10 max rel. err | note |\n|---|---|---|---|---|---|"
+    )
     for r in rows:
-        print(f"| {r['name']} | {r['seconds']:.3f} | {r['seconds'] / blh_time:.1f}x | {r['x_rms_max_rel_err']:.1e} | {r['a10_max_rel_err']:.1e} | {r['note']} |")
+        print(
+            f"| {r['name']} | {r['seconds']:.3f} | {r['seconds'] / blh_time:.1f}x | {r['x_rms_max_rel_err']:.1e} | {r['a10_max_rel_err']:.1e} | {r['note']} |"
+        )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(dict(
-        machine=dict(processor=platform.processor(), cores=n_cores, ghz=cpu_ghz(), python=sys.version.split()[0], blh_rs=blh_rs.__version__),
-        n_per_case=n, rows=rows, flops=flops, peak_gflops=peak_gflops, memory_100k=memory,
-    ), indent=2))
+    args.json.write_text(
+        json.dumps(
+            dict(
+                machine=dict(
+                    processor=platform.processor(),
+                    cores=n_cores,
+                    ghz=cpu_ghz(),
+                    python=sys.version.split()[0],
+                    blh_rs=blh_rs.__version__,
+                ),
+                n_per_case=n,
+                rows=rows,
+                flops=flops,
+                peak_gflops=peak_gflops,
+                memory_100k=memory,
+            ),
+            indent=2,
+        )
+    )
     print(f"wrote {args.json}")
     return 0
 

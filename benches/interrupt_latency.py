@@ -25,8 +25,21 @@ except KeyboardInterrupt:
 
 def cli_latency():
     with tempfile.TemporaryDirectory() as d:
-        p = subprocess.Popen([sys.executable, "-m", "blh_rs.cli", "paper", "--n", "1000000", "--no-figures", "--quiet",
-                              "--out", os.path.join(d, "out")], stderr=subprocess.DEVNULL)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "blh_rs.cli",
+                "paper",
+                "--n",
+                "1000000",
+                "--no-figures",
+                "--quiet",
+                "--out",
+                os.path.join(d, "out"),
+            ],
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(3.0)
         t0 = time.perf_counter()
         p.send_signal(signal.SIGINT)
@@ -51,7 +64,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args()
-    for name, fn in (("blh-rs paper (SIGINT -> exit)", cli_latency), ("run_ensemble (SIGINT -> KeyboardInterrupt)", api_latency)):
+    for name, fn in (
+        ("blh-rs paper (SIGINT -> exit)", cli_latency),
+        ("run_ensemble (SIGINT -> KeyboardInterrupt)", api_latency),
+    ):
         t = [fn() for _ in range(a.repeat)]
         print(f"{name:<45} median {1e3 * statistics.median(t):7.1f} ms, max {1e3 * max(t):7.1f} ms")
 

@@ -51,12 +51,21 @@ def main():
         theirs, t_theirs = timed(lambda: chaospy.fit_regression(expansion, xi.T, x), a.repeat)
         pts = xi[:50]
         diff = np.max(np.abs(ours(pts) - np.asarray(theirs(*pts.T)).T))
-        row = dict(config=f"case {case_no}: {g.dim} germ(s), degree {degree}, {basis.size} terms, 2000 x 501",
-                   blh_rs_s=t_ours, blh_rs_with_loo_s=t_loo, blh_rs_truncated_s=t_trunc, chaospy_s=t_theirs, speedup=t_theirs / t_ours,
-                   max_abs_difference=float(diff), scale=float(np.max(np.abs(x))))
+        row = dict(
+            config=f"case {case_no}: {g.dim} germ(s), degree {degree}, {basis.size} terms, 2000 x 501",
+            blh_rs_s=t_ours,
+            blh_rs_with_loo_s=t_loo,
+            blh_rs_truncated_s=t_trunc,
+            chaospy_s=t_theirs,
+            speedup=t_theirs / t_ours,
+            max_abs_difference=float(diff),
+            scale=float(np.max(np.abs(x))),
+        )
         results.append(row)
-        print(f"{row['config']:<52} blh_rs {1e3 * t_ours:8.1f} ms (with LOO {1e3 * t_loo:6.1f} ms, truncated basis {1e3 * t_trunc:6.1f} ms)  "
-              f"chaospy {1e3 * t_theirs:9.1f} ms  ratio {row['speedup']:6.1f}x  max |diff| {diff:.1e} (max|x| {row['scale']:.2e})")
+        print(
+            f"{row['config']:<52} blh_rs {1e3 * t_ours:8.1f} ms (with LOO {1e3 * t_loo:6.1f} ms, truncated basis {1e3 * t_trunc:6.1f} ms)  "
+            f"chaospy {1e3 * t_theirs:9.1f} ms  ratio {row['speedup']:6.1f}x  max |diff| {diff:.1e} (max|x| {row['scale']:.2e})"
+        )
     os.makedirs(os.path.join(os.path.dirname(__file__), "results"), exist_ok=True)
     with open(os.path.join(os.path.dirname(__file__), "results", "pce_vs_chaospy.json"), "w") as fh:
         json.dump(results, fh, indent=2)

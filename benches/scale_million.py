@@ -26,20 +26,29 @@ def main():
     t0 = time.perf_counter()
     local = blh_rs.accumulate_ensemble(blh_rs.paper_case(4), n=args.n, block_size=args.block_size)
     t_local = time.perf_counter() - t0
-    print(f"local, {os.cpu_count()} threads: n = {local.n_samples}, {t_local:.1f} s, peak RSS {vm_hwm_mb():.0f} MB; "
-          f"a10 mean {local.scalar('a10')['mean']:.4f} std {local.scalar('a10')['std']:.4f}; x_rms median {local.scalar('x_rms')['q0.5']:.5f}")
+    print(
+        f"local, {os.cpu_count()} threads: n = {local.n_samples}, {t_local:.1f} s, peak RSS {vm_hwm_mb():.0f} MB; "
+        f"a10 mean {local.scalar('a10')['mean']:.4f} std {local.scalar('a10')['std']:.4f}; x_rms median {local.scalar('x_rms')['q0.5']:.5f}"
+    )
     if args.skip_cluster:
         return
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40) as cluster, Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         client.run(lambda: None)
         t0 = time.perf_counter()
         dist = blh_rs.accumulate_ensemble(blh_rs.paper_case(4), n=args.n, block_size=args.block_size, client=client)
         t_dist = time.perf_counter() - t0
         worker_hwm = client.run(lambda: vm_hwm_mb())
-    print(f"2-worker LocalCluster: {t_dist:.1f} s, worker peak RSS {', '.join(f'{v:.0f}' for v in worker_hwm.values())} MB; "
-          f"bit-identical to local: {dist.equal_bits(local)}")
+    print(
+        f"2-worker LocalCluster: {t_dist:.1f} s, worker peak RSS {', '.join(f'{v:.0f}' for v in worker_hwm.values())} MB; "
+        f"bit-identical to local: {dist.equal_bits(local)}"
+    )
 
 
 if __name__ == "__main__":

@@ -69,7 +69,9 @@ def test_missing_dask_says_what_to_install(monkeypatch):
 @pytest.fixture(scope="module")
 def client():
     dd = pytest.importorskip("dask.distributed", reason="dask[distributed] is in the test extras")
-    cluster = dd.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40)
+    cluster = dd.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+    )
     c = dd.Client(cluster)
     yield c
     c.close()
@@ -79,8 +81,15 @@ def client():
 @pytest.mark.parametrize("block_size, blocks_per_task", [(97, 1), (97, 3), (250, 1)])
 def test_cluster_matches_the_local_run(client, local_reference, block_size, blocks_per_task):
     seen = []
-    acc = accumulate_ensemble(paper_case(4), n=N, block_size=block_size, seed=3, client=client, blocks_per_task=blocks_per_task,
-                              progress=lambda done, total: seen.append(done))
+    acc = accumulate_ensemble(
+        paper_case(4),
+        n=N,
+        block_size=block_size,
+        seed=3,
+        client=client,
+        blocks_per_task=blocks_per_task,
+        progress=lambda done, total: seen.append(done),
+    )
     assert acc.equal_bits(local_reference[block_size])
     assert seen[-1] == N and seen == sorted(seen)
 
@@ -137,7 +146,9 @@ def test_cli_paper_on_a_scheduler_matches_the_local_run(client, tmp_path):
     import subprocess
 
     common = ["paper", "--n", "120", "--cases", "1,4", "--no-figures", "--no-pce", "--no-sensitivity", "--quiet"]
-    run = lambda *extra: subprocess.run([sys.executable, "-m", "blh_rs.cli", *common, *extra], capture_output=True, text=True, timeout=300)
+    run = lambda *extra: subprocess.run(
+        [sys.executable, "-m", "blh_rs.cli", *common, *extra], capture_output=True, text=True, timeout=300
+    )
     local = run("--out", str(tmp_path / "local"))
     dist = run("--out", str(tmp_path / "dist"), "--scheduler", client.scheduler.address)
     assert local.returncode == 0 and dist.returncode == 0, dist.stderr
@@ -149,16 +160,19 @@ def test_cli_paper_on_a_scheduler_matches_the_local_run(client, tmp_path):
             assert a[k].tobytes() == b[k].tobytes(), k
 
 
-@pytest.mark.parametrize("kwargs, words", [
-    (dict(alpha=0.7), "alpha"),
-    (dict(alpha=0.0), "alpha"),
-    (dict(min_value=-1.0), "min_value"),
-    (dict(quantiles=[0.5, 1.5]), "quantiles"),
-    (dict(block_size=0), "block_size"),
-    (dict(blocks_per_task=0), "blocks_per_task"),
-    (dict(client=object()), "client"),
-    (dict(n=0), "n"),
-])
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(alpha=0.7), "alpha"),
+        (dict(alpha=0.0), "alpha"),
+        (dict(min_value=-1.0), "min_value"),
+        (dict(quantiles=[0.5, 1.5]), "quantiles"),
+        (dict(block_size=0), "block_size"),
+        (dict(blocks_per_task=0), "blocks_per_task"),
+        (dict(client=object()), "client"),
+        (dict(n=0), "n"),
+    ],
+)
 def test_bad_accumulator_input_names_the_argument(kwargs, words):
     from blh_rs import InvalidArgumentError
 

@@ -23,9 +23,13 @@ def test_bit_identical_for_any_thread_count_chunking_and_subrange():
     assert _bits(one) == _bits(two)
     a = run_ensemble(case, n=61, seed=9, n_threads=2)
     b = run_ensemble(case, n=89, seed=9, start=61, n_threads=1, chunk_size=1000)
-    joined = [np.concatenate([x, y]) for x, y in zip(
-        [a.params, a.chebyshev, a.physical, a.eps, a["x_rms"], a["hysteretic_energy"]],
-        [b.params, b.chebyshev, b.physical, b.eps, b["x_rms"], b["hysteretic_energy"]])]
+    joined = [
+        np.concatenate([x, y])
+        for x, y in zip(
+            [a.params, a.chebyshev, a.physical, a.eps, a["x_rms"], a["hysteretic_energy"]],
+            [b.params, b.chebyshev, b.physical, b.eps, b["x_rms"], b["hysteretic_energy"]],
+        )
+    ]
     assert [np.ascontiguousarray(p).view(np.uint64).tobytes() for p in joined] == _bits(one)
 
 

@@ -36,8 +36,18 @@ CASES = [
     ("substeps zero", lambda: blh_rs.IntegratorOptions(substeps=0), E, ["substeps", ">= 1"]),
     ("max_events zero", lambda: blh_rs.IntegratorOptions(max_events=0), E, ["max_events", ">= 1"]),
     ("absurd grid", lambda: simulate(duration=1e9, dt=1e-6), E, ["GiB"]),
-    ("sampled short", lambda: simulate(load=SampledForce([0, 1, 2], [0, 1, 0])), blh_rs.LoadCoverageError, ["load", "[0, 5]"]),
-    ("sampled late start", lambda: simulate(load=SampledForce([0.5, 9], [0, 1]), duration=5), blh_rs.LoadCoverageError, ["0.5"]),
+    (
+        "sampled short",
+        lambda: simulate(load=SampledForce([0, 1, 2], [0, 1, 0])),
+        blh_rs.LoadCoverageError,
+        ["load", "[0, 5]"],
+    ),
+    (
+        "sampled late start",
+        lambda: simulate(load=SampledForce([0.5, 9], [0, 1]), duration=5),
+        blh_rs.LoadCoverageError,
+        ["0.5"],
+    ),
     ("sampled not increasing", lambda: SampledForce([0, 2, 1], [0, 1, 2]), E, ["times", "strictly increasing"]),
     ("sampled length mismatch", lambda: SampledForce([0, 1, 2], [0, 1]), E, ["values", "length"]),
     ("sampled nan", lambda: SampledForce([0, 1, 2], [0, math.nan, 2]), E, ["values", "finite"]),
@@ -75,10 +85,25 @@ CASES = [
     ("explicit range beyond", lambda: run_ensemble([BLHParams()], n=2), E, ["n", "exceeds"]),
     ("random name unknown", lambda: blh_rs.EnsembleCase({"k3": blh_rs.Uniform(1, 2)}), E, ["k3", "yield_displacement"]),
     ("distribution std zero", lambda: blh_rs.TruncatedNormal(1.0, 0.0), E, ["std", "> 0"]),
-    ("distribution bounds crossed", lambda: blh_rs.TruncatedNormal(1.0, 1.0, lower=2.0, upper=1.0), E, ["lower", "upper"]),
-    ("rejection hopeless", lambda: blh_rs.TruncatedNormal(0.0, 1.0, lower=9.0, method="rejection"), blh_rs.SamplingError, ["acceptance"]),
+    (
+        "distribution bounds crossed",
+        lambda: blh_rs.TruncatedNormal(1.0, 1.0, lower=2.0, upper=1.0),
+        E,
+        ["lower", "upper"],
+    ),
+    (
+        "rejection hopeless",
+        lambda: blh_rs.TruncatedNormal(0.0, 1.0, lower=9.0, method="rejection"),
+        blh_rs.SamplingError,
+        ["acceptance"],
+    ),
     ("method unknown", lambda: blh_rs.TruncatedNormal(0.0, 1.0, method="ziggurat"), E, ["method", "inverse_cdf"]),
-    ("records memory absurd", lambda: run_ensemble(paper_case(1), n=10**7, sink="records", duration=100.0), E, ["GiB", "records"]),
+    (
+        "records memory absurd",
+        lambda: run_ensemble(paper_case(1), n=10**7, sink="records", duration=100.0),
+        E,
+        ["GiB", "records"],
+    ),
 ]
 
 

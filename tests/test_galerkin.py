@@ -55,8 +55,9 @@ def test_galerkin_agrees_with_sampling_the_same_random_polynomial_model():
     phys = coef(draws)
     surfaces = np.ascontiguousarray(phys)
     ident = np.tile([0.0, 1.0, 0.0, 1.0], (400, 1))
-    d = blh_rs._core.simulate_surfaces(surfaces, ident, "power", (3, 3), 1.0, load._spec(), 3.0, 0.01, 2, None, 100000,
-                                       "chebyshev", float("inf"), 0)
+    d = blh_rs._core.simulate_surfaces(
+        surfaces, ident, "power", (3, 3), 1.0, load._spec(), 3.0, 0.01, 2, None, 100000, "chebyshev", float("inf"), 0
+    )
     x = d["x"]
     assert np.all(np.isfinite(x))
     mc_mean, mc_std = x.mean(axis=0), x.std(axis=0, ddof=1)

@@ -41,7 +41,9 @@ def test_three_forms_agree(reference_record):
     assert np.max(np.abs(a - b)) <= 1e-10 * scale
     assert np.max(np.abs(a - c)) <= 1e-10 * scale
     # the physical series evaluated by numpy's own polyval2d
-    np.testing.assert_allclose(np.polynomial.polynomial.polyval2d(rec.x, rec.v, fit.power_series()), a, atol=1e-10 * scale)
+    np.testing.assert_allclose(
+        np.polynomial.polynomial.polyval2d(rec.x, rec.v, fit.power_series()), a, atol=1e-10 * scale
+    )
 
 
 def test_exact_surface_recovered():
@@ -69,9 +71,19 @@ def test_paper_tables_2_and_3_are_consistent_except_the_sign_slip():
     c = np.array(ref["chebyshev_C"])
     # our Chebyshev -> normalized-power conversion applied to the paper's own C_ij
     fit = blh_rs.RestoringForceFit(
-        basis="chebyshev", order=(3, 3), coefficients=c, ranges=blh_rs.NormalizationRanges(0, 1, 0, 1),
-        rank=16, condition=1.0, singular_values=np.ones(16), covariance=np.eye(16), residual_variance=0.0,
-        nmse=0.0, eps=0.0, n_points=0, min_norm=False,
+        basis="chebyshev",
+        order=(3, 3),
+        coefficients=c,
+        ranges=blh_rs.NormalizationRanges(0, 1, 0, 1),
+        rank=16,
+        condition=1.0,
+        singular_values=np.ones(16),
+        covariance=np.eye(16),
+        residual_variance=0.0,
+        nmse=0.0,
+        eps=0.0,
+        n_points=0,
+        min_norm=False,
     )
     a_norm = fit.power_series(normalized=True)
     # independent: numpy's cheb2poly along each axis
@@ -105,8 +117,15 @@ def test_float_convertible_inputs_are_accepted(reference_record, convert):
 
 def test_results_are_picklable(reference_record):
     fit = identify(reference_record.x, reference_record.v, reference_record.r)
-    for obj in (fit, blh_rs.BLHParams(k2=0.0), blh_rs.SweptSine.paper(), blh_rs.Harmonic(1.0, 2.0),
-                blh_rs.SampledForce([0, 1, 2], [0, 1, 0]), blh_rs.paper_case(4), fit.ranges):
+    for obj in (
+        fit,
+        blh_rs.BLHParams(k2=0.0),
+        blh_rs.SweptSine.paper(),
+        blh_rs.Harmonic(1.0, 2.0),
+        blh_rs.SampledForce([0, 1, 2], [0, 1, 0]),
+        blh_rs.paper_case(4),
+        fit.ranges,
+    ):
         back = pickle.loads(pickle.dumps(obj))
         if obj is fit:
             np.testing.assert_array_equal(back.chebyshev, fit.chebyshev)

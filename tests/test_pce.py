@@ -13,7 +13,9 @@ from blh_rs import stats as stats_
 A = -1.98  # standardized truncation bound at 1 % of the mean with CV 0.5
 
 
-@pytest.mark.parametrize("family, lo", [(pce.OrthogonalFamily.truncated_normal(A), A), (pce.OrthogonalFamily.hermite(), -np.inf)])
+@pytest.mark.parametrize(
+    "family, lo", [(pce.OrthogonalFamily.truncated_normal(A), A), (pce.OrthogonalFamily.hermite(), -np.inf)]
+)
 def test_orthogonality_under_its_own_measure(family, lo):
     z = stats.norm.sf(lo)
     deg = 6
@@ -59,7 +61,11 @@ def test_gauss_rule_integrates_to_degree_2n_minus_1():
 
 
 def test_regression_recovers_an_exact_expansion():
-    fams = (pce.OrthogonalFamily.truncated_normal(A), pce.OrthogonalFamily.hermite(), pce.OrthogonalFamily.truncated_normal(-1.0, 2.0))
+    fams = (
+        pce.OrthogonalFamily.truncated_normal(A),
+        pce.OrthogonalFamily.hermite(),
+        pce.OrthogonalFamily.truncated_normal(-1.0, 2.0),
+    )
     basis = pce.ChaosBasis(fams, 3)
     rng = np.random.default_rng(0)
     c = rng.normal(size=basis.size)
@@ -176,4 +182,7 @@ def test_failed_samples_are_left_out_of_the_regression():
     b = pce.regress(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis)
     np.testing.assert_array_equal(a.coefficients, b.coefficients)
     assert a.n_evaluations == 298
-    np.testing.assert_allclose(pce.project(xi, bad, basis).coefficients, pce.project(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis).coefficients)
+    np.testing.assert_allclose(
+        pce.project(xi, bad, basis).coefficients,
+        pce.project(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis).coefficients,
+    )

@@ -13,10 +13,21 @@ def _surface(coefficients, basis="power"):
     """A hand-made surface on the physical states (identity normalization)."""
     c = np.asarray(coefficients, dtype=float)
     p = c.size
-    return RestoringForceFit(basis=basis, order=(c.shape[0] - 1, c.shape[1] - 1), coefficients=c,
-                             ranges=NormalizationRanges(0.0, 1.0, 0.0, 1.0), rank=p, condition=1.0,
-                             singular_values=np.ones(p), covariance=np.eye(p), residual_variance=0.0, nmse=0.0,
-                             eps=0.0, n_points=0, min_norm=False)
+    return RestoringForceFit(
+        basis=basis,
+        order=(c.shape[0] - 1, c.shape[1] - 1),
+        coefficients=c,
+        ranges=NormalizationRanges(0.0, 1.0, 0.0, 1.0),
+        rank=p,
+        condition=1.0,
+        singular_values=np.ones(p),
+        covariance=np.eye(p),
+        residual_variance=0.0,
+        nmse=0.0,
+        eps=0.0,
+        n_points=0,
+        min_norm=False,
+    )
 
 
 def test_identified_models_reproduce_their_samples_under_the_identification_load():
@@ -116,14 +127,35 @@ def test_predict_cli_writes_a_report(tmp_path, capsys):
     from blh_rs import cli
 
     out = tmp_path / "pred"
-    assert cli.main(["predict", "--case", "3", "--load", "noise", "--n", "60", "--duration", "6", "--nisp-nodes", "4",
-                     "--out", str(out), "--quiet"]) == 0
+    assert (
+        cli.main(
+            [
+                "predict",
+                "--case",
+                "3",
+                "--load",
+                "noise",
+                "--n",
+                "60",
+                "--duration",
+                "6",
+                "--nisp-nodes",
+                "4",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     for f in ("report.html", "report.md", "metrics.csv", "prediction.npz", "figures/bands.png", "figures/coverage.png"):
         assert (out / f).is_file(), f
     md = (out / "report.md").read_text()
     assert "coverage" in md and "Galerkin" in md
     with np.load(out / "prediction.npz") as z:
-        assert z["truth"].shape[1] == 601 and set(f"predicted/{p}" for p in blh_rs.prediction.PREDICTORS) <= set(z.files)
+        assert z["truth"].shape[1] == 601 and set(f"predicted/{p}" for p in blh_rs.prediction.PREDICTORS) <= set(
+            z.files
+        )
     assert cli.main(["predict", "--case", "7", "--out", str(tmp_path / "x")]) == 2
     assert cli.main(["predict", "--load", "tsunami", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -133,20 +165,31 @@ def test_predict_cli_writes_a_report(tmp_path, capsys):
 def test_one_realization_per_sample_on_request():
     quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=6.0, seed=3), mass=1.0)
     shared = blh_rs.run_ensemble([blh_rs.BLHParams()] * 4, quake, duration=6.0, sink="records", fit=False)
-    per = blh_rs.run_ensemble([blh_rs.BLHParams()] * 4, quake, duration=6.0, sink="records", fit=False, realizations="per_sample")
+    per = blh_rs.run_ensemble(
+        [blh_rs.BLHParams()] * 4, quake, duration=6.0, sink="records", fit=False, realizations="per_sample"
+    )
     x_shared, x_per = shared.records["x"], per.records["x"]
     assert all(np.array_equal(x_shared[0], x_shared[i]) for i in range(4))  # one realization for all
     assert not np.array_equal(x_per[1], x_per[2])  # realization i for sample i
-    one = blh_rs.simulate(load=blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=6.0, seed=3, realization=2), mass=1.0), duration=6.0)
+    one = blh_rs.simulate(
+        load=blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=6.0, seed=3, realization=2), mass=1.0),
+        duration=6.0,
+    )
     np.testing.assert_array_equal(x_per[2], one.x)
     # identified models see the realization their sample saw, also for a sub-range
     res = blh_rs.run_ensemble(blh_rs.paper_case(1), n=6, start=10, realizations="per_sample", load=quake, duration=6.0)
     assert res.ok.all()
     ident = blh_rs.run_ensemble(blh_rs.paper_case(1), n=6, start=10)
     pred = simulate_identified(ident, quake, duration=6.0, realizations="per_sample", divergence_limit=np.inf)
-    fit12 = blh_rs.identify(*[blh_rs.simulate(blh_rs.BLHParams.from_array(ident.params[2])).__getattribute__(k) for k in "xvr"])
-    alone = simulate_identified(fit12, blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=6.0, seed=3, realization=12), mass=1.0),
-                                duration=6.0, divergence_limit=np.inf)
+    fit12 = blh_rs.identify(
+        *[blh_rs.simulate(blh_rs.BLHParams.from_array(ident.params[2])).__getattribute__(k) for k in "xvr"]
+    )
+    alone = simulate_identified(
+        fit12,
+        blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=6.0, seed=3, realization=12), mass=1.0),
+        duration=6.0,
+        divergence_limit=np.inf,
+    )
     np.testing.assert_allclose(pred.x[2], alone.x[0], rtol=0, atol=1e-12)
     with pytest.raises(blh_rs.InvalidArgumentError, match="random load"):
         blh_rs.run_ensemble([blh_rs.BLHParams()], blh_rs.SweptSine.paper(), realizations="per_sample")

@@ -19,12 +19,23 @@ K0 = blh_rs.K0
 
 params = st.builds(
     lambda m, xy, k1, k2f, c1, c2: BLHParams(mass=m, yield_displacement=xy, k1=k1, k2=k2f * k1, c1=c1, c2=c2),
-    st.floats(0.1, 10), st.floats(1e-3, 0.1), st.floats(1.0, 200.0), st.floats(0.0, 1.0), st.floats(0.0, 2.0), st.floats(0.0, 2.0),
+    st.floats(0.1, 10),
+    st.floats(1e-3, 0.1),
+    st.floats(1.0, 200.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 2.0),
+    st.floats(0.0, 2.0),
 )
 loads = st.one_of(
     st.builds(Harmonic, st.floats(0, 20), st.floats(0.2, 20), st.floats(-3, 3)),
-    st.builds(lambda a, w0, w1, ts, ph: SweptSine(a, w0, w1, ts, ph), st.floats(0, 20), st.floats(0.2, 10), st.floats(0.2, 15),
-              st.floats(1, 20), st.sampled_from(["chirp", "paper"])),
+    st.builds(
+        lambda a, w0, w1, ts, ph: SweptSine(a, w0, w1, ts, ph),
+        st.floats(0, 20),
+        st.floats(0.2, 10),
+        st.floats(0.2, 15),
+        st.floats(1, 20),
+        st.sampled_from(["chirp", "paper"]),
+    ),
 )
 
 
@@ -41,7 +52,13 @@ def test_hysteretic_force_bounded_and_dissipation_never_decreases(p, load):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 10**6), st.integers(40, 300), st.floats(1e-3, 1e3) | st.floats(-1e3, -1e-3), st.integers(0, 4), st.integers(0, 4))
+@given(
+    st.integers(0, 10**6),
+    st.integers(40, 300),
+    st.floats(1e-3, 1e3) | st.floats(-1e3, -1e-3),
+    st.integers(0, 4),
+    st.integers(0, 4),
+)
 def test_fit_invariant_to_order_and_linear_in_r(seed, n, s, ox, ov):
     rng = np.random.default_rng(seed)
     x, v = 0.05 * rng.uniform(-1, 1, n), 0.3 * rng.uniform(-1, 1, n)
@@ -94,8 +111,11 @@ def test_sigint_ends_the_cli_quickly_and_leaves_no_output(tmp_path, default_sigi
     out = tmp_path / "out"
     # with Python's handler installed here, the child starts with the default disposition
     # (an ignored SIGINT would be inherited across exec, and Python installs no handler then)
-    proc = subprocess.Popen([sys.executable, "-m", "blh_rs.cli", "paper", "--n", "400000", "--no-figures", "--quiet", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "blh_rs.cli", "paper", "--n", "400000", "--no-figures", "--quiet", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(2.0)  # well inside a run of a minute or more
     assert proc.poll() is None
     t0 = time.perf_counter()

@@ -30,6 +30,7 @@ def blh_reference_scipy(p: BLHParams, load, t_eval):
     xs = np.empty_like(t_eval)
     filled = 0
     while t0 < t_eval[-1] and filled < len(t_eval):
+
         def rhs(t, s, regime=regime):
             x, v, z = s
             c = p.c1 if regime == 0 else p.c2
@@ -42,9 +43,11 @@ def blh_reference_scipy(p: BLHParams, load, t_eval):
             ev = lambda t, s, sg=regime: sg * s[1]  # noqa: E731
         ev.terminal, ev.direction = True, (1 if regime == 0 else -1)
         rest = t_eval[filled:]
-        sol = solve_ivp(rhs, (t0, t_eval[-1]), y, method="DOP853", t_eval=rest[rest >= t0], events=ev, rtol=1e-12, atol=1e-14)
+        sol = solve_ivp(
+            rhs, (t0, t_eval[-1]), y, method="DOP853", t_eval=rest[rest >= t0], events=ev, rtol=1e-12, atol=1e-14
+        )
         k = sol.y.shape[1]
-        xs[filled:filled + k] = sol.y[0]
+        xs[filled : filled + k] = sol.y[0]
         filled += k
         if sol.status != 1:
             break

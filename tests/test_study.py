@@ -62,8 +62,14 @@ def test_tables_recomputed_from_saved_arrays_with_plain_numpy(report_dir):
         assert float(row["se_mu"]) == pytest.approx(np.std(v, ddof=1) / np.sqrt(len(v)), rel=1e-12)
         assert int(row["n"]) + int(row["n_excluded"]) == 200
     t1 = _csv(report_dir / "tables" / "table1_parameters.csv")
-    assert [(int(r["case"]), r["parameter"]) for r in t1] == [(1, "yield_displacement"), (2, "k1"), (3, "k2"),
-                                                              (4, "yield_displacement"), (4, "k1"), (4, "k2")]
+    assert [(int(r["case"]), r["parameter"]) for r in t1] == [
+        (1, "yield_displacement"),
+        (2, "k1"),
+        (3, "k2"),
+        (4, "yield_displacement"),
+        (4, "k1"),
+        (4, "k2"),
+    ]
     for r in t1:
         col = a[f"case{r['case']}/params"][:, blh_rs.PARAMETER_NAMES.index(r["parameter"])]
         assert float(r["realized_mean"]) == pytest.approx(col.mean(), rel=1e-12)
@@ -99,7 +105,9 @@ def test_same_seed_same_tables(small_study):
 
 def test_sensitivity_table_covers_steps_and_lengths(small_study):
     s = small_study.sensitivity
-    assert {(r["dt"], r["duration"]) for r in s} == {(d, L) for d in study.SENSITIVITY_DT for L in study.SENSITIVITY_DURATION}
+    assert {(r["dt"], r["duration"]) for r in s} == {
+        (d, L) for d in study.SENSITIVITY_DT for L in study.SENSITIVITY_DURATION
+    }
     ref = [r for r in s if r["dt"] == 0.01 and r["duration"] == 5.0][0]
     np.testing.assert_array_equal(ref["chebyshev"], small_study.reference_fit.chebyshev)
 
@@ -134,21 +142,24 @@ def test_rerun_replaces_a_previous_report_but_not_other_paths(tmp_path, capsys):
     assert not (other / "notes.txt").exists() and (other / "report.md").exists()
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["paper", "--cases", "5"], "--cases"),
-    (["paper", "--cases", "1,x"], "--cases"),
-    (["paper", "--n", "0"], "--n"),
-    (["paper", "--n", "-4"], "--n"),
-    (["paper", "--dt", "0"], "--dt"),
-    (["paper", "--duration", "nan"], "--duration"),
-    (["paper", "--order", "3,12"], "--order"),
-    (["paper", "--seed", "-1"], "--seed"),
-    (["paper", "--sweep-phase", "linear"], "--sweep-phase"),
-    (["paper", "--bogus"], "--bogus"),
-    (["frobnicate"], "frobnicate"),
-    (["paper", "--out", "/proc/blh-no-such/x"], "--out"),
-    (["paper", "--dt", "9", "--duration", "5", "--n", "5"], "--dt"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["paper", "--cases", "5"], "--cases"),
+        (["paper", "--cases", "1,x"], "--cases"),
+        (["paper", "--n", "0"], "--n"),
+        (["paper", "--n", "-4"], "--n"),
+        (["paper", "--dt", "0"], "--dt"),
+        (["paper", "--duration", "nan"], "--duration"),
+        (["paper", "--order", "3,12"], "--order"),
+        (["paper", "--seed", "-1"], "--seed"),
+        (["paper", "--sweep-phase", "linear"], "--sweep-phase"),
+        (["paper", "--bogus"], "--bogus"),
+        (["frobnicate"], "frobnicate"),
+        (["paper", "--out", "/proc/blh-no-such/x"], "--out"),
+        (["paper", "--dt", "9", "--duration", "5", "--n", "5"], "--dt"),
+    ],
+)
 def test_bad_cli_input_is_one_line_and_exit_2(argv, words, capsys, tmp_path):
     if "--out" not in argv:
         argv = argv + ["--out", str(tmp_path / "o")]
@@ -178,8 +189,22 @@ def test_unwritable_directory(tmp_path, capsys):
 def test_console_script_help():
     res = subprocess.run([sys.executable, "-m", "blh_rs.cli", "paper", "--help"], capture_output=True, text=True)
     assert res.returncode == 0
-    for opt in ("--n", "--seed", "--cases", "--duration", "--dt", "--order", "--sweep-phase", "--threads", "--out",
-                "--no-figures", "--quiet", "--force", "[s]", "default"):
+    for opt in (
+        "--n",
+        "--seed",
+        "--cases",
+        "--duration",
+        "--dt",
+        "--order",
+        "--sweep-phase",
+        "--threads",
+        "--out",
+        "--no-figures",
+        "--quiet",
+        "--force",
+        "[s]",
+        "default",
+    ):
         assert opt in res.stdout, opt
 
 

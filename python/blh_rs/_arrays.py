@@ -22,7 +22,9 @@ def as_float_array(name: str, value, *, ndim: int = 1, min_length: int = 0) -> n
     except Exception as exc:  # ragged lists and the like
         raise InvalidArgumentError(f"invalid {name}: cannot be read as an array ({exc})") from None
     if arr.dtype.kind == "c":
-        raise InvalidArgumentError(f"invalid {name}: complex values are not accepted (dtype {arr.dtype}); pass the real part explicitly")
+        raise InvalidArgumentError(
+            f"invalid {name}: complex values are not accepted (dtype {arr.dtype}); pass the real part explicitly"
+        )
     if arr.dtype.kind not in "biuf":
         raise InvalidArgumentError(f"invalid {name}: must be numeric (float64-convertible), got dtype {arr.dtype}")
     if arr.ndim != ndim:

@@ -73,7 +73,13 @@ class AccumulatedEnsemble:
         if name not in self.scalar_names:
             raise InvalidArgumentError(f"invalid name = {name!r}: one of {', '.join(self.scalar_names)}")
         k = self.scalar_names.index(name)
-        out = dict(count=int(self.scalar_count[k]), mean=self.scalar_mean[k], std=self.scalar_std[k], min=self.scalar_min[k], max=self.scalar_max[k])
+        out = dict(
+            count=int(self.scalar_count[k]),
+            mean=self.scalar_mean[k],
+            std=self.scalar_std[k],
+            min=self.scalar_min[k],
+            max=self.scalar_max[k],
+        )
         out.update({f"q{q:g}": self.scalar_quantiles[i, k] for i, q in enumerate(self.quantiles)})
         return out
 
@@ -90,14 +96,25 @@ class _SummaryWriter:
         try:
             import zarr
         except ImportError:
-            raise ImportError("writing per-sample summaries needs zarr: pip install 'blh-rs[distributed]' (or pip install zarr)") from None
+            raise ImportError(
+                "writing per-sample summaries needs zarr: pip install 'blh-rs[distributed]' (or pip install zarr)"
+            ) from None
         self.start = start
         root = zarr.open_group(str(path), mode="w")
         chunk = max(1, min(block_size, n))
         self.params = root.create_array("params", shape=(n, 6), chunks=(chunk, 6), dtype="f8", fill_value=np.nan)
         self.status = root.create_array("status", shape=(n,), chunks=(chunk,), dtype="u1", fill_value=255)
-        self.scalars = root.create_array("scalars", shape=(n, len(scalar_names)), chunks=(chunk, len(scalar_names)), dtype="f8", fill_value=np.nan)
-        root.attrs.update(dict(scalar_names=list(scalar_names), first_sample=start, seed=seed, parameters=["mass", "yield_displacement", "k1", "k2", "c1", "c2"]))
+        self.scalars = root.create_array(
+            "scalars", shape=(n, len(scalar_names)), chunks=(chunk, len(scalar_names)), dtype="f8", fill_value=np.nan
+        )
+        root.attrs.update(
+            dict(
+                scalar_names=list(scalar_names),
+                first_sample=start,
+                seed=seed,
+                parameters=["mass", "yield_displacement", "k1", "k2", "c1", "c2"],
+            )
+        )
 
     def write(self, a: int, samples: dict) -> None:
         i, j = a - self.start, a - self.start + len(samples["status"])
@@ -171,10 +188,33 @@ def accumulate_ensemble(
         ``progress(samples_done, n)`` as blocks finish.
     """
     parameters = paper_case(4) if parameters is None else parameters
-    c = _ensemble_inputs(parameters, load, n=n, seed=seed, start=start, duration=duration, dt=dt, fit=fit, order=order,
-                         basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, options=options)
+    c = _ensemble_inputs(
+        parameters,
+        load,
+        n=n,
+        seed=seed,
+        start=start,
+        duration=duration,
+        dt=dt,
+        fit=fit,
+        order=order,
+        basis=basis,
+        ranges=ranges,
+        rank_deficient=rank_deficient,
+        rcond=rcond,
+        options=options,
+    )
     seed, start, n, src, load, options, duration, dt, fit_spec = (
-        c["seed"], c["start"], c["n"], c["source"], c["load"], c["options"], c["duration"], c["dt"], c["fit_spec"])
+        c["seed"],
+        c["start"],
+        c["n"],
+        c["source"],
+        c["load"],
+        c["options"],
+        c["duration"],
+        c["dt"],
+        c["fit_spec"],
+    )
     block_size = as_count("block_size", block_size, minimum=1)
     blocks_per_task = as_count("blocks_per_task", blocks_per_task, minimum=1)
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
@@ -221,12 +261,29 @@ def accumulate_ensemble(
     d = _core.accumulator_result(merged, list(quantiles))
     t = np.arange(len(d["x_mean"])) * dt
     return AccumulatedEnsemble(
-        n_samples=int(d["n_samples"]), status_counts=tuple(d["status_counts"]), t=t, quantiles=quantiles, alpha=float(d["alpha"]),
-        block_size=block_size, seed=seed,
-        x_mean=d["x_mean"], x_std=d["x_std"], x_min=d["x_min"], x_max=d["x_max"],
-        r_mean=d["r_mean"], r_std=d["r_std"], r_min=d["r_min"], r_max=d["r_max"],
-        x_quantiles=d["x_quantiles"], scalar_names=tuple(d["scalar_names"]), scalar_count=d["scalar_count"],
-        scalar_mean=d["scalar_mean"], scalar_std=d["scalar_std"], scalar_min=d["scalar_min"], scalar_max=d["scalar_max"],
-        scalar_quantiles=d["scalar_quantiles"], accumulator=bytes(merged),
+        n_samples=int(d["n_samples"]),
+        status_counts=tuple(d["status_counts"]),
+        t=t,
+        quantiles=quantiles,
+        alpha=float(d["alpha"]),
+        block_size=block_size,
+        seed=seed,
+        x_mean=d["x_mean"],
+        x_std=d["x_std"],
+        x_min=d["x_min"],
+        x_max=d["x_max"],
+        r_mean=d["r_mean"],
+        r_std=d["r_std"],
+        r_min=d["r_min"],
+        r_max=d["r_max"],
+        x_quantiles=d["x_quantiles"],
+        scalar_names=tuple(d["scalar_names"]),
+        scalar_count=d["scalar_count"],
+        scalar_mean=d["scalar_mean"],
+        scalar_std=d["scalar_std"],
+        scalar_min=d["scalar_min"],
+        scalar_max=d["scalar_max"],
+        scalar_quantiles=d["scalar_quantiles"],
+        accumulator=bytes(merged),
         summaries_path=None if summaries_path is None else str(summaries_path),
     )

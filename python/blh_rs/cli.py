@@ -54,6 +54,7 @@ def _positive_int(name):
         if v < 2:
             raise argparse.ArgumentTypeError(f"{name} must be an integer >= 2, got {v}")
         return v
+
     return parse
 
 
@@ -66,6 +67,7 @@ def _positive_float(name):
         if not (v > 0 and v < float("inf")):
             raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
         return v
+
     return parse
 
 
@@ -78,6 +80,7 @@ def _nonneg_int(name, hi):
         if not 0 <= v <= hi:
             raise argparse.ArgumentTypeError(f"{name} must be an integer in [0, {hi}], got {v}")
         return v
+
     return parse
 
 
@@ -99,16 +102,38 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--n", type=_positive_int("--n"), default=2000, help="Monte Carlo samples per case")
-    p.add_argument("--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of every random stream (0 .. 2^64-1)")
-    p.add_argument("--cases", type=_cases, default=(1, 2, 3, 4), help="comma-separated cases: 1 x_y, 2 k1, 3 k2, 4 all three random")
+    p.add_argument(
+        "--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of every random stream (0 .. 2^64-1)"
+    )
+    p.add_argument(
+        "--cases",
+        type=_cases,
+        default=(1, 2, 3, 4),
+        help="comma-separated cases: 1 x_y, 2 k1, 3 k2, 4 all three random",
+    )
     p.add_argument("--duration", type=_positive_float("--duration"), default=5.0, help="record length [s]")
     p.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output (sampling) step [s]")
-    p.add_argument("--order", type=_order, default=(3, 3), help="Chebyshev orders I,J of the fit in x and v (or one I for both)")
-    p.add_argument("--sweep-phase", choices=("paper", "chirp"), default="paper",
-                   help="phase law of the swept sine: 'paper' phi = w(t) t reproduces the published tables; 'chirp' has a linear instantaneous frequency")
-    p.add_argument("--threads", type=_nonneg_int("--threads", 4096), default=0, help="worker threads (0: all cores); results do not depend on it")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the Monte Carlo blocks on this Dask scheduler (e.g. tcp://host:8786; needs blh-rs[distributed]); same results")
+    p.add_argument(
+        "--order", type=_order, default=(3, 3), help="Chebyshev orders I,J of the fit in x and v (or one I for both)"
+    )
+    p.add_argument(
+        "--sweep-phase",
+        choices=("paper", "chirp"),
+        default="paper",
+        help="phase law of the swept sine: 'paper' phi = w(t) t reproduces the published tables; 'chirp' has a linear instantaneous frequency",
+    )
+    p.add_argument(
+        "--threads",
+        type=_nonneg_int("--threads", 4096),
+        default=0,
+        help="worker threads (0: all cores); results do not depend on it",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the Monte Carlo blocks on this Dask scheduler (e.g. tcp://host:8786; needs blh-rs[distributed]); same results",
+    )
     p.add_argument("--out", default="./blh-paper", help="output directory (written atomically)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (tables, study file and report only)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the dt / record-length sensitivity table")
@@ -124,20 +149,40 @@ def build_parser() -> argparse.ArgumentParser:
         "prediction.npz and figures/ into --out.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    q.add_argument("--case", type=int, choices=(1, 2, 3, 4), default=1, help="the paper's case (1 x_y, 2 k1, 3 k2, 4 all three)")
-    q.add_argument("--load", choices=("quake", "noise", "harmonic", "chirp"), default="quake",
-                   help="new load: Kanai-Tajimi ground motion, band-limited noise, harmonic at w_n, or the linear-chirp sweep")
+    q.add_argument(
+        "--case", type=int, choices=(1, 2, 3, 4), default=1, help="the paper's case (1 x_y, 2 k1, 3 k2, 4 all three)"
+    )
+    q.add_argument(
+        "--load",
+        choices=("quake", "noise", "harmonic", "chirp"),
+        default="quake",
+        help="new load: Kanai-Tajimi ground motion, band-limited noise, harmonic at w_n, or the linear-chirp sweep",
+    )
     q.add_argument("--n", type=_positive_int("--n"), default=2000, help="samples")
-    q.add_argument("--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of the parameters and of the random load")
-    q.add_argument("--duration", type=_positive_float("--duration"), default=20.0, help="length of the new load's record [s]")
+    q.add_argument(
+        "--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of the parameters and of the random load"
+    )
+    q.add_argument(
+        "--duration", type=_positive_float("--duration"), default=20.0, help="length of the new load's record [s]"
+    )
     q.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output step [s]")
-    q.add_argument("--amplitude", type=_positive_float("--amplitude"), default=None,
-                   help="peak ground acceleration [m/s^2] (quake, default 1.0), standard deviation [N] (noise, default 0.3) "
-                   "or amplitude [N] (harmonic, default 0.6; chirp, default 0.02 k0 as the paper's sweep)")
+    q.add_argument(
+        "--amplitude",
+        type=_positive_float("--amplitude"),
+        default=None,
+        help="peak ground acceleration [m/s^2] (quake, default 1.0), standard deviation [N] (noise, default 0.3) "
+        "or amplitude [N] (harmonic, default 0.6; chirp, default 0.02 k0 as the paper's sweep)",
+    )
     q.add_argument("--degree", type=_nonneg_int("--degree", 10), default=3, help="PCE degree of the predictors")
-    q.add_argument("--nisp-nodes", type=_nonneg_int("--nisp-nodes", 21), default=6, help="Gauss nodes per germ of the x(t) PCE")
-    q.add_argument("--divergence-limit", type=_positive_float("--divergence-limit"), default=3.0,
-                   help="a model diverges beyond this many fitted half-ranges")
+    q.add_argument(
+        "--nisp-nodes", type=_nonneg_int("--nisp-nodes", 21), default=6, help="Gauss nodes per germ of the x(t) PCE"
+    )
+    q.add_argument(
+        "--divergence-limit",
+        type=_positive_float("--divergence-limit"),
+        default=3.0,
+        help="a model diverges beyond this many fitted half-ranges",
+    )
     q.add_argument("--threads", type=_nonneg_int("--threads", 4096), default=0, help="worker threads (0: all cores)")
     q.add_argument("--out", default="./blh-predict", help="output directory (written atomically)")
     q.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -152,9 +197,16 @@ def _new_load(args):
     if args.amplitude is None:
         args.amplitude = {"quake": 1.0, "noise": 0.3, "harmonic": 0.6, "chirp": 0.02 * loads.K0}[args.load]
     if args.load == "quake":
-        return loads.BaseExcitation(loads.KanaiTajimi(pga=args.amplitude, duration=args.duration + 0.01, seed=args.seed), mass=1.0)
+        return loads.BaseExcitation(
+            loads.KanaiTajimi(pga=args.amplitude, duration=args.duration + 0.01, seed=args.seed), mass=1.0
+        )
     if args.load == "noise":
-        return loads.BandLimitedNoise(std=args.amplitude, omega_low=0.5 * 2 * 3.141592653589793, omega_high=2.0 * 2 * 3.141592653589793, seed=args.seed)
+        return loads.BandLimitedNoise(
+            std=args.amplitude,
+            omega_low=0.5 * 2 * 3.141592653589793,
+            omega_high=2.0 * 2 * 3.141592653589793,
+            seed=args.seed,
+        )
     if args.load == "harmonic":
         return loads.Harmonic(args.amplitude, 2 * 3.141592653589793)
     return loads.SweptSine(amplitude=args.amplitude, phase="chirp")
@@ -164,7 +216,9 @@ def run_predict(args) -> int:
     from . import ensemble, prediction, report
 
     if args.dt > args.duration:
-        raise UsageError(f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record")
+        raise UsageError(
+            f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record"
+        )
     if args.nisp_nodes < 1:
         raise UsageError("--nisp-nodes must be >= 1")
     load = _new_load(args)
@@ -173,9 +227,18 @@ def run_predict(args) -> int:
     try:
         if not args.quiet:
             print(f"blh-rs predict: case {args.case} under {args.load}", file=sys.stderr)
-        pr = prediction.predict(ensemble.paper_case(args.case), load, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
-                                degree=args.degree, nisp_nodes=args.nisp_nodes, divergence_limit=args.divergence_limit,
-                                n_threads=args.threads)
+        pr = prediction.predict(
+            ensemble.paper_case(args.case),
+            load,
+            n=args.n,
+            seed=args.seed,
+            duration=args.duration,
+            dt=args.dt,
+            degree=args.degree,
+            nisp_nodes=args.nisp_nodes,
+            divergence_limit=args.divergence_limit,
+            n_threads=args.threads,
+        )
         report.write_prediction_report(pr, tmp, figures=not args.no_figures)
         _commit(tmp, args.out)
     except BaseException:
@@ -184,8 +247,11 @@ def run_predict(args) -> int:
     if not args.quiet:
         print(f"wrote {os.path.abspath(args.out)}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         for name, c in pr.comparisons.items():
-            print(f"  {name:<13} mean error {c.mean_error:6.3f}  sigma error {c.std_error:6.3f}  coverage {c.coverage:5.2f}  "
-                  f"KS {c.ks_xrms:5.2f}  diverged {c.divergent_fraction:6.1%}  true sims {c.true_simulations}", file=sys.stderr)
+            print(
+                f"  {name:<13} mean error {c.mean_error:6.3f}  sigma error {c.std_error:6.3f}  coverage {c.coverage:5.2f}  "
+                f"KS {c.ks_xrms:5.2f}  diverged {c.divergent_fraction:6.1%}  true sims {c.true_simulations}",
+                file=sys.stderr,
+            )
     return 0
 
 
@@ -222,9 +288,13 @@ def run_paper(args) -> int:
     from . import study as study_mod
 
     if args.dt > args.duration:
-        raise UsageError(f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record")
+        raise UsageError(
+            f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record"
+        )
     if args.duration / args.dt > 1e7:
-        raise UsageError(f"--duration / --dt = {args.duration / args.dt:.3g} samples per record is above the limit of 1e7")
+        raise UsageError(
+            f"--duration / --dt = {args.duration / args.dt:.3g} samples per record is above the limit of 1e7"
+        )
     client = None
     if args.scheduler is not None:
         from .distributed import require_dask
@@ -248,15 +318,28 @@ def run_paper(args) -> int:
             def progress(stage, done, total):
                 bar = bars.get(stage)
                 if bar is None:
-                    bar = bars[stage] = tqdm(total=total, desc=f"{stage:>7}", unit="sample", leave=True, file=sys.stderr)
+                    bar = bars[stage] = tqdm(
+                        total=total, desc=f"{stage:>7}", unit="sample", leave=True, file=sys.stderr
+                    )
                 bar.update(done - bar.n)
                 if done >= total:
                     bar.close()
 
             print("blh-rs paper: simulating and identifying", file=sys.stderr)
-        st = study_mod.paper(n=args.n, seed=args.seed, cases=args.cases, duration=args.duration, dt=args.dt,
-                             order=args.order, sweep_phase=args.sweep_phase, n_threads=args.threads,
-                             sensitivity=not args.no_sensitivity, pce=not args.no_pce, progress=progress, client=client)
+        st = study_mod.paper(
+            n=args.n,
+            seed=args.seed,
+            cases=args.cases,
+            duration=args.duration,
+            dt=args.dt,
+            order=args.order,
+            sweep_phase=args.sweep_phase,
+            n_threads=args.threads,
+            sensitivity=not args.no_sensitivity,
+            pce=not args.no_pce,
+            progress=progress,
+            client=client,
+        )
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
         written = st.save(tmp, figures=not args.no_figures, progress=say)
@@ -275,7 +358,10 @@ def run_paper(args) -> int:
         n_fig = sum(1 for w in written if w.endswith(".png"))
         n_tab = sum(1 for w in written if w.endswith(".csv"))
         print(f"\nwrote {out}/", file=sys.stderr)
-        print(f"  report.html, report.md, study.npz, {n_tab} tables in tables/, {n_fig} figures in figures/", file=sys.stderr)
+        print(
+            f"  report.html, report.md, study.npz, {n_tab} tables in tables/, {n_fig} figures in figures/",
+            file=sys.stderr,
+        )
         for k, v in st.timings.items():
             print(f"  {k:<16} {v:7.2f} s", file=sys.stderr)
         print(f"  {'total':<16} {time.perf_counter() - t_start:7.2f} s", file=sys.stderr)

@@ -26,7 +26,9 @@ def require_dask():
     try:
         import dask.distributed as dd
     except ImportError:
-        raise ImportError("the Dask backend needs dask.distributed: pip install 'blh-rs[distributed]' (or pip install 'dask[distributed]')") from None
+        raise ImportError(
+            "the Dask backend needs dask.distributed: pip install 'blh-rs[distributed]' (or pip install 'dask[distributed]')"
+        ) from None
     return dd
 
 

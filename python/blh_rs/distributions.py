@@ -45,7 +45,9 @@ class TruncatedNormal(Distribution):
         _core.distribution_moments(self._spec())
 
     @classmethod
-    def paper(cls, mean: float, *, cv: float = 0.5, lower_fraction: float = 0.01, method: str = "inverse_cdf") -> "TruncatedNormal":
+    def paper(
+        cls, mean: float, *, cv: float = 0.5, lower_fraction: float = 0.01, method: str = "inverse_cdf"
+    ) -> "TruncatedNormal":
         """The paper's law: CV 0.5, truncated below at 1 % of the mean."""
         return cls(mean, cv * abs(mean), lower_fraction * mean, math.inf, method)
 

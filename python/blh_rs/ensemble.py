@@ -54,9 +54,13 @@ class EnsembleCase:
         for k, d in dict(self.random).items():
             k = _ALIASES.get(k, k)
             if k not in PARAMETER_NAMES:
-                raise InvalidArgumentError(f"invalid random parameter {k!r}: must be one of {', '.join(PARAMETER_NAMES)}")
+                raise InvalidArgumentError(
+                    f"invalid random parameter {k!r}: must be one of {', '.join(PARAMETER_NAMES)}"
+                )
             if not isinstance(d, Distribution):
-                raise InvalidArgumentError(f"invalid distribution for {k}: must be a blh_rs Distribution, got {type(d).__name__}")
+                raise InvalidArgumentError(
+                    f"invalid distribution for {k}: must be a blh_rs Distribution, got {type(d).__name__}"
+                )
             norm[k] = d
         object.__setattr__(self, "random", norm)
 
@@ -64,7 +68,14 @@ class EnsembleCase:
         return ("random", self.base.as_tuple(), [(k, d._spec()) for k, d in self.random.items()], seed)
 
 
-def paper_case(case: int, *, method: str = "inverse_cdf", nominal: BLHParams | None = None, cv: float = 0.5, lower_fraction: float = 0.01) -> EnsembleCase:
+def paper_case(
+    case: int,
+    *,
+    method: str = "inverse_cdf",
+    nominal: BLHParams | None = None,
+    cv: float = 0.5,
+    lower_fraction: float = 0.01,
+) -> EnsembleCase:
     """The paper's Table 1 case 1..4: Gaussian parameters with mean = nominal and CV 0.5,
     truncated below at 1 % of the mean. 1: x_y; 2: k1; 3: k2; 4: all three."""
     nominal = BLHParams() if nominal is None else nominal
@@ -89,7 +100,9 @@ def _source(parameters, seed: int) -> tuple[tuple, int | None, str]:
     else:
         arr = as_float_array("params", parameters, ndim=2)
     if arr.shape[1] != 6:
-        raise InvalidArgumentError(f"invalid params: must have shape (n, 6) with columns {', '.join(PARAMETER_NAMES)}, got {arr.shape}")
+        raise InvalidArgumentError(
+            f"invalid params: must have shape (n, 6) with columns {', '.join(PARAMETER_NAMES)}, got {arr.shape}"
+        )
     return ("explicit", arr), arr.shape[0], "explicit"
 
 
@@ -170,17 +183,41 @@ class EnsembleResult:
         first = parts[0]
         for a, b in zip(parts, parts[1:]):
             if b.start != a.start + a.n or b.seed != a.seed or b.case != a.case:
-                raise InvalidArgumentError(f"invalid parts: range starting at {b.start} does not follow [{a.start}, {a.start + a.n}) of the same ensemble")
+                raise InvalidArgumentError(
+                    f"invalid parts: range starting at {b.start} does not follow [{a.start}, {a.start + a.n}) of the same ensemble"
+                )
         cat = lambda name: None if getattr(first, name) is None else np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
-        arrays = {k: cat(k) for k in ("params", "status", "chebyshev", "normalized", "physical", "ranges", "nmse", "eps", "rank", "condition")}
+        arrays = {
+            k: cat(k)
+            for k in (
+                "params",
+                "status",
+                "chebyshev",
+                "normalized",
+                "physical",
+                "ranges",
+                "nmse",
+                "eps",
+                "rank",
+                "condition",
+            )
+        }
         records = None
         if first.records is not None:
             records = {k: np.concatenate([p.records[k] for p in parts]) for k in first.records}
         return cls(
-            case=first.case, seed=first.seed, start=first.start, t=first.t, f=first.f,
+            case=first.case,
+            seed=first.seed,
+            start=first.start,
+            t=first.t,
+            f=first.f,
             messages=[m for p in parts for m in p.messages],
             summaries={k: np.concatenate([p.summaries[k] for p in parts]) for k in first.summaries},
-            order=first.order, basis=first.basis, records=records, options=first.options, **arrays,
+            order=first.order,
+            basis=first.basis,
+            records=records,
+            options=first.options,
+            **arrays,
         )
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -192,7 +229,9 @@ class EnsembleResult:
         raise KeyError(name)
 
 
-def _ensemble_inputs(parameters, load, *, n, seed, start, duration, dt, fit, order, basis, ranges, rank_deficient, rcond, options) -> dict:
+def _ensemble_inputs(
+    parameters, load, *, n, seed, start, duration, dt, fit, order, basis, ranges, rank_deficient, rcond, options
+) -> dict:
     """The validated inputs shared by :func:`run_ensemble` and
     :func:`blh_rs.accumulate_ensemble` (n=None: 2000 for a case, else every explicit set)."""
     seed = as_seed(seed)
@@ -202,7 +241,9 @@ def _ensemble_inputs(parameters, load, *, n, seed, start, duration, dt, fit, ord
         n = 2000 if n_explicit is None else n_explicit - start
     n = as_count("n", n, minimum=1)
     if n_explicit is not None and start + n > n_explicit:
-        raise InvalidArgumentError(f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets")
+        raise InvalidArgumentError(
+            f"invalid n = {n}: start + n = {start + n} exceeds the {n_explicit} explicit parameter sets"
+        )
     load = SweptSine.paper() if load is None else load
     if not isinstance(load, Load):
         raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
@@ -213,8 +254,19 @@ def _ensemble_inputs(parameters, load, *, n, seed, start, duration, dt, fit, ord
     if fit:
         ox, ov = _order_pair(order)
         fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
-    return dict(seed=seed, start=start, n=n, source=src, label=label, load=load, options=options, duration=duration, dt=dt,
-                fit_spec=fit_spec, order=(ox, ov))
+    return dict(
+        seed=seed,
+        start=start,
+        n=n,
+        source=src,
+        label=label,
+        load=load,
+        options=options,
+        duration=duration,
+        dt=dt,
+        fit_spec=fit_spec,
+        order=(ox, ov),
+    )
 
 
 def run_ensemble(
@@ -273,10 +325,34 @@ def run_ensemble(
         every sample with the realization it was constructed with ("shared", the default,
         like the paper's deterministic sweep), or sample i with realization i.
     """
-    c = _ensemble_inputs(parameters, load, n=n, seed=seed, start=start, duration=duration, dt=dt, fit=fit, order=order,
-                         basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, options=options)
+    c = _ensemble_inputs(
+        parameters,
+        load,
+        n=n,
+        seed=seed,
+        start=start,
+        duration=duration,
+        dt=dt,
+        fit=fit,
+        order=order,
+        basis=basis,
+        ranges=ranges,
+        rank_deficient=rank_deficient,
+        rcond=rcond,
+        options=options,
+    )
     seed, start, n, src, label, load, options, duration, dt, fit_spec = (
-        c["seed"], c["start"], c["n"], c["source"], c["label"], c["load"], c["options"], c["duration"], c["dt"], c["fit_spec"])
+        c["seed"],
+        c["start"],
+        c["n"],
+        c["source"],
+        c["label"],
+        c["load"],
+        c["options"],
+        c["duration"],
+        c["dt"],
+        c["fit_spec"],
+    )
     ox, ov = c["order"]
     if sink not in ("summaries", "records"):
         raise InvalidArgumentError(f"invalid sink = {sink!r}: must be 'summaries' or 'records'")
@@ -285,23 +361,50 @@ def run_ensemble(
     if realizations not in ("shared", "per_sample"):
         raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
     d = _core.run_ensemble(
-        src, load._spec(), duration, dt, *options._args(), start, start + n, fit_spec,
-        sink == "records", n_threads, chunk_size, progress, _test_panic_at, realizations == "per_sample",
+        src,
+        load._spec(),
+        duration,
+        dt,
+        *options._args(),
+        start,
+        start + n,
+        fit_spec,
+        sink == "records",
+        n_threads,
+        chunk_size,
+        progress,
+        _test_panic_at,
+        realizations == "per_sample",
     )
     shape = (n, ox + 1, ov + 1) if fit else None
     fit_fields = {}
     if fit:
         fit_fields = dict(
-            order=(ox, ov), basis=basis,
-            chebyshev=d["chebyshev"].reshape(shape), normalized=d["normalized"].reshape(shape),
-            physical=d["physical"].reshape(shape), ranges=d["ranges"],
-            nmse=d["nmse"], eps=d["eps"], rank=d["rank"], condition=d["condition"],
+            order=(ox, ov),
+            basis=basis,
+            chebyshev=d["chebyshev"].reshape(shape),
+            normalized=d["normalized"].reshape(shape),
+            physical=d["physical"].reshape(shape),
+            ranges=d["ranges"],
+            nmse=d["nmse"],
+            eps=d["eps"],
+            rank=d["rank"],
+            condition=d["condition"],
         )
     records = None
     if sink == "records":
         records = {k: d[k] for k in ("x", "v", "a", "r", "z", "regime")}
     return EnsembleResult(
-        case=label, seed=seed, start=start, t=d["t"], f=d["f"], params=d["params"], status=d["status"],
-        messages=d["messages"], summaries={k: d[k] for k in _core.SUMMARY_NAMES}, records=records,
-        options=dict(duration=duration, dt=dt, substeps=options.substeps, load=load), **fit_fields,
+        case=label,
+        seed=seed,
+        start=start,
+        t=d["t"],
+        f=d["f"],
+        params=d["params"],
+        status=d["status"],
+        messages=d["messages"],
+        summaries={k: d[k] for k in _core.SUMMARY_NAMES},
+        records=records,
+        options=dict(duration=duration, dt=dt, substeps=options.substeps, load=load),
+        **fit_fields,
     )

@@ -74,7 +74,9 @@ def galerkin(
     ox, ov = order
     c = np.asarray(coefficients.coefficients)
     if c.ndim != 2 or c.shape[1] != (ox + 1) * (ov + 1):
-        raise InvalidArgumentError(f"invalid coefficients: need {(ox + 1) * (ov + 1)} columns for orders {order}, got shape {c.shape}")
+        raise InvalidArgumentError(
+            f"invalid coefficients: need {(ox + 1) * (ov + 1)} columns for orders {order}, got shape {c.shape}"
+        )
     fam = b.families[0]
     resp = ChaosBasis((fam,), degree)
     q = n_quadrature or min(fam.max_degree + 1, (degree * (ox + ov) + b.degree + degree) // 2 + 2)
@@ -117,7 +119,9 @@ def galerkin(
                 if (k + 1) % substeps == 0:
                     out[(k + 1) // substeps] = y
         except FloatingPointError:
-            raise InvalidArgumentError(f"invalid model: the Galerkin modes diverged at t = {(k + 1) * h:.3f} s") from None
+            raise InvalidArgumentError(
+                f"invalid model: the Galerkin modes diverged at t = {(k + 1) * h:.3f} s"
+            ) from None
     if not np.all(np.isfinite(out)):
         raise InvalidArgumentError("invalid model: the Galerkin modes became non-finite")
     return GalerkinResult(t_eval, out[:, :P1].T, out[:, P1:].T, resp)

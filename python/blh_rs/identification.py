@@ -50,7 +50,9 @@ def _bounds(ranges) -> tuple[float, float, float, float] | None:
     try:
         return tuple(as_finite_float(n, b) for n, b in zip(("x_min", "x_max", "v_min", "v_max"), ranges, strict=True))
     except (TypeError, ValueError):
-        raise InvalidArgumentError(f"invalid ranges = {ranges!r}: must be NormalizationRanges or (x_min, x_max, v_min, v_max)") from None
+        raise InvalidArgumentError(
+            f"invalid ranges = {ranges!r}: must be NormalizationRanges or (x_min, x_max, v_min, v_max)"
+        ) from None
 
 
 def _order_pair(order) -> tuple[int, int]:
@@ -59,7 +61,9 @@ def _order_pair(order) -> tuple[int, int]:
     try:
         ox, ov = order
     except (TypeError, ValueError):
-        raise InvalidArgumentError(f"invalid order = {order!r}: must be an int or a pair (order_x, order_v) of ints in [0, {MAX_ORDER}]") from None
+        raise InvalidArgumentError(
+            f"invalid order = {order!r}: must be an int or a pair (order_x, order_v) of ints in [0, {MAX_ORDER}]"
+        ) from None
     for name, o in (("order_x", ox), ("order_v", ov)):
         if isinstance(o, bool) or not isinstance(o, (int, np.integer)) or not 0 <= o <= MAX_ORDER:
             raise InvalidArgumentError(f"invalid {name} = {o!r}: must be an integer in [0, {MAX_ORDER}]")
@@ -239,7 +243,16 @@ def identify_batch(
     d = _core.fit_batch(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond, n_threads)
     shape = (x.shape[0], ox + 1, ov + 1)
     return BatchFit(
-        basis=basis, order=(ox, ov), chebyshev=d["chebyshev"].reshape(shape), normalized=d["normalized"].reshape(shape),
-        physical=d["physical"].reshape(shape), ranges=d["ranges"], nmse=d["nmse"], eps=d["eps"], rank=d["rank"],
-        condition=d["condition"], status=d["status"], messages=d["messages"],
+        basis=basis,
+        order=(ox, ov),
+        chebyshev=d["chebyshev"].reshape(shape),
+        normalized=d["normalized"].reshape(shape),
+        physical=d["physical"].reshape(shape),
+        ranges=d["ranges"],
+        nmse=d["nmse"],
+        eps=d["eps"],
+        rank=d["rank"],
+        condition=d["condition"],
+        status=d["status"],
+        messages=d["messages"],
     )

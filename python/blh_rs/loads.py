@@ -15,7 +15,16 @@ from . import _core
 from ._arrays import as_finite_float, as_float_array
 from .params import K0
 
-__all__ = ["Load", "SweptSine", "Harmonic", "SampledForce", "BaseExcitation", "ZeroLoad", "BandLimitedNoise", "KanaiTajimi"]
+__all__ = [
+    "Load",
+    "SweptSine",
+    "Harmonic",
+    "SampledForce",
+    "BaseExcitation",
+    "ZeroLoad",
+    "BandLimitedNoise",
+    "KanaiTajimi",
+]
 
 
 class Load:
@@ -184,7 +193,15 @@ class BandLimitedNoise(Load):
         self._validate()
 
     def _spec(self) -> tuple:
-        return ("band_limited_noise", self.std, self.omega_low, self.omega_high, int(self.n_components), int(self.seed), int(self.realization))
+        return (
+            "band_limited_noise",
+            self.std,
+            self.omega_low,
+            self.omega_high,
+            int(self.n_components),
+            int(self.seed),
+            int(self.realization),
+        )
 
 
 @dataclass(frozen=True)
@@ -219,5 +236,16 @@ class KanaiTajimi(Load):
         self._validate()
 
     def _spec(self) -> tuple:
-        return ("kanai_tajimi", self.pga, self.omega_g, self.zeta_g, self.t_rise, self.t_strong, self.decay,
-                self.duration, self.dt, int(self.seed), int(self.realization))
+        return (
+            "kanai_tajimi",
+            self.pga,
+            self.omega_g,
+            self.zeta_g,
+            self.t_rise,
+            self.t_strong,
+            self.decay,
+            self.duration,
+            self.dt,
+            int(self.seed),
+            int(self.realization),
+        )

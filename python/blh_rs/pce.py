@@ -82,7 +82,9 @@ class OrthogonalFamily:
         return cls("hermite", np.zeros(max_degree + 2), beta)
 
     @classmethod
-    def truncated_normal(cls, lower: float = -math.inf, upper: float = math.inf, max_degree: int = MAX_DEGREE) -> "OrthogonalFamily":
+    def truncated_normal(
+        cls, lower: float = -math.inf, upper: float = math.inf, max_degree: int = MAX_DEGREE
+    ) -> "OrthogonalFamily":
         """Orthogonal polynomials of the standard normal truncated to [lower, upper]."""
         if not lower < upper:
             raise InvalidArgumentError(f"invalid lower = {lower}: must be below upper = {upper}")
@@ -179,7 +181,11 @@ class ChaosBasis:
     indices: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        if isinstance(self.degree, bool) or not isinstance(self.degree, (int, np.integer)) or not 0 <= self.degree <= MAX_DEGREE:
+        if (
+            isinstance(self.degree, bool)
+            or not isinstance(self.degree, (int, np.integer))
+            or not 0 <= self.degree <= MAX_DEGREE
+        ):
             raise InvalidArgumentError(f"invalid degree = {self.degree!r}: must be an integer in [0, {MAX_DEGREE}]")
         if not self.families:
             raise InvalidArgumentError("invalid families: need at least one germ")
@@ -319,7 +325,9 @@ class Germ:
         from scipy.stats import truncnorm
 
         rng = np.random.default_rng(seed)
-        return np.column_stack([truncnorm.rvs(lo, hi, size=n, random_state=rng) for lo, hi in zip(self.lower, self.upper)])
+        return np.column_stack(
+            [truncnorm.rvs(lo, hi, size=n, random_state=rng) for lo, hi in zip(self.lower, self.upper)]
+        )
 
 
 def germ(case: EnsembleCase) -> Germ:
@@ -327,7 +335,9 @@ def germ(case: EnsembleCase) -> Germ:
     names, mean, std, lower, upper = [], [], [], [], []
     for name, d in case.random.items():
         if not isinstance(d, TruncatedNormal):
-            raise InvalidArgumentError(f"invalid case: parameter {name} is {type(d).__name__}; the Gaussian germ needs TruncatedNormal")
+            raise InvalidArgumentError(
+                f"invalid case: parameter {name} is {type(d).__name__}; the Gaussian germ needs TruncatedNormal"
+            )
         names.append(name)
         mean.append(d.mean)
         std.append(d.std)
@@ -390,7 +400,9 @@ def _regress(xi, values, basis, germ_, loo):
     q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
     d = np.abs(np.diag(r))
     if np.min(d) <= n * np.finfo(float).eps * np.max(d):
-        raise InvalidArgumentError(f"invalid basis: the {p}-term design is rank deficient for these samples; lower the degree")
+        raise InvalidArgumentError(
+            f"invalid basis: the {p}-term design is rank deficient for these samples; lower the degree"
+        )
     qty = q.T @ values
     coef = _la.solve_triangular(r, qty, check_finite=False)
     loo_error = None
@@ -419,14 +431,24 @@ def target_values(result: EnsembleResult, target: str) -> np.ndarray:
         return result.records[q]
     forms = {"a": "physical", "a'": "normalized", "C": "chebyshev"}
     for prefix in ("a'", "a", "C"):
-        rest = target[len(prefix):]
+        rest = target[len(prefix) :]
         if target.startswith(prefix) and len(rest) == 2 and rest.isdigit():
             return result.coefficient(int(rest[0]), int(rest[1]), form=forms[prefix])
-    raise InvalidArgumentError(f"invalid target {target!r}: use x_rms, r_rms, v_rms, eps, nmse, aIJ, a'IJ, CIJ, x(t), r(t), v(t)")
+    raise InvalidArgumentError(
+        f"invalid target {target!r}: use x_rms, r_rms, v_rms, eps, nmse, aIJ, a'IJ, CIJ, x(t), r(t), v(t)"
+    )
 
 
-def from_ensemble(case: EnsembleCase, result: EnsembleResult, target: str, *, degree: int = 4,
-                  method: str = "regression", basis: str = "truncated", orthonormal: bool = False) -> PolynomialChaos:
+def from_ensemble(
+    case: EnsembleCase,
+    result: EnsembleResult,
+    target: str,
+    *,
+    degree: int = 4,
+    method: str = "regression",
+    basis: str = "truncated",
+    orthonormal: bool = False,
+) -> PolynomialChaos:
     """Expansion of a target of a Monte Carlo ensemble by projection or regression.
     Samples whose status is not ok are left out (their count is n - n_evaluations)."""
     g = germ(case)
@@ -441,9 +463,20 @@ def from_ensemble(case: EnsembleCase, result: EnsembleResult, target: str, *, de
     raise InvalidArgumentError(f"invalid method = {method!r}: must be 'projection' or 'regression'")
 
 
-def nisp(case: EnsembleCase, target: str, *, degree: int = 4, n_nodes: int | None = None, basis: str = "truncated",
-         orthonormal: bool = False, load=None, duration: float = 5.0, dt: float = 0.01, order=(3, 3),
-         n_threads: int = 0) -> tuple[PolynomialChaos, EnsembleResult]:
+def nisp(
+    case: EnsembleCase,
+    target: str,
+    *,
+    degree: int = 4,
+    n_nodes: int | None = None,
+    basis: str = "truncated",
+    orthonormal: bool = False,
+    load=None,
+    duration: float = 5.0,
+    dt: float = 0.01,
+    order=(3, 3),
+    n_threads: int = 0,
+) -> tuple[PolynomialChaos, EnsembleResult]:
     """Non-intrusive spectral projection on a tensor Gauss grid of the germ (up to 3 germs):
     the engine simulates and fits only at the nodes, C_alpha = sum_k w_k C(xi_k) psi_alpha(xi_k) / <psi_alpha^2>.
     Nodes outside a parameter's support (e.g. Gauss-Hermite at CV 0.5) are refused.
@@ -470,7 +503,9 @@ def nisp(case: EnsembleCase, target: str, *, degree: int = 4, n_nodes: int | Non
     res = run_ensemble(params, load, duration=duration, dt=dt, order=order, sink=sink, n_threads=n_threads)
     if not res.ok.all():
         bad = np.flatnonzero(~res.ok)
-        raise InvalidArgumentError(f"invalid case: the simulation or fit failed at {bad.size} Gauss nodes ({res.messages[bad[0]]})")
+        raise InvalidArgumentError(
+            f"invalid case: the simulation or fit failed at {bad.size} Gauss nodes ({res.messages[bad[0]]})"
+        )
     values = target_values(res, target)
     psi = b.evaluate(grid)
     coef = (psi.T * weights) @ values

@@ -172,7 +172,9 @@ def mean_sigma_bands(a, quantity="x", *, fig=None):
     for r, k in enumerate(cases):
         m, s = a[f"case{k}/history/{quantity}/mean"], a[f"case{k}/history/{quantity}/std"]
         x = ax[r, 0]
-        x.fill_between(t, a[f"case{k}/history/{quantity}/p05"], a[f"case{k}/history/{quantity}/p95"], color="0.85", label="5-95 %")
+        x.fill_between(
+            t, a[f"case{k}/history/{quantity}/p05"], a[f"case{k}/history/{quantity}/p95"], color="0.85", label="5-95 %"
+        )
         x.fill_between(t, m - s, m + s, color=CASE_COLORS[k], alpha=0.35, label=r"mean $\pm\,\sigma$")
         x.plot(t, m, color=CASE_COLORS[k], lw=1, label="mean")
         x.set(ylabel=f"{quantity} [{unit}]", title=f"case {k}")
@@ -236,6 +238,7 @@ def coefficient_histograms(a, *, fig=None):
 def rms_contribution_histograms(a, *, fig=None):
     """Fig. 12: histograms of r_RMS and of the RMS contributions a10 x_RMS, a01 v_RMS,
     a30 x_RMS^3, a03 v_RMS^3 per case."""
+
     def contrib(k, i, j, which, power):
         return a[f"case{k}/physical"][:, i, j] * a[f"case{k}/{which}"] ** power
 
@@ -277,7 +280,15 @@ def pce_pdfs(a, pce_results, *, fig=None):
             i, j = int(q[1]), int(q[2])
             v = a[f"case{k}/physical"][:, i, j][_ok(a, k)]
             x = ax[r, c]
-            x.hist(v, bins=50, range=(d["grid"][0], d["grid"][-1]), density=True, color=CASE_COLORS[k], alpha=0.45, label="Monte Carlo")
+            x.hist(
+                v,
+                bins=50,
+                range=(d["grid"][0], d["grid"][-1]),
+                density=True,
+                color=CASE_COLORS[k],
+                alpha=0.45,
+                label="Monte Carlo",
+            )
             x.plot(d["grid"], d["pdf"], "k-", lw=1.3, label=f"PCE, degree {pce_results['degree']}")
             x.set_yticks([])
             if r == 0:
@@ -373,7 +384,10 @@ def prediction_bands(prediction, *, fig=None):
             a.plot(t, mp + sp, "--", color="C3", lw=0.8, label=r"predicted $\pm\,\sigma$")
             a.plot(t, mp - sp, "--", color="C3", lw=0.8)
         c = prediction.comparisons[name]
-        a.set(ylabel="x [m]", title=f"{PREDICTOR_LABELS[name]}: coverage {c.coverage:.2f}, diverged {c.divergent_fraction:.0%}")
+        a.set(
+            ylabel="x [m]",
+            title=f"{PREDICTOR_LABELS[name]}: coverage {c.coverage:.2f}, diverged {c.divergent_fraction:.0%}",
+        )
         a.grid(alpha=0.3)
     ax[0, 0].legend(fontsize=8, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.18), frameon=False)
     ax[-1, 0].set_xlabel("t [s]")

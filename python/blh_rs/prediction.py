@@ -48,13 +48,21 @@ class IdentifiedResponse:
 
 def _surfaces(models):
     if isinstance(models, RestoringForceFit):
-        return models.basis, models.order, models.coefficients.reshape(1, -1), np.array([models.ranges.as_tuple()]), np.array([0])
+        return (
+            models.basis,
+            models.order,
+            models.coefficients.reshape(1, -1),
+            np.array([models.ranges.as_tuple()]),
+            np.array([0]),
+        )
     if isinstance(models, (EnsembleResult, BatchFit)):
         if models.chebyshev is None:
             raise InvalidArgumentError("invalid models: the ensemble was run without a fit (fit=False)")
         n = models.chebyshev.shape[0]
         return "chebyshev", models.order, models.chebyshev.reshape(n, -1), models.ranges, models.status
-    raise InvalidArgumentError(f"invalid models: must be a RestoringForceFit, BatchFit or EnsembleResult, got {type(models).__name__}")
+    raise InvalidArgumentError(
+        f"invalid models: must be a RestoringForceFit, BatchFit or EnsembleResult, got {type(models).__name__}"
+    )
 
 
 def simulate_identified(
@@ -104,9 +112,20 @@ def simulate_identified(
         raise InvalidArgumentError("invalid models: per-sample realizations need every model's fit to be ok")
     start = getattr(models, "start", 0)
     d = _core.simulate_surfaces(
-        np.ascontiguousarray(coef[good]), np.ascontiguousarray(ranges[good]), basis, tuple(order), mass, load._spec(),
-        as_finite_float("duration", duration), as_finite_float("dt", dt), *options._args(), form, limit, n_threads,
-        realizations == "per_sample", int(start),
+        np.ascontiguousarray(coef[good]),
+        np.ascontiguousarray(ranges[good]),
+        basis,
+        tuple(order),
+        mass,
+        load._spec(),
+        as_finite_float("duration", duration),
+        as_finite_float("dt", dt),
+        *options._args(),
+        form,
+        limit,
+        n_threads,
+        realizations == "per_sample",
+        int(start),
     )
     n, m = prior.shape[0], d["t"].shape[0]
     if good.all():  # no copy of the (n, T) histories in the common case
@@ -166,7 +185,9 @@ def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0)
     truth = np.asarray(truth, dtype=float)
     pred = np.asarray(predicted, dtype=float)
     if pred.ndim != 2 or truth.ndim != 2 or pred.shape[1] != truth.shape[1]:
-        raise InvalidArgumentError(f"invalid predicted: shape {pred.shape} must be (m, {truth.shape[1]}) like the truth {truth.shape}")
+        raise InvalidArgumentError(
+            f"invalid predicted: shape {pred.shape} must be (m, {truth.shape[1]}) like the truth {truth.shape}"
+        )
     finite = np.all(np.isfinite(pred), axis=1)
     n_bad = int((~finite).sum()) + n_diverged
     pred = pred[finite]
@@ -188,7 +209,9 @@ def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0)
     xr_p = np.sqrt(np.mean(pred**2, axis=1))
     ks = float(ks_2samp(xr_p, xr_t).statistic)
     total = pred.shape[0] + n_bad
-    return Comparison(rel(m_p, m_t), rel(s_p, s_t), float(cov_t.mean()), cov_t, ks, n_bad / total, true_simulations, pred.shape[0])
+    return Comparison(
+        rel(m_p, m_t), rel(s_p, s_t), float(cov_t.mean()), cov_t, ks, n_bad / total, true_simulations, pred.shape[0]
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,8 +289,12 @@ def predict(
     if bad:
         raise InvalidArgumentError(f"invalid predictors: {bad[0]!r} is not one of {', '.join(PREDICTORS)}")
     id_load = SweptSine.paper() if identification_load is None else identification_load
-    ens = run_ensemble(case, id_load, n=n, seed=seed, duration=identification_duration, dt=dt, order=order, n_threads=n_threads)
-    true = run_ensemble(case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads)
+    ens = run_ensemble(
+        case, id_load, n=n, seed=seed, duration=identification_duration, dt=dt, order=order, n_threads=n_threads
+    )
+    true = run_ensemble(
+        case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads
+    )
     truth = true.records["x"][true.ok]
     kw = dict(mass=mass, duration=duration, dt=dt, divergence_limit=divergence_limit, n_threads=n_threads)
     predicted, comparisons, div_times = {}, {}, {}
@@ -277,20 +304,52 @@ def predict(
             x, sims, div = out.x, n, out.divergence_time
         elif name == "pce":
             cheb, ranges = _pce_surfaces(case, ens, n if n_resample is None else n_resample, seed, degree)
-            d = _core.simulate_surfaces(np.ascontiguousarray(cheb), np.ascontiguousarray(ranges), "chebyshev", tuple(ens.order),
-                                        mass, load._spec(), duration, dt, *IntegratorOptions()._args(), "chebyshev",
-                                        float(divergence_limit), n_threads)
+            d = _core.simulate_surfaces(
+                np.ascontiguousarray(cheb),
+                np.ascontiguousarray(ranges),
+                "chebyshev",
+                tuple(ens.order),
+                mass,
+                load._spec(),
+                duration,
+                dt,
+                *IntegratorOptions()._args(),
+                "chebyshev",
+                float(divergence_limit),
+                n_threads,
+            )
             x, sims, div = d["x"], n, d["divergence_time"]
         elif name == "mean":
             ok = ens.ok
             cheb = np.nanmean(ens.chebyshev[ok], axis=0).reshape(1, -1)
             ranges = np.nanmean(ens.ranges[ok], axis=0).reshape(1, -1)
-            d = _core.simulate_surfaces(cheb, ranges, "chebyshev", tuple(ens.order), mass, load._spec(), duration, dt,
-                                        *IntegratorOptions()._args(), "chebyshev", float(divergence_limit), n_threads)
+            d = _core.simulate_surfaces(
+                cheb,
+                ranges,
+                "chebyshev",
+                tuple(ens.order),
+                mass,
+                load._spec(),
+                duration,
+                dt,
+                *IntegratorOptions()._args(),
+                "chebyshev",
+                float(divergence_limit),
+                n_threads,
+            )
             x, sims, div = d["x"], n, d["divergence_time"]
         else:
-            p, nodes = _pce.nisp(case, "x(t)", degree=nisp_nodes - 1, n_nodes=nisp_nodes, load=load, duration=duration, dt=dt,
-                                 order=order, n_threads=n_threads)
+            p, nodes = _pce.nisp(
+                case,
+                "x(t)",
+                degree=nisp_nodes - 1,
+                n_nodes=nisp_nodes,
+                load=load,
+                duration=duration,
+                dt=dt,
+                order=order,
+                n_threads=n_threads,
+            )
             x = p.sample(n, seed=seed)
             sims, div = nodes.n, np.full(n, np.nan)
         predicted[name] = x
@@ -298,9 +357,21 @@ def predict(
         comparisons[name] = compare(truth, x, true_simulations=sims)
     gal = None
     if galerkin and len(case.random) == 1:
-        gal = _galerkin_predictor(case, ens, load, truth, predicted.get("pce"), degree=galerkin_degree, mass=mass, duration=duration, dt=dt)
-    opts = dict(n=n, seed=seed, duration=duration, dt=dt, degree=degree, nisp_nodes=nisp_nodes,
-                divergence_limit=divergence_limit, load=repr(load), identification_load=repr(id_load), case=getattr(case, "name", "custom"))
+        gal = _galerkin_predictor(
+            case, ens, load, truth, predicted.get("pce"), degree=galerkin_degree, mass=mass, duration=duration, dt=dt
+        )
+    opts = dict(
+        n=n,
+        seed=seed,
+        duration=duration,
+        dt=dt,
+        degree=degree,
+        nisp_nodes=nisp_nodes,
+        divergence_limit=divergence_limit,
+        load=repr(load),
+        identification_load=repr(id_load),
+        case=getattr(case, "name", "custom"),
+    )
     return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal)
 
 
@@ -326,7 +397,12 @@ def _galerkin_predictor(case, ens, load, truth, pce_samples, *, degree, mass, du
     def rel(a, b):
         return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
 
-    out.update(mean=res.mean, std=res.std, mean_error=rel(res.mean, truth.mean(axis=0)), std_error=rel(res.std, truth.std(axis=0, ddof=1)))
+    out.update(
+        mean=res.mean,
+        std=res.std,
+        mean_error=rel(res.mean, truth.mean(axis=0)),
+        std_error=rel(res.std, truth.std(axis=0, ddof=1)),
+    )
     if pce_samples is not None:
         good = pce_samples[np.all(np.isfinite(pce_samples), axis=1)]
         if good.shape[0] > 1:

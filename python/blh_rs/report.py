@@ -85,7 +85,9 @@ class _Doc:
         with open(md, "w") as fh:
             fh.write("\n".join(self.md))
         with open(page, "w") as fh:
-            fh.write(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{_CSS}</style></head><body>")
+            fh.write(
+                f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{_CSS}</style></head><body>"
+            )
             fh.write("\n".join(self.html))
             fh.write("</body></html>")
         return [md, page]
@@ -93,7 +95,9 @@ class _Doc:
     def figure(self, rel_path: str, png: bytes, caption: str):
         self.md.append(f"![{caption}]({rel_path})\n")
         b64 = base64.b64encode(png).decode()
-        self.html.append(f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(caption)}"><figcaption>{html.escape(caption)}</figcaption></figure>')
+        self.html.append(
+            f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(caption)}"><figcaption>{html.escape(caption)}</figcaption></figure>'
+        )
 
 
 _CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
@@ -129,15 +133,30 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     t1 = study.table1()
     _write_csv(os.path.join(tables, "table1_parameters.csv"), t1)
     t24 = study.tables_2_4()
-    for name, stem in (("chebyshev", "table2_chebyshev"), ("normalized", "table3_normalized_power"), ("physical", "table4_physical_power")):
+    for name, stem in (
+        ("chebyshev", "table2_chebyshev"),
+        ("normalized", "table3_normalized_power"),
+        ("physical", "table4_physical_power"),
+    ):
         _write_csv(os.path.join(tables, f"{stem}.csv"), _matrix_rows(t24[name]["ours"], t24[name]["paper"]))
     t5 = study.table5()
     _write_csv(os.path.join(tables, "table5_statistics.csv"), t5)
     sens = study.sensitivity
     if sens:
-        rows = [dict(dt=r["dt"], duration=r["duration"], n_points=r["n_points"], eps=r["eps"],
-                     **{f"C{i}{j}": float(r["chebyshev"][i, j]) for i in range(r["chebyshev"].shape[0]) for j in range(r["chebyshev"].shape[1])})
-                for r in sens]
+        rows = [
+            dict(
+                dt=r["dt"],
+                duration=r["duration"],
+                n_points=r["n_points"],
+                eps=r["eps"],
+                **{
+                    f"C{i}{j}": float(r["chebyshev"][i, j])
+                    for i in range(r["chebyshev"].shape[0])
+                    for j in range(r["chebyshev"].shape[1])
+                },
+            )
+            for r in sens
+        ]
         _write_csv(os.path.join(tables, "sensitivity.csv"), rows)
     written += [os.path.join(tables, f) for f in sorted(os.listdir(tables))]
 
@@ -148,44 +167,117 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     doc = _Doc()
     o, prov = study.options, study.provenance
     doc.h(1, "blh-rs: the paper study (Masri, Ghanem et al., AIAA J. 44(10), 2006)")
-    doc.p(f"blh-rs {prov.get('version')} (commit {prov.get('git_commit')}), {prov.get('date')}, {prov.get('platform')}. "
-          f"N = {o['n']} samples per case, seed {o['seed']}, record {o['duration']} s at dt = {o['dt']} s, "
-          f"Chebyshev orders {o['order'][0]} x {o['order'][1]}, swept sine with the '{o['sweep_phase']}' phase law, "
-          f"RK4 with {o['substeps']} substeps per output step and event location. Random numbers: {prov.get('rng')}.")
-    doc.p("Rerun: blh-rs paper " + " ".join([f"--n {o['n']}", f"--seed {o['seed']}", "--cases " + ",".join(map(str, o["cases"])),
-          f"--duration {o['duration']}", f"--dt {o['dt']}", f"--order {o['order'][0]},{o['order'][1]}", f"--sweep-phase {o['sweep_phase']}"]))
-    doc.p("Sweep phase: the 'paper' law phi = w(t) t (frequency times time) is the one that reproduces the published "
-          "tables; its instantaneous frequency rises twice as fast as the linear chirp's.")
+    doc.p(
+        f"blh-rs {prov.get('version')} (commit {prov.get('git_commit')}), {prov.get('date')}, {prov.get('platform')}. "
+        f"N = {o['n']} samples per case, seed {o['seed']}, record {o['duration']} s at dt = {o['dt']} s, "
+        f"Chebyshev orders {o['order'][0]} x {o['order'][1]}, swept sine with the '{o['sweep_phase']}' phase law, "
+        f"RK4 with {o['substeps']} substeps per output step and event location. Random numbers: {prov.get('rng')}."
+    )
+    doc.p(
+        "Rerun: blh-rs paper "
+        + " ".join(
+            [
+                f"--n {o['n']}",
+                f"--seed {o['seed']}",
+                "--cases " + ",".join(map(str, o["cases"])),
+                f"--duration {o['duration']}",
+                f"--dt {o['dt']}",
+                f"--order {o['order'][0]},{o['order'][1]}",
+                f"--sweep-phase {o['sweep_phase']}",
+            ]
+        )
+    )
+    doc.p(
+        "Sweep phase: the 'paper' law phi = w(t) t (frequency times time) is the one that reproduces the published "
+        "tables; its instantaneous frequency rises twice as fast as the linear chirp's."
+    )
 
     doc.h(2, "Table 1: sampled parameters (nominal and realized)")
-    doc.p("Gaussian, mean = nominal, CV = 0.5, truncated below at 1 % of the mean. The truncated law's exact moments "
-          "are beside the sample's; standard errors are Monte Carlo ones.")
-    doc.table(["case", "parameter", "nominal mean", "nominal CV", "truncated mean", "truncated std", "realized mean (se)", "realized std (se)", "realized CV (se)"],
-              [[r["case"], r["parameter"], r["nominal_mean"], r["nominal_cv"], r["truncated_mean"], r["truncated_std"],
-                f"{_fmt(r['realized_mean'])} ({_fmt(r['se_mean'])})", f"{_fmt(r['realized_std'])} ({_fmt(r['se_std'])})",
-                f"{_fmt(r['realized_cv'])} ({_fmt(r['se_cv'])})"] for r in t1])
+    doc.p(
+        "Gaussian, mean = nominal, CV = 0.5, truncated below at 1 % of the mean. The truncated law's exact moments "
+        "are beside the sample's; standard errors are Monte Carlo ones."
+    )
+    doc.table(
+        [
+            "case",
+            "parameter",
+            "nominal mean",
+            "nominal CV",
+            "truncated mean",
+            "truncated std",
+            "realized mean (se)",
+            "realized std (se)",
+            "realized CV (se)",
+        ],
+        [
+            [
+                r["case"],
+                r["parameter"],
+                r["nominal_mean"],
+                r["nominal_cv"],
+                r["truncated_mean"],
+                r["truncated_std"],
+                f"{_fmt(r['realized_mean'])} ({_fmt(r['se_mean'])})",
+                f"{_fmt(r['realized_std'])} ({_fmt(r['se_std'])})",
+                f"{_fmt(r['realized_cv'])} ({_fmt(r['se_cv'])})",
+            ]
+            for r in t1
+        ],
+    )
 
     doc.h(2, "Tables 2-4: identified coefficients of the reference case, ours (paper)")
     fit = study.reference_fit
-    doc.p(f"eps = sqrt(nmse) = {fit.eps:.4f} (paper: {t24['eps']['paper']}); nmse = {fit.nmse:.5f}; "
-          f"condition number of the design = {fit.condition:.1f}; rank {fit.rank}. Rows: power of x (T_i(u)), columns: power of v (T_j(w)). "
-          "The paper's normalized a'_23 is printed +0.54; converting its own C_ij gives -0.54 (a sign slip).")
-    for name, title in (("chebyshev", "Table 2: Chebyshev C_ij"), ("normalized", "Table 3: normalized power series a'_ij"), ("physical", "Table 4: physical power series a_ij")):
+    doc.p(
+        f"eps = sqrt(nmse) = {fit.eps:.4f} (paper: {t24['eps']['paper']}); nmse = {fit.nmse:.5f}; "
+        f"condition number of the design = {fit.condition:.1f}; rank {fit.rank}. Rows: power of x (T_i(u)), columns: power of v (T_j(w)). "
+        "The paper's normalized a'_23 is printed +0.54; converting its own C_ij gives -0.54 (a sign slip)."
+    )
+    for name, title in (
+        ("chebyshev", "Table 2: Chebyshev C_ij"),
+        ("normalized", "Table 3: normalized power series a'_ij"),
+        ("physical", "Table 4: physical power series a_ij"),
+    ):
         ours, paper = t24[name]["ours"], t24[name]["paper"]
         doc.h(3, title)
-        doc.table(["i \\ j"] + [str(j) for j in range(ours.shape[1])],
-                  [[i] + [f"{_fmt(ours[i, j])} ({_fmt(paper[i, j])})" if i < paper.shape[0] and j < paper.shape[1] else _fmt(ours[i, j])
-                          for j in range(ours.shape[1])] for i in range(ours.shape[0])])
+        doc.table(
+            ["i \\ j"] + [str(j) for j in range(ours.shape[1])],
+            [
+                [i]
+                + [
+                    f"{_fmt(ours[i, j])} ({_fmt(paper[i, j])})"
+                    if i < paper.shape[0] and j < paper.shape[1]
+                    else _fmt(ours[i, j])
+                    for j in range(ours.shape[1])
+                ]
+                for i in range(ours.shape[0])
+            ],
+        )
     if ours.shape == (4, 4):
         dc = np.abs(t24["chebyshev"]["ours"] - t24["chebyshev"]["paper"])
-        doc.p(f"Largest |C_ij - paper| = {dc.max():.3f}. The paper does not give its sampling step or exact record; "
-              "the sensitivity table below shows how much the coefficients move with them.")
+        doc.p(
+            f"Largest |C_ij - paper| = {dc.max():.3f}. The paper does not give its sampling step or exact record; "
+            "the sensitivity table below shows how much the coefficients move with them."
+        )
 
     doc.h(2, "Table 5: statistics of the identified model per case")
-    doc.p("sigma, mu and CV = sigma/mu, each with its Monte Carlo standard error; samples whose status is not ok are excluded and counted.")
-    doc.table(["case", "quantity", "sigma (se)", "mu (se)", "CV (se)", "n", "excluded"],
-              [[r["case"], r["quantity"], f"{_fmt(r['sigma'])} ({_fmt(r['se_sigma'])})", f"{_fmt(r['mu'])} ({_fmt(r['se_mu'])})",
-                f"{_fmt(r['cv'])} ({_fmt(r['se_cv'])})", r["n"], r["n_excluded"]] for r in t5])
+    doc.p(
+        "sigma, mu and CV = sigma/mu, each with its Monte Carlo standard error; samples whose status is not ok are excluded and counted."
+    )
+    doc.table(
+        ["case", "quantity", "sigma (se)", "mu (se)", "CV (se)", "n", "excluded"],
+        [
+            [
+                r["case"],
+                r["quantity"],
+                f"{_fmt(r['sigma'])} ({_fmt(r['se_sigma'])})",
+                f"{_fmt(r['mu'])} ({_fmt(r['se_mu'])})",
+                f"{_fmt(r['cv'])} ({_fmt(r['se_cv'])})",
+                r["n"],
+                r["n_excluded"],
+            ]
+            for r in t5
+        ],
+    )
     for k, c in study.cases.items():
         bad = int((~c.ensemble.ok).sum())
         if bad:
@@ -194,38 +286,76 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
 
     if sens:
         doc.h(2, "Sensitivity of the reference case to the output step and the record length")
-        doc.table(["dt [s]", "duration [s]", "points", "eps", "C00", "C10", "C01", "C20", "C30", "C03"],
-                  [[r["dt"], r["duration"], r["n_points"], r["eps"], *(r["chebyshev"][i, j] for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (3, 0), (0, 3)))] for r in sens])
+        doc.table(
+            ["dt [s]", "duration [s]", "points", "eps", "C00", "C10", "C01", "C20", "C30", "C03"],
+            [
+                [
+                    r["dt"],
+                    r["duration"],
+                    r["n_points"],
+                    r["eps"],
+                    *(r["chebyshev"][i, j] for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (3, 0), (0, 3))),
+                ]
+                for r in sens
+            ],
+        )
 
     if study.pce:
         pr = study.pce
         doc.h(2, "Polynomial chaos (the paper's Eqs. 4-7)")
-        doc.p("Germ xi = (p - mu) / sigma with the Gaussian's mean and standard deviation before truncation; the default basis "
-              "is the exact orthogonal polynomials of the truncated normal actually sampled (xi >= -1.98), with its Gauss rule. "
-              f"Regression PCEs use total degree {pr['degree']}.")
+        doc.p(
+            "Germ xi = (p - mu) / sigma with the Gaussian's mean and standard deviation before truncation; the default basis "
+            "is the exact orthogonal polynomials of the truncated normal actually sampled (xi >= -1.98), with its Gauss rule. "
+            f"Regression PCEs use total degree {pr['degree']}."
+        )
         doc.h(3, "NISP on Gauss nodes against Monte Carlo")
-        doc.p(f"Non-intrusive spectral projection on {pr['nisp_nodes']} truncated-normal Gauss nodes: the engine simulates and "
-              "identifies only at the nodes. Monte Carlo values carry their standard errors.")
-        doc.table(["case", "quantity", "NISP mean", "MC mean (se)", "NISP std", "MC std (se)", "simulations NISP / MC"],
-                  [[r["case"], r["target"], r["nisp_mean"], f"{_fmt(r['mc_mean'])} ({_fmt(r['mc_se_mean'])})", r["nisp_std"],
-                    f"{_fmt(r['mc_std'])} ({_fmt(r['mc_se_std'])})", f"{r['nisp_simulations']} / {r['mc_simulations']}"] for r in pr["nisp"]])
+        doc.p(
+            f"Non-intrusive spectral projection on {pr['nisp_nodes']} truncated-normal Gauss nodes: the engine simulates and "
+            "identifies only at the nodes. Monte Carlo values carry their standard errors."
+        )
+        doc.table(
+            ["case", "quantity", "NISP mean", "MC mean (se)", "NISP std", "MC std (se)", "simulations NISP / MC"],
+            [
+                [
+                    r["case"],
+                    r["target"],
+                    r["nisp_mean"],
+                    f"{_fmt(r['mc_mean'])} ({_fmt(r['mc_se_mean'])})",
+                    r["nisp_std"],
+                    f"{_fmt(r['mc_std'])} ({_fmt(r['mc_se_std'])})",
+                    f"{r['nisp_simulations']} / {r['mc_simulations']}",
+                ]
+                for r in pr["nisp"]
+            ],
+        )
         if pr["projection"]:
             doc.h(3, "Eq. 5 projection: Hermite against the truncated basis (case 1, a10, degree 3)")
-            doc.p("Projection with Monte Carlo samples (Eq. 5 as a sample mean) assumes orthogonality. With the exact basis its "
-                  "coefficients differ from the least-squares ones only by Monte Carlo noise (large for the higher ones); Hermite "
-                  "polynomials are only nearly orthogonal under the truncated measure, which adds a bias, visible in c1.")
-            doc.table(["basis", "c0", "c1", "c2", "c3", "regression c1", "regression c2"],
-                      [[r["basis"], r["c0"], r["c1"], r["c2"], r["c3"], r["regression_c1"], r["regression_c2"]] for r in pr["projection"]])
+            doc.p(
+                "Projection with Monte Carlo samples (Eq. 5 as a sample mean) assumes orthogonality. With the exact basis its "
+                "coefficients differ from the least-squares ones only by Monte Carlo noise (large for the higher ones); Hermite "
+                "polynomials are only nearly orthogonal under the truncated measure, which adds a bias, visible in c1."
+            )
+            doc.table(
+                ["basis", "c0", "c1", "c2", "c3", "regression c1", "regression c2"],
+                [
+                    [r["basis"], r["c0"], r["c1"], r["c2"], r["c3"], r["regression_c1"], r["regression_c2"]]
+                    for r in pr["projection"]
+                ],
+            )
         if pr["sobol"]:
             doc.h(3, "Sobol indices, case 4")
             names = next(iter(pr["sobol"].values()))["names"]
-            doc.table(["quantity"] + [f"S {n}" for n in names] + [f"T {n}" for n in names],
-                      [[q] + list(d["first"]) + list(d["total"]) for q, d in pr["sobol"].items()])
+            doc.table(
+                ["quantity"] + [f"S {n}" for n in names] + [f"T {n}" for n in names],
+                [[q] + list(d["first"]) + list(d["total"]) for q, d in pr["sobol"].items()],
+            )
         doc.h(3, "Leave-one-out error of the regression PCE against its degree")
         from .study import PCE_DEGREES
 
-        doc.table(["case", "quantity"] + [f"degree {d}" for d in PCE_DEGREES],
-                  [[k, q] + list(v) for (k, q), v in pr["loo"].items()])
+        doc.table(
+            ["case", "quantity"] + [f"degree {d}" for d in PCE_DEGREES],
+            [[k, q] + list(v) for (k, q), v in pr["loo"].items()],
+        )
 
     if figures:
         import matplotlib
@@ -251,9 +381,18 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
     written = []
     rows = []
     for name, c in prediction.comparisons.items():
-        rows.append(dict(predictor=name, mean_error=c.mean_error, std_error=c.std_error, coverage=c.coverage,
-                         ks_xrms=c.ks_xrms, divergent_fraction=c.divergent_fraction, true_simulations=c.true_simulations,
-                         n_predicted=c.n_predicted))
+        rows.append(
+            dict(
+                predictor=name,
+                mean_error=c.mean_error,
+                std_error=c.std_error,
+                coverage=c.coverage,
+                ks_xrms=c.ks_xrms,
+                divergent_fraction=c.divergent_fraction,
+                true_simulations=c.true_simulations,
+                n_predicted=c.n_predicted,
+            )
+        )
     _write_csv(os.path.join(path, "metrics.csv"), rows)
     arrays = {"t": prediction.t, "truth": prediction.truth}
     for name, x in prediction.predicted.items():
@@ -266,30 +405,55 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
     doc = _Doc()
     o = prediction.options
     doc.h(1, f"blh-rs: predicting the response of {o['case']} under a new load")
-    doc.p(f"Models identified under {o['identification_load']} (5 s); new load {o['load']}, {o['duration']} s at dt = {o['dt']} s; "
-          f"N = {o['n']}, seed {o['seed']}; PCE degree {o['degree']}, {o['nisp_nodes']} NISP nodes; divergence beyond "
-          f"{o['divergence_limit']} fitted half-ranges.")
+    doc.p(
+        f"Models identified under {o['identification_load']} (5 s); new load {o['load']}, {o['duration']} s at dt = {o['dt']} s; "
+        f"N = {o['n']}, seed {o['seed']}; PCE degree {o['degree']}, {o['nisp_nodes']} NISP nodes; divergence beyond "
+        f"{o['divergence_limit']} fitted half-ranges."
+    )
     doc.h(2, "How far to trust each predictor")
-    doc.p("Relative L2 errors of the mean and of sigma(t) against the true BLH ensemble under the new load; coverage is the fraction "
-          "of true samples inside the predicted 5-95 % band, averaged over time (0.90 is perfect calibration); KS is the "
-          "Kolmogorov-Smirnov distance between the x_RMS distributions; diverged models are counted, never dropped.")
-    doc.table(["predictor", "mean error", "sigma error", "coverage", "KS x_RMS", "diverged", "true simulations"],
-              [[PREDICTOR_LABELS[r["predictor"]], r["mean_error"], r["std_error"], r["coverage"], r["ks_xrms"],
-                f"{r['divergent_fraction']:.1%}", r["true_simulations"]] for r in rows])
+    doc.p(
+        "Relative L2 errors of the mean and of sigma(t) against the true BLH ensemble under the new load; coverage is the fraction "
+        "of true samples inside the predicted 5-95 % band, averaged over time (0.90 is perfect calibration); KS is the "
+        "Kolmogorov-Smirnov distance between the x_RMS distributions; diverged models are counted, never dropped."
+    )
+    doc.table(
+        ["predictor", "mean error", "sigma error", "coverage", "KS x_RMS", "diverged", "true simulations"],
+        [
+            [
+                PREDICTOR_LABELS[r["predictor"]],
+                r["mean_error"],
+                r["std_error"],
+                r["coverage"],
+                r["ks_xrms"],
+                f"{r['divergent_fraction']:.1%}",
+                r["true_simulations"],
+            ]
+            for r in rows
+        ],
+    )
     for name, div in prediction.divergence_times.items():
         d = div[np.isfinite(div)]
         if d.size:
-            doc.p(f"{PREDICTOR_LABELS[name]}: {d.size} models diverged, the first at t = {d.min():.2f} s, median t = {np.median(d):.2f} s.")
+            doc.p(
+                f"{PREDICTOR_LABELS[name]}: {d.size} models diverged, the first at t = {d.min():.2f} s, median t = {np.median(d):.2f} s."
+            )
     g = prediction.galerkin
     if g is not None:
         doc.h(2, "Intrusive Galerkin (Eq. 7) on the identified model")
         if g["status"] != "ok":
-            doc.p(f"Galerkin: {g['status']}. The coupled system of response modes represents every value of the germ; at the "
-                  "Gauss nodes in the germ's tails the coefficient PCE extrapolates beyond the identified samples, and a cubic "
-                  "surface that softens there runs away.")
+            doc.p(
+                f"Galerkin: {g['status']}. The coupled system of response modes represents every value of the germ; at the "
+                "Gauss nodes in the germ's tails the coefficient PCE extrapolates beyond the identified samples, and a cubic "
+                "surface that softens there runs away."
+            )
         else:
-            cells = [[g["mean_error"], g["std_error"], g.get("vs_pce_mean", float("nan")), g.get("vs_pce_std", float("nan"))]]
-            doc.table(["mean error vs truth", "sigma error vs truth", "mean vs non-intrusive", "sigma vs non-intrusive"], cells)
+            cells = [
+                [g["mean_error"], g["std_error"], g.get("vs_pce_mean", float("nan")), g.get("vs_pce_std", float("nan"))]
+            ]
+            doc.table(
+                ["mean error vs truth", "sigma error vs truth", "mean vs non-intrusive", "sigma vs non-intrusive"],
+                cells,
+            )
     if figures:
         import matplotlib
 
@@ -300,7 +464,9 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
         figdir = os.path.join(path, "figures")
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
-        for stem, fig, cap in (("bands", plots.prediction_bands(prediction), "Predicted against true mean +- sigma of x(t)"),
-                               ("coverage", plots.prediction_coverage(prediction), "Coverage of the 5-95 % band over time")):
+        for stem, fig, cap in (
+            ("bands", plots.prediction_bands(prediction), "Predicted against true mean +- sigma of x(t)"),
+            ("coverage", plots.prediction_coverage(prediction), "Coverage of the 5-95 % band over time"),
+        ):
             written.append(doc.save_figure(fig, figdir, stem, cap))
     return written + doc.write(path, "blh-rs prediction")

@@ -129,7 +129,9 @@ class Record:
 def _record_from_dict(d: dict, params: BLHParams, load: Load, dt: float) -> Record:
     events = Events(d["event_t"], d["event_x"], d["event_v"], d["event_z"], d["event_kind"])
     keys = ("t", "x", "v", "a", "r", "f", "z", "regime", "input_work", "viscous_energy", "hysteretic_energy")
-    return Record(params=params, load=load, dt=dt, **{k: d[k] for k in keys}, events=events, summary=Summary(**d["summary"]))
+    return Record(
+        params=params, load=load, dt=dt, **{k: d[k] for k in keys}, events=events, summary=Summary(**d["summary"])
+    )
 
 
 def simulate(
@@ -173,7 +175,9 @@ def simulate(
     if not isinstance(params, BLHParams):
         raise InvalidArgumentError(f"invalid params: must be a BLHParams, got {type(params).__name__}")
     if not isinstance(load, Load):
-        raise InvalidArgumentError(f"invalid load: must be a blh_rs load (SweptSine, Harmonic, SampledForce, ...), got {type(load).__name__}")
+        raise InvalidArgumentError(
+            f"invalid load: must be a blh_rs load (SweptSine, Harmonic, SampledForce, ...), got {type(load).__name__}"
+        )
     options = IntegratorOptions() if options is None else options
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)

@@ -92,7 +92,10 @@ class PaperStudy:
         ref = paper_reference()
         return {
             "chebyshev": {"ours": fit.chebyshev, "paper": np.array(ref["chebyshev_C"])},
-            "normalized": {"ours": fit.power_series(normalized=True), "paper": np.array(ref["normalized_power_series"])},
+            "normalized": {
+                "ours": fit.power_series(normalized=True),
+                "paper": np.array(ref["normalized_power_series"]),
+            },
             "physical": {"ours": fit.power_series(), "paper": np.array(ref["denormalized_power_series"])},
             "eps": {"ours": fit.eps, "paper": ref["eps"]},
             "nmse": fit.nmse,
@@ -182,12 +185,25 @@ def table1_from_arrays(arrays: dict, options: dict) -> list[dict]:
 
             mean_t, std_t = TruncatedNormal.paper(getattr(nominal, name), cv=cv, lower_fraction=lower).moments()
             m = stats.moments(col)  # every drawn value, whatever the sample's later status
-            rows.append(dict(
-                case=k, parameter=name, nominal_mean=getattr(nominal, name), nominal_std=cv * getattr(nominal, name),
-                nominal_cv=cv, truncated_mean=mean_t, truncated_std=std_t,
-                realized_mean=m.mean, se_mean=m.se_mean, realized_std=m.std, se_std=m.se_std,
-                realized_cv=m.cv, se_cv=m.se_cv, n=m.n, n_failed=int((~ok).sum()),
-            ))
+            rows.append(
+                dict(
+                    case=k,
+                    parameter=name,
+                    nominal_mean=getattr(nominal, name),
+                    nominal_std=cv * getattr(nominal, name),
+                    nominal_cv=cv,
+                    truncated_mean=mean_t,
+                    truncated_std=std_t,
+                    realized_mean=m.mean,
+                    se_mean=m.se_mean,
+                    realized_std=m.std,
+                    se_std=m.se_std,
+                    realized_cv=m.cv,
+                    se_cv=m.se_cv,
+                    n=m.n,
+                    n_failed=int((~ok).sum()),
+                )
+            )
     return rows
 
 
@@ -196,12 +212,30 @@ def table5_from_arrays(arrays: dict) -> list[dict]:
     cases = sorted(int(k[4:].split("/")[0]) for k in arrays if k.startswith("case") and k.endswith("/params"))
     for k in cases:
         ok = arrays[f"case{k}/status"] == 0
-        ens = {"x_rms": arrays[f"case{k}/x_rms"], "r_rms": arrays[f"case{k}/r_rms"], "v_rms": arrays[f"case{k}/v_rms"],
-               "eps": arrays[f"case{k}/eps"], "nmse": arrays[f"case{k}/nmse"], "physical": arrays[f"case{k}/physical"]}
+        ens = {
+            "x_rms": arrays[f"case{k}/x_rms"],
+            "r_rms": arrays[f"case{k}/r_rms"],
+            "v_rms": arrays[f"case{k}/v_rms"],
+            "eps": arrays[f"case{k}/eps"],
+            "nmse": arrays[f"case{k}/nmse"],
+            "physical": arrays[f"case{k}/physical"],
+        }
         for q in TABLE5_QUANTITIES:
             m = stats.moments(_quantity(ens, q), ok)
-            rows.append(dict(case=k, quantity=q, sigma=m.std, se_sigma=m.se_std, mu=m.mean, se_mu=m.se_mean,
-                             cv=m.cv, se_cv=m.se_cv, n=m.n, n_excluded=m.n_excluded))
+            rows.append(
+                dict(
+                    case=k,
+                    quantity=q,
+                    sigma=m.std,
+                    se_sigma=m.se_std,
+                    mu=m.mean,
+                    se_mu=m.se_mean,
+                    cv=m.cv,
+                    se_cv=m.se_cv,
+                    n=m.n,
+                    n_excluded=m.n_excluded,
+                )
+            )
     return rows
 
 
@@ -252,15 +286,35 @@ class _HistoryAccumulator:
         for q in ("x", "r"):
             kept = np.concatenate(self.kept[q])
             p05, p50, p95 = stats.percentile_bands(kept, (5, 50, 95), ok)
-            out[q] = {"mean": self.mean[q], "std": np.sqrt(self.m2[q] / (self.count - 1)), "p05": p05, "p50": p50, "p95": p95}
+            out[q] = {
+                "mean": self.mean[q],
+                "std": np.sqrt(self.m2[q] / (self.count - 1)),
+                "p05": p05,
+                "p50": p50,
+                "p95": p95,
+            }
         return out
 
 
-def _paper_block(k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chunk_size: int = 256, progress=None) -> EnsembleResult:
+def _paper_block(
+    k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chunk_size: int = 256, progress=None
+) -> EnsembleResult:
     """Samples [a, b) of case k with their fits and the x, r records (a Dask task, or
     one local step of the study)."""
-    ens = run_ensemble(paper_case(k, method=spec["method"]), spec["load"], n=b - a, start=a, seed=spec["seed"], duration=spec["duration"],
-                       dt=spec["dt"], sink="records", order=spec["order"], n_threads=n_threads, chunk_size=chunk_size, progress=progress)
+    ens = run_ensemble(
+        paper_case(k, method=spec["method"]),
+        spec["load"],
+        n=b - a,
+        start=a,
+        seed=spec["seed"],
+        duration=spec["duration"],
+        dt=spec["dt"],
+        sink="records",
+        order=spec["order"],
+        n_threads=n_threads,
+        chunk_size=chunk_size,
+        progress=progress,
+    )
     return EnsembleResult(**{**ens.__dict__, "records": {q: ens.records[q] for q in ("x", "r")}})
 
 
@@ -287,7 +341,9 @@ PCE_TARGETS = ("a10", "a01", "a30")
 PCE_DEGREES = (1, 2, 3, 4, 5, 6)
 
 
-def _pce_section(cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8) -> dict:
+def _pce_section(
+    cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
+) -> dict:
     """The PCE results of the report (SPEC §7): implied PDFs, error vs degree, NISP vs
     Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis for Eq. 5."""
     from . import pce
@@ -301,17 +357,44 @@ def _pce_section(cases: dict, *, load, duration: float, dt: float, order, n_thre
             v = pce.target_values(ens, q)[ens.ok]
             lo, hi = np.percentile(v, [0.5, 99.5])
             grid = np.linspace(lo, hi, 200)
-            out["pdf"][(k, q)] = {"grid": grid, "pdf": p.pdf(grid, n=20_000, seed=k), "mean": float(p.mean), "std": float(p.std)}
+            out["pdf"][(k, q)] = {
+                "grid": grid,
+                "pdf": p.pdf(grid, n=20_000, seed=k),
+                "mean": float(p.mean),
+                "std": float(p.std),
+            }
         for q in ("a10", "x_rms"):
-            out["loo"][(k, q)] = np.array([float(pce.from_ensemble(case, ens, q, degree=d).loo_error) for d in PCE_DEGREES])
+            out["loo"][(k, q)] = np.array(
+                [float(pce.from_ensemble(case, ens, q, degree=d).loo_error) for d in PCE_DEGREES]
+            )
         if k in (1, 2, 3):
             for q in ("a10", "x_rms"):
-                p, nodes = pce.nisp(case, q, degree=nisp_nodes - 1, n_nodes=nisp_nodes, load=load, duration=duration, dt=dt,
-                                    order=order, n_threads=n_threads)
+                p, nodes = pce.nisp(
+                    case,
+                    q,
+                    degree=nisp_nodes - 1,
+                    n_nodes=nisp_nodes,
+                    load=load,
+                    duration=duration,
+                    dt=dt,
+                    order=order,
+                    n_threads=n_threads,
+                )
                 m = stats.moments(pce.target_values(ens, q), ens.ok)
-                out["nisp"].append(dict(case=k, target=q, nisp_mean=float(p.mean), nisp_std=float(p.std), mc_mean=m.mean,
-                                        mc_se_mean=m.se_mean, mc_std=m.std, mc_se_std=m.se_std,
-                                        nisp_simulations=nodes.n, mc_simulations=m.n))
+                out["nisp"].append(
+                    dict(
+                        case=k,
+                        target=q,
+                        nisp_mean=float(p.mean),
+                        nisp_std=float(p.std),
+                        mc_mean=m.mean,
+                        mc_se_mean=m.se_mean,
+                        mc_std=m.std,
+                        mc_se_std=m.se_std,
+                        nisp_simulations=nodes.n,
+                        mc_simulations=m.n,
+                    )
+                )
         if k == 4:
             for q in ("a10", "a01", "a30", "x_rms"):
                 p = pce.from_ensemble(case, ens, q, degree=degree)
@@ -320,8 +403,14 @@ def _pce_section(cases: dict, *, load, duration: float, dt: float, order, n_thre
             reg = pce.from_ensemble(case, ens, "a10", degree=3, method="regression")
             for basis in ("truncated", "hermite"):
                 pr = pce.from_ensemble(case, ens, "a10", degree=3, method="projection", basis=basis)
-                out["projection"].append(dict(basis=basis, **{f"c{i}": float(pr.coefficients[i]) for i in range(4)},
-                                              regression_c1=float(reg.coefficients[1]), regression_c2=float(reg.coefficients[2])))
+                out["projection"].append(
+                    dict(
+                        basis=basis,
+                        **{f"c{i}": float(pr.coefficients[i]) for i in range(4)},
+                        regression_c1=float(reg.coefficients[1]),
+                        regression_c2=float(reg.coefficients[2]),
+                    )
+                )
     return out
 
 
@@ -387,7 +476,9 @@ def paper(
         if isinstance(k, bool) or k not in CASE_PARAMETERS:
             raise InvalidArgumentError(f"invalid cases: {k!r} is not one of 1, 2, 3, 4")
     if len(set(cases)) != len(cases) or not cases:
-        raise InvalidArgumentError(f"invalid cases = {cases!r}: must be a non-empty set of distinct cases from 1, 2, 3, 4")
+        raise InvalidArgumentError(
+            f"invalid cases = {cases!r}: must be a non-empty set of distinct cases from 1, 2, 3, 4"
+        )
     order = _order_pair(order)
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)
@@ -402,9 +493,11 @@ def paper(
     blocks = [(k, a, min(a + block_size, n)) for k in cases for a in range(0, n, block_size)]
     spec = dict(method=method, load=load, seed=seed, duration=duration, dt=dt, order=order)
     if client is None:
+
         def run_block(k, a, b):
             cb = None if progress is None else (lambda done, total, k=k, a=a: progress(f"case {k}", a + done, n))
             return _paper_block(k, a, b, spec, n_threads=n_threads, chunk_size=min(max(64, n // 20), 512), progress=cb)
+
         block_results = (run_block(*blk) for blk in blocks)
     else:
         block_results = _blocks_on_client(client, blocks, spec, n, progress)
@@ -435,14 +528,33 @@ def paper(
         pce_results = _pce_section(results, load=load, duration=duration, dt=dt, order=order, n_threads=n_threads)
         timings["polynomial chaos"] = time.perf_counter() - t0
 
-    options = dict(n=n, seed=seed, cases=list(cases), duration=duration, dt=dt, order=list(order),
-                   sweep_phase=sweep_phase, n_threads=n_threads, method=method, cv=0.5, lower_fraction=0.01,
-                   percentile_samples=percentile_samples, block_size=block_size,
-                   substeps=IntegratorOptions().substeps, load=repr(load))
+    options = dict(
+        n=n,
+        seed=seed,
+        cases=list(cases),
+        duration=duration,
+        dt=dt,
+        order=list(order),
+        sweep_phase=sweep_phase,
+        n_threads=n_threads,
+        method=method,
+        cv=0.5,
+        lower_fraction=0.01,
+        percentile_samples=percentile_samples,
+        block_size=block_size,
+        substeps=IntegratorOptions().substeps,
+        load=repr(load),
+    )
     provenance = dict(
-        package="blh-rs", version=_core.__version__, git_commit=_git_commit(), rng=_core.RNG_ALGORITHM,
-        platform=platform.platform(), python=platform.python_version(), numpy=np.__version__,
-        date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), options=options,
+        package="blh-rs",
+        version=_core.__version__,
+        git_commit=_git_commit(),
+        rng=_core.RNG_ALGORITHM,
+        platform=platform.platform(),
+        python=platform.python_version(),
+        numpy=np.__version__,
+        date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        options=options,
         nominal=dict(zip(PARAMETER_NAMES, BLHParams().as_tuple())),
     )
     return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance, pce_results)
