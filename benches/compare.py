@@ -1,4 +1,4 @@
-"""Same-run comparison of blh-rs against what users would write instead (issue 6).
+"""Same-run comparison of blh-rs against what users would write instead.
 
 The reference workload: the paper's four cases x N samples (default 2000), 5 s records at
 dt = 0.01 s under the paper's swept sine, each sample simulated, identified (Chebyshev
@@ -34,9 +34,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 import blh_rs
+import numpy as np
 from blh_rs import IntegratorOptions, paper_case, run_ensemble
 
 DURATION, DT = 5.0, 0.01
@@ -58,7 +57,7 @@ def a10_from_chebyshev(c, ranges):
     tx, tv = (np.array([_pad(np.polynomial.chebyshev.cheb2poly(e), m) for e in np.eye(m)]) for m in c.shape)
     norm = tx.T @ c @ tv  # a'_kl on u^k w^l
     k = np.arange(c.shape[0])[:, None]
-    l = np.arange(c.shape[1])[None, :]
+    l = np.arange(c.shape[1])[None, :]  # noqa: E741 (the paper's index name)
     with np.errstate(invalid="ignore"):
         dx = np.where(k >= 1, k / xh * (-xm / xh) ** np.maximum(k - 1, 0), 0.0)
     return float(np.sum(norm * dx * (-vm / vh) ** l))
@@ -97,7 +96,7 @@ def identify_all(x, v, r):
 def run_solve_ivp(params):
     from scipy.integrate import solve_ivp
 
-    t_eval = np.arange(int(round(DURATION / DT)) + 1) * DT
+    t_eval = np.arange(round(DURATION / DT) + 1) * DT
     xs, vs, rs = [], [], []
     for m, xy, k1, k2, c1, c2 in params:
         dk = k1 - k2
@@ -240,7 +239,7 @@ def numba_kernel():
 
 def run_numba(params, substeps):
     kernel = numba_kernel()
-    n_out = int(round(DURATION / DT)) + 1
+    n_out = round(DURATION / DT) + 1
     h = DT / substeps
     nodes = np.arange((n_out - 1) * substeps + 1) * h
     node_f, mid_f = force(nodes), force(nodes[:-1] + 0.5 * h)
@@ -259,7 +258,7 @@ _numba_simulation_seconds: list = []
 def run_numpy(params, substeps):
     m, xy, k1, k2, c1, c2 = (params[:, k].copy() for k in range(6))
     dk = k1 - k2
-    n_out = int(round(DURATION / DT)) + 1
+    n_out = round(DURATION / DT) + 1
     h = DT / substeps
     n = params.shape[0]
     x, v, z = np.zeros(n), np.zeros(n), np.zeros(n)

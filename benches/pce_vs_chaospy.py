@@ -13,10 +13,9 @@ import os
 import statistics
 import time
 
+import blh_rs
 import chaospy
 import numpy as np
-
-import blh_rs
 from blh_rs import pce
 
 

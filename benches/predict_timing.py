@@ -1,4 +1,4 @@
-"""Predicting 2000 identified models of case 1 under 20 s loads (issue 5's speed target).
+"""Predicting 2000 identified models of case 1 under 20 s loads.
 
 Run: python benches/predict_timing.py [--repeat 3]
 Times blh_rs.simulate_identified (2000 models, dt = 0.01 s, 2 RK4 substeps, 2 threads) for

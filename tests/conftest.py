@@ -2,9 +2,8 @@ import pathlib
 import signal
 import warnings
 
-import pytest
-
 import blh_rs
+import pytest
 
 # pytest must exercise the installed package, never the source tree
 _SRC = pathlib.Path(__file__).resolve().parents[1] / "python"
@@ -26,7 +25,9 @@ def default_sigint():
     The warning says when that was the case."""
     old = signal.getsignal(signal.SIGINT)
     if old is not signal.default_int_handler:
-        warnings.warn(f"SIGINT disposition on entry was {old!r}; the test installs Python's default handler")
+        warnings.warn(
+            f"SIGINT disposition on entry was {old!r}; the test installs Python's default handler", stacklevel=2
+        )
     signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, old)

@@ -1,4 +1,4 @@
-"""Streaming accumulators and the Dask backend (issue 7): bit-identical to the local run
+"""Streaming accumulators and the Dask backend: bit-identical to the local run
 for several block sizes and task groupings, also when a worker process is killed
 mid-run; statistics checked against the per-sample arrays; zarr summaries."""
 
@@ -8,7 +8,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from blh_rs import accumulate_ensemble, paper_case, run_ensemble
 
 N = 600
@@ -146,9 +145,12 @@ def test_cli_paper_on_a_scheduler_matches_the_local_run(client, tmp_path):
     import subprocess
 
     common = ["paper", "--n", "120", "--cases", "1,4", "--no-figures", "--no-pce", "--no-sensitivity", "--quiet"]
-    run = lambda *extra: subprocess.run(
-        [sys.executable, "-m", "blh_rs.cli", *common, *extra], capture_output=True, text=True, timeout=300
-    )
+
+    def run(*extra):
+        return subprocess.run(
+            [sys.executable, "-m", "blh_rs.cli", *common, *extra], capture_output=True, text=True, timeout=300
+        )
+
     local = run("--out", str(tmp_path / "local"))
     dist = run("--out", str(tmp_path / "dist"), "--scheduler", client.scheduler.address)
     assert local.returncode == 0 and dist.returncode == 0, dist.stderr

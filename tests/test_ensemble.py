@@ -4,10 +4,9 @@ import _thread
 import threading
 import time
 
+import blh_rs
 import numpy as np
 import pytest
-
-import blh_rs
 from blh_rs import BLHParams, paper_case, run_ensemble
 
 

@@ -2,10 +2,9 @@
 
 import math
 
+import blh_rs
 import numpy as np
 import pytest
-
-import blh_rs
 from blh_rs import BLHParams, Harmonic, SampledForce, SweptSine, identify, paper_case, run_ensemble, simulate
 
 X = np.sin(np.linspace(0, 9, 300)) * 0.02 + np.linspace(0, 0.01, 300)
@@ -124,7 +123,9 @@ def test_the_table_is_large_enough():
 def test_argument_errors_are_value_errors():
     with pytest.raises(ValueError):
         BLHParams(k1=-1)
-    err = pytest.raises(blh_rs.InvalidArgumentError, BLHParams, k2=-2.0).value
+    with pytest.raises(blh_rs.InvalidArgumentError) as info:
+        BLHParams(k2=-2.0)
+    err = info.value
     assert err.parameter == "k2" and err.value == -2.0 and err.kind == "invalid_parameter"
 
 

@@ -1,8 +1,9 @@
 """Intrusive Galerkin projection against an exact solution and against sampling."""
 
-import numpy as np
+import itertools
 
 import blh_rs
+import numpy as np
 from blh_rs import galerkin, pce
 
 
@@ -37,7 +38,7 @@ def test_linear_oscillator_with_random_stiffness_converges_to_the_exact_moments(
         g = galerkin.galerkin(model, (1, 1), load, degree=degree, duration=3.0, dt=0.01)
         errors.append(np.max(np.abs(g.std - std)) / np.max(std))
         assert np.max(np.abs(g.mean - mean)) / np.max(np.abs(mean)) < 0.05
-    assert all(b < a for a, b in zip(errors, errors[1:])), errors
+    assert all(b < a for a, b in itertools.pairwise(errors)), errors
     assert errors[-1] < 2e-4, errors
 
 

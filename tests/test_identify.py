@@ -4,11 +4,10 @@ import json
 import pickle
 from importlib import resources
 
+import blh_rs
 import numpy as np
 import numpy.polynomial.chebyshev as C
 import pytest
-
-import blh_rs
 from blh_rs import identify
 
 

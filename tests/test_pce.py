@@ -2,13 +2,12 @@
 
 import math
 
+import blh_rs
 import numpy as np
 import pytest
-from scipy import integrate, stats  # noqa: F401
-
-import blh_rs
 from blh_rs import pce
 from blh_rs import stats as stats_
+from scipy import integrate, stats
 
 A = -1.98  # standardized truncation bound at 1 % of the mean with CV 0.5
 

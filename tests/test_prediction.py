@@ -1,11 +1,10 @@
-"""Identified models driven under loads (SPEC §8) and the new random loads."""
+"""Identified models driven under loads (docs/theory/prediction.md) and the new random loads."""
 
 import pickle
 
+import blh_rs
 import numpy as np
 import pytest
-
-import blh_rs
 from blh_rs import NormalizationRanges, RestoringForceFit, simulate_identified
 
 

@@ -7,13 +7,12 @@ import subprocess
 import sys
 import time
 
+import blh_rs
 import numpy as np
 import pytest
+from blh_rs import BLHParams, Harmonic, SweptSine, identify, simulate
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import blh_rs
-from blh_rs import BLHParams, Harmonic, SweptSine, identify, simulate
 
 K0 = blh_rs.K0
 

@@ -1,11 +1,10 @@
 """The integrator against independent solutions (closed form, scipy) and invariants."""
 
+import blh_rs
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-
-import blh_rs
 from blh_rs import BLHParams, Harmonic, IntegratorOptions, SampledForce, SweptSine
+from scipy.integrate import solve_ivp
 
 
 def test_linear_limit_matches_tight_scipy_solution():

@@ -5,10 +5,9 @@ import os
 import subprocess
 import sys
 
+import blh_rs
 import numpy as np
 import pytest
-
-import blh_rs
 from blh_rs import cli, study
 
 
@@ -108,7 +107,7 @@ def test_sensitivity_table_covers_steps_and_lengths(small_study):
     assert {(r["dt"], r["duration"]) for r in s} == {
         (d, L) for d in study.SENSITIVITY_DT for L in study.SENSITIVITY_DURATION
     }
-    ref = [r for r in s if r["dt"] == 0.01 and r["duration"] == 5.0][0]
+    ref = next(r for r in s if r["dt"] == 0.01 and r["duration"] == 5.0)
     np.testing.assert_array_equal(ref["chebyshev"], small_study.reference_fit.chebyshev)
 
 

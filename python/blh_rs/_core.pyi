@@ -3,7 +3,8 @@
 These functions take plain tuples and float64 arrays; use the public blh_rs API instead.
 """
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt

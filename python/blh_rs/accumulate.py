@@ -11,8 +11,8 @@ order. Per-sample scalars can be streamed to a zarr store block by block.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -83,7 +83,7 @@ class AccumulatedEnsemble:
         out.update({f"q{q:g}": self.scalar_quantiles[i, k] for i, q in enumerate(self.quantiles)})
         return out
 
-    def equal_bits(self, other: "AccumulatedEnsemble") -> bool:
+    def equal_bits(self, other: AccumulatedEnsemble) -> bool:
         """Whether two runs produced the same accumulator, bit for bit."""
         return self.accumulator == other.accumulator
 

@@ -14,11 +14,11 @@ threads_per_worker=1))`` on a laptop, or ``Client("tcp://scheduler:8786")``.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from .accumulate import AccumulatedEnsemble, accumulate_ensemble
 
-__all__ = ["accumulate_ensemble", "AccumulatedEnsemble", "client_for", "require_dask"]
+__all__ = ["AccumulatedEnsemble", "accumulate_ensemble", "client_for", "require_dask"]
 
 
 def require_dask():

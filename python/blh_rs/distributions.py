@@ -1,4 +1,4 @@
-"""Distributions of random parameters (SPEC §4). Draws happen in the Rust core, keyed by
+"""Distributions of random parameters (docs/theory/sampling.md). Draws happen in the Rust core, keyed by
 (seed, parameter name, sample index); these classes only describe the law."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from . import _core
 from ._arrays import as_finite_float
 from .exceptions import InvalidArgumentError
 
-__all__ = ["Distribution", "TruncatedNormal", "Uniform", "LogNormal"]
+__all__ = ["Distribution", "LogNormal", "TruncatedNormal", "Uniform"]
 
 
 class Distribution:
@@ -47,7 +47,7 @@ class TruncatedNormal(Distribution):
     @classmethod
     def paper(
         cls, mean: float, *, cv: float = 0.5, lower_fraction: float = 0.01, method: str = "inverse_cdf"
-    ) -> "TruncatedNormal":
+    ) -> TruncatedNormal:
         """The paper's law: CV 0.5, truncated below at 1 % of the mean."""
         return cls(mean, cv * abs(mean), lower_fraction * mean, math.inf, method)
 

@@ -1,4 +1,4 @@
-"""Monte Carlo ensembles (SPEC §4): :func:`run_ensemble`, the paper's cases, results.
+"""Monte Carlo ensembles (docs/theory/sampling.md): :func:`run_ensemble`, the paper's cases, results.
 
 Reproducibility: sample i of a run with seed s gets the same parameters whatever the
 thread count, the chunking or the sub-range it is run in (each parameter has its own
@@ -9,8 +9,9 @@ numpy Generator cannot drive the Rust streams).
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
 
 import numpy as np
 
@@ -20,10 +21,10 @@ from .distributions import Distribution, TruncatedNormal
 from .exceptions import InvalidArgumentError
 from .identification import _bounds, _order_pair
 from .loads import Load, SweptSine
-from .params import BLHParams, PARAMETER_NAMES
+from .params import PARAMETER_NAMES, BLHParams
 from .simulation import IntegratorOptions
 
-__all__ = ["EnsembleCase", "paper_case", "run_ensemble", "EnsembleResult", "STATUS_NAMES", "sample_parameters"]
+__all__ = ["STATUS_NAMES", "EnsembleCase", "EnsembleResult", "paper_case", "run_ensemble", "sample_parameters"]
 
 #: Meaning of the per-sample status codes.
 STATUS_NAMES = {0: "ok", 1: "parameters", 2: "simulation", 3: "fit"}
@@ -176,12 +177,12 @@ class EnsembleResult:
         return a[:, i, j]
 
     @classmethod
-    def concatenate(cls, parts: list["EnsembleResult"]) -> "EnsembleResult":
+    def concatenate(cls, parts: list[EnsembleResult]) -> EnsembleResult:
         """Join the results of consecutive sample ranges of one ensemble (in order)."""
         if not parts:
             raise InvalidArgumentError("invalid parts: need at least one EnsembleResult")
         first = parts[0]
-        for a, b in zip(parts, parts[1:]):
+        for a, b in itertools.pairwise(parts):
             if b.start != a.start + a.n or b.seed != a.seed or b.case != a.case:
                 raise InvalidArgumentError(
                     f"invalid parts: range starting at {b.start} does not follow [{a.start}, {a.start + a.n}) of the same ensemble"

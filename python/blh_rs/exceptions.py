@@ -11,15 +11,15 @@ from __future__ import annotations
 
 __all__ = [
     "BlhError",
+    "CancelledError",
+    "DivergenceError",
+    "IdentificationError",
+    "InternalError",
     "InvalidArgumentError",
     "LoadCoverageError",
-    "IdentificationError",
     "RankDeficientError",
-    "SimulationError",
-    "DivergenceError",
     "SamplingError",
-    "CancelledError",
-    "InternalError",
+    "SimulationError",
 ]
 
 

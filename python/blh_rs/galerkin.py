@@ -19,7 +19,7 @@ from .exceptions import InvalidArgumentError
 from .loads import Load
 from .pce import ChaosBasis, PolynomialChaos
 
-__all__ = ["galerkin", "GalerkinResult"]
+__all__ = ["GalerkinResult", "galerkin"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""Masri-Caughey restoring-force identification (SPEC §5): :func:`identify`."""
+"""Masri-Caughey restoring-force identification (docs/theory/identification.md): :func:`identify`."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from . import _core
 from ._arrays import as_finite_float, as_float_array
 from .exceptions import InvalidArgumentError
 
-__all__ = ["identify", "identify_batch", "BatchFit", "RestoringForceFit", "NormalizationRanges", "MAX_ORDER"]
+__all__ = ["MAX_ORDER", "BatchFit", "NormalizationRanges", "RestoringForceFit", "identify", "identify_batch"]
 
 #: Highest polynomial order accepted per state.
 MAX_ORDER: int = _core.MAX_ORDER
@@ -26,7 +26,7 @@ class NormalizationRanges:
     v_half: float
 
     @classmethod
-    def from_bounds(cls, x_min: float, x_max: float, v_min: float, v_max: float) -> "NormalizationRanges":
+    def from_bounds(cls, x_min: float, x_max: float, v_min: float, v_max: float) -> NormalizationRanges:
         return cls(0.5 * (x_max + x_min), 0.5 * (x_max - x_min), 0.5 * (v_max + v_min), 0.5 * (v_max - v_min))
 
     @property

@@ -1,4 +1,4 @@
-"""External loads f(t) [N] (SPEC §2).
+"""External loads f(t) [N] (docs/theory/model.md).
 
 Every load is a small frozen dataclass, validated by the Rust core when constructed,
 picklable, and callable: ``load.force(t)`` evaluates f at an array of times.
@@ -16,14 +16,14 @@ from ._arrays import as_finite_float, as_float_array
 from .params import K0
 
 __all__ = [
-    "Load",
-    "SweptSine",
-    "Harmonic",
-    "SampledForce",
-    "BaseExcitation",
-    "ZeroLoad",
     "BandLimitedNoise",
+    "BaseExcitation",
+    "Harmonic",
     "KanaiTajimi",
+    "Load",
+    "SampledForce",
+    "SweptSine",
+    "ZeroLoad",
 ]
 
 
@@ -73,7 +73,7 @@ class SweptSine(Load):
         self._validate()
 
     @classmethod
-    def paper(cls, phase: str = "paper") -> "SweptSine":
+    def paper(cls, phase: str = "paper") -> SweptSine:
         """The paper's sweep: f0 = 0.02 k0, 0.9 to 1.1 w_n (w_n = 2 pi) over T_s = 10 s."""
         return cls(phase=phase)
 
@@ -123,7 +123,7 @@ class SampledForce(Load):
         self._validate()
 
     @classmethod
-    def uniform(cls, dt: float, values) -> "SampledForce":
+    def uniform(cls, dt: float, values) -> SampledForce:
         """A record sampled every ``dt`` [s] from t = 0."""
         values = as_float_array("values", values, min_length=2)
         dt = as_finite_float("dt", dt)

@@ -1,4 +1,4 @@
-"""Physical parameters of the bilinear hysteretic oscillator (SPEC §1)."""
+"""Physical parameters of the bilinear hysteretic oscillator (docs/theory/model.md)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from . import _core
 from ._arrays import as_finite_float
 
-__all__ = ["BLHParams", "K0", "PARAMETER_NAMES"]
+__all__ = ["K0", "PARAMETER_NAMES", "BLHParams"]
 
 #: Nominal stiffness scale of the paper, k0 = (2 pi)^2 N/m.
 K0: float = 4.0 * math.pi**2
@@ -60,11 +60,11 @@ class BLHParams:
         return np.array(self.as_tuple())
 
     @classmethod
-    def from_array(cls, a) -> "BLHParams":
+    def from_array(cls, a) -> BLHParams:
         a = np.asarray(a, dtype=float)
         return cls(*map(float, a))
 
-    def replace(self, **changes) -> "BLHParams":
+    def replace(self, **changes) -> BLHParams:
         """A copy with some fields changed (validated)."""
         return replace(self, **changes)
 

@@ -1,4 +1,4 @@
-"""Polynomial chaos of the uncertain model (SPEC §7, the paper's Eqs. 4-7).
+"""Polynomial chaos of the uncertain model (docs/theory/pce.md, the paper's Eqs. 4-7).
 
 A random quantity C(xi) (an identified coefficient, x_RMS, or x(t) at every t) is
 expanded on orthogonal polynomials of the standardized germ xi = (p - mu) / sigma of the
@@ -44,16 +44,16 @@ from .exceptions import InvalidArgumentError
 from .params import PARAMETER_NAMES
 
 __all__ = [
-    "OrthogonalFamily",
+    "MAX_DEGREE",
     "ChaosBasis",
-    "PolynomialChaos",
     "Germ",
+    "OrthogonalFamily",
+    "PolynomialChaos",
     "germ",
+    "nisp",
     "project",
     "regress",
-    "nisp",
     "target_values",
-    "MAX_DEGREE",
 ]
 
 #: Highest polynomial degree accepted (recurrences of the truncated measure stay accurate).
@@ -74,7 +74,7 @@ class OrthogonalFamily:
     upper: float = math.inf
 
     @classmethod
-    def hermite(cls, max_degree: int = MAX_DEGREE) -> "OrthogonalFamily":
+    def hermite(cls, max_degree: int = MAX_DEGREE) -> OrthogonalFamily:
         """Probabilists' Hermite He_n, orthogonal under N(0, 1)."""
         k = np.arange(max_degree + 2, dtype=float)
         beta = k.copy()
@@ -84,7 +84,7 @@ class OrthogonalFamily:
     @classmethod
     def truncated_normal(
         cls, lower: float = -math.inf, upper: float = math.inf, max_degree: int = MAX_DEGREE
-    ) -> "OrthogonalFamily":
+    ) -> OrthogonalFamily:
         """Orthogonal polynomials of the standard normal truncated to [lower, upper]."""
         if not lower < upper:
             raise InvalidArgumentError(f"invalid lower = {lower}: must be below upper = {upper}")
@@ -236,7 +236,7 @@ class PolynomialChaos:
     n_evaluations: int
     #: leave-one-out error (regression only): mean squared LOO residual / variance of the data
     loo_error: np.ndarray | float | None = None
-    germ: "Germ | None" = None
+    germ: Germ | None = None
 
     def __call__(self, xi) -> np.ndarray:
         return self.basis.evaluate(xi) @ self.coefficients

@@ -1,4 +1,4 @@
-"""One function per figure of the paper study (SPEC §9).
+"""One function per figure of the paper study (the paper's Figs. 2-12).
 
 Each takes the study arrays (``PaperStudy.arrays()`` or ``load_study(path)``) and an
 optional ``fig`` (multi-panel figures) or ``ax`` (single panels), so figures compose in
@@ -13,21 +13,21 @@ from . import stats
 from .params import PARAMETER_NAMES
 
 __all__ = [
-    "excitation_and_response",
-    "parameter_samples",
-    "xrms_probability",
-    "xrms_pdf",
-    "mean_std_histories",
-    "mean_sigma_bands",
-    "identified_vs_exact",
-    "eps_pdf",
     "coefficient_histograms",
-    "rms_contribution_histograms",
-    "restoring_force_surface",
-    "pce_pdfs",
-    "pce_error_vs_degree",
-    "sobol_indices",
+    "eps_pdf",
+    "excitation_and_response",
+    "identified_vs_exact",
+    "mean_sigma_bands",
+    "mean_std_histories",
     "paper_figures",
+    "parameter_samples",
+    "pce_error_vs_degree",
+    "pce_pdfs",
+    "restoring_force_surface",
+    "rms_contribution_histograms",
+    "sobol_indices",
+    "xrms_pdf",
+    "xrms_probability",
 ]
 
 LABELS = {
@@ -117,7 +117,7 @@ def xrms_probability(a, *, fig=None):
     cases = _cases(a)
     fig, ax = _fig(fig, 1, len(cases), (3.6 * len(cases), 3.4))
     for c, k in enumerate(cases):
-        osm, osr, (slope, icpt, rr) = stats.normal_probability(a[f"case{k}/x_rms"], _ok(a, k))
+        osm, osr, (slope, icpt, _) = stats.normal_probability(a[f"case{k}/x_rms"], _ok(a, k))
         ax[0, c].plot(osm, osr, ".", ms=2, color=CASE_COLORS[k])
         ax[0, c].plot(osm, slope * osm + icpt, "k-", lw=1)
         ax[0, c].set(title=f"case {k}", xlabel="standard normal quantile", ylabel=LABELS["x_rms"] if c == 0 else None)

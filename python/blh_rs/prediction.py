@@ -1,4 +1,4 @@
-"""Driving identified models under loads they were not identified with (SPEC §8):
+"""Driving identified models under loads they were not identified with (docs/theory/prediction.md):
 :func:`simulate_identified` integrates ``m a + rhat(x, v) = f(t)`` for each identified
 surface with the same event-free RK4 as the BLH element. A cubic surface can run away
 outside the range it was fitted on: each model reports a status (ok, or diverged with the
@@ -19,7 +19,7 @@ from .identification import BatchFit, RestoringForceFit
 from .loads import Load
 from .simulation import IntegratorOptions
 
-__all__ = ["simulate_identified", "IdentifiedResponse", "predict", "compare", "Prediction", "Comparison", "PREDICTORS"]
+__all__ = ["PREDICTORS", "Comparison", "IdentifiedResponse", "Prediction", "compare", "predict", "simulate_identified"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +145,7 @@ def simulate_identified(
 
 
 # ---------------------------------------------------------------------------------------
-# Predictors compared with the truth (SPEC §8)
+# Predictors compared with the truth (docs/theory/prediction.md)
 
 PREDICTORS = ("identified", "pce", "mean", "response_pce")
 PREDICTOR_LABELS = {

@@ -8,7 +8,7 @@ import csv
 import html
 import io
 import os
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

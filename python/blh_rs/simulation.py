@@ -12,7 +12,7 @@ from .exceptions import InvalidArgumentError
 from .loads import Load, SweptSine
 from .params import BLHParams
 
-__all__ = ["simulate", "Record", "Summary", "Events", "IntegratorOptions"]
+__all__ = ["Events", "IntegratorOptions", "Record", "Summary", "simulate"]
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Ensemble statistics (SPEC §6), on numpy and scipy.stats.
+"""Ensemble statistics (docs/theory/sampling.md), on numpy and scipy.stats.
 
 Every function takes the per-sample arrays and a boolean ``ok`` mask; samples that are
 not ok are excluded and counted (the ``n_excluded`` fields), never dropped silently.
@@ -17,13 +17,13 @@ from .exceptions import InvalidArgumentError
 
 __all__ = [
     "Moments",
-    "moments",
-    "moment_table",
-    "time_history_moments",
-    "percentile_bands",
     "gaussian_histogram",
+    "moment_table",
+    "moments",
     "normal_probability",
+    "percentile_bands",
     "rms_contributions",
+    "time_history_moments",
 ]
 
 

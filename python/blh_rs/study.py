@@ -1,4 +1,4 @@
-"""The paper study end to end (SPEC §4-6, §9): :func:`paper` runs it and returns a
+"""The paper study end to end (docs/theory/sampling.md): :func:`paper` runs it and returns a
 :class:`PaperStudy` with every table as records, the figures on demand, and
 :meth:`PaperStudy.save` that writes the same report as ``blh-rs paper``.
 
@@ -13,25 +13,24 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
-from typing import Callable
 
 import numpy as np
 
-from . import _core
+from . import _core, stats
 from ._arrays import as_count, as_finite_float, as_seed
 from .ensemble import EnsembleResult, paper_case, run_ensemble
 from .exceptions import InvalidArgumentError
 from .identification import RestoringForceFit, _order_pair, identify
 from .loads import SweptSine
-from .params import BLHParams, PARAMETER_NAMES
+from .params import PARAMETER_NAMES, BLHParams
 from .simulation import IntegratorOptions, Record, simulate
-from . import stats
 
-__all__ = ["paper", "PaperStudy", "load_study", "StudyData", "CASE_PARAMETERS", "TABLE5_QUANTITIES"]
+__all__ = ["CASE_PARAMETERS", "TABLE5_QUANTITIES", "PaperStudy", "StudyData", "load_study", "paper"]
 
-#: Random parameters of each case (SPEC §4, the paper's Table 1).
+#: Random parameters of each case (docs/theory/sampling.md, the paper's Table 1).
 CASE_PARAMETERS = {1: ("yield_displacement",), 2: ("k1",), 3: ("k2",), 4: ("yield_displacement", "k1", "k2")}
 
 #: Quantities of the paper's Table 5 and how to read them from an ensemble.
@@ -42,7 +41,7 @@ SENSITIVITY_DURATION = (5.0, 10.0)
 
 
 def paper_reference() -> dict:
-    """The paper's Tables 2-4 and eps for the reference case (SPEC §5)."""
+    """The paper's Tables 2-4 and eps for the reference case (docs/theory/identification.md)."""
     return json.loads(resources.files("blh_rs").joinpath("data/paper_reference_case.json").read_text())
 
 
@@ -159,7 +158,7 @@ class PaperStudy:
         np.savez_compressed(path, **arrays)
 
     def figures(self) -> dict:
-        """All figures of SPEC §9 as matplotlib Figures, by file stem."""
+        """All figures of the paper's Figs. 2-12 as matplotlib Figures, by file stem."""
         from . import plots
 
         return plots.paper_figures(self)
@@ -344,7 +343,7 @@ PCE_DEGREES = (1, 2, 3, 4, 5, 6)
 def _pce_section(
     cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
 ) -> dict:
-    """The PCE results of the report (SPEC §7): implied PDFs, error vs degree, NISP vs
+    """The PCE results of the report (docs/theory/pce.md): implied PDFs, error vs degree, NISP vs
     Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis for Eq. 5."""
     from . import pce
 
@@ -432,7 +431,7 @@ def paper(
     progress: Callable[[str, int, int], None] | None = None,
     client=None,
 ) -> PaperStudy:
-    """Run the paper study: the reference case and the Monte Carlo cases of SPEC §4.
+    """Run the paper study: the reference case and the Monte Carlo cases of docs/theory/sampling.md.
 
     Parameters
     ----------

@@ -134,6 +134,7 @@ fn record_dict<'py>(py: Python<'py>, rec: blh::Record) -> PyResult<Bound<'py, Py
 /// Simulates one BLH oscillator; returns a dict of arrays, events and summaries.
 #[pyfunction]
 #[pyo3(signature = (params, load, duration, dt, substeps, max_steps, max_events))]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn simulate<'py>(
     py: Python<'py>,
     params: Tuple6,
@@ -155,7 +156,7 @@ fn ranges_tuple(r: &Ranges) -> (f64, f64, f64, f64) {
     (r.x_mid, r.x_half, r.v_mid, r.v_half)
 }
 
-#[allow(clippy::type_complexity)]
+#[allow(clippy::type_complexity, reason = "the Python return tuple")]
 fn fit_options(
     order: (usize, usize),
     basis: &str,
@@ -194,7 +195,7 @@ fn fit_options(
 /// Least-squares restoring-force fit; returns a dict with coefficients and diagnostics.
 #[pyfunction]
 #[pyo3(signature = (x, v, r, order, basis, bounds, rank_policy, rcond))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn fit_surface<'py>(
     py: Python<'py>,
     x: PyReadonlyArray1<'py, f64>,
@@ -287,7 +288,7 @@ fn surface_form<'py>(
 
 /// rhat(x, v) of a surface from one of its forms.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn evaluate_surface<'py>(
     py: Python<'py>,
     coefficients: PyReadonlyArray1<'py, f64>,
@@ -600,7 +601,7 @@ impl Columns {
 /// Fits every row of (n, T) arrays x, v, r in parallel; returns stacked forms and statuses.
 #[pyfunction]
 #[pyo3(signature = (x, v, r, order, basis, bounds, rank_policy, rcond, n_threads))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn fit_batch<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f64>,
@@ -706,7 +707,7 @@ struct EnsembleInputs {
     integrator: IntegratorOptions,
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn ensemble_inputs(
     source: &Bound<'_, PyTuple>,
     load: &Bound<'_, PyTuple>,
@@ -754,7 +755,7 @@ fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound
 /// Runs samples [start, stop) of an ensemble; returns a dict of per-sample arrays.
 #[pyfunction]
 #[pyo3(signature = (source, load, duration, dt, substeps, max_steps, max_events, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None, load_per_sample=false))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn run_ensemble<'py>(
     py: Python<'py>,
     source: &Bound<'py, PyTuple>,
@@ -879,7 +880,7 @@ fn run_ensemble<'py>(
 /// parameters, statuses and scalars.
 #[pyfunction]
 #[pyo3(signature = (source, load, duration, dt, substeps, max_steps, max_events, start, stop, fit, n_threads, alpha, min_value, history_bands, keep_samples))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn accumulate_block<'py>(
     py: Python<'py>,
     source: &Bound<'py, PyTuple>,
@@ -1067,7 +1068,7 @@ fn accumulator_result<'py>(
 /// 2 diverged or failed) with its message and the divergence time (NaN if none).
 #[pyfunction]
 #[pyo3(signature = (coefficients, ranges, basis, order, mass, load, duration, dt, substeps, max_steps, max_events, form, divergence_limit, n_threads, load_per_sample=false, first_realization=0))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 fn simulate_surfaces<'py>(
     py: Python<'py>,
     coefficients: numpy::PyReadonlyArray2<'py, f64>,

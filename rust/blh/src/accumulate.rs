@@ -1,4 +1,4 @@
-//! Streaming, mergeable ensemble statistics (issue 7): an ensemble of any size is reduced
+//! Streaming, mergeable ensemble statistics: an ensemble of any size is reduced
 //! to per-time moments of its histories and moments plus quantile sketches of per-sample
 //! scalars, never holding n x T arrays.
 //!

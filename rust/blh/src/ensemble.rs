@@ -1,4 +1,4 @@
-//! Monte Carlo ensembles (SPEC §4): one execution path runs the samples `[a, b)` of an
+//! Monte Carlo ensembles (docs/theory/sampling.md): one execution path runs the samples `[a, b)` of an
 //! ensemble in parallel and hands each sample's outcome to a caller-supplied function
 //! (a sink), so full records, summaries with fits, or accumulators all share it.
 //!
@@ -225,16 +225,16 @@ impl<'a> Ensemble<'a> {
                 reason: format!("start {} is after end {}", range.start, range.end),
             });
         }
-        if let Some(n) = self.parameters.len() {
-            if range.end > n {
-                return Err(BlhError::InvalidInput {
-                    name: "range",
-                    reason: format!(
-                        "end {} exceeds the {} explicit parameter sets",
-                        range.end, n
-                    ),
-                });
-            }
+        if let Some(n) = self.parameters.len()
+            && range.end > n
+        {
+            return Err(BlhError::InvalidInput {
+                name: "range",
+                reason: format!(
+                    "end {} exceeds the {} explicit parameter sets",
+                    range.end, n
+                ),
+            });
         }
         Ok(())
     }

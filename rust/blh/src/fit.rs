@@ -1,4 +1,4 @@
-//! Masri-Caughey restoring-force identification (SPEC §5): a least-squares fit of
+//! Masri-Caughey restoring-force identification (docs/theory/identification.md): a least-squares fit of
 //! `r(x, v)` on products of polynomials of the normalized states
 //! `u = (x - x_mid) / x_half`, `w = (v - v_mid) / v_half`,
 //!
@@ -171,7 +171,7 @@ pub struct Ranges {
 }
 
 impl Ranges {
-    /// The record's own ranges (SPEC §5).
+    /// The record's own ranges (docs/theory/identification.md).
     pub fn from_data(x: &[f64], v: &[f64]) -> Result<Self> {
         let (x_lo, x_hi) = min_max(x);
         let (v_lo, v_hi) = min_max(v);

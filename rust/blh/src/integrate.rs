@@ -1,4 +1,4 @@
-//! Event-locating fixed-step RK4 for `m a + r(x, v, z) = f(t)` (SPEC §3).
+//! Event-locating fixed-step RK4 for `m a + r(x, v, z) = f(t)` (docs/theory/integration.md).
 //!
 //! Inside one regime the right-hand side is smooth, so classical RK4 keeps its 4th order.
 //! When a step ends outside the regime (the law's guard turned positive), the crossing is
@@ -477,7 +477,7 @@ impl<const L: usize> LaneMaps<L> {
     /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
     /// (Plain index loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
     #[inline(always)]
-    #[allow(clippy::needless_range_loop)]
+    #[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
     fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
         let dot = |r: usize| -> [f64; L] {
             let row = &self.rows[r];
@@ -625,7 +625,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
     /// Root-finds the step length at which the guard crosses zero (Illinois variant of
     /// regula falsi with a bisection safeguard). Returns the step length, the state just
     /// past (or on) the crossing and the load there.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
     fn locate_event(
         &self,
         load: &TabulatedLoad<'_>,
@@ -783,7 +783,7 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
     /// Integrates from node k (time `t`, state `y`) to node k + 1 at `t_target`, locating
     /// every regime switch and stopping at breakpoints. `first` is the regular step from
     /// the node when the caller has already taken (and counted) it.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
     fn finish_interval(
         &mut self,
         load: &TabulatedLoad<'_>,
@@ -959,7 +959,7 @@ fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(
 }
 
 /// [`Sample::finish_interval`] for lane `l`, then the lane's map for the regime it ended in.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
 #[inline(never)]
 fn finish_lane<M: RestoringForce, const L: usize>(
     sample: &mut Sample<'_, M>,

@@ -1,4 +1,4 @@
-//! External loads f(t) [N] (SPEC §2), behind one trait that new loads plug into.
+//! External loads f(t) [N] (docs/theory/model.md), behind one trait that new loads plug into.
 
 use crate::error::{BlhError, Result, finite, non_negative, positive};
 use crate::params::K0;
@@ -64,7 +64,7 @@ impl SweepPhase {
     }
 }
 
-/// Swept sine f(t) = f0 sin(phi(t)), the paper's load (SPEC §2). The phase law is
+/// Swept sine f(t) = f0 sin(phi(t)), the paper's load (docs/theory/model.md). The phase law is
 /// applied as written for every t, also past the sweep period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweptSine {

@@ -101,7 +101,7 @@ pub enum BlhRegime {
     Yielding(i8),
 }
 
-/// The damped bilinear hysteretic element of SPEC §1 (kinematic hardening):
+/// The damped bilinear hysteretic element (kinematic hardening; docs/theory/model.md):
 ///
 /// `r = k2 x + (k1 - k2) z + c v`, `z' = v` while elastic, `z' = 0` while yielding,
 /// `c = c1` elastic, `c = c2` yielding; yielding when `|z| = x_y` and `v z >= 0`.

@@ -1,4 +1,4 @@
-//! Physical parameters of the damped bilinear hysteretic (BLH) oscillator (SPEC §1).
+//! Physical parameters of the damped bilinear hysteretic (BLH) oscillator (docs/theory/model.md).
 
 use crate::error::{Result, non_negative, positive};
 use std::f64::consts::PI;
@@ -86,7 +86,7 @@ impl Parameter {
 }
 
 impl BlhParams {
-    /// Validates every field (SPEC §1): m, x_y, k1 > 0; k2, c1, c2 >= 0; all finite.
+    /// Validates every field (docs/theory/model.md): m, x_y, k1 > 0; k2, c1, c2 >= 0; all finite.
     pub fn validate(&self) -> Result<()> {
         positive("mass", self.mass)?;
         positive("yield_displacement", self.yield_displacement)?;

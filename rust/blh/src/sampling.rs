@@ -1,4 +1,4 @@
-//! Random parameters with the reproducibility contract of SPEC §4: every draw comes from
+//! Random parameters with the reproducibility contract of docs/theory/sampling.md: every draw comes from
 //! a ChaCha8 stream keyed by (seed, parameter name) and positioned by the sample index,
 //! so sample i gets the same value whatever the thread count, chunking or machine, and a
 //! parameter gets the same draws in every case that randomizes it.

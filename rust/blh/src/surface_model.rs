@@ -1,5 +1,5 @@
 //! An identified restoring-force surface driven as a model, `m a + rhat(x, v) = f(t)`
-//! (SPEC §8): the integrator is the same as for the BLH element. A cubic softening surface
+//! (docs/theory/prediction.md): the integrator is the same as for the BLH element. A cubic softening surface
 //! can run away outside the range it was fitted on; the model reports divergence once the
 //! state leaves a configurable multiple of the fitted ranges, and the integrator stops
 //! with [`BlhError::Diverged`](crate::BlhError::Diverged) at that time.
@@ -242,7 +242,7 @@ fn simulate_one(
 /// Like [`simulate_surfaces`], but writes x, v, a, r of model i into row i of the
 /// row-major (n, n_samples) buffers (rows of failed models are left as they are) and
 /// drops each record at once, so memory stays at the outputs plus one record per thread.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "the explicit form")]
 pub fn simulate_surfaces_into(
     models: &[SurfaceModel],
     mass: f64,

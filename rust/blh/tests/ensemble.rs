@@ -1,4 +1,4 @@
-//! Ensembles: the reproducibility contract of SPEC §4, statuses, and truncated sampling.
+//! Ensembles: the reproducibility contract of docs/theory/sampling.md, statuses, and truncated sampling.
 
 use blh::ensemble::*;
 use blh::sampling::*;
@@ -138,7 +138,7 @@ fn rejection_with_hopeless_acceptance_is_an_error() {
         method: TruncationMethod::InverseCdf,
     };
     let x = d.sample(&mut stream(1, "x", 0)).unwrap();
-    assert!(x >= 8.0 && x < 12.0);
+    assert!((8.0..12.0).contains(&x));
 }
 
 #[test]
