@@ -566,6 +566,7 @@ struct Limits {
 struct Sample<'m, M: RestoringForce> {
     osc: Oscillator<'m, M>,
     regime: M::Regime,
+    memory: M::Memory,
     linear: Option<LinearStep>,
     /// the linear maps of the regimes met so far (a switch back reuses its map)
     maps: Vec<(M::Regime, Option<LinearStep>)>,
@@ -675,7 +676,14 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         (hi, y_hi, f_hi)
     }
 
-    fn summarize(&self, rec: &Record, y: &State, n_steps: usize, n_yield: usize) -> Summary {
+    fn summarize(
+        &self,
+        rec: &Record,
+        y: &State,
+        memory: &M::Memory,
+        n_steps: usize,
+        n_yield: usize,
+    ) -> Summary {
         let peak_x = rec
             .x
             .iter()
@@ -692,7 +700,7 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             viscous_energy: y[4],
             hysteretic_energy: y[5],
             kinetic_energy: 0.5 * self.mass * y[1] * y[1],
-            stored_energy: self.model.stored_energy(y[0], y[2]),
+            stored_energy: self.model.stored_energy(y[0], y[2], memory),
             n_steps,
         }
     }
@@ -722,6 +730,7 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
         let mut sample = Self {
             osc,
             regime,
+            memory: osc.model.initial_memory(),
             linear: None,
             maps: Vec::new(),
             next_bp: 0,
@@ -745,7 +754,11 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
                     .model
                     .linear_regime(regime)
                     .map(|law| LinearStep::new(&law, self.osc.mass, h));
-                self.maps.push((regime, map));
+                // only maps are cached: a law without them (a new branch at every event)
+                // would otherwise grow the list with each event
+                if map.is_some() {
+                    self.maps.push((regime, map));
+                }
                 map
             }
         };
@@ -836,9 +849,15 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
                 t += h_ev;
                 f_now = f_ev;
                 on_node = false;
-                let (new_regime, kind) =
-                    osc.model
-                        .switch(y[0], y[1], &mut y[2], self.regime, f_now, osc.mass);
+                let (new_regime, kind) = osc.model.switch(
+                    y[0],
+                    y[1],
+                    &mut y[2],
+                    self.regime,
+                    f_now,
+                    osc.mass,
+                    &mut self.memory,
+                );
                 if new_regime != self.regime {
                     self.enter(new_regime, h_regular);
                 }
@@ -894,7 +913,9 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
     }
 
     fn finish(mut self, y: &State) -> Record {
-        self.rec.summary = self.osc.summarize(&self.rec, y, self.n_steps, self.n_yield);
+        self.rec.summary =
+            self.osc
+                .summarize(&self.rec, y, &self.memory, self.n_steps, self.n_yield);
         self.rec
     }
 }

@@ -7,16 +7,20 @@
 //! ([`fit::fit_surface`]).
 
 pub mod accumulate;
+pub mod bounded_lsq;
 pub mod ensemble;
 pub mod error;
 pub mod fit;
 pub mod integrate;
+pub mod law_fit;
 pub mod linalg;
 pub mod load;
 pub mod model;
 pub mod params;
+pub mod prandtl_ishlinskii;
 pub mod sampling;
 pub mod simd;
+pub mod stop;
 pub mod surface_model;
 
 pub use error::{BlhError, Result};

@@ -289,7 +289,7 @@ pub fn lower_triangular_inverse(t: &[f64], m: usize) -> Vec<f64> {
 }
 
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 

@@ -45,9 +45,14 @@ impl EventKind {
 /// integrator locates the crossing inside the step and calls [`switch`](Self::switch).
 pub trait RestoringForce: Debug + Send + Sync {
     type Regime: Copy + PartialEq + Debug + Send + Sync;
+    /// What the law remembers beyond `(z, regime)` between events, changed only by
+    /// [`switch`](Self::switch) (the stops of a Prandtl-Ishlinskii law; `()` for BLH).
+    type Memory: Clone + Debug + Send + Sync;
 
     /// Regime and internal variable at rest (x = v = 0).
     fn initial(&self) -> (Self::Regime, f64);
+    /// The memory at rest.
+    fn initial_memory(&self) -> Self::Memory;
     /// Force and rates at `(x, v, z)` in `regime`.
     fn rates(&self, x: f64, v: f64, z: f64, regime: Self::Regime) -> ForceRates;
     /// Event function: <= 0 while the state belongs to `regime`, > 0 once it has left.
@@ -55,6 +60,10 @@ pub trait RestoringForce: Debug + Send + Sync {
     /// The regime after the guard crossed zero at `(x, v, *z)`; may project `z` onto the
     /// regime boundary. `force` is the load at that instant and `mass` the oscillator mass.
     /// Returns the new regime and the event kind (None when the regime does not change).
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the state at the event, unbundled"
+    )]
     fn switch(
         &self,
         x: f64,
@@ -63,9 +72,10 @@ pub trait RestoringForce: Debug + Send + Sync {
         regime: Self::Regime,
         force: f64,
         mass: f64,
+        memory: &mut Self::Memory,
     ) -> (Self::Regime, Option<EventKind>);
     /// Potential energy stored in the element [J].
-    fn stored_energy(&self, x: f64, z: f64) -> f64;
+    fn stored_energy(&self, x: f64, z: f64, memory: &Self::Memory) -> f64;
     /// Integer code of a regime for records (BLH: 0 elastic, +1 / -1 yielding).
     fn regime_code(&self, regime: Self::Regime) -> i8;
     /// A reason to stop if the state is outside where the law is valid (default: never).
@@ -133,10 +143,13 @@ impl BilinearHysteretic {
 
 impl RestoringForce for BilinearHysteretic {
     type Regime = BlhRegime;
+    type Memory = ();
 
     fn initial(&self) -> (BlhRegime, f64) {
         (BlhRegime::Elastic, 0.0)
     }
+
+    fn initial_memory(&self) {}
 
     #[inline]
     fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
@@ -173,6 +186,7 @@ impl RestoringForce for BilinearHysteretic {
         regime: BlhRegime,
         force: f64,
         mass: f64,
+        _memory: &mut (),
     ) -> (BlhRegime, Option<EventKind>) {
         match regime {
             BlhRegime::Elastic => {
@@ -197,7 +211,7 @@ impl RestoringForce for BilinearHysteretic {
         }
     }
 
-    fn stored_energy(&self, x: f64, z: f64) -> f64 {
+    fn stored_energy(&self, x: f64, z: f64, _memory: &()) -> f64 {
         0.5 * self.k2 * x * x + 0.5 * (self.k1 - self.k2) * z * z
     }
 

@@ -98,10 +98,13 @@ impl SurfaceModel {
 
 impl RestoringForce for SurfaceModel {
     type Regime = ();
+    type Memory = ();
 
     fn initial(&self) -> ((), f64) {
         ((), 0.0)
     }
+
+    fn initial_memory(&self) {}
 
     /// The work r v dt done on the element is reported as "hysteretic" energy: a surface
     /// model does not separate storage from dissipation.
@@ -128,11 +131,12 @@ impl RestoringForce for SurfaceModel {
         regime: (),
         _f: f64,
         _m: f64,
+        _memory: &mut (),
     ) -> ((), Option<EventKind>) {
         (regime, None)
     }
 
-    fn stored_energy(&self, _x: f64, _z: f64) -> f64 {
+    fn stored_energy(&self, _x: f64, _z: f64, _memory: &()) -> f64 {
         0.0
     }
 

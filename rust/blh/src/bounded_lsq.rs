@@ -1,0 +1,313 @@
+//! Least squares with lower bounds, min ||A x - b|| subject to x >= lower, by the
+//! Lawson-Hanson active-set method on the Gram matrix (the "fast NNLS" arrangement of
+//! Bro and de Jong): the data are touched once to form A^T A and A^T b, and each
+//! active-set step is a Cholesky solve of the free variables' block. Columns are
+//! equilibrated to unit norm first, so the Gram matrix's condition is that of the
+//! design's correlations, not of its units.
+
+use crate::linalg::Cholesky;
+
+/// The normal equations of a design `A` (n x p, column-major) and data `b`.
+#[derive(Debug, Clone)]
+pub struct NormalEquations {
+    /// A^T A, row-major p x p
+    pub gram: Vec<f64>,
+    /// A^T b
+    pub rhs: Vec<f64>,
+    pub p: usize,
+}
+
+impl NormalEquations {
+    /// Forms A^T A and A^T b from the columns of `a` (column-major, `p` columns of `b.len()`).
+    pub fn from_columns(a: &[f64], p: usize, b: &[f64]) -> Self {
+        let n = b.len();
+        assert_eq!(a.len(), n * p, "design is not n x p");
+        let col = |j: usize| &a[j * n..(j + 1) * n];
+        let mut gram = vec![0.0; p * p];
+        for i in 0..p {
+            for j in i..p {
+                let g = crate::linalg::dot(col(i), col(j));
+                gram[i * p + j] = g;
+                gram[j * p + i] = g;
+            }
+        }
+        let rhs = (0..p).map(|j| crate::linalg::dot(col(j), b)).collect();
+        Self { gram, rhs, p }
+    }
+}
+
+/// Outcome of [`solve_lower_bounded`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundedSolution {
+    pub x: Vec<f64>,
+    /// variables strictly above their bound (the free set at the solution)
+    pub free: Vec<bool>,
+    /// the active-set loop converged within its iteration limit
+    pub converged: bool,
+}
+
+/// Minimizes ||A x - b||^2 subject to `x >= lower` from the normal equations.
+/// Columns with zero norm are held at their bound.
+pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSolution {
+    let p = eq.p;
+    assert_eq!(lower.len(), p, "one bound per variable");
+    let scale: Vec<f64> = (0..p)
+        .map(|j| {
+            let d = eq.gram[j * p + j];
+            if d > 0.0 && d.is_finite() {
+                d.sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    // y = D (x - lower) >= 0: G_s = D^-1 G D^-1, c = D^-1 (A^T b - G lower)
+    let g_lower: Vec<f64> = (0..p)
+        .map(|i| (0..p).map(|j| eq.gram[i * p + j] * lower[j]).sum::<f64>())
+        .collect();
+    let inv = |j: usize| if scale[j] > 0.0 { 1.0 / scale[j] } else { 0.0 };
+    let g: Vec<f64> = (0..p * p)
+        .map(|k| eq.gram[k] * inv(k / p) * inv(k % p))
+        .collect();
+    let c: Vec<f64> = (0..p).map(|i| (eq.rhs[i] - g_lower[i]) * inv(i)).collect();
+    let usable: Vec<bool> = scale.iter().map(|s| *s > 0.0).collect();
+
+    let mut y = vec![0.0; p];
+    let mut free = vec![false; p];
+    let gradient = |y: &[f64]| -> Vec<f64> {
+        (0..p)
+            .map(|i| c[i] - (0..p).map(|j| g[i * p + j] * y[j]).sum::<f64>())
+            .collect()
+    };
+    let tol = 1e-12 * c.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    let max_outer = 3 * p + 10;
+    let mut converged = false;
+    for _ in 0..max_outer {
+        let w = gradient(&y);
+        let candidate = (0..p)
+            .filter(|&j| !free[j] && usable[j] && w[j] > tol)
+            .max_by(|&a, &b| w[a].total_cmp(&w[b]));
+        let Some(j) = candidate else {
+            converged = true;
+            break;
+        };
+        free[j] = true;
+        // inner loop: the unconstrained solution on the free set, stepped back to feasibility
+        let mut inner_ok = false;
+        for _ in 0..=p {
+            let idx: Vec<usize> = (0..p).filter(|&k| free[k]).collect();
+            let m = idx.len();
+            let sub: Vec<f64> = idx
+                .iter()
+                .flat_map(|&a| idx.iter().map(move |&b| (a, b)))
+                .map(|(a, b)| g[a * p + b])
+                .collect();
+            let Some(factor) = Cholesky::new(&sub, m) else {
+                // the new column is dependent on the free ones: keep it at its bound
+                free[j] = false;
+                inner_ok = true;
+                break;
+            };
+            let s_free = factor.solve(&idx.iter().map(|&k| c[k]).collect::<Vec<_>>());
+            if s_free.iter().all(|v| *v > 0.0) {
+                y.iter_mut().for_each(|v| *v = 0.0);
+                for (&k, &s) in idx.iter().zip(&s_free) {
+                    y[k] = s;
+                }
+                inner_ok = true;
+                break;
+            }
+            // step back along s - y to the first bound reached; that variable leaves the free set
+            let (mut alpha, mut leaving) = (f64::INFINITY, idx[0]);
+            for (&k, &s) in idx.iter().zip(&s_free) {
+                if s <= 0.0 {
+                    let a = y[k] / (y[k] - s);
+                    if a < alpha {
+                        (alpha, leaving) = (a, k);
+                    }
+                }
+            }
+            for (&k, &s) in idx.iter().zip(&s_free) {
+                y[k] += alpha * (s - y[k]);
+                if k == leaving || y[k] <= 0.0 {
+                    y[k] = 0.0;
+                    free[k] = false;
+                }
+            }
+        }
+        if !inner_ok {
+            break;
+        }
+    }
+    let x = (0..p).map(|j| lower[j] + y[j] * inv(j)).collect();
+    BoundedSolution { x, free, converged }
+}
+
+/// Brent's minimization of a function of one variable on `[a, b]` (golden sections with
+/// parabolic steps; robust on kinked objectives), to the absolute tolerance `tol`.
+/// Returns `(x_min, f(x_min), evaluations)`.
+pub fn minimize_scalar(
+    mut f: impl FnMut(f64) -> f64,
+    a: f64,
+    b: f64,
+    tol: f64,
+    max_eval: usize,
+) -> (f64, f64, usize) {
+    const GOLDEN: f64 = 0.381_966_011_250_105_1;
+    let (mut a, mut b) = (a.min(b), a.max(b));
+    let mut x = a + GOLDEN * (b - a);
+    let (mut w, mut v) = (x, x);
+    let mut fx = f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    let mut evals = 1;
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    while evals < max_eval {
+        let m = 0.5 * (a + b);
+        let tol1 = f64::EPSILON.sqrt() * x.abs() + tol / 3.0;
+        let tol2 = 2.0 * tol1;
+        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = if x < m { tol1 } else { -tol1 };
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x < m { b - x } else { a - x };
+            d = GOLDEN * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else if d > 0.0 {
+            x + tol1
+        } else {
+            x - tol1
+        };
+        let fu = f(u);
+        evals += 1;
+        if fu <= fx {
+            if u < x {
+                b = x;
+            } else {
+                a = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+    }
+    (x, fx, evals)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against a brute-force enumeration of the free sets (the KKT solution is the best
+    /// feasible unconstrained solution over all subsets).
+    #[test]
+    fn bounded_solution_matches_enumeration() {
+        let mut state = 7u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for _trial in 0..50 {
+            let (n, p) = (30, 5);
+            let a: Vec<f64> = (0..n * p).map(|_| rnd()).collect();
+            let b: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let lower: Vec<f64> = (0..p).map(|_| 0.1 * rnd()).collect();
+            let eq = NormalEquations::from_columns(&a, p, &b);
+            let sol = solve_lower_bounded(&eq, &lower);
+            assert!(sol.converged);
+            let ssr = |x: &[f64]| -> f64 {
+                (0..n)
+                    .map(|i| {
+                        let r: f64 = (0..p).map(|j| a[j * n + i] * x[j]).sum::<f64>() - b[i];
+                        r * r
+                    })
+                    .sum()
+            };
+            let mut best = f64::INFINITY;
+            for mask in 0u32..(1 << p) {
+                let idx: Vec<usize> = (0..p).filter(|j| mask & (1 << j) != 0).collect();
+                let mut x = lower.clone();
+                if !idx.is_empty() {
+                    let m = idx.len();
+                    let sub: Vec<f64> = idx
+                        .iter()
+                        .flat_map(|&i| idx.iter().map(move |&j| (i, j)))
+                        .map(|(i, j)| eq.gram[i * p + j])
+                        .collect();
+                    let rhs: Vec<f64> = idx
+                        .iter()
+                        .map(|&i| {
+                            eq.rhs[i]
+                                - (0..p)
+                                    .filter(|j| !idx.contains(j))
+                                    .map(|j| eq.gram[i * p + j] * lower[j])
+                                    .sum::<f64>()
+                        })
+                        .collect();
+                    let s = Cholesky::new(&sub, m).unwrap().solve(&rhs);
+                    if s.iter().zip(&idx).any(|(v, &j)| *v < lower[j]) {
+                        continue;
+                    }
+                    for (&j, v) in idx.iter().zip(&s) {
+                        x[j] = *v;
+                    }
+                }
+                best = best.min(ssr(&x));
+            }
+            assert!(sol.x.iter().zip(&lower).all(|(x, l)| *x >= *l));
+            assert!(
+                (ssr(&sol.x) - best).abs() <= 1e-10 * best.max(1e-300),
+                "{} vs {best}",
+                ssr(&sol.x)
+            );
+        }
+    }
+
+    #[test]
+    fn brent_finds_the_minimum_of_a_kinked_function() {
+        let (x, _, evals) = minimize_scalar(
+            |x| (x - 0.3).abs() + 0.1 * (x - 0.3) * (x - 0.3),
+            0.0,
+            1.0,
+            1e-10,
+            200,
+        );
+        assert!((x - 0.3).abs() < 1e-8, "{x}");
+        assert!(evals < 200);
+        let (x, _, _) = minimize_scalar(|x| (x - 2.0).powi(2), 0.0, 5.0, 1e-12, 100);
+        assert!((x - 2.0).abs() < 1e-7);
+    }
+}

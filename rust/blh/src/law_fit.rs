@@ -1,0 +1,489 @@
+//! Identification of restoring-force laws with memory from a record (x, v, r) sampled at a
+//! uniform step: the stop-type Prandtl-Ishlinskii law by bounded linear least squares on a
+//! threshold grid, and the parametric BLH element by separable least squares over x_y.
+//! Both evaluate their stop operators on the record's continuous interpolant
+//! ([`crate::stop::TurningPath`]). See docs/theory/memory.md.
+
+use crate::bounded_lsq::{NormalEquations, minimize_scalar, solve_lower_bounded};
+use crate::error::{BlhError, Result};
+use crate::linalg::Cholesky;
+use crate::params::BlhParams;
+use crate::prandtl_ishlinskii::PrandtlIshlinskii;
+use crate::stop::TurningPath;
+
+/// Thresholds `rho_k = k extent / K`, k = 1..K: K equal cells of (0, extent]. One grid per
+/// ensemble (`extent` = the largest |x| over its records) keeps the weights of different
+/// samples comparable. The last stop saturates only at the largest excursion, so it is
+/// nearly collinear with x; how close a threshold falls to a true yield point matters for
+/// a bilinear truth (reference record, 16 stops: eps 0.0046 on this grid, 0.013 on the
+/// cell midpoints).
+///
+/// # Errors
+/// [`BlhError::InvalidInput`] for `n_stops` = 0 or above 1000, and
+/// [`BlhError::InvalidParameter`] for an extent that is not positive and finite.
+pub fn threshold_grid(n_stops: usize, extent: f64) -> Result<Vec<f64>> {
+    if n_stops == 0 || n_stops > 1000 {
+        return Err(BlhError::InvalidInput {
+            name: "n_stops",
+            reason: format!("{n_stops} stops: 1 <= K <= 1000"),
+        });
+    }
+    if !(extent > 0.0 && extent.is_finite()) {
+        return Err(BlhError::InvalidParameter {
+            name: "extent",
+            value: extent,
+            allowed: "> 0 and finite (the largest excursion |x|) [m]",
+        });
+    }
+    Ok((1..=n_stops)
+        .map(|k| extent * k as f64 / n_stops as f64)
+        .collect())
+}
+
+/// The checked record every law fit starts from.
+struct Data<'a> {
+    x: &'a [f64],
+    v: &'a [f64],
+    r: &'a [f64],
+    path: TurningPath,
+    /// sum (r - mean r)^2
+    tss: f64,
+}
+
+impl<'a> Data<'a> {
+    fn new(x: &'a [f64], v: &'a [f64], r: &'a [f64], dt: f64, n_parameters: usize) -> Result<Self> {
+        if r.len() != x.len() {
+            return Err(BlhError::InvalidInput {
+                name: "r",
+                reason: format!("r has {} points, x has {}", r.len(), x.len()),
+            });
+        }
+        if !crate::error::all_finite(r) {
+            return Err(BlhError::InvalidInput {
+                name: "r",
+                reason: "r must be finite".into(),
+            });
+        }
+        if x.len() < 2 * n_parameters {
+            return Err(BlhError::TooFewPoints {
+                n_points: x.len(),
+                n_coef: n_parameters,
+            });
+        }
+        let path = TurningPath::new(x, v, dt)?;
+        let mean = r.iter().sum::<f64>() / r.len() as f64;
+        let tss: f64 = r.iter().map(|ri| (ri - mean) * (ri - mean)).sum();
+        if !(tss > 0.0 && tss.is_finite()) {
+            return Err(BlhError::ZeroRange {
+                name: "r",
+                value: r[0],
+            });
+        }
+        if x.iter().all(|xi| *xi == x[0]) {
+            return Err(BlhError::ZeroRange {
+                name: "x",
+                value: x[0],
+            });
+        }
+        Ok(Self { x, v, r, path, tss })
+    }
+
+    fn extent(&self) -> f64 {
+        self.path.values.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+
+    /// Sum of squared residuals of the linear model `columns * beta` (column-major).
+    fn ssr(&self, columns: &[f64], beta: &[f64]) -> f64 {
+        let n = self.r.len();
+        (0..n)
+            .map(|i| {
+                let fit: f64 = beta
+                    .iter()
+                    .enumerate()
+                    .map(|(j, b)| b * columns[j * n + i])
+                    .sum();
+                (self.r[i] - fit) * (self.r[i] - fit)
+            })
+            .sum()
+    }
+}
+
+/// sigma^2 (A_F^T A_F)^-1 of the free variables (others fixed at their bounds), embedded in
+/// the full p x p matrix with zero rows and columns for the fixed ones.
+fn free_covariance(eq: &NormalEquations, free: &[bool], sigma2: f64) -> Option<Vec<f64>> {
+    let p = eq.p;
+    let idx: Vec<usize> = (0..p).filter(|&j| free[j]).collect();
+    let m = idx.len();
+    if m == 0 {
+        return Some(vec![0.0; p * p]);
+    }
+    let scale: Vec<f64> = idx.iter().map(|&j| eq.gram[j * p + j].sqrt()).collect();
+    let sub: Vec<f64> = (0..m * m)
+        .map(|k| eq.gram[idx[k / m] * p + idx[k % m]] / (scale[k / m] * scale[k % m]))
+        .collect();
+    let inv = Cholesky::new(&sub, m)?.inverse();
+    let mut out = vec![0.0; p * p];
+    for a in 0..m {
+        for b in 0..m {
+            out[idx[a] * p + idx[b]] = sigma2 * inv[a * m + b] / (scale[a] * scale[b]);
+        }
+    }
+    Some(out)
+}
+
+/// Options of [`fit_prandtl_ishlinskii`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PiFitOptions {
+    /// the stop thresholds rho_k [m], strictly increasing (see [`threshold_grid`])
+    pub thresholds: Vec<f64>,
+    /// lower bound of a as a fraction of the record's secant stiffness rms(r) / rms(x): a
+    /// strictly positive spring keeps responses bounded under bounded loads
+    pub min_stiffness_fraction: f64,
+    /// lower bound of c as a fraction of rms(r) / rms(v)
+    pub min_damping_fraction: f64,
+}
+
+impl PiFitOptions {
+    /// K thresholds on [`threshold_grid`] over `extent`, bounds at 1e-4 of the secant values.
+    pub fn uniform(n_stops: usize, extent: f64) -> Result<Self> {
+        Ok(Self {
+            thresholds: threshold_grid(n_stops, extent)?,
+            min_stiffness_fraction: 1e-4,
+            min_damping_fraction: 1e-4,
+        })
+    }
+}
+
+/// An identified Prandtl-Ishlinskii law and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PiFit {
+    pub model: PrandtlIshlinskii,
+    /// mean((r - rhat)^2) / var(r)
+    pub nmse: f64,
+    /// sqrt(nmse)
+    pub eps: f64,
+    /// parameters in the order (a, w_1..w_K, c)
+    pub parameters: Vec<f64>,
+    /// sigma^2 (A^T A)^-1 over the parameters off their bounds (row-major; zero rows and
+    /// columns for parameters held at a bound)
+    pub covariance: Option<Vec<f64>>,
+    /// parameter held at its lower bound
+    pub at_bound: Vec<bool>,
+    /// stop k never saturated on the record: its column is collinear with x and its weight
+    /// is not identifiable from this record
+    pub unsaturated: Vec<bool>,
+    /// the active-set iteration converged
+    pub converged: bool,
+}
+
+/// Fits `r = a x + sum_k w_k S_{rho_k}[x] + c v` with `w_k >= 0` and `a`, `c` at least their
+/// small positive bounds, to a record from rest sampled at step `dt` [s].
+///
+/// # Errors
+/// Invalid arrays, thresholds or bounds ([`BlhError::InvalidInput`],
+/// [`BlhError::InvalidParameter`]), a record shorter than twice the parameter count
+/// ([`BlhError::TooFewPoints`]), or a record that does not move ([`BlhError::ZeroRange`]).
+pub fn fit_prandtl_ishlinskii(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    dt: f64,
+    options: &PiFitOptions,
+) -> Result<PiFit> {
+    for (name, value) in [
+        ("min_stiffness_fraction", options.min_stiffness_fraction),
+        ("min_damping_fraction", options.min_damping_fraction),
+    ] {
+        if !(0.0..1.0).contains(&value) {
+            return Err(BlhError::InvalidParameter {
+                name,
+                value,
+                allowed: "in [0, 1) (a fraction of the record's secant value)",
+            });
+        }
+    }
+    // validates the thresholds (weights are checked again on the result)
+    PrandtlIshlinskii::new(
+        1.0,
+        options.thresholds.clone(),
+        vec![0.0; options.thresholds.len()],
+        0.0,
+    )?;
+    let k = options.thresholds.len();
+    let p = k + 2;
+    let data = Data::new(x, v, r, dt, p)?;
+    let n = x.len();
+    let mut columns = vec![0.0; n * p];
+    columns[..n].copy_from_slice(x);
+    let mut unsaturated = vec![false; k];
+    for (j, &rho) in options.thresholds.iter().enumerate() {
+        let saturated = data
+            .path
+            .stop(rho, 0.0, &mut columns[(j + 1) * n..(j + 2) * n]);
+        unsaturated[j] = !saturated;
+    }
+    columns[(k + 1) * n..].copy_from_slice(v);
+    let rms = |a: &[f64]| (a.iter().map(|t| t * t).sum::<f64>() / a.len() as f64).sqrt();
+    let (rx, rv, rr) = (rms(x), rms(v), rms(r));
+    let mut lower = vec![0.0; p];
+    lower[0] = if rx > 0.0 {
+        options.min_stiffness_fraction * rr / rx
+    } else {
+        0.0
+    };
+    lower[k + 1] = if rv > 0.0 {
+        options.min_damping_fraction * rr / rv
+    } else {
+        0.0
+    };
+    let eq = NormalEquations::from_columns(&columns, p, r);
+    let sol = solve_lower_bounded(&eq, &lower);
+    let ssr = data.ssr(&columns, &sol.x);
+    let nmse = ssr / data.tss;
+    let dof = n
+        .saturating_sub(sol.free.iter().filter(|f| **f).count())
+        .max(1);
+    let covariance = free_covariance(&eq, &sol.free, ssr / dof as f64);
+    let model = PrandtlIshlinskii::new(
+        sol.x[0],
+        options.thresholds.clone(),
+        sol.x[1..=k].to_vec(),
+        sol.x[k + 1],
+    )?;
+    Ok(PiFit {
+        model,
+        nmse,
+        eps: nmse.sqrt(),
+        at_bound: sol.free.iter().map(|f| !f).collect(),
+        parameters: sol.x,
+        covariance,
+        unsaturated,
+        converged: sol.converged,
+    })
+}
+
+/// Options of [`fit_bilinear`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlhFitOptions {
+    /// points of the coarse search over x_y in (0, max |x|]
+    pub grid_points: usize,
+    /// relative tolerance of the Brent refinement of x_y
+    pub xtol: f64,
+    /// the oscillator mass the record's r belongs to (kept in the identified parameters)
+    pub mass: f64,
+}
+
+impl Default for BlhFitOptions {
+    fn default() -> Self {
+        Self {
+            grid_points: 48,
+            xtol: 1e-9,
+            mass: 1.0,
+        }
+    }
+}
+
+/// An identified BLH element and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlhFit {
+    pub params: BlhParams,
+    pub nmse: f64,
+    pub eps: f64,
+    /// standard errors of (x_y, k1, k2, c1, c2), from the Gauss-Newton covariance at the
+    /// optimum (x_y's column by central differences); NaN where it does not exist
+    pub standard_errors: [f64; 5],
+    /// the record never reached yield: `params.yield_displacement` is only a lower bound
+    /// (max |x|), and k2, c2 are not identified
+    pub censored: bool,
+    /// objective evaluations of the search
+    pub evaluations: usize,
+}
+
+/// Columns x, z, v (elastic), v (yielding) of the BLH law at yield displacement `xy`.
+fn blh_columns(data: &Data<'_>, xy: f64, columns: &mut [f64]) {
+    let n = data.x.len();
+    columns[..n].copy_from_slice(data.x);
+    let (head, tail) = columns.split_at_mut(2 * n);
+    data.path.stop(xy, 0.0, &mut head[n..]);
+    let z = &head[n..];
+    let (ve, vy) = tail.split_at_mut(n);
+    for i in 0..n {
+        let yielding = z[i].abs() >= xy && data.v[i] * z[i] >= 0.0;
+        (ve[i], vy[i]) = if yielding {
+            (0.0, data.v[i])
+        } else {
+            (data.v[i], 0.0)
+        };
+    }
+}
+
+/// `(k2, k1 - k2, c1, c2) >= 0` at fixed x_y, and the sum of squared residuals.
+fn blh_inner(
+    data: &Data<'_>,
+    xy: f64,
+    columns: &mut [f64],
+) -> (Vec<f64>, f64, Vec<bool>, NormalEquations) {
+    blh_columns(data, xy, columns);
+    let eq = NormalEquations::from_columns(columns, 4, data.r);
+    let sol = solve_lower_bounded(&eq, &[0.0; 4]);
+    let ssr = data.ssr(columns, &sol.x);
+    (sol.x, ssr, sol.free, eq)
+}
+
+/// Fits the BLH element `r = k2 x + (k1 - k2) S_{x_y}[x] + c(regime) v` by separable least
+/// squares: for each x_y the force is linear in (k2, k1 - k2, c1, c2), solved with
+/// `k2 >= 0`, `k1 >= k2`, `c1, c2 >= 0`; x_y is searched on a grid over (0, max |x|] and
+/// refined by Brent's method (the objective has kinks where a sample changes regime).
+///
+/// # Errors
+/// As [`fit_prandtl_ishlinskii`], and [`BlhError::InvalidParameter`] for `grid_points` < 4,
+/// a tolerance outside (0, 0.1) or a non-positive mass.
+pub fn fit_bilinear(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    dt: f64,
+    options: &BlhFitOptions,
+) -> Result<BlhFit> {
+    if !(4..=100_000).contains(&options.grid_points) {
+        return Err(BlhError::InvalidParameter {
+            name: "grid_points",
+            value: options.grid_points as f64,
+            allowed: "4 to 100000",
+        });
+    }
+    if !(options.xtol > 0.0 && options.xtol < 0.1) {
+        return Err(BlhError::InvalidParameter {
+            name: "xtol",
+            value: options.xtol,
+            allowed: "in (0, 0.1) (relative to max |x|)",
+        });
+    }
+    if !(options.mass > 0.0 && options.mass.is_finite()) {
+        return Err(BlhError::InvalidParameter {
+            name: "mass",
+            value: options.mass,
+            allowed: "> 0 and finite [kg]",
+        });
+    }
+    let data = Data::new(x, v, r, dt, 5)?;
+    let n = x.len();
+    let extent = data.extent();
+    let mut columns = vec![0.0; 4 * n];
+    let m = options.grid_points;
+    let grid: Vec<f64> = (1..=m).map(|i| extent * i as f64 / m as f64).collect();
+    let values: Vec<f64> = grid
+        .iter()
+        .map(|&xy| blh_inner(&data, xy, &mut columns).1)
+        .collect();
+    let best = (0..m)
+        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .expect("grid is not empty");
+    let mut evaluations = m;
+    let mut xy = extent;
+    let mut censored = best == m - 1;
+    if !censored {
+        let lo = if best == 0 {
+            0.25 * grid[0]
+        } else {
+            grid[best - 1]
+        };
+        let hi = grid[best + 1];
+        let (found, j_best, evals) = minimize_scalar(
+            |xy| blh_inner(&data, xy, &mut columns).1,
+            lo,
+            hi,
+            options.xtol * extent,
+            200,
+        );
+        evaluations += evals;
+        // x_y = max |x| is the elastic model (the stop never saturates). When it fits as well
+        // as the best yield point, within ten times the residual variance (plus rounding), the record does
+        // not show yield: x_y is censored at max |x|.
+        let j_elastic = values[m - 1];
+        censored = j_elastic - j_best <= 10.0 * j_elastic / (n - 4) as f64 + 1e-18 * data.tss;
+        if !censored {
+            xy = found;
+        }
+    }
+    let (beta, ssr, free, _) = blh_inner(&data, xy, &mut columns);
+    let nmse = ssr / data.tss;
+    let (k2, dk, c1, c2) = (beta[0], beta[1], beta[2], beta[3]);
+    let params = BlhParams {
+        mass: options.mass,
+        yield_displacement: xy,
+        k1: k2 + dk,
+        k2,
+        c1,
+        c2,
+    };
+    let standard_errors = if censored {
+        [f64::NAN; 5]
+    } else {
+        blh_standard_errors(&data, xy, &beta, &free, ssr)
+    };
+    Ok(BlhFit {
+        params,
+        nmse,
+        eps: nmse.sqrt(),
+        standard_errors,
+        censored,
+        evaluations,
+    })
+}
+
+/// Gauss-Newton standard errors of (x_y, k1, k2, c1, c2) at the optimum.
+fn blh_standard_errors(
+    data: &Data<'_>,
+    xy: f64,
+    beta: &[f64],
+    free: &[bool],
+    ssr: f64,
+) -> [f64; 5] {
+    let n = data.x.len();
+    let mut columns = vec![0.0; 4 * n];
+    let model = |xy: f64, columns: &mut [f64]| -> Vec<f64> {
+        blh_columns(data, xy, columns);
+        (0..n)
+            .map(|i| (0..4).map(|j| beta[j] * columns[j * n + i]).sum())
+            .collect()
+    };
+    let h = 1e-6 * xy;
+    let up = model(xy + h, &mut columns);
+    let down = model(xy - h, &mut columns);
+    blh_columns(data, xy, &mut columns);
+    // Jacobian columns: d rhat / d x_y, then the free linear parameters
+    let mut jac: Vec<f64> = up
+        .iter()
+        .zip(&down)
+        .map(|(a, b)| (a - b) / (2.0 * h))
+        .collect();
+    let idx: Vec<usize> = (0..4).filter(|&j| free[j]).collect();
+    for &j in &idx {
+        jac.extend_from_slice(&columns[j * n..(j + 1) * n]);
+    }
+    let q = 1 + idx.len();
+    let eq = NormalEquations::from_columns(&jac, q, data.r);
+    let sigma2 = ssr / (n.saturating_sub(q).max(1)) as f64;
+    let Some(cov) = free_covariance(&eq, &vec![true; q], sigma2) else {
+        return [f64::NAN; 5];
+    };
+    // full covariance over (x_y, k2, dk, c1, c2), zero for parameters at a bound
+    let mut full = [[0.0; 5]; 5];
+    let pos = |j: usize| {
+        if j == 0 {
+            Some(0)
+        } else {
+            idx.iter().position(|&i| i == j - 1).map(|p| p + 1)
+        }
+    };
+    for (a, row) in full.iter_mut().enumerate() {
+        for (b, entry) in row.iter_mut().enumerate() {
+            if let (Some(pa), Some(pb)) = (pos(a), pos(b)) {
+                *entry = cov[pa * q + pb];
+            }
+        }
+    }
+    let var_k1 = full[1][1] + full[2][2] + 2.0 * full[1][2];
+    [full[0][0], var_k1, full[1][1], full[3][3], full[4][4]].map(|v| v.max(0.0).sqrt())
+}

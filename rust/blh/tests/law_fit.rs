@@ -1,0 +1,188 @@
+//! Identification of laws with memory from noise-free simulated records: parameters are
+//! recovered, and the fits refuse bad input with typed errors.
+
+use blh::law_fit::{
+    BlhFitOptions, PiFitOptions, fit_bilinear, fit_prandtl_ishlinskii, threshold_grid,
+};
+use blh::prandtl_ishlinskii::PrandtlIshlinskii;
+use blh::*;
+
+fn reference_record() -> Record {
+    simulate(
+        &BlhParams::default(),
+        &SweptSine::paper(SweepPhase::Paper),
+        5.0,
+        0.01,
+        &IntegratorOptions::default(),
+    )
+    .unwrap()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+#[test]
+fn parametric_blh_recovers_the_reference_element() {
+    let rec = reference_record();
+    let p = BlhParams::default();
+    let fit = fit_bilinear(&rec.x, &rec.v, &rec.r, 0.01, &BlhFitOptions::default()).unwrap();
+    assert!(!fit.censored);
+    assert!(fit.nmse <= 1e-6, "nmse {:e}", fit.nmse);
+    for (name, got, want) in [
+        ("x_y", fit.params.yield_displacement, p.yield_displacement),
+        ("k1", fit.params.k1, p.k1),
+        ("k2", fit.params.k2, p.k2),
+    ] {
+        assert!(
+            rel(got, want) <= 1e-3,
+            "{name}: {got} vs {want} ({:e})",
+            rel(got, want)
+        );
+    }
+    assert!(
+        fit.standard_errors
+            .iter()
+            .all(|s| s.is_finite() && *s >= 0.0),
+        "{:?}",
+        fit.standard_errors
+    );
+}
+
+#[test]
+fn a_record_below_yield_gives_a_censored_yield_displacement() {
+    let load = Harmonic::new(0.005 * K0, 0.3 * 2.0 * std::f64::consts::PI, 0.0).unwrap();
+    let rec = simulate(
+        &BlhParams::default(),
+        &load,
+        5.0,
+        0.01,
+        &IntegratorOptions::default(),
+    )
+    .unwrap();
+    let peak = rec.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(peak < 0.02);
+    let fit = fit_bilinear(&rec.x, &rec.v, &rec.r, 0.01, &BlhFitOptions::default()).unwrap();
+    assert!(fit.censored, "{fit:?} peak {peak}");
+    assert!(fit.params.yield_displacement >= 0.99 * peak && fit.params.yield_displacement <= 0.02);
+    assert!(
+        rel(fit.params.k1, K0) < 1e-3,
+        "elastic stiffness {}",
+        fit.params.k1
+    );
+}
+
+#[test]
+fn prandtl_ishlinskii_recovers_a_simulated_law() {
+    let extent = 0.05;
+    let rho = threshold_grid(8, extent).unwrap();
+    let w: Vec<f64> = (0..8).map(|k| 3.0 + 2.0 * k as f64).collect();
+    let truth = PrandtlIshlinskii::new(4.0, rho.clone(), w.clone(), 0.02).unwrap();
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let table = TabulatedLoad::new(&load, grid, 8).unwrap();
+    let options = IntegratorOptions {
+        substeps: 8,
+        ..Default::default()
+    };
+    let rec = Oscillator {
+        mass: 1.0,
+        model: &truth,
+    }
+    .simulate(&table, &options)
+    .unwrap();
+    let options = PiFitOptions {
+        thresholds: rho,
+        min_stiffness_fraction: 1e-4,
+        min_damping_fraction: 1e-4,
+    };
+    let fit = fit_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &options).unwrap();
+    assert!(fit.converged);
+    assert!(fit.nmse < 1e-10, "nmse {:e}", fit.nmse);
+    let peak = rec.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for (k, (&want, &got)) in w.iter().zip(&fit.model.weights).enumerate() {
+        assert_eq!(fit.unsaturated[k], options.thresholds[k] > peak, "stop {k}");
+        if !fit.unsaturated[k] {
+            assert!(rel(got, want) < 1e-4, "w_{k}: {got} vs {want}");
+        }
+    }
+    assert!(fit.model.weights.iter().all(|w| *w >= 0.0));
+    assert!(
+        rel(fit.model.damping, 0.02) < 1e-4,
+        "c {}",
+        fit.model.damping
+    );
+}
+
+#[test]
+fn sixteen_stops_fit_the_reference_record() {
+    let rec = reference_record();
+    let extent = rec.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let fit = fit_prandtl_ishlinskii(
+        &rec.x,
+        &rec.v,
+        &rec.r,
+        0.01,
+        &PiFitOptions::uniform(16, extent).unwrap(),
+    )
+    .unwrap();
+    assert!(fit.eps <= 0.01, "eps {}", fit.eps);
+    assert!(fit.model.linear_stiffness > 0.0 && fit.model.damping > 0.0);
+}
+
+#[test]
+fn bad_input_gets_typed_errors() {
+    let rec = reference_record();
+    let (x, v, r) = (&rec.x, &rec.v, &rec.r);
+    let named = |e: BlhError| match e {
+        BlhError::InvalidInput { name, .. } | BlhError::InvalidParameter { name, .. } => name,
+        other => panic!("unexpected {other:?}"),
+    };
+    assert_eq!(named(threshold_grid(0, 1.0).unwrap_err()), "n_stops");
+    assert_eq!(
+        named(PrandtlIshlinskii::new(1.0, vec![], vec![], 0.0).unwrap_err()),
+        "thresholds"
+    );
+    assert_eq!(
+        named(PrandtlIshlinskii::new(1.0, vec![0.2, 0.1], vec![1.0, 1.0], 0.0).unwrap_err()),
+        "thresholds"
+    );
+    assert_eq!(
+        named(PrandtlIshlinskii::new(1.0, vec![0.1], vec![-1.0], 0.0).unwrap_err()),
+        "weights"
+    );
+    let bad = PiFitOptions {
+        thresholds: vec![0.01, 0.01],
+        min_stiffness_fraction: 1e-4,
+        min_damping_fraction: 1e-4,
+    };
+    assert_eq!(
+        named(fit_prandtl_ishlinskii(x, v, r, 0.01, &bad).unwrap_err()),
+        "thresholds"
+    );
+    assert_eq!(
+        named(fit_bilinear(x, v, r, -0.01, &BlhFitOptions::default()).unwrap_err()),
+        "dt"
+    );
+    assert_eq!(
+        named(fit_bilinear(x, &v[..10], r, 0.01, &BlhFitOptions::default()).unwrap_err()),
+        "v"
+    );
+    let short = fit_prandtl_ishlinskii(
+        &x[..20],
+        &v[..20],
+        &r[..20],
+        0.01,
+        &PiFitOptions::uniform(16, 0.05).unwrap(),
+    );
+    assert!(
+        matches!(
+            short,
+            Err(BlhError::TooFewPoints {
+                n_points: 20,
+                n_coef: 18
+            })
+        ),
+        "{short:?}"
+    );
+}
