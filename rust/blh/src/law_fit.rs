@@ -487,3 +487,281 @@ fn blh_standard_errors(
     let var_k1 = full[1][1] + full[2][2] + 2.0 * full[1][2];
     [full[0][0], var_k1, full[1][1], full[3][3], full[4][4]].map(|v| v.max(0.0).sqrt())
 }
+
+/// Options of [`fit_bouc_wen`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoucWenFitOptions {
+    /// objective evaluations allowed per start of the simplex search
+    pub max_evaluations: usize,
+    /// starting values of the ultimate z as fractions of max |x| (one search each)
+    pub starts: Vec<f64>,
+    /// RK4 steps in x per monotone piece of the record when z is reconstructed
+    pub substeps: usize,
+}
+
+impl Default for BoucWenFitOptions {
+    fn default() -> Self {
+        Self {
+            max_evaluations: 800,
+            starts: vec![0.15, 0.4, 0.8],
+            substeps: 4,
+        }
+    }
+}
+
+/// An identified Bouc-Wen law and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoucWenFit {
+    pub model: crate::bouc_wen::BoucWen,
+    pub nmse: f64,
+    pub eps: f64,
+    /// the simplex search met its tolerance within `max_evaluations`
+    pub converged: bool,
+    /// why not, when it did not converge
+    pub message: String,
+    pub evaluations: usize,
+}
+
+/// z of a Bouc-Wen law along the record: the law is rate-independent, so
+/// `dz/dx = 1 - (beta sgn(dx) sgn(z) + gamma) |z|^n` is integrated in x over each monotone
+/// piece of the record's interpolant (RK4, `substeps` steps a piece).
+fn bouc_wen_z(path: &TurningPath, beta: f64, gamma: f64, n: f64, substeps: usize, out: &mut [f64]) {
+    let power = |z: f64| {
+        let a = z.abs();
+        if n == n.trunc() && n <= 16.0 {
+            a.powi(n as i32)
+        } else {
+            a.powf(n)
+        }
+    };
+    let rate = |z: f64, s: f64| 1.0 - (beta * s * z.signum() + gamma) * power(z);
+    let mut z = 0.0f64;
+    let mut prev = path.values[0];
+    let mut next_sample = 0;
+    for (j, &xj) in path.values.iter().enumerate() {
+        let dx = xj - prev;
+        if dx != 0.0 {
+            let s = dx.signum();
+            let h = dx / substeps as f64;
+            for _ in 0..substeps {
+                let k1 = rate(z, s);
+                let k2 = rate(z + 0.5 * h * k1, s);
+                let k3 = rate(z + 0.5 * h * k2, s);
+                let k4 = rate(z + h * k3, s);
+                z += h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4);
+            }
+        }
+        prev = xj;
+        if path.sample_index[next_sample] == j {
+            out[next_sample] = z;
+            next_sample += 1;
+        }
+    }
+}
+
+/// Nelder-Mead on `f` from `x0` with initial steps `step`; returns (x, f(x), evaluations,
+/// converged).
+fn nelder_mead(
+    mut f: impl FnMut(&[f64]) -> f64,
+    x0: &[f64],
+    step: f64,
+    max_eval: usize,
+    ftol: f64,
+) -> (Vec<f64>, f64, usize, bool) {
+    let d = x0.len();
+    let mut simplex: Vec<Vec<f64>> = (0..=d)
+        .map(|i| {
+            let mut p = x0.to_vec();
+            if i > 0 {
+                p[i - 1] += step;
+            }
+            p
+        })
+        .collect();
+    let mut values: Vec<f64> = simplex.iter().map(|p| f(p)).collect();
+    let mut evals = d + 1;
+    loop {
+        let mut order: Vec<usize> = (0..=d).collect();
+        order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+        simplex = order.iter().map(|&i| simplex[i].clone()).collect();
+        values = order.iter().map(|&i| values[i]).collect();
+        let spread = values[d] - values[0];
+        let size = simplex
+            .iter()
+            .skip(1)
+            .map(|p| {
+                p.iter()
+                    .zip(&simplex[0])
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        if spread <= ftol * values[0].abs().max(f64::MIN_POSITIVE) && size <= 1e-7 {
+            return (simplex[0].clone(), values[0], evals, true);
+        }
+        if size <= 1e-12 || spread <= 1e-300 {
+            return (simplex[0].clone(), values[0], evals, true);
+        }
+        if evals >= max_eval {
+            return (simplex[0].clone(), values[0], evals, false);
+        }
+        let centroid: Vec<f64> = (0..d)
+            .map(|k| simplex[..d].iter().map(|p| p[k]).sum::<f64>() / d as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..d)
+                .map(|k| centroid[k] + t * (simplex[d][k] - centroid[k]))
+                .collect()
+        };
+        let reflected = along(-1.0);
+        let fr = f(&reflected);
+        evals += 1;
+        if fr < values[0] {
+            let expanded = along(-2.0);
+            let fe = f(&expanded);
+            evals += 1;
+            (simplex[d], values[d]) = if fe < fr {
+                (expanded, fe)
+            } else {
+                (reflected, fr)
+            };
+        } else if fr < values[d - 1] {
+            (simplex[d], values[d]) = (reflected, fr);
+        } else {
+            let (contracted, fc) = if fr < values[d] {
+                let c = along(-0.5);
+                let fc = f(&c);
+                (c, fc)
+            } else {
+                let c = along(0.5);
+                let fc = f(&c);
+                (c, fc)
+            };
+            evals += 1;
+            if fc < values[d].min(fr) {
+                (simplex[d], values[d]) = (contracted, fc);
+            } else {
+                for i in 1..=d {
+                    let shrunk: Vec<f64> = (0..d)
+                        .map(|k| simplex[0][k] + 0.5 * (simplex[i][k] - simplex[0][k]))
+                        .collect();
+                    values[i] = f(&shrunk);
+                    simplex[i] = shrunk;
+                    evals += 1;
+                }
+            }
+        }
+    }
+}
+
+/// Fits the Bouc-Wen law (A = 1) by separable least squares: for given (beta, gamma, n)
+/// the force is linear in (alpha k, (1 - alpha) k, c), solved with all three >= 0; the
+/// nonlinear parameters are searched by Nelder-Mead in a parameterization that keeps the
+/// constraints (ultimate z = e^t1, gamma / beta = tanh t2, n = 1 + e^t3), from several
+/// starts. A search that does not meet its tolerance is reported (`converged = false`, with
+/// the reason), never silently returned as converged.
+///
+/// # Errors
+/// As [`fit_prandtl_ishlinskii`], and [`BlhError::InvalidParameter`] for empty `starts`,
+/// `substeps` = 0 or `max_evaluations` < 10.
+pub fn fit_bouc_wen(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    dt: f64,
+    options: &BoucWenFitOptions,
+) -> Result<BoucWenFit> {
+    if options.starts.is_empty() || !options.starts.iter().all(|s| *s > 0.0 && s.is_finite()) {
+        return Err(BlhError::InvalidInput {
+            name: "starts",
+            reason: "at least one positive start (a fraction of max |x|)".into(),
+        });
+    }
+    if options.substeps == 0 || options.substeps > 1000 {
+        return Err(BlhError::InvalidParameter {
+            name: "substeps",
+            value: options.substeps as f64,
+            allowed: "1 to 1000",
+        });
+    }
+    if options.max_evaluations < 10 {
+        return Err(BlhError::InvalidParameter {
+            name: "max_evaluations",
+            value: options.max_evaluations as f64,
+            allowed: ">= 10",
+        });
+    }
+    let data = Data::new(x, v, r, dt, 6)?;
+    let n = x.len();
+    let extent = data.extent();
+    let mut columns = vec![0.0; 3 * n];
+    columns[..n].copy_from_slice(x);
+    columns[2 * n..].copy_from_slice(v);
+    let unpack = |t: &[f64]| -> (f64, f64, f64) {
+        let exponent = 1.0 + t[2].clamp(-30.0, 3.0).exp();
+        let zu = extent * t[0].clamp(-30.0, 30.0).exp();
+        let ratio = t[1].tanh().clamp(-0.999_999, 0.999_999);
+        let total = zu.powf(-exponent);
+        let beta = total / (1.0 + ratio);
+        (beta, total - beta, exponent)
+    };
+    let inner = |t: &[f64], columns: &mut [f64]| -> (Vec<f64>, f64) {
+        let (beta, gamma, exponent) = unpack(t);
+        bouc_wen_z(
+            &data.path,
+            beta,
+            gamma,
+            exponent,
+            options.substeps,
+            &mut columns[n..2 * n],
+        );
+        let eq = NormalEquations::from_columns(columns, 3, data.r);
+        let sol = solve_lower_bounded(&eq, &[0.0; 3]);
+        let ssr = data.ssr(columns, &sol.x);
+        (sol.x, if ssr.is_finite() { ssr } else { f64::INFINITY })
+    };
+    let mut best: Option<(Vec<f64>, f64, bool)> = None;
+    let mut evaluations = 0;
+    for &start in &options.starts {
+        let x0 = [start.ln(), 0.0, 0.0];
+        let (t, ft, evals, converged) = nelder_mead(
+            |t| inner(t, &mut columns).1,
+            &x0,
+            0.5,
+            options.max_evaluations,
+            1e-10,
+        );
+        evaluations += evals;
+        if best.as_ref().is_none_or(|b| ft < b.1) {
+            best = Some((t, ft, converged));
+        }
+    }
+    let (t, _, converged) = best.expect("at least one start");
+    let (beta, gamma, exponent) = unpack(&t);
+    let (lin, ssr) = inner(&t, &mut columns);
+    let (ka, kh, c) = (lin[0], lin[1], lin[2]);
+    let stiffness = ka + kh;
+    if !(stiffness > 0.0) {
+        return Err(BlhError::InvalidInput {
+            name: "r",
+            reason: "the record has no stiffness the Bouc-Wen class can fit (alpha k = (1 - alpha) k = 0)".into(),
+        });
+    }
+    let model = crate::bouc_wen::BoucWen::new(stiffness, ka / stiffness, beta, gamma, exponent, c)?;
+    let nmse = ssr / data.tss;
+    Ok(BoucWenFit {
+        model,
+        nmse,
+        eps: nmse.sqrt(),
+        converged,
+        message: if converged {
+            String::new()
+        } else {
+            format!(
+                "the simplex search did not meet its tolerance in {} evaluations per start",
+                options.max_evaluations
+            )
+        },
+        evaluations,
+    })
+}

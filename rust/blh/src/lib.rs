@@ -7,6 +7,7 @@
 //! ([`fit::fit_surface`]).
 
 pub mod accumulate;
+pub mod bouc_wen;
 pub mod bounded_lsq;
 pub mod ensemble;
 pub mod error;

@@ -186,3 +186,41 @@ fn bad_input_gets_typed_errors() {
         "{short:?}"
     );
 }
+
+#[test]
+fn bouc_wen_class_identifies_bouc_wen_truth() {
+    use blh::bouc_wen::BoucWen;
+    use blh::law_fit::{BoucWenFitOptions, fit_bouc_wen};
+    let truth = BoucWen::blh_equivalent(&BlhParams::default(), 2.0).unwrap();
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let table = TabulatedLoad::new(&load, grid, 8).unwrap();
+    let options = IntegratorOptions {
+        substeps: 8,
+        ..Default::default()
+    };
+    let rec = Oscillator {
+        mass: 1.0,
+        model: &truth,
+    }
+    .simulate(&table, &options)
+    .unwrap();
+    let fit = fit_bouc_wen(&rec.x, &rec.v, &rec.r, 0.01, &BoucWenFitOptions::default()).unwrap();
+    assert!(fit.converged, "{}", fit.message);
+    assert!(fit.nmse <= 1e-6, "nmse {:e}", fit.nmse);
+    for (name, got, want) in [
+        ("k", fit.model.stiffness, truth.stiffness),
+        ("alpha", fit.model.alpha, truth.alpha),
+        ("n", fit.model.exponent, truth.exponent),
+        ("ultimate z", fit.model.ultimate_z(), truth.ultimate_z()),
+    ] {
+        assert!(rel(got, want) <= 1e-4, "{name}: {got} vs {want}");
+    }
+    // a search cut short says so
+    let short = BoucWenFitOptions {
+        max_evaluations: 10,
+        ..Default::default()
+    };
+    let fit = fit_bouc_wen(&rec.x, &rec.v, &rec.r, 0.01, &short).unwrap();
+    assert!(!fit.converged && fit.message.contains("did not meet its tolerance"));
+}
