@@ -79,7 +79,7 @@ fn bench(c: &mut Criterion) {
     let table = TabulatedLoad::new(&load, grid, lean.substeps).unwrap();
     g.bench_function("2000 simulations, 2 threads, one sample at a time", |b| {
         b.iter(|| {
-            blh::ensemble::with_threads(2, || {
+            blh::parallel::with_threads(2, || {
                 use rayon::prelude::*;
                 oscillators
                     .par_iter()
@@ -91,7 +91,7 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("2000 simulations, 2 threads, in groups of LANES", |b| {
         b.iter(|| {
-            blh::ensemble::with_threads(2, || {
+            blh::parallel::with_threads(2, || {
                 use rayon::prelude::*;
                 oscillators
                     .par_chunks(LANES)
@@ -112,7 +112,7 @@ fn bench(c: &mut Criterion) {
         .unwrap();
     g.bench_function("batch fit of 2000 records", |b| {
         b.iter(|| {
-            blh::ensemble::with_threads(0, || {
+            blh::parallel::with_threads(0, || {
                 use rayon::prelude::*;
                 records
                     .par_iter()

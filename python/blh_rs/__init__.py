@@ -32,7 +32,19 @@ from .exceptions import (
     SamplingError,
     SimulationError,
 )
-from .identification import MAX_ORDER, BatchFit, NormalizationRanges, RestoringForceFit, identify, identify_batch
+from .identification import (
+    MAX_ORDER,
+    MODEL_CLASSES,
+    BatchFit,
+    LawBatchFit,
+    LawFit,
+    LawFitOptions,
+    NormalizationRanges,
+    RestoringForceFit,
+    identify,
+    identify_batch,
+    threshold_grid,
+)
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .params import K0, PARAMETER_NAMES, BLHParams
 from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
@@ -65,6 +77,7 @@ def load_study(path):
 __all__ = [
     "K0",
     "MAX_ORDER",
+    "MODEL_CLASSES",
     "PARAMETER_NAMES",
     "RNG_ALGORITHM",
     "STATUS_NAMES",
@@ -88,6 +101,9 @@ __all__ = [
     "InternalError",
     "InvalidArgumentError",
     "KanaiTajimi",
+    "LawBatchFit",
+    "LawFit",
+    "LawFitOptions",
     "Load",
     "LoadCoverageError",
     "LogNormal",
@@ -116,4 +132,5 @@ __all__ = [
     "sample_parameters",
     "simulate",
     "simulate_identified",
+    "threshold_grid",
 ]

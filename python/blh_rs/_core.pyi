@@ -9,12 +9,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .identification import LawFitOptions
+
 __version__: str
 RNG_ALGORITHM: str
 GIT_COMMIT: str
 MAX_ORDER: int
 K0: float
 SUMMARY_NAMES: list[str]
+MODEL_CLASSES: list[str]
 
 _Params = tuple[float, float, float, float, float, float]
 _F64 = npt.NDArray[np.float64]
@@ -103,6 +106,23 @@ def simulate_surfaces(
     first_realization: int = 0,
 ) -> dict[str, Any]: ...
 def _after_fork_in_child() -> None: ...
+def fit_law(x: _F64, v: _F64, r: _F64, options: LawFitOptions) -> dict[str, Any]: ...
+def fit_law_batch(x: _F64, v: _F64, r: _F64, options: LawFitOptions, n_threads: int) -> dict[str, Any]: ...
+def simulate_laws(
+    model: str,
+    parameters: _F64,
+    thresholds: list[float],
+    mass: float,
+    load: tuple[Any, ...],
+    duration: float,
+    dt: float,
+    substeps: int,
+    max_steps: int | None,
+    max_events: int,
+    n_threads: int,
+) -> dict[str, Any]: ...
+def threshold_grid(n_stops: int, extent: float) -> list[float]: ...
+def parameter_names(model: str, n_stops: int) -> list[str]: ...
 def accumulate_block(
     source: tuple[Any, ...],
     load: tuple[Any, ...],

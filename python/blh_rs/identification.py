@@ -7,13 +7,30 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._arrays import as_finite_float, as_float_array
+from ._arrays import as_count, as_finite_float, as_float_array
 from .exceptions import InvalidArgumentError
 
-__all__ = ["MAX_ORDER", "BatchFit", "NormalizationRanges", "RestoringForceFit", "identify", "identify_batch"]
+__all__ = [
+    "MAX_ORDER",
+    "MODEL_CLASSES",
+    "BatchFit",
+    "LawBatchFit",
+    "LawFit",
+    "LawFitOptions",
+    "NormalizationRanges",
+    "RestoringForceFit",
+    "identify",
+    "identify_batch",
+    "threshold_grid",
+]
 
 #: Highest polynomial order accepted per state.
 MAX_ORDER: int = _core.MAX_ORDER
+
+#: The identified model classes: the memoryless Chebyshev surface of the paper and the
+#: classes with memory (docs/theory/memory.md).
+MODEL_CLASSES: tuple[str, ...] = tuple(_core.MODEL_CLASSES)
+_ALIASES = {"pi": "prandtl_ishlinskii"}
 
 
 @dataclass(frozen=True)
@@ -134,23 +151,202 @@ class RestoringForceFit:
         return _core.evaluate_surface(self._flat(), self.basis, self.order, self.ranges.as_tuple(), x, v, form)
 
 
+def _model_class(model) -> str:
+    if not isinstance(model, str):
+        raise InvalidArgumentError(f"invalid model = {model!r}: must be one of {', '.join(MODEL_CLASSES)}")
+    name = _ALIASES.get(model, model)
+    if name not in MODEL_CLASSES:
+        raise InvalidArgumentError(
+            f"invalid model = {model!r}: must be one of {', '.join(MODEL_CLASSES)} (or 'pi' for prandtl_ishlinskii)"
+        )
+    return name
+
+
+def threshold_grid(n_stops: int, extent: float) -> np.ndarray:
+    """Stop thresholds rho_k = k extent / K, k = 1..K [m]: K equal cells of (0, extent].
+
+    One grid per ensemble (``extent`` = the largest |x| over its records) keeps the stop
+    weights of different samples comparable."""
+    return np.array(_core.threshold_grid(as_count("n_stops", n_stops, minimum=1, maximum=1000), float(extent)))
+
+
+@dataclass(frozen=True)
+class LawFitOptions:
+    """Options of the fits of the classes with memory (read by name in the Rust core).
+
+    ``dt`` [s] is the records' sampling step; ``thresholds`` [m] the Prandtl-Ishlinskii stop
+    grid; ``min_stiffness_fraction`` / ``min_damping_fraction`` the lower bounds of its a and
+    c as fractions of the record's rms(r)/rms(x) and rms(r)/rms(v); ``grid_points`` and
+    ``xtol`` the BLH search over x_y (grid, then Brent to ``xtol`` max|x|); ``mass`` [kg] is
+    kept with an identified BLH element; ``max_evaluations``, ``starts`` (ultimate z as
+    fractions of max|x|) and ``z_substeps`` steer the Bouc-Wen search."""
+
+    model: str
+    dt: float
+    thresholds: tuple[float, ...] = ()
+    min_stiffness_fraction: float = 1e-4
+    min_damping_fraction: float = 1e-4
+    grid_points: int = 48
+    xtol: float = 1e-9
+    mass: float = 1.0
+    max_evaluations: int = 800
+    starts: tuple[float, ...] = (0.15, 0.4, 0.8)
+    z_substeps: int = 4
+
+
+@dataclass(frozen=True, eq=False)
+class LawFit:
+    """An identified law with memory (class ``model``) and its diagnostics.
+
+    ``parameters`` (p,) in the order of ``parameter_names`` (blh: yield_displacement [m], k1, k2 [N/m],
+    c1, c2 [N s/m]; prandtl_ishlinskii: a [N/m], w_1..w_K [N/m], c [N s/m] on
+    ``thresholds`` [m]; bouc_wen: k [N/m], alpha, beta, gamma [1/m^n], n, c [N s/m]);
+    ``standard_errors`` (NaN where the class gives none); ``nmse`` and ``eps``;
+    ``censored`` (blh: the record never reached yield, x_y is a lower bound);
+    ``unsaturated`` (prandtl_ishlinskii: stops the record never saturated, so their
+    weights are not identifiable); ``status`` 0 ok / 4 a nonlinear search did not
+    converge, with ``message``."""
+
+    model: str
+    parameter_names: tuple[str, ...]
+    parameters: np.ndarray
+    standard_errors: np.ndarray
+    nmse: float
+    eps: float
+    censored: bool
+    unsaturated: np.ndarray
+    thresholds: np.ndarray
+    mass: float
+    status: int
+    message: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status == 0
+
+    @classmethod
+    def from_parameters(cls, model: str, parameters, *, thresholds=(), mass: float = 1.0) -> LawFit:
+        """A law of class ``model`` with the given parameter vector (no fit behind it), e.g.
+        to drive a known Bouc-Wen or Prandtl-Ishlinskii law with :func:`simulate_identified`.
+        The parameters are validated when the law is driven."""
+        model = _model_class(model)
+        if model == "chebyshev":
+            raise InvalidArgumentError("invalid model = 'chebyshev': a surface is a RestoringForceFit")
+        thresholds = np.asarray(thresholds, dtype=float) if len(thresholds) else np.zeros(0)
+        names = tuple(_core.parameter_names(model, len(thresholds)))
+        p = as_float_array("parameters", parameters)
+        if p.shape[0] != len(names):
+            raise InvalidArgumentError(
+                f"invalid parameters: {p.shape[0]} values for the {len(names)} of {model} {names}"
+            )
+        return cls(
+            model=model,
+            parameter_names=names,
+            parameters=p,
+            standard_errors=np.full(p.shape[0], np.nan),
+            nmse=float("nan"),
+            eps=float("nan"),
+            censored=False,
+            unsaturated=np.zeros(len(thresholds), dtype=bool),
+            thresholds=thresholds,
+            mass=as_finite_float("mass", mass),
+            status=0,
+            message="given, not fitted",
+        )
+
+    def parameter(self, name: str) -> float:
+        """The value of one parameter by name."""
+        if name not in self.parameter_names:
+            raise InvalidArgumentError(f"invalid name = {name!r}: must be one of {', '.join(self.parameter_names)}")
+        return float(self.parameters[self.parameter_names.index(name)])
+
+
+@dataclass(frozen=True, eq=False)
+class LawBatchFit:
+    """Fits of one class with memory to n records: ``parameters`` and ``standard_errors``
+    (n, p) (NaN rows for failed fits), ``nmse``, ``eps``, ``censored`` (n,),
+    ``unsaturated`` (n, K), the shared ``thresholds``, and a ``status`` per record (0 ok,
+    3 fit failed, 4 a nonlinear search did not converge) with ``messages``."""
+
+    model: str
+    parameter_names: tuple[str, ...]
+    parameters: np.ndarray
+    standard_errors: np.ndarray
+    nmse: np.ndarray
+    eps: np.ndarray
+    censored: np.ndarray
+    unsaturated: np.ndarray
+    thresholds: np.ndarray
+    mass: float
+    status: np.ndarray
+    messages: list
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == 0
+
+
+def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, options: dict) -> LawFitOptions:
+    if dt is None:
+        raise InvalidArgumentError(
+            f"invalid dt = None: the {model} class evaluates its memory between samples and needs the sampling step [s]"
+        )
+    dt = as_finite_float("dt", dt)
+    if model == "prandtl_ishlinskii":
+        if thresholds is None:
+            extent = float(np.max(np.abs(x))) if x.size else 0.0
+            thresholds = threshold_grid(n_stops, extent)
+        else:
+            thresholds = as_float_array("thresholds", thresholds, min_length=1)
+    else:
+        thresholds = np.zeros(0)
+    options = {} if options is None else options
+    if not isinstance(options, dict):
+        raise InvalidArgumentError(f"invalid options: must be a dict of fit options, got {type(options).__name__}")
+    allowed = sorted(set(LawFitOptions.__dataclass_fields__) - {"model", "dt", "thresholds", "mass"})
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise InvalidArgumentError(f"invalid options {unknown}: the options of the classes with memory are {allowed}")
+    return LawFitOptions(
+        model=model,
+        dt=dt,
+        thresholds=tuple(float(t) for t in thresholds),
+        mass=as_finite_float("mass", mass),
+        **options,
+    )
+
+
 def identify(
     x,
     v,
     r,
     *,
+    model: str = "chebyshev",
     order=(3, 3),
     basis: str = "chebyshev",
     ranges: NormalizationRanges | tuple | None = None,
     rank_deficient: str = "error",
     rcond: float | None = None,
-) -> RestoringForceFit:
-    """Fit a restoring-force surface to a record by linear least squares.
+    dt: float | None = None,
+    n_stops: int = 16,
+    thresholds=None,
+    mass: float = 1.0,
+    options: dict | None = None,
+) -> RestoringForceFit | LawFit:
+    """Identify a restoring-force model from a record.
+
+    The default class is the paper's Chebyshev surface, fitted by linear least squares.
+    The classes with memory (docs/theory/memory.md) are ``"blh"`` (the parametric BLH
+    element, separable least squares over x_y), ``"prandtl_ishlinskii"`` (``"pi"``: K
+    stops, bounded linear least squares) and ``"bouc_wen"`` (bounded nonlinear least
+    squares); they need the sampling step ``dt`` and assume a record from rest.
 
     Parameters
     ----------
     x, v, r : array_like, shape (n,)
         Displacement [m], velocity [m/s] and restoring force [N].
+    model : {"chebyshev", "blh", "prandtl_ishlinskii", "pi", "bouc_wen"}
+        The model class.
     order : int or (int, int)
         Polynomial orders (I, J) in x and v, each in [0, MAX_ORDER]; an int sets both.
     basis : {"chebyshev", "power"}
@@ -162,15 +358,53 @@ def identify(
         minimum-norm solution with ``min_norm=True`` and its rank.
     rcond : float, optional
         Relative rank threshold (default n * machine epsilon, numpy's polyfit default).
+    dt : float
+        Sampling step of the record [s] (classes with memory only).
+    n_stops : int
+        Prandtl-Ishlinskii K, on :func:`threshold_grid` over the record's max |x|.
+    thresholds : array_like, optional
+        Explicit Prandtl-Ishlinskii thresholds [m], strictly increasing (an ensemble's
+        shared grid); overrides ``n_stops``.
+    mass : float
+        Mass [kg] the record's r belongs to (kept with an identified BLH element).
+    options : dict, optional
+        Further fields of :class:`LawFitOptions` (search controls and bounds).
 
     Returns
     -------
-    RestoringForceFit
+    RestoringForceFit or LawFit
+        The surface (Chebyshev class) or the law with memory and its diagnostics.
+
+    Examples
+    --------
+    >>> import blh_rs
+    >>> rec = blh_rs.simulate()
+    >>> fit = blh_rs.identify(rec.x, rec.v, rec.r, model="blh", dt=0.01)
+    >>> round(fit.parameter("yield_displacement"), 5), fit.nmse < 1e-6, fit.censored
+    (0.02, True, False)
     """
-    ox, ov = _order_pair(order)
+    model = _model_class(model)
     x = as_float_array("x", x)
     v = as_float_array("v", v)
     r = as_float_array("r", r)
+    if model != "chebyshev":
+        opts = _law_options(model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options)
+        d = _core.fit_law(x, v, r, opts)
+        return LawFit(
+            model=model,
+            parameter_names=tuple(d["parameter_names"]),
+            parameters=d["parameters"],
+            standard_errors=d["standard_errors"],
+            nmse=d["nmse"],
+            eps=d["eps"],
+            censored=d["censored"],
+            unsaturated=np.array(d["unsaturated"], dtype=bool),
+            thresholds=np.array(opts.thresholds),
+            mass=opts.mass,
+            status=d["status"],
+            message=d["message"],
+        )
+    ox, ov = _order_pair(order)
     bounds = _bounds(ranges)
     if rcond is not None:
         rcond = as_finite_float("rcond", rcond)
@@ -223,22 +457,50 @@ def identify_batch(
     v,
     r,
     *,
+    model: str = "chebyshev",
     order=(3, 3),
     basis: str = "chebyshev",
     ranges: NormalizationRanges | tuple | None = None,
     rank_deficient: str = "error",
     rcond: float | None = None,
+    dt: float | None = None,
+    n_stops: int = 16,
+    thresholds=None,
+    mass: float = 1.0,
+    options: dict | None = None,
     n_threads: int = 0,
-) -> BatchFit:
+) -> BatchFit | LawBatchFit:
     """Fit every row of the (n, T) arrays ``x``, ``v``, ``r`` in parallel (GIL released).
-    Options as in :func:`identify`; one bad record gets a status, the others go on."""
-    from ._arrays import as_count
 
-    ox, ov = _order_pair(order)
+    Options as in :func:`identify`; one bad record gets a status, the others go on. The
+    Prandtl-Ishlinskii class uses one threshold grid for the whole batch (over the largest
+    |x| of all records, unless ``thresholds`` is given), so that weights are comparable.
+    Results do not depend on ``n_threads``."""
+    model = _model_class(model)
     x = as_float_array("x", x, ndim=2)
     v = as_float_array("v", v, ndim=2)
     r = as_float_array("r", r, ndim=2)
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
+    if x.shape != v.shape or x.shape != r.shape:
+        raise InvalidArgumentError(f"invalid v, r: shapes {v.shape}, {r.shape} must equal x's {x.shape}")
+    if model != "chebyshev":
+        opts = _law_options(model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options)
+        d = _core.fit_law_batch(x, v, r, opts, n_threads)
+        return LawBatchFit(
+            model=model,
+            parameter_names=tuple(d["parameter_names"]),
+            parameters=d["parameters"],
+            standard_errors=d["standard_errors"],
+            nmse=d["nmse"],
+            eps=d["eps"],
+            censored=d["censored"],
+            unsaturated=d["unsaturated"],
+            thresholds=np.array(opts.thresholds),
+            mass=opts.mass,
+            status=d["status"],
+            messages=d["messages"],
+        )
+    ox, ov = _order_pair(order)
     bounds = _bounds(ranges)
     d = _core.fit_batch(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond, n_threads)
     shape = (x.shape[0], ox + 1, ov + 1)

@@ -15,7 +15,7 @@ from . import _core
 from ._arrays import as_count, as_finite_float
 from .ensemble import EnsembleResult
 from .exceptions import InvalidArgumentError
-from .identification import BatchFit, RestoringForceFit
+from .identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
 from .loads import Load
 from .simulation import IntegratorOptions
 
@@ -26,7 +26,10 @@ __all__ = ["PREDICTORS", "Comparison", "IdentifiedResponse", "Prediction", "comp
 class IdentifiedResponse:
     """Responses of n identified models: histories (n, T) [m, m/s, m/s^2, N], NaN rows
     for diverged models; ``status`` 0 ok / 2 diverged or failed, ``messages``,
-    ``divergence_time`` [s] (NaN when the model did not diverge)."""
+    ``divergence_time`` [s] (NaN when the model did not diverge); the quantities engineers
+    read, per model (n,): ``peak_x`` [m] (events between samples included),
+    ``residual_x`` [m] (x at the end of the record), ``hysteretic_energy`` [J] (for a
+    surface model, all the work done on it)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -36,6 +39,9 @@ class IdentifiedResponse:
     status: np.ndarray
     messages: list
     divergence_time: np.ndarray
+    peak_x: np.ndarray
+    residual_x: np.ndarray
+    hysteretic_energy: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -82,9 +88,10 @@ def simulate_identified(
 
     Parameters
     ----------
-    models : RestoringForceFit, BatchFit or EnsembleResult
-        The identified surfaces (an ensemble's per-sample fits; samples whose fit failed
-        are reported with their original status and NaN histories).
+    models : RestoringForceFit, BatchFit, EnsembleResult, LawFit or LawBatchFit
+        The identified models: surfaces (an ensemble's per-sample fits) or laws with
+        memory; models whose fit failed are reported with their original status and NaN
+        histories.
     load : Load
     mass : float
         m [kg] of the identified model (the paper's unit mass by default).
@@ -99,13 +106,21 @@ def simulate_identified(
         With a random load, "per_sample" drives model i with realization ``start + i``
         (``start`` of the ensemble the models came from), the one its BLH sample saw.
     """
+    if not isinstance(load, Load):
+        raise InvalidArgumentError(
+            f"invalid load: must be a blh_rs load (SweptSine, Harmonic, KanaiTajimi, ...), got {type(load).__name__}"
+        )
+    options = IntegratorOptions() if options is None else options
+    mass = as_finite_float("mass", mass)
+    n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
+    if isinstance(models, (LawFit, LawBatchFit)):
+        if realizations != "shared":
+            raise InvalidArgumentError("invalid realizations: laws with memory are driven by one shared load")
+        return _simulate_laws(models, load, mass, duration, dt, options, n_threads)
     basis, order, coef, ranges, prior = _surfaces(models)
     prior = np.asarray(prior)
     good = prior == 0
-    options = IntegratorOptions() if options is None else options
-    mass = as_finite_float("mass", mass)
     limit = float(divergence_limit)
-    n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
     if realizations not in ("shared", "per_sample"):
         raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
     if realizations == "per_sample" and not good.all():
@@ -127,6 +142,13 @@ def simulate_identified(
         realizations == "per_sample",
         int(start),
     )
+    return _response(d, prior)
+
+
+def _response(d: dict, prior: np.ndarray) -> IdentifiedResponse:
+    """The response of all models, from the core's output for those whose prior status is
+    0 (the others keep their status and get NaN)."""
+    good = prior == 0
     n, m = prior.shape[0], d["t"].shape[0]
     if good.all():  # no copy of the (n, T) histories in the common case
         full = {k: d[k] for k in ("x", "v", "a", "r")}
@@ -139,9 +161,33 @@ def simulate_identified(
     messages = ["fit failed before prediction"] * n
     for i, msg in zip(np.flatnonzero(good), d["messages"]):
         messages[i] = msg
-    div = np.full(n, np.nan)
-    div[good] = d["divergence_time"]
-    return IdentifiedResponse(d["t"], full["x"], full["v"], full["a"], full["r"], status, messages, div)
+    per_model = {}
+    for k in ("divergence_time", "peak_x", "residual_x", "hysteretic_energy"):
+        per_model[k] = np.full(n, np.nan)
+        per_model[k][good] = d[k]
+    return IdentifiedResponse(d["t"], full["x"], full["v"], full["a"], full["r"], status, messages, **per_model)
+
+
+def _simulate_laws(models, load, mass, duration, dt, options, n_threads) -> IdentifiedResponse:
+    if isinstance(models, LawFit):
+        params, prior = models.parameters.reshape(1, -1), np.array([0 if models.ok else models.status])
+    else:
+        params, prior = models.parameters, np.asarray(models.status)
+    good = prior == 0
+    if models.model == "blh":
+        mass = models.mass
+    d = _core.simulate_laws(
+        models.model,
+        np.ascontiguousarray(params[good]),
+        [float(t) for t in models.thresholds],
+        mass,
+        load._spec(),
+        as_finite_float("duration", duration),
+        as_finite_float("dt", dt),
+        *options._args(),
+        n_threads,
+    )
+    return _response(d, prior)
 
 
 # ---------------------------------------------------------------------------------------

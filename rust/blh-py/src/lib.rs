@@ -4,6 +4,7 @@
 
 mod convert;
 mod errors;
+mod laws;
 
 use blh::ensemble::{Ensemble, SampleStatus, check_memory, summarize_sample};
 use blh::fit::{Form, Ranges, Surface, evaluate};
@@ -17,7 +18,10 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use errors::{PyBlhError, to_pyerr};
 
 /// Runs `f` detached from the interpreter; errors and caught panics become exceptions.
-fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> blh::Result<T> + Send) -> PyResult<T> {
+pub(crate) fn run_detached<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce() -> blh::Result<T> + Send,
+) -> PyResult<T> {
     match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
         Ok(Ok(t)) => Ok(t),
         Ok(Err(e)) => Err(to_pyerr(py, &e)),
@@ -32,7 +36,11 @@ fn run_detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> blh::Result<T> + Se
     }
 }
 
-fn integrator(substeps: usize, max_steps: Option<usize>, max_events: usize) -> IntegratorOptions {
+pub(crate) fn integrator(
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+) -> IntegratorOptions {
     IntegratorOptions {
         substeps,
         max_steps,
@@ -745,7 +753,12 @@ fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
     Ok(())
 }
 
-fn flat_array<'py>(py: Python<'py>, n: usize, m: usize, flat: Vec<f64>) -> Bound<'py, PyAny> {
+pub(crate) fn flat_array<'py>(
+    py: Python<'py>,
+    n: usize,
+    m: usize,
+    flat: Vec<f64>,
+) -> Bound<'py, PyAny> {
     Array2::from_shape_vec((n, m), flat)
         .expect("shape")
         .into_pyarray(py)
@@ -1144,8 +1157,8 @@ fn simulate_surfaces<'py>(
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
     let out = run_detached(py, || {
         let load = match &per_sample {
-            None => blh::SurfaceLoad::Shared(&*load),
-            Some(random) => blh::SurfaceLoad::PerRealization {
+            None => blh::ModelLoad::Shared(&*load),
+            Some(random) => blh::ModelLoad::PerRealization {
                 load: random,
                 first: first_realization,
             },
@@ -1153,52 +1166,15 @@ fn simulate_surfaces<'py>(
         let [x, v, a, r] = &mut bufs[..] else {
             unreachable!("four buffers")
         };
-        blh::simulate_surfaces_into(&models, mass, load, grid, &opts, n_threads, x, v, a, r)
+        blh::simulate_models_into(&models, mass, load, grid, &opts, n_threads, x, v, a, r)
     })?;
-    let d = PyDict::new(py);
-    for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {
-        d.set_item(*name, flat_array(py, n, m, buf))?;
-    }
-    d.set_item(
-        "status",
-        out.iter()
-            .map(|r| if r.is_ok() { 0u8 } else { 2u8 })
-            .collect::<Vec<u8>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "messages",
-        out.iter()
-            .map(|r| match r {
-                Ok(_) => "ok".to_string(),
-                Err(e) => format!("simulation: {e}"),
-            })
-            .collect::<Vec<String>>(),
-    )?;
-    d.set_item(
-        "divergence_time",
-        out.iter()
-            .map(|r| match r {
-                Err(BlhError::Diverged { t, .. }) => *t,
-                _ => f64::NAN,
-            })
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "t",
-        (0..m)
-            .map(|i| grid.time(i))
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    Ok(d)
+    laws::driven_dict(py, bufs, &out, grid)
 }
 
 /// Forget the cached thread pools in a forked child (their threads were not copied).
 #[pyfunction]
 fn _after_fork_in_child() {
-    blh::ensemble::after_fork_in_child();
+    blh::parallel::after_fork_in_child();
 }
 
 /// Native core of blh_rs (see the `blh` Rust crate).
@@ -1222,6 +1198,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sample_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(run_ensemble, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_surfaces, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::fit_law, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::fit_law_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::simulate_laws, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::threshold_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::parameter_names, m)?)?;
+    m.add(
+        "MODEL_CLASSES",
+        blh::model_class::ModelClass::ALL.map(|c| c.name()).to_vec(),
+    )?;
     m.add_function(wrap_pyfunction!(_after_fork_in_child, m)?)?;
     m.add_function(wrap_pyfunction!(accumulate_block, m)?)?;
     m.add_function(wrap_pyfunction!(accumulator_result, m)?)?;

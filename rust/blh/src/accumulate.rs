@@ -511,10 +511,10 @@ pub fn accumulate_block(
         .step_by(SUB_BLOCK)
         .map(|a| a..(a + SUB_BLOCK).min(range.end))
         .collect();
-    let wave = 2 * crate::ensemble::resolve_threads(n_threads);
+    let wave = 2 * crate::parallel::resolve_threads(n_threads);
     let mut reducer = TreeReducer::new();
     let mut out = keep_samples.then(BlockSamples::default);
-    crate::ensemble::with_threads(n_threads, || -> Result<()> {
+    crate::parallel::with_threads(n_threads, || -> Result<()> {
         for (w, group) in subs.chunks(wave).enumerate() {
             let parts: Vec<Result<(EnsembleAccumulator, Option<BlockSamples>)>> = group
                 .par_iter()
@@ -560,7 +560,7 @@ fn accumulate_sub_block(
                 .map(|run| summarize_sample(run, fit, true))
                 .collect()
         }))
-        .map_err(|p| BlhError::Internal(crate::ensemble::panic_message(&p)))?;
+        .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&p)))?;
         for mut s in summaries {
             let history = s.record.take().map(|rec| (rec.x, rec.r));
             let scalars = acc.add(

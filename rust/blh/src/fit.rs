@@ -807,7 +807,7 @@ pub fn fit_batch(
 ) -> Result<Vec<Result<SurfaceFit>>> {
     use rayon::prelude::*;
     options.validate()?;
-    crate::ensemble::with_threads(n_threads, || {
+    crate::parallel::with_threads(n_threads, || {
         records
             .par_iter()
             .map(|(x, v, r)| fit_surface(x, v, r, options))

@@ -698,7 +698,7 @@ pub fn fit_bouc_wen(
     columns[..n].copy_from_slice(x);
     columns[2 * n..].copy_from_slice(v);
     let unpack = |t: &[f64]| -> (f64, f64, f64) {
-        let exponent = 1.0 + t[2].clamp(-30.0, 3.0).exp();
+        let exponent = 1.0 + t[2].clamp(-30.0, 3.0).exp().min(19.0);
         let zu = extent * t[0].clamp(-30.0, 30.0).exp();
         let ratio = t[1].tanh().clamp(-0.999_999, 0.999_999);
         let total = zu.powf(-exponent);

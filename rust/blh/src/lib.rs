@@ -9,6 +9,7 @@
 pub mod accumulate;
 pub mod bouc_wen;
 pub mod bounded_lsq;
+pub mod drive;
 pub mod ensemble;
 pub mod error;
 pub mod fit;
@@ -17,6 +18,8 @@ pub mod law_fit;
 pub mod linalg;
 pub mod load;
 pub mod model;
+pub mod model_class;
+pub mod parallel;
 pub mod params;
 pub mod prandtl_ishlinskii;
 pub mod sampling;
@@ -24,6 +27,8 @@ pub mod simd;
 pub mod stop;
 pub mod surface_model;
 
+pub use bouc_wen::BoucWen;
+pub use drive::{ModelLoad, simulate_models, simulate_models_into};
 pub use error::{BlhError, Result};
 pub use fit::{
     Basis, FitMethod, FitOptions, Form, Ranges, RankPolicy, Solver, SurfaceFit, fit_surface,
@@ -38,10 +43,9 @@ pub use load::{
 };
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
 pub use params::{BlhParams, K0, Parameter};
+pub use prandtl_ishlinskii::PrandtlIshlinskii;
 pub use sampling::{Distribution, TruncationMethod};
-pub use surface_model::{
-    SurfaceForm, SurfaceLoad, SurfaceModel, simulate_surfaces, simulate_surfaces_into,
-};
+pub use surface_model::{SurfaceForm, SurfaceModel};
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).

@@ -4,11 +4,8 @@
 //! state leaves a configurable multiple of the fitted ranges, and the integrator stops
 //! with [`BlhError::Diverged`](crate::BlhError::Diverged) at that time.
 
-use crate::ensemble::with_threads;
 use crate::error::Result;
 use crate::fit::{Basis, Surface, evaluate};
-use crate::integrate::{IntegratorOptions, Oscillator, Record, TabulatedLoad, TimeGrid};
-use crate::load::Load;
 use crate::model::{EventKind, ForceRates, RestoringForce};
 
 /// Which form of the surface is evaluated.
@@ -168,126 +165,4 @@ impl RestoringForce for SurfaceModel {
             None
         }
     }
-}
-
-/// The load of [`simulate_surfaces_into`]: one shared load, or realization `first + i`
-/// of a random load for model i.
-#[derive(Debug, Clone, Copy)]
-pub enum SurfaceLoad<'a> {
-    Shared(&'a dyn Load),
-    PerRealization {
-        load: &'a crate::load::RealizationLoad,
-        first: u64,
-    },
-}
-
-/// Drives each model from rest under `load`, in parallel on `n_threads` threads (0: all
-/// cores); one full record (or the error, e.g. divergence with its time) per model, in order.
-pub fn simulate_surfaces(
-    models: &[SurfaceModel],
-    mass: f64,
-    load: SurfaceLoad<'_>,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-    n_threads: usize,
-) -> Result<Vec<Result<Record>>> {
-    use rayon::prelude::*;
-    let shared = prepare(mass, load, grid, options)?;
-    with_threads(n_threads, || {
-        models
-            .par_iter()
-            .enumerate()
-            .map(|(i, m)| simulate_one(m, i, mass, load, shared.as_ref(), grid, options))
-            .collect()
-    })
-}
-
-/// Validates the inputs and tabulates a shared load once (None for per-realization loads).
-fn prepare<'a>(
-    mass: f64,
-    load: SurfaceLoad<'a>,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-) -> Result<Option<TabulatedLoad<'a>>> {
-    crate::error::positive("mass", mass)?;
-    options.validate()?;
-    match load {
-        SurfaceLoad::Shared(l) => Ok(Some(TabulatedLoad::new(l, grid, options.substeps)?)),
-        SurfaceLoad::PerRealization { load, first } => {
-            load.realize(first)?.check_covers(grid.end())?;
-            Ok(None)
-        }
-    }
-}
-
-fn simulate_one(
-    model: &SurfaceModel,
-    i: usize,
-    mass: f64,
-    load: SurfaceLoad<'_>,
-    shared: Option<&TabulatedLoad<'_>>,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-) -> Result<Record> {
-    let osc = Oscillator { mass, model };
-    match (shared, load) {
-        (Some(table), _) => osc.simulate(table, options),
-        (None, SurfaceLoad::PerRealization { load, first }) => {
-            let l = load.realize(first + i as u64)?;
-            osc.simulate(
-                &TabulatedLoad::new(l.as_ref(), grid, options.substeps)?,
-                options,
-            )
-        }
-        (None, SurfaceLoad::Shared(_)) => unreachable!("a shared load is always tabulated"),
-    }
-}
-
-/// Like [`simulate_surfaces`], but writes x, v, a, r of model i into row i of the
-/// row-major (n, n_samples) buffers (rows of failed models are left as they are) and
-/// drops each record at once, so memory stays at the outputs plus one record per thread.
-#[allow(clippy::too_many_arguments, reason = "the explicit form")]
-pub fn simulate_surfaces_into(
-    models: &[SurfaceModel],
-    mass: f64,
-    load: SurfaceLoad<'_>,
-    grid: TimeGrid,
-    options: &IntegratorOptions,
-    n_threads: usize,
-    x: &mut [f64],
-    v: &mut [f64],
-    a: &mut [f64],
-    r: &mut [f64],
-) -> Result<Vec<Result<()>>> {
-    use rayon::prelude::*;
-    let shared = prepare(mass, load, grid, options)?;
-    let m = grid.n_samples();
-    for (name, buf) in [("x", &*x), ("v", &*v), ("a", &*a), ("r", &*r)] {
-        if buf.len() != models.len() * m {
-            return Err(crate::BlhError::InvalidInput {
-                name,
-                reason: format!(
-                    "buffer of {} values for {} models x {m} samples",
-                    buf.len(),
-                    models.len()
-                ),
-            });
-        }
-    }
-    with_threads(n_threads, || {
-        x.par_chunks_mut(m)
-            .zip(v.par_chunks_mut(m))
-            .zip(a.par_chunks_mut(m))
-            .zip(r.par_chunks_mut(m))
-            .zip(models.par_iter().enumerate())
-            .map(|((((xs, vs), as_), rs), (i, model))| {
-                let rec = simulate_one(model, i, mass, load, shared.as_ref(), grid, options)?;
-                xs.copy_from_slice(&rec.x);
-                vs.copy_from_slice(&rec.v);
-                as_.copy_from_slice(&rec.a);
-                rs.copy_from_slice(&rec.r);
-                Ok(())
-            })
-            .collect()
-    })
 }

@@ -137,8 +137,8 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
             .unwrap()
         })
         .collect();
-    let one = simulate_surfaces(&models, 1.0, SurfaceLoad::Shared(&load), grid, &opts, 1).unwrap();
-    let two = simulate_surfaces(&models, 1.0, SurfaceLoad::Shared(&load), grid, &opts, 2).unwrap();
+    let one = simulate_models(&models, 1.0, ModelLoad::Shared(&load), grid, &opts, 1).unwrap();
+    let two = simulate_models(&models, 1.0, ModelLoad::Shared(&load), grid, &opts, 2).unwrap();
     for (a, b) in one.iter().zip(&two) {
         assert_eq!(a.as_ref().unwrap().x, b.as_ref().unwrap().x);
     }
@@ -156,10 +156,10 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
     let [x, v, a, r] = &mut bufs[..] else {
         unreachable!()
     };
-    let status = simulate_surfaces_into(
+    let status = simulate_models_into(
         &models,
         1.0,
-        SurfaceLoad::Shared(&load),
+        ModelLoad::Shared(&load),
         grid,
         &opts,
         2,
@@ -188,10 +188,10 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
         n_components: 100,
         seed: 5,
     };
-    let per = simulate_surfaces(
+    let per = simulate_models(
         &models[..3],
         1.0,
-        SurfaceLoad::PerRealization {
+        ModelLoad::PerRealization {
             load: &noise,
             first: 7,
         },

@@ -1,0 +1,383 @@
+//! Bindings of the model classes with memory: fits of one record or a batch, and driving
+//! identified laws under a load. Options arrive as one Python object read by attribute
+//! name (`blh_rs.identification.LawFitOptions`), so the protocol is named, not positional.
+
+use blh::law_fit::{BlhFitOptions, BoucWenFitOptions, PiFitOptions};
+use blh::model_class::{self, LawFit, LawFitOptions, ModelClass};
+use blh::{BlhError, ModelLoad, TimeGrid};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+use crate::errors::PyBlhError;
+use crate::{convert, flat_array, integrator, run_detached};
+
+/// The options object of the Python layer, read by attribute.
+#[derive(FromPyObject)]
+pub struct PyLawFitOptions {
+    #[pyo3(attribute("model"))]
+    model: String,
+    #[pyo3(attribute("dt"))]
+    dt: f64,
+    #[pyo3(attribute("thresholds"))]
+    thresholds: Vec<f64>,
+    #[pyo3(attribute("min_stiffness_fraction"))]
+    min_stiffness_fraction: f64,
+    #[pyo3(attribute("min_damping_fraction"))]
+    min_damping_fraction: f64,
+    #[pyo3(attribute("grid_points"))]
+    grid_points: usize,
+    #[pyo3(attribute("xtol"))]
+    xtol: f64,
+    #[pyo3(attribute("mass"))]
+    mass: f64,
+    #[pyo3(attribute("max_evaluations"))]
+    max_evaluations: usize,
+    #[pyo3(attribute("starts"))]
+    starts: Vec<f64>,
+    #[pyo3(attribute("z_substeps"))]
+    z_substeps: usize,
+}
+
+impl PyLawFitOptions {
+    fn core(&self) -> PyResult<LawFitOptions> {
+        Ok(LawFitOptions {
+            class: ModelClass::from_name(&self.model).map_err(PyBlhError)?,
+            dt: self.dt,
+            prandtl_ishlinskii: PiFitOptions {
+                thresholds: self.thresholds.clone(),
+                min_stiffness_fraction: self.min_stiffness_fraction,
+                min_damping_fraction: self.min_damping_fraction,
+            },
+            bilinear: BlhFitOptions {
+                grid_points: self.grid_points,
+                xtol: self.xtol,
+                mass: self.mass,
+            },
+            bouc_wen: BoucWenFitOptions {
+                max_evaluations: self.max_evaluations,
+                starts: self.starts.clone(),
+                substeps: self.z_substeps,
+            },
+        })
+    }
+}
+
+/// Status of a law fit: 0 ok, 3 the fit failed, 4 a nonlinear search did not converge.
+fn status(fit: &blh::Result<LawFit>) -> u8 {
+    match fit {
+        Ok(f) if f.converged => 0,
+        Ok(_) => 4,
+        Err(_) => 3,
+    }
+}
+
+fn message(fit: &blh::Result<LawFit>) -> String {
+    match fit {
+        Ok(f) if f.converged && f.message.is_empty() => "ok".into(),
+        Ok(f) => f.message.clone(),
+        Err(e) => format!("fit: {e}"),
+    }
+}
+
+/// Fits a class with memory to one record; returns a dict of the parameters and
+/// diagnostics (an error for an invalid record or options).
+#[pyfunction]
+pub fn fit_law<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    v: PyReadonlyArray1<'py, f64>,
+    r: PyReadonlyArray1<'py, f64>,
+    options: PyLawFitOptions,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options.core()?;
+    let (x, v, r) = (convert::vec1(&x), convert::vec1(&v), convert::vec1(&r));
+    let fit = run_detached(py, || model_class::fit_law(&x, &v, &r, &opts))?;
+    let d = PyDict::new(py);
+    d.set_item("status", if fit.converged { 0u8 } else { 4 })?;
+    d.set_item(
+        "message",
+        if fit.message.is_empty() {
+            "ok"
+        } else {
+            &fit.message
+        },
+    )?;
+    d.set_item("parameters", fit.parameters.into_pyarray(py))?;
+    d.set_item("standard_errors", fit.standard_errors.into_pyarray(py))?;
+    d.set_item("nmse", fit.nmse)?;
+    d.set_item("eps", fit.eps)?;
+    d.set_item("censored", fit.censored)?;
+    d.set_item("unsaturated", fit.unsaturated)?;
+    d.set_item(
+        "parameter_names",
+        opts.class
+            .parameter_names(opts.prandtl_ishlinskii.thresholds.len()),
+    )?;
+    Ok(d)
+}
+
+fn rows<'a>(a: &'a PyReadonlyArray2<'_, f64>, name: &'static str) -> PyResult<Vec<&'a [f64]>> {
+    let slice = a.as_slice().map_err(|_| {
+        PyBlhError(BlhError::InvalidInput {
+            name,
+            reason: "must be C-contiguous".into(),
+        })
+    })?;
+    let m = a.shape()[1].max(1);
+    Ok(slice.chunks(m).collect())
+}
+
+/// Fits a class with memory to every row of (n, T) arrays in parallel (GIL released);
+/// returns stacked parameters (NaN rows for failed fits), diagnostics and a status per row.
+#[pyfunction]
+pub fn fit_law_batch<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    v: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    options: PyLawFitOptions,
+    n_threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options.core()?;
+    let n_stops = opts.prandtl_ishlinskii.thresholds.len();
+    let p = opts.class.parameter_names(n_stops).len();
+    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
+    let fits = run_detached(py, || {
+        model_class::fit_law_batch(&xs, &vs, &rs, &opts, n_threads)
+    })?;
+    let n = fits.len();
+    let (mut params, mut se) = (Vec::with_capacity(n * p), Vec::with_capacity(n * p));
+    let (mut nmse, mut eps, mut censored) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    let mut unsaturated = Vec::with_capacity(n * n_stops);
+    for f in &fits {
+        match f {
+            Ok(f) => {
+                params.extend(&f.parameters);
+                se.extend(&f.standard_errors);
+                nmse.push(f.nmse);
+                eps.push(f.eps);
+                censored.push(f.censored);
+                if opts.class == ModelClass::PrandtlIshlinskii {
+                    unsaturated.extend(&f.unsaturated);
+                }
+            }
+            Err(_) => {
+                params.extend(std::iter::repeat_n(f64::NAN, p));
+                se.extend(std::iter::repeat_n(f64::NAN, p));
+                nmse.push(f64::NAN);
+                eps.push(f64::NAN);
+                censored.push(false);
+                if opts.class == ModelClass::PrandtlIshlinskii {
+                    unsaturated.extend(std::iter::repeat_n(false, n_stops));
+                }
+            }
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("parameters", flat_array(py, n, p, params))?;
+    d.set_item("standard_errors", flat_array(py, n, p, se))?;
+    d.set_item("nmse", nmse.into_pyarray(py))?;
+    d.set_item("eps", eps.into_pyarray(py))?;
+    d.set_item("censored", censored.into_pyarray(py))?;
+    d.set_item(
+        "unsaturated",
+        numpy::ndarray::Array2::from_shape_vec(
+            (
+                n,
+                if opts.class == ModelClass::PrandtlIshlinskii {
+                    n_stops
+                } else {
+                    0
+                },
+            ),
+            unsaturated,
+        )
+        .expect("shape")
+        .into_pyarray(py),
+    )?;
+    d.set_item(
+        "status",
+        fits.iter()
+            .map(status)
+            .collect::<Vec<u8>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "messages",
+        fits.iter().map(message).collect::<Vec<String>>(),
+    )?;
+    d.set_item("parameter_names", opts.class.parameter_names(n_stops))?;
+    Ok(d)
+}
+
+/// Drives identified laws of one class from rest under a load, in parallel: one row of
+/// `parameters` (n, p) per model. Returns the histories (n, T) (NaN rows for failed
+/// models), a status per model (0 ok, 2 diverged or failed) with its message, and per
+/// model peak |x|, the residual displacement x(T) and the hysteretic energy.
+#[pyfunction]
+#[pyo3(signature = (model, parameters, thresholds, mass, load, duration, dt, substeps, max_steps, max_events, n_threads))]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
+pub fn simulate_laws<'py>(
+    py: Python<'py>,
+    model: &str,
+    parameters: PyReadonlyArray2<'py, f64>,
+    thresholds: Vec<f64>,
+    mass: f64,
+    load: &Bound<'py, PyTuple>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    max_steps: Option<usize>,
+    max_events: usize,
+    n_threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let class = ModelClass::from_name(model).map_err(PyBlhError)?;
+    let rows = rows(&parameters, "parameters")?;
+    let load = convert::load(load)?;
+    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
+    blh::ensemble::check_memory(
+        "the model records (n x samples x 4 arrays)",
+        rows.len(),
+        8 * 4 * grid.n_samples(),
+    )
+    .map_err(PyBlhError)?;
+    let opts = integrator(substeps, max_steps, max_events);
+    let (n, m) = (rows.len(), grid.n_samples());
+    let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
+    macro_rules! drive {
+        ($models:expr) => {{
+            let models = $models;
+            run_detached(py, || {
+                let [x, v, a, r] = &mut bufs[..] else {
+                    unreachable!("four buffers")
+                };
+                blh::simulate_models_into(
+                    &models,
+                    mass,
+                    ModelLoad::Shared(&*load),
+                    grid,
+                    &opts,
+                    n_threads,
+                    x,
+                    v,
+                    a,
+                    r,
+                )
+            })?
+        }};
+    }
+    let out = match class {
+        ModelClass::Bilinear => drive!(
+            rows.iter()
+                .map(|p| model_class::bilinear_from(p, mass))
+                .collect::<blh::Result<Vec<_>>>()
+                .map_err(PyBlhError)?
+        ),
+        ModelClass::PrandtlIshlinskii => drive!(
+            rows.iter()
+                .map(|p| model_class::prandtl_ishlinskii_from(p, &thresholds))
+                .collect::<blh::Result<Vec<_>>>()
+                .map_err(PyBlhError)?
+        ),
+        ModelClass::BoucWen => drive!(
+            rows.iter()
+                .map(|p| model_class::bouc_wen_from(p))
+                .collect::<blh::Result<Vec<_>>>()
+                .map_err(PyBlhError)?
+        ),
+        ModelClass::Chebyshev => {
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "model",
+                reason: "Chebyshev surfaces are driven by simulate_surfaces".into(),
+            })
+            .into());
+        }
+    };
+    driven_dict(py, bufs, &out, grid)
+}
+
+/// The outputs of driving n models: histories x, v, a, r (n, T) and t (T,), a status per
+/// model (0 ok, 2 diverged or failed) with its message and divergence time, and per model
+/// peak |x| (events included), the residual displacement x(T), the hysteretic energy and
+/// the input work.
+pub(crate) fn driven_dict<'py>(
+    py: Python<'py>,
+    bufs: Vec<Vec<f64>>,
+    out: &[blh::Result<blh::Summary>],
+    grid: TimeGrid,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (n, m) = (out.len(), grid.n_samples());
+    let d = PyDict::new(py);
+    let last: Vec<f64> = (0..n).map(|i| bufs[0][(i + 1) * m - 1]).collect();
+    for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {
+        d.set_item(*name, flat_array(py, n, m, buf))?;
+    }
+    let summary = |f: fn(&blh::Summary) -> f64| -> Vec<f64> {
+        out.iter().map(|s| s.as_ref().map_or(f64::NAN, f)).collect()
+    };
+    d.set_item("peak_x", summary(|s| s.peak_x).into_pyarray(py))?;
+    d.set_item(
+        "hysteretic_energy",
+        summary(|s| s.hysteretic_energy).into_pyarray(py),
+    )?;
+    d.set_item("input_work", summary(|s| s.input_work).into_pyarray(py))?;
+    d.set_item(
+        "residual_x",
+        out.iter()
+            .zip(last)
+            .map(|(s, x)| if s.is_ok() { x } else { f64::NAN })
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "status",
+        out.iter()
+            .map(|r| if r.is_ok() { 0u8 } else { 2u8 })
+            .collect::<Vec<u8>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "messages",
+        out.iter()
+            .map(|r| match r {
+                Ok(_) => "ok".to_string(),
+                Err(e) => format!("simulation: {e}"),
+            })
+            .collect::<Vec<String>>(),
+    )?;
+    d.set_item(
+        "divergence_time",
+        out.iter()
+            .map(|r| match r {
+                Err(BlhError::Diverged { t, .. }) => *t,
+                _ => f64::NAN,
+            })
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "t",
+        (0..m)
+            .map(|i| grid.time(i))
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
+    Ok(d)
+}
+
+/// Thresholds rho_k = k extent / K of a Prandtl-Ishlinskii grid (the one definition).
+#[pyfunction]
+pub fn threshold_grid(n_stops: usize, extent: f64) -> Result<Vec<f64>, PyBlhError> {
+    Ok(blh::law_fit::threshold_grid(n_stops, extent)?)
+}
+
+/// Names of the parameter vector of a class (`n_stops` for Prandtl-Ishlinskii).
+#[pyfunction]
+pub fn parameter_names(model: &str, n_stops: usize) -> Result<Vec<String>, PyBlhError> {
+    Ok(ModelClass::from_name(model)?.parameter_names(n_stops))
+}

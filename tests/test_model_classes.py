@@ -1,0 +1,168 @@
+"""Model classes with memory (docs/theory/memory.md): identification recovers known laws,
+the laws integrate like an independent solver, batches are deterministic, and bad input is
+refused with typed errors naming the argument."""
+
+import blh_rs
+import numpy as np
+import pytest
+from blh_rs import K0, InvalidArgumentError, LawFit, identify, identify_batch, simulate_identified
+from scipy.integrate import solve_ivp
+
+REFERENCE = blh_rs.BLHParams()
+BW_NOMINAL = [K0, 0.1, 1250.0, 1250.0, 2.0, 0.01]  # the BLH-equivalent Bouc-Wen law
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return blh_rs.simulate()
+
+
+def bouc_wen_record(substeps=8, duration=5.0, dt=0.01, load=None):
+    law = LawFit.from_parameters("bouc_wen", BW_NOMINAL)
+    load = blh_rs.SweptSine.paper() if load is None else load
+    opts = blh_rs.IntegratorOptions(substeps=substeps)
+    return simulate_identified(law, load, duration=duration, dt=dt, options=opts)
+
+
+def test_parametric_blh_recovers_the_reference_element(reference):
+    fit = identify(reference.x, reference.v, reference.r, model="blh", dt=0.01)
+    assert fit.ok and not fit.censored
+    assert fit.nmse <= 1e-6
+    for name in ("yield_displacement", "k1", "k2"):
+        want = getattr(REFERENCE, name)
+        assert fit.parameter(name) == pytest.approx(want, rel=1e-3), name
+    assert np.all(np.isfinite(fit.standard_errors)) and np.all(fit.standard_errors >= 0)
+
+
+def test_prandtl_ishlinskii_16_stops_on_the_reference_record(reference):
+    fit = identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, n_stops=16)
+    assert fit.model == "prandtl_ishlinskii" and fit.ok
+    assert fit.eps <= 0.01
+    weights = fit.parameters[1:-1]
+    assert np.all(weights >= 0) and fit.parameter("a") > 0 and fit.parameter("c") > 0
+    np.testing.assert_allclose(fit.thresholds, np.max(np.abs(reference.x)) * np.arange(1, 17) / 16)
+    # more stops, a closer fit (the paper's surface leaves eps = 0.088)
+    eps = [identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, n_stops=k).eps for k in (8, 16, 32)]
+    assert eps[2] < eps[1] < 0.088
+
+
+def test_bouc_wen_truth_identified_by_the_bouc_wen_class():
+    rec = bouc_wen_record()
+    assert rec.ok.all()
+    fit = identify(rec.x[0], rec.v[0], rec.r[0], model="bouc_wen", dt=0.01)
+    assert fit.ok, fit.message
+    assert fit.nmse <= 1e-6
+    np.testing.assert_allclose(fit.parameters[[0, 1, 4]], np.array(BW_NOMINAL)[[0, 1, 4]], rtol=1e-4)
+
+
+def test_bouc_wen_integration_against_solve_ivp():
+    """The swept-sine Bouc-Wen response against DOP853 at rtol 1e-12, and the observed
+    order of the event-locating RK4 (v = 0 and z = 0 are events)."""
+    k, alpha, beta, gamma, n, c = BW_NOMINAL
+    f0, wl, wu, ts = 0.02 * K0, 0.9 * 2 * np.pi, 1.1 * 2 * np.pi, 10.0
+
+    def rhs(t, y):
+        x, v, z = y
+        force = f0 * np.sin((wl + (wu - wl) * t / ts) * t)
+        r = alpha * k * x + (1 - alpha) * k * z + c * v
+        dz = v - beta * abs(v) * abs(z) ** (n - 1) * z - gamma * v * abs(z) ** n
+        return [v, force - r, dz]
+
+    t = np.arange(501) * 0.01
+    ref = solve_ivp(rhs, (0, 5.0), [0, 0, 0], method="DOP853", t_eval=t, rtol=1e-12, atol=1e-15, max_step=0.005)
+    scale = np.max(np.abs(ref.y[0]))
+    errors = {}
+    for s in (4, 8, 16):
+        x = bouc_wen_record(substeps=s).x[0]
+        errors[s] = np.max(np.abs(x - ref.y[0])) / scale
+    assert errors[16] <= 1e-8, errors
+    order = np.log2(errors[4] / errors[8])
+    assert order >= 3.9, (order, errors)
+
+
+def test_batches_are_bit_identical_for_any_thread_count():
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(4), n=24, seed=3, sink="records")
+    rec = ens.records
+    for model in ("blh", "pi", "bouc_wen"):
+        one = identify_batch(rec["x"], rec["v"], rec["r"], model=model, dt=0.01, n_threads=1)
+        two = identify_batch(rec["x"], rec["v"], rec["r"], model=model, dt=0.01, n_threads=2)
+        np.testing.assert_array_equal(one.parameters, two.parameters)
+        np.testing.assert_array_equal(one.nmse, two.nmse)
+        assert list(one.status) == list(two.status)
+    # a batch row is the lone fit of that record, on the batch's shared grid
+    pi = identify_batch(rec["x"], rec["v"], rec["r"], model="pi", dt=0.01, n_threads=2)
+    lone = identify(rec["x"][5], rec["v"][5], rec["r"][5], model="pi", dt=0.01, thresholds=pi.thresholds)
+    np.testing.assert_array_equal(pi.parameters[5], lone.parameters)
+    np.testing.assert_allclose(pi.thresholds[-1], np.max(np.abs(rec["x"])))
+
+
+def test_identified_models_with_memory_predict_under_an_earthquake():
+    """Identified under the 5 s sweep, driven by a 20 s Kanai-Tajimi base acceleration,
+    each model follows its own true (case 3) sample: the parametric BLH exactly, PI with 32
+    stops and Bouc-Wen closely, where the Chebyshev surfaces drift or diverge."""
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(3), n=40, seed=1, sink="records")
+    rec = ens.records
+    quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=20.0, seed=7))
+    truth = np.array(
+        [blh_rs.simulate(blh_rs.BLHParams.from_array(p), quake, duration=20.0, dt=0.01).x for p in ens.params]
+    )
+
+    def median_error(model, **kwargs):
+        fits = identify_batch(rec["x"], rec["v"], rec["r"], model=model, dt=0.01, **kwargs)
+        assert fits.ok.all()
+        pred = simulate_identified(fits, quake, duration=20.0, dt=0.01)
+        assert pred.ok.all()
+        assert np.all(pred.peak_x >= np.max(np.abs(pred.x), axis=1) - 1e-15)
+        return np.median(np.linalg.norm(pred.x - truth, axis=1) / np.linalg.norm(truth, axis=1))
+
+    assert median_error("blh") <= 1e-4
+    assert median_error("pi", n_stops=32) <= 0.1
+    assert median_error("bouc_wen") <= 0.1
+
+
+def test_engineering_quantities_of_a_driven_law():
+    rec = bouc_wen_record()
+    np.testing.assert_allclose(rec.residual_x, rec.x[:, -1])
+    assert rec.hysteretic_energy[0] > 0
+    assert rec.peak_x[0] >= np.max(np.abs(rec.x[0]))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"model": "spline", "dt": 0.01}, "model"),
+        ({"model": 3, "dt": 0.01}, "model"),
+        ({"model": "blh"}, "dt"),
+        ({"model": "pi", "dt": 0.01, "n_stops": 0}, "n_stops"),
+        ({"model": "pi", "dt": 0.01, "thresholds": [0.02, 0.01]}, "thresholds"),
+        ({"model": "pi", "dt": 0.01, "thresholds": [-0.01, 0.01]}, "thresholds"),
+        ({"model": "blh", "dt": -0.01}, "dt"),
+        ({"model": "blh", "dt": 0.01, "options": {"grid": 4}}, "options"),
+        ({"model": "blh", "dt": 0.01, "options": {"grid_points": 2}}, "grid_points"),
+        ({"model": "bouc_wen", "dt": 0.01, "options": {"max_evaluations": 3}}, "max_evaluations"),
+    ],
+)
+def test_bad_input_names_the_argument(reference, kwargs, name):
+    with pytest.raises(InvalidArgumentError, match=name):
+        identify(reference.x, reference.v, reference.r, **kwargs)
+
+
+def test_a_record_too_short_for_the_class():
+    with pytest.raises(blh_rs.IdentificationError, match="too few points"):
+        identify(np.linspace(0, 1, 20), np.ones(20), np.linspace(0, 1, 20), model="pi", dt=0.01, n_stops=16)
+
+
+def test_invalid_law_parameters_are_refused_when_driven():
+    bad = LawFit.from_parameters("bouc_wen", [K0, 0.1, 1.0, 2.0, 2.0, 0.01])  # |gamma| > beta
+    with pytest.raises(InvalidArgumentError, match="gamma"):
+        simulate_identified(bad, blh_rs.SweptSine.paper())
+    with pytest.raises(InvalidArgumentError, match="parameters"):
+        LawFit.from_parameters("blh", [0.02, 1.0])
+    with pytest.raises(InvalidArgumentError, match="weights"):
+        simulate_identified(LawFit.from_parameters("pi", [1.0, -2.0, 0.1], thresholds=[0.01]), blh_rs.SweptSine.paper())
+
+
+def test_a_search_that_does_not_converge_says_so(reference):
+    fit = identify(reference.x, reference.v, reference.r, model="bouc_wen", dt=0.01, options={"max_evaluations": 10})
+    assert fit.status == 4 and not fit.ok
+    assert "did not meet its tolerance" in fit.message
