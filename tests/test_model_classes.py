@@ -166,3 +166,31 @@ def test_a_search_that_does_not_converge_says_so(reference):
     fit = identify(reference.x, reference.v, reference.r, model="bouc_wen", dt=0.01, options={"max_evaluations": 10})
     assert fit.status == 4 and not fit.ok
     assert "did not meet its tolerance" in fit.message
+
+
+def test_hold_out_selection_of_the_stop_count(reference):
+    sel = blh_rs.select_n_stops(reference.x, reference.v, reference.r, dt=0.01, candidates=(4, 16, 64))
+    assert sel["candidates"] == [4, 16, 64]
+    assert sel["holdout_nmse"][2] < sel["holdout_nmse"][0]
+    fit = identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, n_stops="cv")
+    assert fit.selection["n_stops"] == len(fit.thresholds) == len(fit.parameters) - 2
+    with pytest.raises(InvalidArgumentError, match="n_stops"):
+        identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, n_stops="best")
+    with pytest.raises(InvalidArgumentError, match="holdout_fraction"):
+        blh_rs.select_n_stops(reference.x, reference.v, reference.r, dt=0.01, holdout_fraction=0.95)
+
+
+def test_predict_compares_the_classes_side_by_side():
+    quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=10.0, seed=2))
+    pr = blh_rs.predict(
+        blh_rs.paper_case(3), quake, n=60, duration=10.0, predictors=("identified",), models=("blh", "pi"), n_stops=32
+    )
+    assert set(pr.comparisons) == {"identified", "blh", "prandtl_ishlinskii"}
+    exact = pr.comparisons["blh"]
+    assert exact.mean_error < 1e-4 and exact.divergent_fraction == 0.0
+    for c in pr.comparisons.values():
+        assert set(c.quantities) == set(blh_rs.prediction.QUANTITIES)
+    assert exact.quantities["peak_x"][0] < 1e-4 and exact.quantities["residual_x"][0] < 1e-3
+    assert set(pr.loops) == {"truth", "identified", "blh", "prandtl_ishlinskii"}
+    with pytest.raises(InvalidArgumentError, match="models"):
+        blh_rs.predict(blh_rs.paper_case(3), quake, n=10, models=("chebyshev",))

@@ -98,11 +98,16 @@ def test_coverage_and_ks_on_synthetic_data_with_known_answers():
     shifted = same + 1.0
     expected = stats.norm.cdf(1.6449 - 1) - stats.norm.cdf(-1.6449 - 1)
     assert abs(blh_rs.compare(truth, shifted).coverage - expected) < 0.01
-    # diverged (NaN) rows are excluded from the statistics and counted
+    # diverged (NaN) rows are counted: outside every band, excluded from the moments
     with_nan = same.copy()
     with_nan[:5000] = np.nan
     cn = blh_rs.compare(truth, with_nan)
-    assert cn.divergent_fraction == 0.25 and cn.n_predicted == 15000 and abs(cn.coverage - 0.9) < 0.015
+    assert cn.divergent_fraction == 0.25 and cn.n_predicted == 15000
+    assert abs(cn.coverage_survivors - 0.9) < 0.015
+    assert cn.coverage == pytest.approx(0.75 * cn.coverage_survivors, rel=1e-12)
+    assert cn.mean_error < 0.05
+    # the same with the diverged models passed as a count
+    assert blh_rs.compare(truth, same[5000:], n_diverged=5000).coverage == pytest.approx(cn.coverage, rel=1e-12)
     # KS distance of two known normals: sup |Phi(x) - Phi(x - d)| = 2 Phi(d / 2) - 1 for x_RMS?
     # (x_RMS of a constant history is |c|): two point clouds of constants
     a = np.full((4000, 3), 1.0) * rng.uniform(0, 1, (4000, 1))
@@ -192,3 +197,19 @@ def test_one_realization_per_sample_on_request():
     np.testing.assert_allclose(pred.x[2], alone.x[0], rtol=0, atol=1e-12)
     with pytest.raises(blh_rs.InvalidArgumentError, match="random load"):
         blh_rs.run_ensemble([blh_rs.BLHParams()], blh_rs.SweptSine.paper(), realizations="per_sample")
+
+
+def test_coverage_of_a_zero_width_band_uses_the_stated_tolerance():
+    """Before the first yield every sample of case 3 responds alike: the true band has zero
+    width there, and a prediction exact to rounding is inside within band_tolerance."""
+    rng = np.random.default_rng(1)
+    spread = np.concatenate([np.zeros(50), np.ones(50)])  # no spread, then unit spread
+    truth = 0.01 + rng.normal(size=(4000, 100)) * spread
+    pred = truth[rng.permutation(4000)] * (1 + 1e-9)  # exact up to a tiny systematic offset
+    strict = blh_rs.compare(truth, pred, band_tolerance=0.0)
+    assert np.all(strict.coverage_t[:50] == 0.0)  # a miss by 1e-11
+    c = blh_rs.compare(truth, pred)
+    assert np.all(c.coverage_t[:50] == 1.0)
+    assert abs(np.mean(c.coverage_t[50:]) - 0.90) < 0.01
+    with pytest.raises(blh_rs.InvalidArgumentError, match="band_tolerance"):
+        blh_rs.compare(truth, pred, band_tolerance=-1.0)

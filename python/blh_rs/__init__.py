@@ -43,6 +43,7 @@ from .identification import (
     RestoringForceFit,
     identify,
     identify_batch,
+    select_n_stops,
     threshold_grid,
 )
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
@@ -130,6 +131,7 @@ __all__ = [
     "predict",
     "run_ensemble",
     "sample_parameters",
+    "select_n_stops",
     "simulate",
     "simulate_identified",
     "threshold_grid",

@@ -173,6 +173,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="peak ground acceleration [m/s^2] (quake, default 1.0), standard deviation [N] (noise, default 0.3) "
         "or amplitude [N] (harmonic, default 0.6; chirp, default 0.02 k0 as the paper's sweep)",
     )
+    q.add_argument(
+        "--models",
+        default="chebyshev",
+        help="comma-separated model classes to compare as predictors: chebyshev (the paper's surface, with its PCE "
+        "and mean-model predictors), blh, pi (prandtl_ishlinskii), bouc_wen",
+    )
+    q.add_argument(
+        "--stops",
+        type=_stops,
+        default="cv",
+        help="stops of the Prandtl-Ishlinskii class on one shared grid, or cv: chosen by hold-out cross-validation",
+    )
     q.add_argument("--degree", type=_nonneg_int("--degree", 10), default=3, help="PCE degree of the predictors")
     q.add_argument(
         "--nisp-nodes", type=_nonneg_int("--nisp-nodes", 21), default=6, help="Gauss nodes per germ of the x(t) PCE"
@@ -189,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quiet", action="store_true", help="no closing summary")
     q.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     return parser
+
+
+def _stops(text: str):
+    if text == "cv":
+        return text
+    return _positive_int("--stops")(text)
 
 
 def _new_load(args):
@@ -221,6 +239,15 @@ def run_predict(args) -> int:
         )
     if args.nisp_nodes < 1:
         raise UsageError("--nisp-nodes must be >= 1")
+    classes = [m.strip() for m in args.models.split(",") if m.strip()]
+    known = {"chebyshev", "blh", "pi", "prandtl_ishlinskii", "bouc_wen"}
+    unknown = [m for m in classes if m not in known]
+    if unknown or not classes:
+        raise UsageError(
+            f"--models: unknown class {unknown[0] if unknown else '(none)'!r}; use {', '.join(sorted(known))}"
+        )
+    memory = tuple(dict.fromkeys(m for m in classes if m != "chebyshev"))
+    predictors = prediction.PREDICTORS if "chebyshev" in classes else ()
     load = _new_load(args)
     tmp = _prepare_out(args.out, args.force)
     t0 = time.perf_counter()
@@ -238,6 +265,9 @@ def run_predict(args) -> int:
             nisp_nodes=args.nisp_nodes,
             divergence_limit=args.divergence_limit,
             n_threads=args.threads,
+            predictors=predictors,
+            models=memory,
+            n_stops=args.stops,
         )
         report.write_prediction_report(pr, tmp, figures=not args.no_figures)
         _commit(tmp, args.out)
@@ -248,7 +278,7 @@ def run_predict(args) -> int:
         print(f"wrote {os.path.abspath(args.out)}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         for name, c in pr.comparisons.items():
             print(
-                f"  {name:<13} mean error {c.mean_error:6.3f}  sigma error {c.std_error:6.3f}  coverage {c.coverage:5.2f}  "
+                f"  {name:<18} mean error {c.mean_error:6.3f}  sigma error {c.std_error:6.3f}  coverage {c.coverage:5.2f}  "
                 f"KS {c.ks_xrms:5.2f}  diverged {c.divergent_fraction:6.1%}  true sims {c.true_simulations}",
                 file=sys.stderr,
             )

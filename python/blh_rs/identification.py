@@ -21,6 +21,7 @@ __all__ = [
     "RestoringForceFit",
     "identify",
     "identify_batch",
+    "select_n_stops",
     "threshold_grid",
 ]
 
@@ -219,6 +220,8 @@ class LawFit:
     mass: float
     status: int
     message: str
+    #: the hold-out choice of K (``n_stops="cv"``): n_stops, candidates, holdout_nmse
+    selection: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -280,21 +283,62 @@ class LawBatchFit:
     mass: float
     status: np.ndarray
     messages: list
+    #: the hold-out choice of K (``n_stops="cv"``): n_stops, candidates, holdout_nmse
+    selection: dict | None = None
 
     @property
     def ok(self) -> np.ndarray:
         return self.status == 0
 
 
-def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, options: dict) -> LawFitOptions:
+#: Candidate stop counts of the hold-out selection (``n_stops="cv"``).
+STOP_CANDIDATES: tuple[int, ...] = (8, 16, 32, 64)
+
+
+def select_n_stops(x, v, r, *, dt: float, candidates=STOP_CANDIDATES, holdout_fraction: float = 0.25) -> dict:
+    """Choose the Prandtl-Ishlinskii stop count K by hold-out cross-validation.
+
+    Each candidate is fitted on the first ``1 - holdout_fraction`` of every record (rows
+    of 2-D arrays; one threshold grid over the largest |x|) and scored by its nmse on the
+    rest, where the stops continue from the memory the training part left. The choice is
+    the smallest K whose median held-out nmse is within 10 % of the best.
+
+    Returns
+    -------
+    dict
+        ``n_stops`` (the choice), ``candidates`` and ``holdout_nmse`` (median over records).
+    """
+    x2 = np.atleast_2d(as_float_array("x", x, ndim=np.ndim(x)))
+    v2 = np.atleast_2d(as_float_array("v", v, ndim=np.ndim(v)))
+    r2 = np.atleast_2d(as_float_array("r", r, ndim=np.ndim(r)))
+    if isinstance(candidates, (int, np.integer)):
+        candidates = (candidates,)
+    cand = [as_count("candidates", k, minimum=1, maximum=1000) for k in candidates]
+    extent = float(np.max(np.abs(x2))) if x2.size else 0.0
+    return _core.select_n_stops(
+        x2, v2, r2, as_finite_float("dt", dt), extent, cand, as_finite_float("holdout_fraction", holdout_fraction)
+    )
+
+
+def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, options: dict, v=None, r=None):
     if dt is None:
         raise InvalidArgumentError(
             f"invalid dt = None: the {model} class evaluates its memory between samples and needs the sampling step [s]"
         )
     dt = as_finite_float("dt", dt)
+    selection = None
     if model == "prandtl_ishlinskii":
         if thresholds is None:
             extent = float(np.max(np.abs(x))) if x.size else 0.0
+            if isinstance(n_stops, str):
+                if n_stops != "cv":
+                    raise InvalidArgumentError(f"invalid n_stops = {n_stops!r}: must be an integer >= 1 or 'cv'")
+                rows = np.atleast_2d(x).shape[0]
+                pick = np.linspace(0, rows - 1, min(rows, 20)).round().astype(int)  # up to 20 records
+                selection = select_n_stops(
+                    np.atleast_2d(x)[pick], np.atleast_2d(v)[pick], np.atleast_2d(r)[pick], dt=dt
+                )
+                n_stops = selection["n_stops"]
             thresholds = threshold_grid(n_stops, extent)
         else:
             thresholds = as_float_array("thresholds", thresholds, min_length=1)
@@ -307,13 +351,14 @@ def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, op
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise InvalidArgumentError(f"invalid options {unknown}: the options of the classes with memory are {allowed}")
-    return LawFitOptions(
+    opts = LawFitOptions(
         model=model,
         dt=dt,
         thresholds=tuple(float(t) for t in thresholds),
         mass=as_finite_float("mass", mass),
         **options,
     )
+    return opts, selection
 
 
 def identify(
@@ -360,8 +405,10 @@ def identify(
         Relative rank threshold (default n * machine epsilon, numpy's polyfit default).
     dt : float
         Sampling step of the record [s] (classes with memory only).
-    n_stops : int
-        Prandtl-Ishlinskii K, on :func:`threshold_grid` over the record's max |x|.
+    n_stops : int or "cv"
+        Prandtl-Ishlinskii K, on :func:`threshold_grid` over the record's max |x|; "cv"
+        chooses it by hold-out cross-validation (:func:`select_n_stops`) and reports the
+        choice in ``selection``.
     thresholds : array_like, optional
         Explicit Prandtl-Ishlinskii thresholds [m], strictly increasing (an ensemble's
         shared grid); overrides ``n_stops``.
@@ -388,7 +435,9 @@ def identify(
     v = as_float_array("v", v)
     r = as_float_array("r", r)
     if model != "chebyshev":
-        opts = _law_options(model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options)
+        opts, selection = _law_options(
+            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r
+        )
         d = _core.fit_law(x, v, r, opts)
         return LawFit(
             model=model,
@@ -403,6 +452,7 @@ def identify(
             mass=opts.mass,
             status=d["status"],
             message=d["message"],
+            selection=selection,
         )
     ox, ov = _order_pair(order)
     bounds = _bounds(ranges)
@@ -484,7 +534,9 @@ def identify_batch(
     if x.shape != v.shape or x.shape != r.shape:
         raise InvalidArgumentError(f"invalid v, r: shapes {v.shape}, {r.shape} must equal x's {x.shape}")
     if model != "chebyshev":
-        opts = _law_options(model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options)
+        opts, selection = _law_options(
+            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r
+        )
         d = _core.fit_law_batch(x, v, r, opts, n_threads)
         return LawBatchFit(
             model=model,
@@ -499,6 +551,7 @@ def identify_batch(
             mass=opts.mass,
             status=d["status"],
             messages=d["messages"],
+            selection=selection,
         )
     ox, ov = _order_pair(order)
     bounds = _bounds(ranges)

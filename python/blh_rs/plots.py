@@ -394,6 +394,25 @@ def prediction_bands(prediction, *, fig=None):
     return fig
 
 
+def prediction_loops(prediction, *, fig=None):
+    """Hysteresis loops r(x) of the first sample under the new load: each per-sample
+    predictor's identified model over the true element."""
+    from .prediction import PREDICTOR_LABELS
+
+    names = [k for k in prediction.loops if k != "truth"]
+    fig, ax = _fig(fig, 1, max(len(names), 1), (3.6 * max(len(names), 1), 3.4))
+    xt, rt = prediction.loops["truth"]
+    for c, name in enumerate(names):
+        a = ax[0, c]
+        a.plot(xt, rt, color="k", lw=1.2, label="true BLH")
+        x, r = prediction.loops[name]
+        a.plot(x, r, color="C3", lw=0.8, ls="--", label="identified")
+        a.set(xlabel="x [m]", ylabel="r [N]", title=PREDICTOR_LABELS[name])
+        a.grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=8)
+    return fig
+
+
 def prediction_coverage(prediction, *, ax=None):
     """Fraction of true samples inside each predictor's 5-95 % band over time."""
     from .prediction import PREDICTOR_LABELS

@@ -7,7 +7,8 @@ time), and diverged histories are NaN, never inf and never dropped.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -19,7 +20,16 @@ from .identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
 from .loads import Load
 from .simulation import IntegratorOptions
 
-__all__ = ["PREDICTORS", "Comparison", "IdentifiedResponse", "Prediction", "compare", "predict", "simulate_identified"]
+__all__ = [
+    "PREDICTORS",
+    "QUANTITIES",
+    "Comparison",
+    "IdentifiedResponse",
+    "Prediction",
+    "compare",
+    "predict",
+    "simulate_identified",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,19 +209,30 @@ PREDICTOR_LABELS = {
     "pce": "PCE of the identified C_ij and ranges, resampled",
     "mean": "the mean identified model",
     "response_pce": "PCE of x(t) from true simulations at NISP nodes",
+    "blh": "each sample's identified BLH element",
+    "prandtl_ishlinskii": "each sample's identified Prandtl-Ishlinskii law",
+    "bouc_wen": "each sample's identified Bouc-Wen law",
 }
+
+#: Per-sample quantities engineers read, compared between truth and each predictor:
+#: peak |x| [m], residual displacement x(T) [m], ductility peak |x| / x_y of the true sample,
+#: hysteretic energy [J].
+QUANTITIES = ("peak_x", "residual_x", "ductility", "hysteretic_energy")
 
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
     """Metrics of one predicted ensemble against the true one.
 
-    ``mean_error`` and ``std_error``: relative L2 errors of E[x(t)] and sigma_x(t);
-    ``coverage``: the fraction of true samples inside the predicted 5-95 % band at each
-    time, averaged over time (0.90 is perfect calibration), and ``coverage_t`` per time;
-    ``ks_xrms``: the Kolmogorov-Smirnov distance between the x_RMS distributions;
-    ``divergent_fraction``; ``true_simulations``: how many true (BLH) simulations the
-    predictor needed."""
+    ``coverage``: at each time the fraction of true samples inside the predicted 5-95 %
+    band, averaged over time (0.90 is perfect calibration), counting every diverged model
+    as a prediction that covers nothing: the band of the models that did not diverge,
+    times (1 - ``divergent_fraction``); ``coverage_t`` per time, likewise.
+    ``coverage_survivors``: the same over the survivors alone (shown beside, never as the
+    headline). ``mean_error`` and ``std_error``: relative L2 errors of E[x(t)] and
+    sigma_x(t) over the models that did not diverge (with ``divergent_fraction`` beside
+    them); ``ks_xrms``: the Kolmogorov-Smirnov distance between the x_RMS distributions;
+    ``true_simulations``: how many true (BLH) simulations the predictor needed."""
 
     mean_error: float
     std_error: float
@@ -221,11 +242,24 @@ class Comparison:
     divergent_fraction: float
     true_simulations: int
     n_predicted: int
+    coverage_survivors: float
+    #: per quantity of ``QUANTITIES``: relative errors of its mean and standard deviation
+    #: over the ensemble, {"peak_x": (mean_error, std_error), ...} (survivors)
+    quantities: dict = field(default_factory=dict)
 
 
-def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0) -> Comparison:
-    """Compare predicted histories (m, T) with true ones (n, T); NaN rows of the
-    prediction (diverged models) are excluded from the statistics and counted."""
+def compare(
+    truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0, band_tolerance: float = 1e-3
+) -> Comparison:
+    """Compare predicted histories (m, T) with true ones (n, T). NaN rows of the prediction
+    (diverged models) and ``n_diverged`` models not in ``predicted`` are counted as
+    diverged: outside every band in ``coverage``, excluded from the other statistics.
+
+    ``band_tolerance``: a true value within this fraction of the truth's largest standard
+    deviation max_t sigma_true(t) of the band counts as inside. Where every sample responds
+    alike (before the first yield, all samples of a case that randomizes k2 coincide) the
+    band has zero width, and a prediction exact to rounding would otherwise count as a miss;
+    0 gives the strict count."""
     from scipy.stats import ks_2samp
 
     truth = np.asarray(truth, dtype=float)
@@ -240,7 +274,7 @@ def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0)
     truth = truth[np.all(np.isfinite(truth), axis=1)]
     if pred.shape[0] == 0:
         nan = float("nan")
-        return Comparison(nan, nan, 0.0, np.zeros(truth.shape[1]), 1.0, 1.0, true_simulations, 0)
+        return Comparison(nan, nan, 0.0, np.zeros(truth.shape[1]), 1.0, 1.0, true_simulations, 0, 0.0)
 
     def rel(a, b):
         nb = np.linalg.norm(b)
@@ -249,14 +283,27 @@ def compare(truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0)
     m_t, s_t = truth.mean(axis=0), truth.std(axis=0, ddof=1)
     m_p = pred.mean(axis=0)
     s_p = pred.std(axis=0, ddof=1) if pred.shape[0] > 1 else np.zeros_like(m_p)
+    tol = as_finite_float("band_tolerance", band_tolerance)
+    if not tol >= 0:
+        raise InvalidArgumentError(f"invalid band_tolerance = {tol}: must be >= 0")
+    tol *= float(np.max(s_t)) if s_t.size and np.all(np.isfinite(s_t)) else 0.0
     lo, hi = np.percentile(pred, [5, 95], axis=0)
-    cov_t = np.mean((truth >= lo) & (truth <= hi), axis=0)
+    cov_t = np.mean((truth >= lo - tol) & (truth <= hi + tol), axis=0)
     xr_t = np.sqrt(np.mean(truth**2, axis=1))
     xr_p = np.sqrt(np.mean(pred**2, axis=1))
     ks = float(ks_2samp(xr_p, xr_t).statistic)
     total = pred.shape[0] + n_bad
+    alive = pred.shape[0] / total
     return Comparison(
-        rel(m_p, m_t), rel(s_p, s_t), float(cov_t.mean()), cov_t, ks, n_bad / total, true_simulations, pred.shape[0]
+        rel(m_p, m_t),
+        rel(s_p, s_t),
+        float(cov_t.mean()) * alive,
+        cov_t * alive,
+        ks,
+        n_bad / total,
+        true_simulations,
+        pred.shape[0],
+        float(cov_t.mean()),
     )
 
 
@@ -272,6 +319,9 @@ class Prediction:
     options: dict
     #: intrusive Galerkin of the identified model's PCE (one-germ cases), or None
     galerkin: dict | None = None
+    #: hysteresis loops (x, r) under the new load of the first sample: "truth" and each
+    #: per-sample predictor
+    loops: dict = field(default_factory=dict)
 
 
 def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
@@ -293,6 +343,23 @@ def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
     return cheb, ranges
 
 
+def _quantity_errors(true_q: dict, pred_q: dict) -> dict:
+    """Relative errors of the mean and the standard deviation of each quantity."""
+    out = {}
+    for k in QUANTITIES:
+        a, b = np.asarray(pred_q[k], float), np.asarray(true_q[k], float)
+        a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+        if a.size < 2 or b.size < 2:
+            out[k] = (float("nan"), float("nan"))
+            continue
+        scale_m = max(abs(b.mean()), b.std(ddof=1), 1e-300)
+        out[k] = (
+            float(abs(a.mean() - b.mean()) / scale_m),
+            float(abs(a.std(ddof=1) - b.std(ddof=1)) / max(b.std(ddof=1), 1e-300)),
+        )
+    return out
+
+
 def predict(
     case,
     load: Load,
@@ -300,6 +367,8 @@ def predict(
     n: int = 2000,
     seed: int = 0,
     predictors=PREDICTORS,
+    models=(),
+    n_stops: int | str = "cv",
     duration: float = 20.0,
     dt: float = 0.01,
     identification_load: Load | None = None,
@@ -326,14 +395,33 @@ def predict(
     ``galerkin_degree``) and compares it with the non-intrusive one. The coupled modes
     represent every value of the germ, so a random cubic model that runs away anywhere on
     the germ's Gauss nodes makes the Galerkin system diverge; that is reported as its status.
+
+    ``models`` adds the classes with memory as predictors ("blh", "prandtl_ishlinskii" or
+    "pi", "bouc_wen"; docs/theory/memory.md): each sample's law of that class, identified
+    from the same record (Prandtl-Ishlinskii with ``n_stops`` stops on one shared grid;
+    "cv" chooses K by hold-out cross-validation on up to 20 of the records, and the choice
+    is kept in ``options["stop_selection"]``), is driven under ``load``. Every predictor is also compared on the per-sample quantities of
+    ``QUANTITIES``.
     """
     from . import pce as _pce
     from .ensemble import run_ensemble
+    from .identification import _model_class, identify_batch
     from .loads import SweptSine
 
+    if isinstance(predictors, str):
+        predictors = (predictors,)
     bad = [p for p in predictors if p not in PREDICTORS]
     if bad:
         raise InvalidArgumentError(f"invalid predictors: {bad[0]!r} is not one of {', '.join(PREDICTORS)}")
+    if isinstance(models, str):
+        models = (models,)
+    models = tuple(_model_class(m) for m in models)
+    if "chebyshev" in models:
+        raise InvalidArgumentError(
+            "invalid models: 'chebyshev' is the 'identified' predictor; list classes with memory"
+        )
+    if not isinstance(load, Load):
+        raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
     id_load = SweptSine.paper() if identification_load is None else identification_load
     ens = run_ensemble(
         case, id_load, n=n, seed=seed, duration=identification_duration, dt=dt, order=order, n_threads=n_threads
@@ -342,12 +430,65 @@ def predict(
         case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads
     )
     truth = true.records["x"][true.ok]
+    true_q = {
+        "peak_x": true.summaries["peak_x"][true.ok],
+        "residual_x": truth[:, -1],
+        "ductility": true.summaries["peak_x"][true.ok] / true.params[true.ok, 1],
+        "hysteretic_energy": true.summaries["hysteretic_energy"][true.ok],
+    }
+    x_y = ens.params[:, 1]
+    first = int(np.flatnonzero(true.ok)[0]) if true.ok.any() else 0
+    loops = {"truth": (true.records["x"][first], true.records["r"][first])}
+
+    def quantities_of(out):
+        return {
+            "peak_x": out.peak_x,
+            "residual_x": out.residual_x,
+            "ductility": out.peak_x / x_y,
+            "hysteretic_energy": out.hysteretic_energy,
+        }
+
     kw = dict(mass=mass, duration=duration, dt=dt, divergence_limit=divergence_limit, n_threads=n_threads)
     predicted, comparisons, div_times = {}, {}, {}
+    records, stop_selection = None, None
+    if models:
+        records = run_ensemble(
+            case,
+            id_load,
+            n=n,
+            seed=seed,
+            duration=identification_duration,
+            dt=dt,
+            fit=False,
+            sink="records",
+            n_threads=n_threads,
+        ).records
+    for name in models:
+        fits = identify_batch(
+            records["x"],
+            records["v"],
+            records["r"],
+            model=name,
+            dt=dt,
+            n_stops=n_stops,
+            mass=mass,
+            n_threads=n_threads,
+        )
+        if getattr(fits, "selection", None) is not None:
+            stop_selection = fits.selection
+        out = simulate_identified(fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
+        predicted[name] = out.x
+        div_times[name] = out.divergence_time
+        loops[name] = (out.x[first], out.r[first])
+        c = compare(truth, out.x, true_simulations=n)
+        comparisons[name] = dataclasses.replace(c, quantities=_quantity_errors(true_q, quantities_of(out)))
     for name in predictors:
+        q = None
         if name == "identified":
             out = simulate_identified(ens, load, **kw)
             x, sims, div = out.x, n, out.divergence_time
+            q = quantities_of(out)
+            loops[name] = (out.x[first], out.r[first])
         elif name == "pce":
             cheb, ranges = _pce_surfaces(case, ens, n if n_resample is None else n_resample, seed, degree)
             d = _core.simulate_surfaces(
@@ -400,7 +541,10 @@ def predict(
             sims, div = nodes.n, np.full(n, np.nan)
         predicted[name] = x
         div_times[name] = div
-        comparisons[name] = compare(truth, x, true_simulations=sims)
+        c = compare(truth, x, true_simulations=sims)
+        if q is not None:
+            c = dataclasses.replace(c, quantities=_quantity_errors(true_q, q))
+        comparisons[name] = c
     gal = None
     if galerkin and len(case.random) == 1:
         gal = _galerkin_predictor(
@@ -417,8 +561,11 @@ def predict(
         load=repr(load),
         identification_load=repr(id_load),
         case=getattr(case, "name", "custom"),
+        models=models,
+        n_stops=n_stops if stop_selection is None else stop_selection["n_stops"],
+        stop_selection=stop_selection,
     )
-    return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal)
+    return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal, loops)
 
 
 def _galerkin_predictor(case, ens, load, truth, pce_samples, *, degree, mass, duration, dt) -> dict:

@@ -376,23 +376,26 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
 
 def write_prediction_report(prediction, path, *, figures: bool = True) -> list[str]:
     """report.md, report.html, metrics.csv and prediction.npz of a :func:`blh_rs.predict` run."""
-    from .prediction import PREDICTOR_LABELS
+    from .prediction import PREDICTOR_LABELS, QUANTITIES
 
     written = []
     rows = []
     for name, c in prediction.comparisons.items():
-        rows.append(
-            dict(
-                predictor=name,
-                mean_error=c.mean_error,
-                std_error=c.std_error,
-                coverage=c.coverage,
-                ks_xrms=c.ks_xrms,
-                divergent_fraction=c.divergent_fraction,
-                true_simulations=c.true_simulations,
-                n_predicted=c.n_predicted,
-            )
+        row = dict(
+            predictor=name,
+            mean_error=c.mean_error,
+            std_error=c.std_error,
+            coverage=c.coverage,
+            coverage_survivors=c.coverage_survivors,
+            ks_xrms=c.ks_xrms,
+            divergent_fraction=c.divergent_fraction,
+            true_simulations=c.true_simulations,
+            n_predicted=c.n_predicted,
         )
+        for q in QUANTITIES:
+            m, s = c.quantities.get(q, (float("nan"), float("nan")))
+            row[f"{q}_mean_error"], row[f"{q}_std_error"] = m, s
+        rows.append(row)
     _write_csv(os.path.join(path, "metrics.csv"), rows)
     arrays = {"t": prediction.t, "truth": prediction.truth}
     for name, x in prediction.predicted.items():
@@ -410,20 +413,40 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
         f"N = {o['n']}, seed {o['seed']}; PCE degree {o['degree']}, {o['nisp_nodes']} NISP nodes; divergence beyond "
         f"{o['divergence_limit']} fitted half-ranges."
     )
+    sel = o.get("stop_selection")
+    if sel:
+        scores = ", ".join(f"K = {k}: {s:.2e}" for k, s in zip(sel["candidates"], sel["holdout_nmse"]))
+        doc.p(
+            f"Prandtl-Ishlinskii stops: K = {sel['n_stops']}, chosen by hold-out cross-validation (fit on the first 75 % of "
+            f"each identification record, median nmse on the rest: {scores}; the smallest K within 10 % of the best)."
+        )
+    elif o.get("models") and "prandtl_ishlinskii" in o["models"]:
+        doc.p(f"Prandtl-Ishlinskii stops: K = {o['n_stops']} (given).")
     doc.h(2, "How far to trust each predictor")
     doc.p(
         "Relative L2 errors of the mean and of sigma(t) against the true BLH ensemble under the new load; coverage is the fraction "
-        "of true samples inside the predicted 5-95 % band, averaged over time (0.90 is perfect calibration); KS is the "
+        "of true samples inside the predicted 5-95 % band, averaged over time (0.90 is perfect calibration), with every "
+        "diverged model counted as covering nothing (the survivors' coverage is shown beside); KS is the "
         "Kolmogorov-Smirnov distance between the x_RMS distributions; diverged models are counted, never dropped."
     )
     doc.table(
-        ["predictor", "mean error", "sigma error", "coverage", "KS x_RMS", "diverged", "true simulations"],
+        [
+            "predictor",
+            "mean error",
+            "sigma error",
+            "coverage",
+            "coverage (survivors)",
+            "KS x_RMS",
+            "diverged",
+            "true simulations",
+        ],
         [
             [
                 PREDICTOR_LABELS[r["predictor"]],
                 r["mean_error"],
                 r["std_error"],
                 r["coverage"],
+                r["coverage_survivors"],
                 r["ks_xrms"],
                 f"{r['divergent_fraction']:.1%}",
                 r["true_simulations"],
@@ -431,6 +454,22 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
             for r in rows
         ],
     )
+    quantity_rows = [r for r in rows if np.isfinite(r["peak_x_mean_error"])]
+    if quantity_rows:
+        doc.h(2, "The quantities engineers read")
+        doc.p(
+            "Relative errors of the ensemble mean (relative to max(|mean|, sigma) of the truth) and of the standard "
+            "deviation of each per-sample quantity: peak |x| (with the turning points between samples), the residual "
+            "displacement x(T), the ductility peak |x| / x_y of the sample, and the hysteretic energy (for a surface, the "
+            "whole work done on it)."
+        )
+        doc.table(
+            ["predictor"] + [f"{q} {k}" for q in QUANTITIES for k in ("mean", "sigma")],
+            [
+                [PREDICTOR_LABELS[r["predictor"]]] + [r[f"{q}_{k}_error"] for q in QUANTITIES for k in ("mean", "std")]
+                for r in quantity_rows
+            ],
+        )
     for name, div in prediction.divergence_times.items():
         d = div[np.isfinite(div)]
         if d.size:
@@ -467,6 +506,7 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
         for stem, fig, cap in (
             ("bands", plots.prediction_bands(prediction), "Predicted against true mean +- sigma of x(t)"),
             ("coverage", plots.prediction_coverage(prediction), "Coverage of the 5-95 % band over time"),
+            ("loops", plots.prediction_loops(prediction), "Identified loops over the true loop (first sample)"),
         ):
             written.append(doc.save_figure(fig, figdir, stem, cap))
     return written + doc.write(path, "blh-rs prediction")

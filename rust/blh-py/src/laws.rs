@@ -381,3 +381,35 @@ pub fn threshold_grid(n_stops: usize, extent: f64) -> Result<Vec<f64>, PyBlhErro
 pub fn parameter_names(model: &str, n_stops: usize) -> Result<Vec<String>, PyBlhError> {
     Ok(ModelClass::from_name(model)?.parameter_names(n_stops))
 }
+
+/// Hold-out cross-validation of the Prandtl-Ishlinskii stop count over the rows of (n, T)
+/// records sharing one grid over `extent`; returns the chosen K, the candidates and the
+/// median held-out nmse of each.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
+pub fn select_n_stops<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    v: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    dt: f64,
+    extent: f64,
+    candidates: Vec<usize>,
+    holdout_fraction: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
+    let records: Vec<(&[f64], &[f64], &[f64])> = xs
+        .iter()
+        .zip(&vs)
+        .zip(&rs)
+        .map(|((a, b), c)| (*a, *b, *c))
+        .collect();
+    let sel = run_detached(py, || {
+        blh::law_fit::select_n_stops(&records, dt, extent, &candidates, holdout_fraction)
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("n_stops", sel.n_stops)?;
+    d.set_item("candidates", sel.candidates)?;
+    d.set_item("holdout_nmse", sel.holdout_nmse)?;
+    Ok(d)
+}

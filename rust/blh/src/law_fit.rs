@@ -190,6 +190,40 @@ pub fn fit_prandtl_ishlinskii(
     dt: f64,
     options: &PiFitOptions,
 ) -> Result<PiFit> {
+    let k = options.thresholds.len();
+    let p = k + 2;
+    let data = Data::new(x, v, r, dt, p)?;
+    let n = x.len();
+    let (columns, lower, unsaturated) = pi_design(&data, options)?;
+    let eq = NormalEquations::from_columns(&columns, p, r);
+    let sol = solve_lower_bounded(&eq, &lower);
+    let ssr = data.ssr(&columns, &sol.x);
+    let nmse = ssr / data.tss;
+    let dof = n
+        .saturating_sub(sol.free.iter().filter(|f| **f).count())
+        .max(1);
+    let covariance = free_covariance(&eq, &sol.free, ssr / dof as f64);
+    let model = PrandtlIshlinskii::new(
+        sol.x[0],
+        options.thresholds.clone(),
+        sol.x[1..=k].to_vec(),
+        sol.x[k + 1],
+    )?;
+    Ok(PiFit {
+        model,
+        nmse,
+        eps: nmse.sqrt(),
+        at_bound: sol.free.iter().map(|f| !f).collect(),
+        parameters: sol.x,
+        covariance,
+        unsaturated,
+        converged: sol.converged,
+    })
+}
+
+/// The Prandtl-Ishlinskii design on a checked record: columns x, S_1..S_K, v
+/// (column-major), the lower bounds and the stops that never saturate.
+fn pi_design(data: &Data<'_>, options: &PiFitOptions) -> Result<(Vec<f64>, Vec<f64>, Vec<bool>)> {
     for (name, value) in [
         ("min_stiffness_fraction", options.min_stiffness_fraction),
         ("min_damping_fraction", options.min_damping_fraction),
@@ -209,9 +243,9 @@ pub fn fit_prandtl_ishlinskii(
         vec![0.0; options.thresholds.len()],
         0.0,
     )?;
+    let (x, v, r) = (data.x, data.v, data.r);
     let k = options.thresholds.len();
     let p = k + 2;
-    let data = Data::new(x, v, r, dt, p)?;
     let n = x.len();
     let mut columns = vec![0.0; n * p];
     columns[..n].copy_from_slice(x);
@@ -236,29 +270,120 @@ pub fn fit_prandtl_ishlinskii(
     } else {
         0.0
     };
-    let eq = NormalEquations::from_columns(&columns, p, r);
+    Ok((columns, lower, unsaturated))
+}
+
+/// The normalized error of a Prandtl-Ishlinskii law fitted on the first `n_train` samples
+/// of the record and evaluated on the rest (the stops run over the whole record, so the
+/// held-out part starts from the memory the training part left): the cross-validation
+/// score of [`select_n_stops`].
+///
+/// # Errors
+/// As [`fit_prandtl_ishlinskii`], and [`BlhError::InvalidInput`] when the training part has
+/// fewer than twice the parameter count of samples or the held-out part fewer than 10.
+pub fn holdout_nmse_prandtl_ishlinskii(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    dt: f64,
+    options: &PiFitOptions,
+    n_train: usize,
+) -> Result<f64> {
+    let p = options.thresholds.len() + 2;
+    let data = Data::new(x, v, r, dt, p)?;
+    let n = x.len();
+    let n_held = n - n_train.min(n);
+    if n_train < 2 * p || n_held < 10 {
+        return Err(BlhError::InvalidInput {
+            name: "holdout_fraction",
+            reason: format!("{n_train} training and {n_held} held-out samples for {p} parameters"),
+        });
+    }
+    let (columns, lower, _) = pi_design(&data, options)?;
+    let train: Vec<f64> = (0..p)
+        .flat_map(|j| columns[j * n..j * n + n_train].iter().copied())
+        .collect();
+    let eq = NormalEquations::from_columns(&train, p, &r[..n_train]);
     let sol = solve_lower_bounded(&eq, &lower);
-    let ssr = data.ssr(&columns, &sol.x);
-    let nmse = ssr / data.tss;
-    let dof = n
-        .saturating_sub(sol.free.iter().filter(|f| **f).count())
-        .max(1);
-    let covariance = free_covariance(&eq, &sol.free, ssr / dof as f64);
-    let model = PrandtlIshlinskii::new(
-        sol.x[0],
-        options.thresholds.clone(),
-        sol.x[1..=k].to_vec(),
-        sol.x[k + 1],
-    )?;
-    Ok(PiFit {
-        model,
-        nmse,
-        eps: nmse.sqrt(),
-        at_bound: sol.free.iter().map(|f| !f).collect(),
-        parameters: sol.x,
-        covariance,
-        unsaturated,
-        converged: sol.converged,
+    let held = &r[n_train..];
+    let mean = held.iter().sum::<f64>() / held.len() as f64;
+    let (mut ssr, mut tss) = (0.0, 0.0);
+    for (i, &ri) in held.iter().enumerate() {
+        let row = n_train + i;
+        let fit: f64 = sol
+            .x
+            .iter()
+            .enumerate()
+            .map(|(j, b)| b * columns[j * n + row])
+            .sum();
+        ssr += (ri - fit) * (ri - fit);
+        tss += (ri - mean) * (ri - mean);
+    }
+    Ok(if tss > 0.0 { ssr / tss } else { f64::INFINITY })
+}
+
+/// The stop count chosen by hold-out cross-validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StopSelection {
+    /// the chosen K: the smallest candidate whose median held-out nmse is within 10 % of
+    /// the best one (fewer stops for no real loss)
+    pub n_stops: usize,
+    pub candidates: Vec<usize>,
+    /// median over the records of the held-out nmse, per candidate
+    pub holdout_nmse: Vec<f64>,
+}
+
+/// Chooses K for a set of records `(x, v, r)` sharing one grid over `extent`: each
+/// candidate is fitted on the first `1 - holdout_fraction` of every record and scored on
+/// the rest.
+///
+/// # Errors
+/// No candidates or records, a hold-out fraction outside (0, 0.9), or a record's own error.
+pub fn select_n_stops(
+    records: &[(&[f64], &[f64], &[f64])],
+    dt: f64,
+    extent: f64,
+    candidates: &[usize],
+    holdout_fraction: f64,
+) -> Result<StopSelection> {
+    if candidates.is_empty() || records.is_empty() {
+        return Err(BlhError::InvalidInput {
+            name: "candidates",
+            reason: "at least one candidate K and one record are needed".into(),
+        });
+    }
+    if !(holdout_fraction > 0.0 && holdout_fraction < 0.9) {
+        return Err(BlhError::InvalidParameter {
+            name: "holdout_fraction",
+            value: holdout_fraction,
+            allowed: "in (0, 0.9)",
+        });
+    }
+    let mut scores = Vec::with_capacity(candidates.len());
+    for &k in candidates {
+        let options = PiFitOptions::uniform(k, extent)?;
+        let mut per = records
+            .iter()
+            .map(|(x, v, r)| {
+                let n_train = ((1.0 - holdout_fraction) * x.len() as f64).round() as usize;
+                holdout_nmse_prandtl_ishlinskii(x, v, r, dt, &options, n_train)
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        per.sort_by(f64::total_cmp);
+        scores.push(per[per.len() / 2]);
+    }
+    let best = scores.iter().copied().fold(f64::INFINITY, f64::min);
+    let chosen = candidates
+        .iter()
+        .zip(&scores)
+        .filter(|(_, s)| **s <= 1.1 * best)
+        .map(|(k, _)| *k)
+        .min()
+        .expect("the best candidate qualifies");
+    Ok(StopSelection {
+        n_stops: chosen,
+        candidates: candidates.to_vec(),
+        holdout_nmse: scores,
     })
 }
 

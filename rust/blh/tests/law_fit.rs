@@ -224,3 +224,32 @@ fn bouc_wen_class_identifies_bouc_wen_truth() {
     let fit = fit_bouc_wen(&rec.x, &rec.v, &rec.r, 0.01, &short).unwrap();
     assert!(!fit.converged && fit.message.contains("did not meet its tolerance"));
 }
+
+#[test]
+fn hold_out_selection_of_the_stop_count() {
+    use blh::law_fit::select_n_stops;
+    let rec = reference_record();
+    let extent = rec.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let records = [(&rec.x[..], &rec.v[..], &rec.r[..])];
+    let sel = select_n_stops(&records, 0.01, extent, &[4, 16, 64], 0.25).unwrap();
+    assert_eq!(sel.candidates, vec![4, 16, 64]);
+    // more stops describe the bilinear loop better, on data the fit did not see
+    assert!(
+        sel.holdout_nmse[2] < sel.holdout_nmse[0],
+        "{:?}",
+        sel.holdout_nmse
+    );
+    let best = sel
+        .holdout_nmse
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let k = sel
+        .candidates
+        .iter()
+        .position(|k| *k == sel.n_stops)
+        .unwrap();
+    assert!(sel.holdout_nmse[k] <= 1.1 * best);
+    assert!(select_n_stops(&records, 0.01, extent, &[16], 0.95).is_err());
+    assert!(select_n_stops(&records, 0.01, extent, &[], 0.25).is_err());
+}
