@@ -194,3 +194,52 @@ def test_predict_compares_the_classes_side_by_side():
     assert set(pr.loops) == {"truth", "identified", "blh", "prandtl_ishlinskii"}
     with pytest.raises(InvalidArgumentError, match="models"):
         blh_rs.predict(blh_rs.paper_case(3), quake, n=10, models=("chebyshev",))
+
+
+@pytest.mark.parametrize("model", ["chebyshev", "blh", "pi", "bouc_wen"])
+def test_model_file_round_trips_bit_for_bit(reference, tmp_path, model):
+    import json
+
+    kwargs = {} if model == "chebyshev" else {"dt": 0.01}
+    fit = identify(reference.x, reference.v, reference.r, model=model, **kwargs)
+    path = blh_rs.save_model(fit, tmp_path / "m.json", provenance={"specimen": "reference"})
+    back = blh_rs.load_model(path)
+    doc = json.loads(open(path).read())
+    assert doc["format"] == "blh-rs-model" and doc["version"] == 1
+    assert doc["provenance"]["specimen"] == "reference" and doc["provenance"]["blh_rs"] == blh_rs.__version__
+    quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=5.0, seed=1))
+    if model == "chebyshev":
+        np.testing.assert_array_equal(back.coefficients, fit.coefficients)
+        assert back.ranges == fit.ranges
+    else:
+        np.testing.assert_array_equal(back.parameters, fit.parameters)
+        np.testing.assert_array_equal(back.thresholds, fit.thresholds)
+        assert doc["units"][fit.parameter_names[-1]] == "N s/m"
+    a = simulate_identified(fit, quake, duration=5.0)
+    b = simulate_identified(back, quake, duration=5.0)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_unreadable_model_files_raise_one_error_naming_the_file(reference, tmp_path):
+    fit = identify(reference.x, reference.v, reference.r, model="blh", dt=0.01)
+    good = blh_rs.save_model(fit, tmp_path / "good.json")
+    text = open(good).read()
+    cases = {
+        "missing.json": None,
+        "empty.json": "",
+        "truncated.json": text[: len(text) // 2],
+        "bytes.json": b"\x00\xff\x13garbage",
+        "foreign.json": '{"hello": 1}',
+        "newer.json": text.replace('"version": 1', '"version": 99'),
+        "no_mass.json": text.replace('"mass"', '"massless"'),
+        "bad_value.json": text.replace('"k1": ', '"k1": "stiff", "x": '),
+    }
+    for name, content in cases.items():
+        path = tmp_path / name
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        elif content is not None:
+            path.write_text(content)
+        with pytest.raises(blh_rs.ModelFileError) as info:
+            blh_rs.load_model(path)
+        assert str(path) in str(info.value) and info.value.path == str(path), name

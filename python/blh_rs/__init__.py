@@ -28,6 +28,7 @@ from .exceptions import (
     InternalError,
     InvalidArgumentError,
     LoadCoverageError,
+    ModelFileError,
     RankDeficientError,
     SamplingError,
     SimulationError,
@@ -47,6 +48,7 @@ from .identification import (
     threshold_grid,
 )
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
+from .model_file import load_model, save_model
 from .params import K0, PARAMETER_NAMES, BLHParams
 from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
@@ -108,6 +110,7 @@ __all__ = [
     "Load",
     "LoadCoverageError",
     "LogNormal",
+    "ModelFileError",
     "NormalizationRanges",
     "Prediction",
     "RankDeficientError",
@@ -126,11 +129,13 @@ __all__ = [
     "compare",
     "identify",
     "identify_batch",
+    "load_model",
     "load_study",
     "paper_case",
     "predict",
     "run_ensemble",
     "sample_parameters",
+    "save_model",
     "select_n_stops",
     "simulate",
     "simulate_identified",

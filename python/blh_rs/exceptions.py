@@ -17,6 +17,7 @@ __all__ = [
     "InternalError",
     "InvalidArgumentError",
     "LoadCoverageError",
+    "ModelFileError",
     "RankDeficientError",
     "SamplingError",
     "SimulationError",
@@ -69,6 +70,17 @@ class SamplingError(BlhError):
     """Random parameters cannot be drawn as asked (e.g. hopeless rejection sampling)."""
 
     kind = "sampling"
+
+
+class ModelFileError(BlhError):
+    """A model file that cannot be read: missing, truncated, foreign or of an unknown
+    version. ``path`` names the file."""
+
+    kind = "model_file"
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class CancelledError(BlhError):
