@@ -147,5 +147,95 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// The classes with memory: identification of 2000 case-4 records (2 threads) and driving
+/// 2000 identified Prandtl-Ishlinskii laws for 20 s under a quake, events located.
+fn memory_classes(c: &mut Criterion) {
+    use blh::law_fit::threshold_grid;
+    use blh::model_class::{LawFitOptions, ModelClass, fit_law_batch};
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let lean = IntegratorOptions {
+        arrays: RecordArrays::FitInputs,
+        ..Default::default()
+    };
+    let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
+        .unwrap()
+        .run(0..2000, 0, None, |s| s.record.unwrap())
+        .unwrap();
+    let column = |f: fn(&Record) -> &[f64]| -> Vec<&[f64]> { records.iter().map(f).collect() };
+    let (x, v, r) = (column(|r| &r.x), column(|r| &r.v), column(|r| &r.r));
+    let extent = records
+        .iter()
+        .flat_map(|r| &r.x)
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    let options = |class, n_stops| LawFitOptions {
+        class,
+        dt: 0.01,
+        prandtl_ishlinskii: blh::law_fit::PiFitOptions::uniform(n_stops, extent).unwrap(),
+        bilinear: Default::default(),
+        bouc_wen: Default::default(),
+    };
+    let mut g = c.benchmark_group("memory classes");
+    g.sample_size(10);
+    for (name, class, k) in [
+        (
+            "identify 2000 case-4 records, PI K = 16, 2 threads",
+            ModelClass::PrandtlIshlinskii,
+            16,
+        ),
+        (
+            "identify 2000 case-4 records, parametric BLH, 2 threads",
+            ModelClass::Bilinear,
+            16,
+        ),
+    ] {
+        let opts = options(class, k);
+        g.bench_function(name, |b| {
+            b.iter(|| fit_law_batch(&x, &v, &r, &opts, 2).unwrap())
+        });
+    }
+    let opts = options(ModelClass::PrandtlIshlinskii, 16);
+    let models: Vec<PrandtlIshlinskii> = fit_law_batch(&x, &v, &r, &opts, 2)
+        .unwrap()
+        .into_iter()
+        .map(|f| {
+            blh::model_class::prandtl_ishlinskii_from(
+                &f.unwrap().parameters,
+                &threshold_grid(16, extent).unwrap(),
+            )
+            .unwrap()
+        })
+        .collect();
+    // the Python KanaiTajimi defaults, pga 1 m/s^2
+    let quake = blh::load::KanaiTajimi {
+        pga: 1.0,
+        omega_g: 15.6,
+        zeta_g: 0.6,
+        t_rise: 2.0,
+        t_strong: 8.0,
+        decay: 0.5,
+        duration: 20.01,
+        dt: 0.005,
+        seed: 0,
+    }
+    .record(0)
+    .unwrap();
+    let quake_grid = TimeGrid::new(20.0, 0.01).unwrap();
+    let base = BaseExcitation::new(1.0, std::sync::Arc::new(quake)).unwrap();
+    g.bench_function(
+        "drive 2000 PI laws (K = 16) for 20 s under a quake, 2 threads",
+        |b| {
+            b.iter(|| {
+                simulate_models(&models, 1.0, ModelLoad::Shared(&base), quake_grid, &lean, 2)
+                    .unwrap()
+                    .iter()
+                    .filter(|r| r.is_ok())
+                    .count()
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench, memory_classes);
 criterion_main!(benches);

@@ -243,3 +243,25 @@ def test_unreadable_model_files_raise_one_error_naming_the_file(reference, tmp_p
         with pytest.raises(blh_rs.ModelFileError) as info:
             blh_rs.load_model(path)
         assert str(path) in str(info.value) and info.value.path == str(path), name
+
+
+def test_bouc_wen_truth_ensembles_run_through_the_pipeline():
+    """The same draws as the BLH case, each simulated as its BLH-equivalent Bouc-Wen law:
+    fitted, summarized and identified by every class; k2 > k1 has no equivalent."""
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(2), n=30, seed=0, truth="bouc_wen", sink="records")
+    blh_ens = blh_rs.run_ensemble(blh_rs.paper_case(2), n=30, seed=0, fit=False)
+    np.testing.assert_array_equal(ens.params, blh_ens.params)
+    no_equivalent = ens.params[:, 3] > ens.params[:, 2]
+    assert np.all(ens.status[no_equivalent] == 1) and np.all(ens.status[~no_equivalent] == 0)
+    ok = ens.ok
+    # sample 0 is the Bouc-Wen law of its draw, bit for bit
+    i = int(np.flatnonzero(ok)[0])
+    _, xy, k1, k2, c1, _ = ens.params[i]
+    law = LawFit.from_parameters("bouc_wen", [k1, k2 / k1, 0.5 / xy**2, 0.5 / xy**2, 2.0, c1])
+    np.testing.assert_array_equal(simulate_identified(law, blh_rs.SweptSine.paper()).x[0], ens.records["x"][i])
+    assert np.all(ens.eps[ok] > 0) and np.all(np.isnan(ens.eps[~ok]))
+    np.testing.assert_allclose(ens.summaries["x_rms"][ok], np.sqrt(np.mean(ens.records["x"][ok] ** 2, axis=1)))
+    fits = identify_batch(ens.records["x"][ok], ens.records["v"][ok], ens.records["r"][ok], model="bouc_wen", dt=0.01)
+    assert np.median(fits.nmse) < 1e-6
+    with pytest.raises(InvalidArgumentError, match="truth"):
+        blh_rs.run_ensemble(blh_rs.paper_case(2), n=4, truth="steel01")

@@ -180,6 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
         "and mean-model predictors), blh, pi (prandtl_ishlinskii), bouc_wen",
     )
     q.add_argument(
+        "--truth",
+        choices=("blh", "bouc_wen"),
+        default="blh",
+        help="the true oscillators: BLH elements, or their BLH-equivalent Bouc-Wen laws (n = 2)",
+    )
+    q.add_argument(
         "--stops",
         type=_stops,
         default="cv",
@@ -268,6 +274,7 @@ def run_predict(args) -> int:
             predictors=predictors,
             models=memory,
             n_stops=args.stops,
+            truth=args.truth,
         )
         report.write_prediction_report(pr, tmp, figures=not args.no_figures)
         _commit(tmp, args.out)

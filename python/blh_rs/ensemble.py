@@ -270,6 +270,72 @@ def _ensemble_inputs(
     )
 
 
+def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_threads, exponent) -> dict:
+    """The core's ensemble output for BLH-equivalent Bouc-Wen truths: the same draws, the
+    laws driven in parallel, each record fitted like a BLH one."""
+    from .identification import identify_batch
+
+    params, _, _ = _core.sample_parameters(src, start, start + n)
+    bw, messages = _core.bouc_wen_equivalent(np.ascontiguousarray(params), as_finite_float("exponent", exponent))
+    good = np.all(np.isfinite(bw), axis=1)
+    status = np.where(good, 0, 1).astype(np.uint8)
+    masses = np.unique(params[good, 0])
+    if masses.size > 1:
+        raise InvalidArgumentError("invalid parameters: a Bouc-Wen truth ensemble needs one mass for every sample")
+    sim = _core.simulate_laws(
+        "bouc_wen",
+        np.ascontiguousarray(bw[good]),
+        [],
+        float(masses[0]) if masses.size else 1.0,
+        load._spec(),
+        duration,
+        dt,
+        *options._args(),
+        n_threads,
+    )
+    m = sim["t"].shape[0]
+    hist = {k: np.full((n, m), np.nan) for k in ("x", "v", "a", "r")}
+    for k in hist:
+        hist[k][good] = sim[k]
+    sub_status = sim["status"]
+    status[good] = np.where(sub_status == 0, 0, 2)
+    for i, msg in zip(np.flatnonzero(good), sim["messages"]):
+        messages[i] = msg
+    ok = status == 0
+    rms = lambda a: np.sqrt(np.mean(a**2, axis=1))  # noqa: E731
+    summaries = {k: np.full(n, np.nan) for k in _core.SUMMARY_NAMES}
+    summaries["x_rms"], summaries["v_rms"], summaries["r_rms"] = rms(hist["x"]), rms(hist["v"]), rms(hist["r"])
+    for k in ("peak_x", "hysteretic_energy", "input_work"):
+        summaries[k][good] = sim[k]
+    d = dict(t=sim["t"], f=np.full(m, np.nan), params=params, status=status, messages=messages, **hist)
+    d["z"] = np.full((n, m), np.nan)
+    d["regime"] = np.zeros((n, m), dtype=np.int8)
+    d.update(summaries)
+    if fit_spec is not None:
+        order, basis, bounds, rank_policy, rcond = fit_spec
+        fits = identify_batch(
+            np.nan_to_num(hist["x"]),
+            np.nan_to_num(hist["v"]),
+            np.nan_to_num(hist["r"]),
+            order=order,
+            basis=basis,
+            ranges=bounds,
+            rank_deficient=rank_policy,
+            rcond=rcond,
+            n_threads=n_threads,
+        )
+        bad_fit = ok & ~fits.ok
+        d["status"] = np.where(bad_fit, 3, d["status"]).astype(np.uint8)
+        for i in np.flatnonzero(bad_fit):
+            d["messages"][i] = fits.messages[i]
+        keep = d["status"] == 0
+        for k in ("chebyshev", "normalized", "physical", "ranges", "nmse", "eps", "rank", "condition"):
+            v = np.asarray(getattr(fits, k), dtype=float)
+            v[~keep] = np.nan
+            d[k] = v.reshape(n, -1) if k in ("chebyshev", "normalized", "physical") else v
+    return d
+
+
 def run_ensemble(
     parameters: EnsembleCase | BLHParams | list | np.ndarray,
     load: Load | None = None,
@@ -291,6 +357,8 @@ def run_ensemble(
     chunk_size: int = 256,
     progress: Callable[[int, int], None] | None = None,
     realizations: str = "shared",
+    truth: str = "blh",
+    exponent: float = 2.0,
     _test_panic_at: int | None = None,
 ) -> EnsembleResult:
     """Simulate (and identify) an ensemble of BLH oscillators in parallel.
@@ -325,7 +393,15 @@ def run_ensemble(
         A random load (BandLimitedNoise, KanaiTajimi, or a BaseExcitation of one) drives
         every sample with the realization it was constructed with ("shared", the default,
         like the paper's deterministic sweep), or sample i with realization i.
+    truth : {"blh", "bouc_wen"}
+        The law of the true oscillators. "bouc_wen" draws the same (BLH) parameters and
+        simulates, for each sample, the BLH-equivalent Bouc-Wen law of smoothness
+        ``exponent`` (k = k1, alpha = k2 / k1, beta = gamma = 1 / (2 x_y^n), c = c1;
+        docs/theory/memory.md); a sample with k2 > k1 has no equivalent and gets status
+        "parameters". Summaries, fits and records are those of the Bouc-Wen response.
     """
+    if truth not in ("blh", "bouc_wen"):
+        raise InvalidArgumentError(f"invalid truth = {truth!r}: must be 'blh' or 'bouc_wen'")
     c = _ensemble_inputs(
         parameters,
         load,
@@ -361,22 +437,27 @@ def run_ensemble(
     chunk_size = as_count("chunk_size", chunk_size, minimum=1)
     if realizations not in ("shared", "per_sample"):
         raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
-    d = _core.run_ensemble(
-        src,
-        load._spec(),
-        duration,
-        dt,
-        *options._args(),
-        start,
-        start + n,
-        fit_spec,
-        sink == "records",
-        n_threads,
-        chunk_size,
-        progress,
-        _test_panic_at,
-        realizations == "per_sample",
-    )
+    if truth == "bouc_wen":
+        if realizations != "shared":
+            raise InvalidArgumentError("invalid realizations: a Bouc-Wen truth ensemble is driven by one shared load")
+        d = _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_threads, exponent)
+    else:
+        d = _core.run_ensemble(
+            src,
+            load._spec(),
+            duration,
+            dt,
+            *options._args(),
+            start,
+            start + n,
+            fit_spec,
+            sink == "records",
+            n_threads,
+            chunk_size,
+            progress,
+            _test_panic_at,
+            realizations == "per_sample",
+        )
     shape = (n, ox + 1, ov + 1) if fit else None
     fit_fields = {}
     if fit:

@@ -369,6 +369,7 @@ def predict(
     predictors=PREDICTORS,
     models=(),
     n_stops: int | str = "cv",
+    truth: str = "blh",
     duration: float = 20.0,
     dt: float = 0.01,
     identification_load: Load | None = None,
@@ -400,8 +401,13 @@ def predict(
     "pi", "bouc_wen"; docs/theory/memory.md): each sample's law of that class, identified
     from the same record (Prandtl-Ishlinskii with ``n_stops`` stops on one shared grid;
     "cv" chooses K by hold-out cross-validation on up to 20 of the records, and the choice
-    is kept in ``options["stop_selection"]``), is driven under ``load``. Every predictor is also compared on the per-sample quantities of
-    ``QUANTITIES``.
+    is kept in ``options["stop_selection"]``), is driven under ``load``. Every predictor
+    is also compared on the per-sample quantities of ``QUANTITIES``.
+
+    ``truth="bouc_wen"`` makes the true oscillators the BLH-equivalent Bouc-Wen laws of the
+    same draws (see :func:`run_ensemble`), both for identification and under ``load``; the
+    "response_pce" predictor and the Galerkin route, which simulate BLH elements, are then
+    left out.
     """
     from . import pce as _pce
     from .ensemble import run_ensemble
@@ -422,12 +428,17 @@ def predict(
         )
     if not isinstance(load, Load):
         raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
+    law = truth  # the name is the public keyword; below, truth is the true x(t)
+    if law not in ("blh", "bouc_wen"):
+        raise InvalidArgumentError(f"invalid truth = {law!r}: must be 'blh' or 'bouc_wen'")
+    if law == "bouc_wen":
+        predictors = tuple(p for p in predictors if p != "response_pce")
+        galerkin = False
     id_load = SweptSine.paper() if identification_load is None else identification_load
-    ens = run_ensemble(
-        case, id_load, n=n, seed=seed, duration=identification_duration, dt=dt, order=order, n_threads=n_threads
-    )
+    ident = dict(n=n, seed=seed, duration=identification_duration, dt=dt, n_threads=n_threads, truth=law)
+    ens = run_ensemble(case, id_load, order=order, **ident)
     true = run_ensemble(
-        case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads
+        case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads, truth=law
     )
     truth = true.records["x"][true.ok]
     true_q = {
@@ -452,17 +463,7 @@ def predict(
     predicted, comparisons, div_times = {}, {}, {}
     records, stop_selection = None, None
     if models:
-        records = run_ensemble(
-            case,
-            id_load,
-            n=n,
-            seed=seed,
-            duration=identification_duration,
-            dt=dt,
-            fit=False,
-            sink="records",
-            n_threads=n_threads,
-        ).records
+        records = run_ensemble(case, id_load, fit=False, sink="records", **ident).records
     for name in models:
         fits = identify_batch(
             records["x"],
@@ -562,6 +563,7 @@ def predict(
         identification_load=repr(id_load),
         case=getattr(case, "name", "custom"),
         models=models,
+        truth=law,
         n_stops=n_stops if stop_selection is None else stop_selection["n_stops"],
         stop_selection=stop_selection,
     )

@@ -413,3 +413,43 @@ pub fn select_n_stops<'py>(
     d.set_item("holdout_nmse", sel.holdout_nmse)?;
     Ok(d)
 }
+
+/// The BLH-equivalent Bouc-Wen laws of BLH parameter rows (m, x_y, k1, k2, c1, c2):
+/// (k, alpha, beta, gamma, n, c) rows, NaN with a message where the equivalent law does
+/// not exist (k2 > k1 gives alpha > 1).
+#[pyfunction]
+pub fn bouc_wen_equivalent<'py>(
+    py: Python<'py>,
+    params: PyReadonlyArray2<'py, f64>,
+    exponent: f64,
+) -> PyResult<(Bound<'py, PyAny>, Vec<String>)> {
+    let rows = rows(&params, "params")?;
+    let mut out = Vec::with_capacity(rows.len() * 6);
+    let mut messages = Vec::with_capacity(rows.len());
+    for p in &rows {
+        if p.len() != 6 {
+            return Err(PyBlhError(BlhError::InvalidInput {
+                name: "params",
+                reason: format!(
+                    "rows of {} values where (m, x_y, k1, k2, c1, c2) has 6",
+                    p.len()
+                ),
+            })
+            .into());
+        }
+        match blh::BoucWen::blh_equivalent(
+            &convert::params((p[0], p[1], p[2], p[3], p[4], p[5])),
+            exponent,
+        ) {
+            Ok(b) => {
+                out.extend([b.stiffness, b.alpha, b.beta, b.gamma, b.exponent, b.damping]);
+                messages.push("ok".into());
+            }
+            Err(e) => {
+                out.extend([f64::NAN; 6]);
+                messages.push(format!("parameters: no Bouc-Wen equivalent: {e}"));
+            }
+        }
+    }
+    Ok((flat_array(py, rows.len(), 6, out), messages))
+}
