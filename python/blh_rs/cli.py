@@ -289,6 +289,12 @@ def run_predict(args) -> int:
                 f"KS {c.ks_xrms:5.2f}  diverged {c.divergent_fraction:6.1%}  true sims {c.true_simulations}",
                 file=sys.stderr,
             )
+        for name, f in pr.options.get("fits", {}).items():
+            print(
+                f"  {name:<18} eps median {f['eps_median']:.4f}  censored {f['censored_fraction']:.1%}  "
+                f"failed {f['failed']}",
+                file=sys.stderr,
+            )
     return 0
 
 

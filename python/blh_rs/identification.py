@@ -187,8 +187,8 @@ class LawFitOptions:
     thresholds: tuple[float, ...] = ()
     min_stiffness_fraction: float = 1e-4
     min_damping_fraction: float = 1e-4
-    grid_points: int = 48
-    xtol: float = 1e-9
+    grid_points: int = 24
+    xtol: float = 1e-6
     mass: float = 1.0
     max_evaluations: int = 800
     starts: tuple[float, ...] = (0.15, 0.4, 0.8)

@@ -461,7 +461,7 @@ def predict(
 
     kw = dict(mass=mass, duration=duration, dt=dt, divergence_limit=divergence_limit, n_threads=n_threads)
     predicted, comparisons, div_times = {}, {}, {}
-    records, stop_selection = None, None
+    records, stop_selection, fit_summary = None, None, {}
     if models:
         records = run_ensemble(case, id_load, fit=False, sink="records", **ident).records
     for name in models:
@@ -477,6 +477,12 @@ def predict(
         )
         if getattr(fits, "selection", None) is not None:
             stop_selection = fits.selection
+        fit_summary[name] = dict(
+            eps_median=float(np.nanmedian(fits.eps)) if fits.ok.any() else float("nan"),
+            eps_p95=float(np.nanpercentile(fits.eps, 95)) if fits.ok.any() else float("nan"),
+            censored_fraction=float(np.mean(fits.censored)),
+            failed=int(np.sum(~fits.ok)),
+        )
         out = simulate_identified(fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
         predicted[name] = out.x
         div_times[name] = out.divergence_time
@@ -566,6 +572,7 @@ def predict(
         truth=law,
         n_stops=n_stops if stop_selection is None else stop_selection["n_stops"],
         stop_selection=stop_selection,
+        fits=fit_summary,
     )
     return Prediction(true.t, truth, predicted, comparisons, div_times, opts, gal, loops)
 

@@ -454,6 +454,21 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
             for r in rows
         ],
     )
+    fits = o.get("fits") or {}
+    if fits:
+        doc.h(2, "Identification of the classes with memory")
+        doc.p(
+            "Per class, over the identification records: the median and 95th percentile of eps = sqrt(nmse), the fraction "
+            "of censored samples (BLH: the record never reached yield, so x_y is only a lower bound; those samples are kept "
+            "and counted in every metric above) and the fits that failed."
+        )
+        doc.table(
+            ["class", "eps median", "eps 95 %", "censored", "failed"],
+            [
+                [PREDICTOR_LABELS[k], f["eps_median"], f["eps_p95"], f"{f['censored_fraction']:.1%}", f["failed"]]
+                for k, f in fits.items()
+            ],
+        )
     quantity_rows = [r for r in rows if np.isfinite(r["peak_x_mean_error"])]
     if quantity_rows:
         doc.h(2, "The quantities engineers read")

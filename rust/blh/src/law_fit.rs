@@ -401,8 +401,8 @@ pub struct BlhFitOptions {
 impl Default for BlhFitOptions {
     fn default() -> Self {
         Self {
-            grid_points: 48,
-            xtol: 1e-9,
+            grid_points: 24,
+            xtol: 1e-6,
             mass: 1.0,
         }
     }
@@ -439,6 +439,55 @@ fn blh_columns(data: &Data<'_>, xy: f64, columns: &mut [f64]) {
         } else {
             (data.v[i], 0.0)
         };
+    }
+}
+
+/// The separable objective at x_y for the search: the normal equations of the columns
+/// x, z, v (elastic), v (yielding) accumulated in one pass over the record (no columns
+/// stored), the bounded solve, and the residual from r^T r - 2 b^T beta + beta^T G beta.
+/// That form cancels for a close fit (about 1e-16 r^T r of noise), which the search
+/// tolerates; the chosen point is evaluated again with explicit residuals.
+fn blh_objective(data: &Data<'_>, xy: f64, z: &mut [f64]) -> f64 {
+    data.path.stop(xy, 0.0, z);
+    // Gram entries over (x, z, ve, vy); ve * vy = 0
+    let (mut xx, mut xz, mut xe, mut xv, mut zz, mut ze, mut zv, mut ee, mut vv) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut xr, mut zr, mut er, mut vr, mut rr) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (((&xi, &zi), &vi), &ri) in data.x.iter().zip(z.iter()).zip(data.v).zip(data.r) {
+        xx += xi * xi;
+        xz += xi * zi;
+        zz += zi * zi;
+        xr += xi * ri;
+        zr += zi * ri;
+        rr += ri * ri;
+        if zi.abs() >= xy && vi * zi >= 0.0 {
+            xv += xi * vi;
+            zv += zi * vi;
+            vv += vi * vi;
+            vr += vi * ri;
+        } else {
+            xe += xi * vi;
+            ze += zi * vi;
+            ee += vi * vi;
+            er += vi * ri;
+        }
+    }
+    let eq = NormalEquations {
+        gram: vec![
+            xx, xz, xe, xv, xz, zz, ze, zv, xe, ze, ee, 0.0, xv, zv, 0.0, vv,
+        ],
+        rhs: vec![xr, zr, er, vr],
+        p: 4,
+    };
+    let beta = solve_lower_bounded(&eq, &[0.0; 4]).x;
+    let quad: f64 = (0..4)
+        .map(|i| beta[i] * (0..4).map(|j| eq.gram[i * 4 + j] * beta[j]).sum::<f64>())
+        .sum();
+    let ssr = rr - 2.0 * (0..4).map(|i| beta[i] * eq.rhs[i]).sum::<f64>() + quad;
+    if ssr.is_finite() {
+        ssr.max(0.0)
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -495,11 +544,12 @@ pub fn fit_bilinear(
     let n = x.len();
     let extent = data.extent();
     let mut columns = vec![0.0; 4 * n];
+    let mut z = vec![0.0; n];
     let m = options.grid_points;
     let grid: Vec<f64> = (1..=m).map(|i| extent * i as f64 / m as f64).collect();
     let values: Vec<f64> = grid
         .iter()
-        .map(|&xy| blh_inner(&data, xy, &mut columns).1)
+        .map(|&xy| blh_objective(&data, xy, &mut z))
         .collect();
     let best = (0..m)
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
@@ -514,8 +564,8 @@ pub fn fit_bilinear(
             grid[best - 1]
         };
         let hi = grid[best + 1];
-        let (found, j_best, evals) = minimize_scalar(
-            |xy| blh_inner(&data, xy, &mut columns).1,
+        let (found, _, evals) = minimize_scalar(
+            |xy| blh_objective(&data, xy, &mut z),
             lo,
             hi,
             options.xtol * extent,
@@ -523,9 +573,11 @@ pub fn fit_bilinear(
         );
         evaluations += evals;
         // x_y = max |x| is the elastic model (the stop never saturates). When it fits as well
-        // as the best yield point, within ten times the residual variance (plus rounding), the record does
-        // not show yield: x_y is censored at max |x|.
-        let j_elastic = values[m - 1];
+        // as the best yield point, within ten times the residual variance (plus rounding),
+        // the record does not show yield: x_y is censored at max |x|. Both with explicit
+        // residuals.
+        let j_best = blh_inner(&data, found, &mut columns).1;
+        let j_elastic = blh_inner(&data, extent, &mut columns).1;
         censored = j_elastic - j_best <= 10.0 * j_elastic / (n - 4) as f64 + 1e-18 * data.tss;
         if !censored {
             xy = found;
