@@ -265,3 +265,44 @@ def test_bouc_wen_truth_ensembles_run_through_the_pipeline():
     assert np.median(fits.nmse) < 1e-6
     with pytest.raises(InvalidArgumentError, match="truth"):
         blh_rs.run_ensemble(blh_rs.paper_case(2), n=4, truth="steel01")
+
+
+def test_law_coordinates_keep_the_constraints():
+    from blh_rs.prediction import _law_coordinates
+
+    rng = np.random.default_rng(0)
+    bw = np.column_stack(
+        [
+            rng.uniform(10, 50, 40),
+            rng.uniform(0, 1, 40),
+            rng.uniform(500, 2000, 40),
+            rng.uniform(-400, 400, 40),
+            rng.uniform(1, 4, 40),
+            rng.uniform(0, 0.1, 40),
+        ]
+    )
+    theta, back = _law_coordinates("bouc_wen", bw)
+    np.testing.assert_allclose(back(theta), bw, rtol=1e-6, atol=1e-9)
+    wild = back(theta + rng.normal(scale=5.0, size=theta.shape))  # far outside the data
+    k, alpha, beta, gamma, n, c = wild.T
+    assert np.all(k > 0) and np.all((alpha >= 0) & (alpha <= 1)) and np.all(beta >= np.abs(gamma))
+    assert np.all(n >= 1) and np.all(c >= 0)
+    w = np.abs(rng.normal(size=(40, 18)))
+    w[:, 3] = 0.0  # a stop weight at its bound
+    theta, back = _law_coordinates("prandtl_ishlinskii", w)
+    assert np.all(np.isfinite(theta))
+    np.testing.assert_allclose(back(theta), w, atol=1e-12)
+    assert np.all(back(theta - 50.0) >= 0)
+
+
+def test_resampled_pce_of_a_class_parameter_vector_predicts_bounds():
+    quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=10.0, seed=2))
+    pr = blh_rs.predict(
+        blh_rs.paper_case(3), quake, n=80, duration=10.0, predictors=("pce",), models=("blh",), galerkin=False
+    )
+    c = pr.comparisons["blh_pce"]
+    assert c.divergent_fraction == 0.0
+    # a smooth function of one germ: its PCE resamples the ensemble closely, up to the
+    # Monte Carlo noise of 80 samples on each side (sigma error 0.28 at n = 80, 0.14 at 300)
+    assert c.mean_error < 0.05 and c.std_error < 0.4
+    assert 0.8 <= c.coverage <= 0.99

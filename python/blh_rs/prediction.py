@@ -212,6 +212,9 @@ PREDICTOR_LABELS = {
     "blh": "each sample's identified BLH element",
     "prandtl_ishlinskii": "each sample's identified Prandtl-Ishlinskii law",
     "bouc_wen": "each sample's identified Bouc-Wen law",
+    "blh_pce": "PCE of the identified BLH parameters, resampled",
+    "prandtl_ishlinskii_pce": "PCE of the identified Prandtl-Ishlinskii parameters, resampled",
+    "bouc_wen_pce": "PCE of the identified Bouc-Wen parameters, resampled",
 }
 
 #: Per-sample quantities engineers read, compared between truth and each predictor:
@@ -341,6 +344,88 @@ def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
     ranges[:, 1] = np.abs(ranges[:, 1])
     ranges[:, 3] = np.abs(ranges[:, 3])
     return cheb, ranges
+
+
+def _law_coordinates(model: str, p: np.ndarray):
+    """Unconstrained coordinates of a class's parameter vectors, and the way back, so that
+    a resampled vector always satisfies the class's constraints. Non-negative parameters
+    go to log(p + delta) (delta: 1e-3 of the parameter's median positive value, so that a
+    weight at its bound 0 stays finite); Bouc-Wen also maps alpha in [0, 1] by a logit and
+    (beta, gamma) with |gamma| <= beta to (log(beta + gamma), atanh(gamma / beta))."""
+    import warnings
+
+    positive = np.where(p > 0, p, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a column with no positive value
+        delta = 1e-3 * np.nan_to_num(np.nanmedian(positive, axis=0), nan=1.0)
+    delta = np.where(delta > 0, delta, 1e-300)
+
+    def fwd_log(q):
+        return np.log(np.maximum(q, 0.0) + delta[: q.shape[1]])
+
+    def back_log(t):
+        return np.maximum(np.exp(t) - delta[: t.shape[1]], 0.0)
+
+    if model != "bouc_wen":
+        return fwd_log(p), back_log
+    eps = 1e-9
+
+    def fwd(q):
+        k, alpha, beta, gamma, n, c = q.T
+        a = np.clip(alpha, eps, 1 - eps)
+        return np.column_stack(
+            [
+                np.log(k),
+                np.log(a / (1 - a)),
+                np.log(beta + gamma),
+                np.arctanh(np.clip(gamma / beta, -1 + eps, 1 - eps)),
+                np.log(np.maximum(n - 1, eps)),
+                np.log(c + delta[5]),
+            ]
+        )
+
+    def back(t):
+        total, ratio = np.exp(t[:, 2]), np.tanh(t[:, 3])
+        beta = total / (1 + ratio)
+        return np.column_stack(
+            [
+                np.exp(t[:, 0]),
+                1 / (1 + np.exp(-t[:, 1])),
+                beta,
+                total - beta,
+                1 + np.exp(t[:, 4]),
+                np.maximum(np.exp(t[:, 5]) - delta[5], 0.0),
+            ]
+        )
+
+    return fwd(p), back
+
+
+def _pce_laws(case, params, fits, n: int, seed: int, degree: int):
+    """Resample a class's parameter vectors from a PCE (regression, truncated basis) over
+    the case's germ, in coordinates that keep the class's constraints
+    (:func:`_law_coordinates`). Each sample's estimation standard error, where the class
+    gives one, is carried in as Gaussian scatter of its median relative size on the
+    coordinates. Returns the resampled parameters (n, p)."""
+    from . import pce as _pce
+
+    g = _pce.germ(case)
+    basis = _pce.ChaosBasis(g.families("truncated"), degree)
+    ok = fits.ok
+    p = fits.parameters[ok]
+    theta, back = _law_coordinates(fits.model, p)
+    model = _pce.regress(g.from_params(params)[ok], theta, basis, germ_=g, loo=False)
+    draws = model.sample(n, seed=seed)
+    se = fits.standard_errors[ok]
+    scatter = np.zeros(p.shape[1])
+    if not np.all(np.isnan(se)):
+        import warnings
+
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            scatter = np.nan_to_num(np.nanmedian(se / np.maximum(np.abs(p), 1e-300), axis=0))
+    rng = np.random.default_rng(seed + 1)
+    return back(draws + rng.normal(size=draws.shape) * scatter)
 
 
 def _quantity_errors(true_q: dict, pred_q: dict) -> dict:
@@ -484,6 +569,22 @@ def predict(
             failed=int(np.sum(~fits.ok)),
         )
         out = simulate_identified(fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
+        if "pce" in predictors and fits.ok.sum() > 2 * len(case.random) + 2:
+            resampled = _pce_laws(case, ens.params, fits, n if n_resample is None else n_resample, seed, degree)
+            pce_fits = dataclasses.replace(
+                fits,
+                parameters=resampled,
+                standard_errors=np.full_like(resampled, np.nan),
+                status=np.zeros(resampled.shape[0], dtype=np.uint8),
+                nmse=np.full(resampled.shape[0], np.nan),
+                eps=np.full(resampled.shape[0], np.nan),
+                censored=np.zeros(resampled.shape[0], dtype=bool),
+                messages=["resampled"] * resampled.shape[0],
+            )
+            pout = simulate_identified(pce_fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
+            predicted[f"{name}_pce"] = pout.x
+            div_times[f"{name}_pce"] = pout.divergence_time
+            comparisons[f"{name}_pce"] = compare(truth, pout.x, true_simulations=n)
         predicted[name] = out.x
         div_times[name] = out.divergence_time
         loops[name] = (out.x[first], out.r[first])
