@@ -105,7 +105,7 @@ def simulate_identified(
     load : Load
     mass : float
         m [kg] of the identified model (the paper's unit mass by default).
-    form : {"physical", "chebyshev"}
+    form : {"physical", "chebyshev", "normalized"}
         Evaluate the physical power series (default: fewest operations; its rounding
         amplification is checked when the model is built) or the Chebyshev form on the
         normalized states (best conditioned, about 15 % slower).

@@ -243,11 +243,11 @@ pub fn simulate_laws<'py>(
     blh::ensemble::check_memory(
         "the model records (n x samples x 4 arrays)",
         rows.len(),
-        8 * 4 * grid.n_samples(),
+        8 * 4 * grid.n_times(),
     )
     .map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
-    let (n, m) = (rows.len(), grid.n_samples());
+    let (n, m) = (rows.len(), grid.n_times());
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
     macro_rules! drive {
         ($models:expr) => {{
@@ -311,7 +311,7 @@ pub(crate) fn driven_dict<'py>(
     out: &[blh::Result<blh::Summary>],
     grid: TimeGrid,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (n, m) = (out.len(), grid.n_samples());
+    let (n, m) = (out.len(), grid.n_times());
     let d = PyDict::new(py);
     let last: Vec<f64> = (0..n).map(|i| bufs[0][(i + 1) * m - 1]).collect();
     for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {

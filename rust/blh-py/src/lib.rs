@@ -219,8 +219,11 @@ fn fit_surface<'py>(
     let (x, v, r) = (convert::vec1(&x), convert::vec1(&v), convert::vec1(&r));
     let fit = run_detached(py, || blh::fit_surface(&x, &v, &r, &opts))?;
     let d = PyDict::new(py);
-    d.set_item("coefficients", fit.coefficients.clone().into_pyarray(py))?;
-    d.set_item("ranges", ranges_tuple(&fit.ranges))?;
+    d.set_item(
+        "coefficients",
+        fit.surface.coefficients.clone().into_pyarray(py),
+    )?;
+    d.set_item("ranges", ranges_tuple(&fit.surface.ranges))?;
     d.set_item("rank", fit.rank)?;
     d.set_item("condition", fit.condition)?;
     d.set_item(
@@ -308,18 +311,7 @@ fn evaluate_surface<'py>(
     form: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let s = surface(coefficients, basis, order, ranges)?;
-    let form = match form {
-        "chebyshev" | "fitted" => Form::Fitted,
-        "normalized" => Form::NormalizedPower,
-        "physical" => Form::PhysicalPower,
-        other => {
-            return Err(PyBlhError(BlhError::InvalidInput {
-                name: "form",
-                reason: format!("unknown form {other:?}"),
-            })
-            .into());
-        }
-    };
+    let form = Form::from_name(form).map_err(PyBlhError)?;
     let (x, v) = (convert::vec1(&x), convert::vec1(&v));
     if x.len() != v.len() {
         return Err(PyBlhError(BlhError::InvalidInput {
@@ -463,14 +455,14 @@ fn make_row(s: blh::ensemble::SampleSummary) -> Row {
 /// The three forms and the diagnostics of one fit (the physical form may be refused).
 fn fit_row(f: &blh::SurfaceFit) -> blh::Result<FitRow> {
     Ok(FitRow {
-        physical: f.power_series()?,
-        chebyshev: f.chebyshev(),
-        normalized: f.normalized_power_series(),
+        physical: f.surface.power_series()?,
+        chebyshev: f.surface.chebyshev(),
+        normalized: f.surface.normalized_power_series(),
         ranges: [
-            f.ranges.x_mid,
-            f.ranges.x_half,
-            f.ranges.v_mid,
-            f.ranges.v_half,
+            f.surface.ranges.x_mid,
+            f.surface.ranges.x_half,
+            f.surface.ranges.v_mid,
+            f.surface.ranges.v_half,
         ],
         scalars: [f.nmse, f.eps, f.rank as f64, f.condition],
     })
@@ -811,7 +803,7 @@ fn run_ensemble<'py>(
         check_memory(
             "the records (n x samples x 6 arrays)",
             n,
-            8 * 6 * grid.n_samples(),
+            8 * 6 * grid.n_times(),
         )
         .map_err(PyBlhError)?;
     }
@@ -828,7 +820,7 @@ fn run_ensemble<'py>(
         ens = ens.with_load_per_sample(random).map_err(PyBlhError)?;
     }
     let chunk = chunk_size.max(1);
-    let m = grid.n_samples();
+    let m = grid.n_times();
     // each chunk's rows go straight into the output columns, so the peak memory is the
     // columns plus one chunk (not n Rows with their fits and record headers)
     let mut cols = Columns::new(n, p, keep_records.then_some(m));
@@ -870,7 +862,7 @@ fn run_ensemble<'py>(
     if let Some(fits) = fits {
         fits.set_items(py, &d)?;
     }
-    let t: Vec<f64> = (0..grid.n_samples()).map(|i| grid.time(i)).collect();
+    let t: Vec<f64> = (0..grid.n_times()).map(|i| grid.time(i)).collect();
     if keep_records {
         for (name, column) in ["x", "v", "a", "r", "z"].iter().zip(records) {
             d.set_item(*name, flat_array(py, n, m, column))?;
@@ -1101,24 +1093,14 @@ fn simulate_surfaces<'py>(
     load_per_sample: bool,
     first_realization: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use blh::{SurfaceForm, SurfaceModel};
+    use blh::SurfaceModel;
     let per_sample = if load_per_sample {
         Some(convert::realization_load(load)?)
     } else {
         None
     };
     let basis = convert::basis(basis)?;
-    let form = match form {
-        "chebyshev" | "fitted" => SurfaceForm::Fitted,
-        "physical" => SurfaceForm::PhysicalPower,
-        other => {
-            return Err(PyBlhError(BlhError::InvalidInput {
-                name: "form",
-                reason: format!("unknown form {other:?}: use \"chebyshev\" or \"physical\""),
-            })
-            .into());
-        }
-    };
+    let form = Form::from_name(form).map_err(PyBlhError)?;
     let (c, rg) = (coefficients.as_array(), ranges.as_array());
     if rg.shape()[0] != c.shape()[0] || rg.shape()[1] != 4 {
         return Err(PyBlhError(BlhError::InvalidInput {
@@ -1149,11 +1131,11 @@ fn simulate_surfaces<'py>(
     check_memory(
         "the surface-model records (n x samples x 4 arrays)",
         models.len(),
-        8 * 4 * grid.n_samples(),
+        8 * 4 * grid.n_times(),
     )
     .map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
-    let (n, m) = (models.len(), grid.n_samples());
+    let (n, m) = (models.len(), grid.n_times());
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
     let out = run_detached(py, || {
         let load = match &per_sample {

@@ -41,8 +41,8 @@ fn main() -> Result<()> {
         "rank {} cond {:.2} nmse {:.5} eps {:.5}",
         fit.rank, fit.condition, fit.nmse, fit.eps
     );
-    print_table("C_ij", &fit.coefficients, 4);
-    print_table("a'_ij", &fit.normalized_power_series(), 4);
-    print_table("a_ij", &fit.power_series()?, 4);
+    print_table("C_ij", &fit.surface.coefficients, 4);
+    print_table("a'_ij", &fit.surface.normalized_power_series(), 4);
+    print_table("a_ij", &fit.surface.power_series()?, 4);
     Ok(())
 }

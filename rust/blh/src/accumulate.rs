@@ -322,7 +322,7 @@ impl EnsembleAccumulator {
             match &s.fit {
                 Some(f) => {
                     out.push(f.eps);
-                    match f.power_series() {
+                    match f.surface.power_series() {
                         Ok(a) => out.extend(a),
                         Err(_) => {
                             out.extend(std::iter::repeat_n(f64::NAN, self.scalar_names.len() - 5))
@@ -504,7 +504,7 @@ pub fn accumulate_block(
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
     use rayon::prelude::*;
     ensemble.check_range(&range)?;
-    let n_times = ensemble.grid().n_samples();
+    let n_times = ensemble.grid().n_times();
     let empty = EnsembleAccumulator::new(n_times, fit, options)?;
     let subs: Vec<Range<usize>> = range
         .clone()
@@ -608,7 +608,7 @@ pub fn accumulate(
     }
     match reducer.finish()? {
         Some(acc) => Ok(acc),
-        None => EnsembleAccumulator::new(ensemble.grid().n_samples(), fit, options),
+        None => EnsembleAccumulator::new(ensemble.grid().n_times(), fit, options),
     }
 }
 

@@ -101,7 +101,7 @@ pub fn simulate_models_into<M: RestoringForce>(
 ) -> Result<Vec<Result<Summary>>> {
     use rayon::prelude::*;
     let shared = prepare(mass, load, grid, options)?;
-    let m = grid.n_samples();
+    let m = grid.n_times();
     for (name, buf) in [("x", &*x), ("v", &*v), ("a", &*a), ("r", &*r)] {
         if buf.len() != models.len() * m {
             return Err(crate::BlhError::InvalidInput {

@@ -314,6 +314,26 @@ pub enum Form {
     PhysicalPower,
 }
 
+impl Form {
+    /// The form of a name: `"chebyshev"` (or `"fitted"`), `"normalized"`, `"physical"`.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidInput`] naming `form` and the names allowed.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "chebyshev" | "fitted" => Ok(Self::Fitted),
+            "normalized" => Ok(Self::NormalizedPower),
+            "physical" => Ok(Self::PhysicalPower),
+            other => Err(BlhError::InvalidInput {
+                name: "form",
+                reason: format!(
+                    "unknown form {other:?}: use \"chebyshev\", \"normalized\" or \"physical\""
+                ),
+            }),
+        }
+    }
+}
+
 /// A restoring-force surface `rhat(x, v)`: coefficients on a tensor basis of the
 /// normalized states. It converts between the three equivalent forms and evaluates.
 #[derive(Debug, Clone, PartialEq)]
@@ -351,13 +371,6 @@ pub struct SurfaceFit {
     /// true when the min-norm solution of a rank-deficient design was returned
     pub min_norm: bool,
     pub method: FitMethod,
-}
-
-impl std::ops::Deref for SurfaceFit {
-    type Target = Surface;
-    fn deref(&self) -> &Surface {
-        &self.surface
-    }
 }
 
 /// Fits `r(x, v)` (all of length n) with [`FitOptions`].

@@ -58,7 +58,8 @@ impl TimeGrid {
     pub fn n_intervals(&self) -> usize {
         self.n_intervals
     }
-    pub fn n_samples(&self) -> usize {
+    /// Number of output times t_i = i dt, i = 0..=n_intervals.
+    pub fn n_times(&self) -> usize {
         self.n_intervals + 1
     }
     /// Time of the last sample [s].
@@ -1034,7 +1035,7 @@ fn simulate_lanes<M: RestoringForce, const L: usize>(
             results[l] = Some(Err(e));
             continue;
         }
-        let (mut sample, y0) = Sample::new(*osc, grid.n_samples(), h_regular, options.arrays);
+        let (mut sample, y0) = Sample::new(*osc, grid.n_times(), h_regular, options.arrays);
         sample.write_sample(0, 0.0, &y0, load.node[0]);
         if let Some(map) = &sample.linear {
             maps.set(l, map);

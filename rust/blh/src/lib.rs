@@ -45,7 +45,7 @@ pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringF
 pub use params::{BlhParams, K0, Parameter};
 pub use prandtl_ishlinskii::PrandtlIshlinskii;
 pub use sampling::{Distribution, TruncationMethod};
-pub use surface_model::{SurfaceForm, SurfaceModel};
+pub use surface_model::SurfaceModel;
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).

@@ -5,23 +5,16 @@
 //! with [`BlhError::Diverged`](crate::BlhError::Diverged) at that time.
 
 use crate::error::Result;
-use crate::fit::{Basis, Surface, evaluate};
+use crate::fit::{Basis, Form, Surface, evaluate};
 use crate::model::{EventKind, ForceRates, RestoringForce};
-
-/// Which form of the surface is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SurfaceForm {
-    /// the fitted basis on the normalized states (best conditioned)
-    Fitted,
-    /// the physical power series a_mn x^m v^n (fewest operations)
-    PhysicalPower,
-}
 
 /// `r = rhat(x, v)` with no internal state and no regimes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfaceModel {
     surface: Surface,
-    form: SurfaceForm,
+    /// the form evaluated: the fitted basis or the normalized power series on the
+    /// normalized states (best conditioned), or the physical power series (fewest operations)
+    form: Form,
     /// coefficients of the chosen form
     coefficients: Vec<f64>,
     basis: Basis,
@@ -34,7 +27,7 @@ pub struct SurfaceModel {
 impl SurfaceModel {
     /// `divergence_limit` >= 1 is the multiple of the fitted half-ranges beyond which the
     /// response counts as diverged (infinite: only non-finite states count).
-    pub fn new(surface: Surface, form: SurfaceForm, divergence_limit: f64) -> Result<Self> {
+    pub fn new(surface: Surface, form: Form, divergence_limit: f64) -> Result<Self> {
         if !(divergence_limit >= 1.0) {
             return Err(crate::BlhError::InvalidParameter {
                 name: "divergence_limit",
@@ -43,8 +36,9 @@ impl SurfaceModel {
             });
         }
         let (coefficients, basis) = match form {
-            SurfaceForm::Fitted => (surface.coefficients.clone(), surface.basis),
-            SurfaceForm::PhysicalPower => (surface.power_series()?, Basis::Power),
+            Form::Fitted => (surface.coefficients.clone(), surface.basis),
+            Form::NormalizedPower => (surface.normalized_power_series(), Basis::Power),
+            Form::PhysicalPower => (surface.power_series()?, Basis::Power),
         };
         let inv_half = (1.0 / surface.ranges.x_half, 1.0 / surface.ranges.v_half);
         Ok(Self {
@@ -65,7 +59,7 @@ impl SurfaceModel {
     fn force(&self, x: f64, v: f64) -> f64 {
         let r = &self.surface.ranges;
         match self.form {
-            SurfaceForm::Fitted => {
+            Form::Fitted | Form::NormalizedPower => {
                 let (u, w) = (
                     (x - r.x_mid) * self.inv_half.0,
                     (v - r.v_mid) * self.inv_half.1,
@@ -80,7 +74,7 @@ impl SurfaceModel {
                 )
             }
             // nested Horner: the hot path of predictions, no basis arrays
-            SurfaceForm::PhysicalPower => {
+            Form::PhysicalPower => {
                 let iv = self.surface.order_v + 1;
                 self.coefficients
                     .chunks_exact(iv)

@@ -163,7 +163,7 @@ fn accumulation_is_bit_identical_for_threads_and_block_order() {
     assert!((reference.x[t].variance() - var).abs() < 1e-10 * var);
     let a10: Vec<f64> = samples
         .iter()
-        .map(|s| s.fit.as_ref().unwrap().power_series().unwrap()[4])
+        .map(|s| s.fit.as_ref().unwrap().surface.power_series().unwrap()[4])
         .collect();
     let k = reference
         .scalar_names

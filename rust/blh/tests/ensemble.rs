@@ -32,7 +32,7 @@ fn bits(s: &[SampleSummary]) -> Vec<u64> {
                 v.extend([sm.x_rms, sm.r_rms, sm.hysteretic_energy].map(f64::to_bits));
             }
             if let Some(f) = &x.fit {
-                v.extend(f.coefficients.iter().map(|c| c.to_bits()));
+                v.extend(f.surface.coefficients.iter().map(|c| c.to_bits()));
                 v.push(f.eps.to_bits());
             }
             v

@@ -43,6 +43,7 @@ fn recovers_an_exact_chebyshev_surface() {
         };
         let fit = fit_surface(&x, &v, &r, &opts).unwrap();
         let err = fit
+            .surface
             .coefficients
             .iter()
             .zip(&c)
@@ -73,16 +74,16 @@ fn three_forms_agree_on_the_data_range() {
                 ..Default::default()
             };
             let fit = fit_surface(&rec.x, &rec.v, &rec.r, &opts).unwrap();
-            let norm = fit.normalized_power_series();
-            let phys = fit.power_series().unwrap();
-            let cheb = fit.chebyshev();
+            let norm = fit.surface.normalized_power_series();
+            let phys = fit.surface.power_series().unwrap();
+            let cheb = fit.surface.chebyshev();
             let rmax = max_abs(&rec.r);
             for (&xi, &vi) in rec.x.iter().zip(&rec.v) {
-                let (u, w) = fit.ranges.normalize(xi, vi);
+                let (u, w) = fit.surface.ranges.normalize(xi, vi);
                 let a = evaluate(Basis::Chebyshev, &cheb, ox, ov, u, w);
                 let b = evaluate(Basis::Power, &norm, ox, ov, u, w);
                 let c = evaluate(Basis::Power, &phys, ox, ov, xi, vi);
-                let d = fit.predict(xi, vi);
+                let d = fit.surface.predict(xi, vi);
                 for other in [b, c, d] {
                     assert!(
                         (a - other).abs() <= 1e-10 * rmax,
@@ -116,9 +117,10 @@ fn chebyshev_and_power_bases_give_the_same_surface() {
     )
     .unwrap();
     let diff = cheb
+        .surface
         .chebyshev()
         .iter()
-        .zip(pow.chebyshev())
+        .zip(pow.surface.chebyshev())
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(diff < 1e-10, "{diff:e}");
@@ -141,7 +143,7 @@ fn reference_case_lands_near_the_paper() {
     )
     .unwrap();
     let fit = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default()).unwrap();
-    for (k, (ours, theirs)) in fit.coefficients.iter().zip(paper).enumerate() {
+    for (k, (ours, theirs)) in fit.surface.coefficients.iter().zip(paper).enumerate() {
         assert!(
             (ours - theirs).abs() <= 0.03,
             "C[{}][{}]: {ours} vs {theirs}",
@@ -184,7 +186,7 @@ fn steady_harmonic_record_is_rank_deficient() {
         "the linear surface is in the span: nmse {}",
         fit.nmse
     );
-    assert!(fit.coefficients.iter().all(|c| c.is_finite()));
+    assert!(fit.surface.coefficients.iter().all(|c| c.is_finite()));
 }
 
 #[test]
@@ -208,7 +210,7 @@ fn covariance_matches_the_normal_equations() {
     let mut bu = [0.0; 3];
     let mut bw = [0.0; 3];
     for (&xi, &vi) in x.iter().zip(&v) {
-        let (u, w) = fit.ranges.normalize(xi, vi);
+        let (u, w) = fit.surface.ranges.normalize(xi, vi);
         Basis::Chebyshev.values(u, &mut bu);
         Basis::Chebyshev.values(w, &mut bw);
         let row: Vec<f64> = (0..p).map(|k| bu[k / 3] * bw[k % 3]).collect();
@@ -273,7 +275,7 @@ fn denormalization_of_off_centre_high_orders_is_refused() {
     };
     let fit = fit_surface(&x, &v, &r, &opts).unwrap();
     assert!(matches!(
-        fit.power_series(),
+        fit.surface.power_series(),
         Err(BlhError::Denormalization { .. })
     ));
 }
@@ -290,7 +292,9 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
         ..Default::default()
     };
     match fit_surface(&x, &v, &r, &opts) {
-        Ok(f) => assert!(f.nmse.is_finite() && f.coefficients.iter().all(|c| c.is_finite())),
+        Ok(f) => {
+            assert!(f.nmse.is_finite() && f.surface.coefficients.iter().all(|c| c.is_finite()))
+        }
         Err(e) => assert!(!matches!(e, BlhError::Internal(_)), "{e}"),
     }
     // huge but representable values fit exactly like their scaled copy
@@ -299,8 +303,8 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
     let big: Vec<f64> = r1.iter().map(|ri| ri * 1e300).collect();
     let f1 = fit_surface(&xs, &vs, &r1, &FitOptions::default()).unwrap();
     let fb = fit_surface(&xs, &vs, &big, &FitOptions::default()).unwrap();
-    for (a, b) in f1.coefficients.iter().zip(&fb.coefficients) {
-        assert!((a * 1e300 - b).abs() <= 1e-9 * 1e300 * max_abs(&f1.coefficients));
+    for (a, b) in f1.surface.coefficients.iter().zip(&fb.surface.coefficients) {
+        assert!((a * 1e300 - b).abs() <= 1e-9 * 1e300 * max_abs(&f1.surface.coefficients));
     }
     assert!((f1.nmse - fb.nmse).abs() < 1e-12);
 }
@@ -335,8 +339,8 @@ fn normal_equations_agree_with_qr() {
                     fit_surface(&rec.x, &rec.v, &rec.r, &qr).unwrap(),
                 );
                 let rel = |x: f64, y: f64, scale: f64| (x - y).abs() / scale;
-                let cmax = max_abs(&b.coefficients);
-                for (x, y) in a.coefficients.iter().zip(&b.coefficients) {
+                let cmax = max_abs(&b.surface.coefficients);
+                for (x, y) in a.surface.coefficients.iter().zip(&b.surface.coefficients) {
                     assert!(rel(*x, *y, cmax) < 1e-10, "{basis:?} {ox}x{ov}: {x} vs {y}");
                 }
                 let vmax = max_abs(&b.covariance);

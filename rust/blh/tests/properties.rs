@@ -90,7 +90,7 @@ proptest! {
         let opts = FitOptions { order_x: ox, order_v: ov, ..Default::default() };
         let Ok(fit) = fit_surface(&x, &v, &r, &opts) else { return Ok(()) };
         prop_assume!(fit.condition < 1e8);
-        let cmax = fit.coefficients.iter().fold(0.0f64, |m, c| m.max(c.abs())).max(1e-300);
+        let cmax = fit.surface.coefficients.iter().fold(0.0f64, |m, c| m.max(c.abs())).max(1e-300);
         let tol = 1e3 * fit.condition * f64::EPSILON * cmax;
         // reversed and interleaved order
         let perm: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
@@ -98,12 +98,12 @@ proptest! {
         let perm = if distinct { perm } else { (0..n).rev().collect() };
         let (xp, vp, rp): (Vec<f64>, Vec<f64>, Vec<f64>) = (perm.iter().map(|&i| x[i]).collect(), perm.iter().map(|&i| v[i]).collect(), perm.iter().map(|&i| r[i]).collect());
         let fp = fit_surface(&xp, &vp, &rp, &opts).unwrap();
-        for (a, b) in fit.coefficients.iter().zip(&fp.coefficients) {
+        for (a, b) in fit.surface.coefficients.iter().zip(&fp.surface.coefficients) {
             prop_assert!((a - b).abs() <= tol, "order changed {a} -> {b} (tol {tol:e})");
         }
         let rs: Vec<f64> = r.iter().map(|ri| s * ri).collect();
         let fs = fit_surface(&x, &v, &rs, &opts).unwrap();
-        for (a, b) in fit.coefficients.iter().zip(&fs.coefficients) {
+        for (a, b) in fit.surface.coefficients.iter().zip(&fs.surface.coefficients) {
             prop_assert!((s * a - b).abs() <= tol * s.abs(), "scaling: {} vs {b}", s * a);
         }
         prop_assert!((fit.nmse - fs.nmse).abs() <= 1e-10);

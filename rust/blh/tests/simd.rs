@@ -26,7 +26,7 @@ fn run(baseline: bool) -> Vec<(Vec<u64>, Vec<u64>)> {
             let rec = s.record.unwrap();
             let f = fit_surface(&rec.x, &rec.v, &rec.r, &fit).unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
-            let mut fit_bits = bits(&f.coefficients);
+            let mut fit_bits = bits(&f.surface.coefficients);
             fit_bits.extend(bits(&f.covariance));
             fit_bits.extend(bits(&f.singular_values));
             fit_bits.push(f.nmse.to_bits());

@@ -27,7 +27,7 @@ fn a_system_inside_the_model_class_is_identified_and_reproduced() {
                 v_half: 1.0,
             },
         ),
-        SurfaceForm::Fitted,
+        Form::Fitted,
         f64::INFINITY,
     )
     .unwrap();
@@ -53,7 +53,7 @@ fn a_system_inside_the_model_class_is_identified_and_reproduced() {
     )
     .unwrap();
     assert!(fit.nmse < 1e-20, "nmse {}", fit.nmse);
-    for form in [SurfaceForm::Fitted, SurfaceForm::PhysicalPower] {
+    for form in [Form::Fitted, Form::PhysicalPower] {
         let model = SurfaceModel::new(fit.surface.clone(), form, 3.0).unwrap();
         let again = Oscillator {
             mass: 1.0,
@@ -89,7 +89,7 @@ fn a_softening_cubic_runs_away_and_the_time_is_reported() {
     let opts = IntegratorOptions::default();
     let table = TabulatedLoad::new(&load, grid, opts.substeps).unwrap();
     let run = |limit: f64| {
-        let model = SurfaceModel::new(surface.clone(), SurfaceForm::Fitted, limit).unwrap();
+        let model = SurfaceModel::new(surface.clone(), Form::Fitted, limit).unwrap();
         Oscillator {
             mass: 1.0,
             model: &model,
@@ -113,7 +113,7 @@ fn a_softening_cubic_runs_away_and_the_time_is_reported() {
         }
         other => panic!("expected divergence, got {:?}", other.map(|r| r.summary)),
     }
-    assert!(SurfaceModel::new(surface, SurfaceForm::Fitted, 0.5).is_err());
+    assert!(SurfaceModel::new(surface, Form::Fitted, 0.5).is_err());
 }
 
 #[test]
@@ -131,7 +131,7 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
         .map(|i| {
             SurfaceModel::new(
                 duffing(K0 * (1.0 + 0.05 * i as f64), 0.1, 100.0 * i as f64, id),
-                SurfaceForm::Fitted,
+                Form::Fitted,
                 f64::INFINITY,
             )
             .unwrap()
@@ -151,7 +151,7 @@ fn surfaces_run_as_a_parallel_ensemble_in_order() {
     .unwrap();
     assert_eq!(direct.x, one[5].as_ref().unwrap().x);
     // in place: the same histories, row by row
-    let m = grid.n_samples();
+    let m = grid.n_times();
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; models.len() * m]).collect();
     let [x, v, a, r] = &mut bufs[..] else {
         unreachable!()
