@@ -217,3 +217,20 @@ def test_blockwise_history_statistics_equal_the_direct_ones():
         np.testing.assert_allclose(h[q]["std"], sd, rtol=1e-9, atol=1e-12 * sd.max())
         np.testing.assert_array_equal(h[q]["p95"], np.percentile(full.records[q][:100], 95, axis=0))
     np.testing.assert_array_equal(st.cases[3].ensemble.physical, full.physical)
+
+
+def test_model_class_section_is_its_own_stage(tmp_path):
+    s = study.paper(n=40, cases=(3,), sensitivity=False, pce=False, model_classes=True, class_samples_bouc_wen=10)
+    mc = s.model_classes
+    assert mc["reference"]["blh"] < 1e-6 and mc["reference"]["prandtl_ishlinskii"] <= 0.01
+    assert max(mc["reference"]["bouc_wen"], mc["reference"]["prandtl_ishlinskii"]) < 0.01 < s.reference_fit.eps
+    assert mc[3]["blh"]["eps"].shape == (40,) and mc[3]["bouc_wen"]["eps"].shape == (10,)
+    assert np.nanmedian(mc[3]["blh"]["eps"]) < 1e-6
+    assert "model classes" in s.timings
+    arrays = s.arrays()
+    np.testing.assert_array_equal(arrays["classes/case3/prandtl_ishlinskii/eps"], mc[3]["prandtl_ishlinskii"]["eps"])
+    s.save(str(tmp_path), figures=False)
+    text = (tmp_path / "report.md").read_text()
+    assert "## Model classes with memory" in text and "| case 3 | BLH |" in text
+    with pytest.raises(blh_rs.InvalidArgumentError, match="class_stops"):
+        study.paper(n=4, cases=(1,), model_classes=True, class_stops=0)

@@ -138,6 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the figures (tables, study file and report only)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the dt / record-length sensitivity table")
     p.add_argument("--no-pce", action="store_true", help="skip the polynomial-chaos section")
+    p.add_argument(
+        "--model-classes",
+        action="store_true",
+        help="add the section on the classes with memory (BLH, Prandtl-Ishlinskii, Bouc-Wen identification), "
+        "timed as its own stage",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars and no closing summary")
     p.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     q = sub.add_parser(
@@ -380,6 +386,7 @@ def run_paper(args) -> int:
             n_threads=args.threads,
             sensitivity=not args.no_sensitivity,
             pce=not args.no_pce,
+            model_classes=args.model_classes,
             progress=progress,
             client=client,
         )

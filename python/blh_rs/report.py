@@ -357,6 +357,9 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
             [[k, q] + list(v) for (k, q), v in pr["loo"].items()],
         )
 
+    if study.model_classes:
+        _model_class_section(doc, study)
+
     if figures:
         import matplotlib
 
@@ -372,6 +375,37 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     doc.h(2, "Timings")
     doc.table(["stage", "seconds"], [[k, v] for k, v in study.timings.items()])
     return written + doc.write(path, "blh-rs paper study")
+
+
+def _model_class_section(doc, study) -> None:
+    """The paper report's section on the classes with memory."""
+    mc, o = study.model_classes, study.options
+    doc.h(2, "Model classes with memory")
+    doc.p(
+        "The Chebyshev surface has no memory, so it cannot represent hysteresis. The same records identified by the "
+        "classes with memory (docs/theory/memory.md): the parametric BLH element (separable least squares over x_y), "
+        f"the Prandtl-Ishlinskii law with {o['class_stops']} stops (one grid per case) and, on the first "
+        f"{o['class_samples_bouc_wen']} samples of each case, the Bouc-Wen law. eps = sqrt(nmse); censored: BLH fits "
+        "whose record never reached yield (x_y is then only a lower bound)."
+    )
+    ref = mc["reference"]
+    doc.table(
+        ["reference record", "Chebyshev 3 x 3", "BLH", f"PI ({o['class_stops']} stops)", "Bouc-Wen"],
+        [["eps", study.reference_fit.eps, ref["blh"], ref["prandtl_ishlinskii"], ref["bouc_wen"]]],
+    )
+    rows = []
+    for k in sorted(c for c in mc if c != "reference"):
+        cheb = study.cases[k].ensemble.eps
+        cheb = cheb[np.isfinite(cheb)]
+        rows.append([f"case {k}", "Chebyshev", float(np.median(cheb)), float(np.percentile(cheb, 95)), "", cheb.size])
+        for cls, label in (("blh", "BLH"), ("prandtl_ishlinskii", "PI"), ("bouc_wen", "Bouc-Wen")):
+            e = mc[k][cls]["eps"]
+            good = e[np.isfinite(e)]
+            censored = f"{np.mean(mc[k][cls]['censored']):.1%}" if cls == "blh" else ""
+            med = float(np.median(good)) if good.size else float("nan")
+            p95 = float(np.percentile(good, 95)) if good.size else float("nan")
+            rows.append([f"case {k}", label, med, p95, censored, good.size])
+    doc.table(["case", "class", "eps median", "eps 95 %", "censored", "fits"], rows)
 
 
 def write_prediction_report(prediction, path, *, figures: bool = True) -> list[str]:

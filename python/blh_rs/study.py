@@ -79,6 +79,9 @@ class PaperStudy:
     provenance: dict = field(default_factory=dict)
     #: polynomial-chaos results (None when run with pce=False)
     pce: dict | None = None
+    #: identification by the classes with memory (None unless model_classes=True):
+    #: {"reference": {class: eps}, case: {class: {"eps": (m,), "censored": (m,)}}}
+    model_classes: dict | None = None
 
     # ---- tables -------------------------------------------------------------------
     def table1(self) -> list[dict]:
@@ -144,6 +147,15 @@ class PaperStudy:
             for q, d in self.pce["sobol"].items():
                 out[f"pce/case4/{q}/sobol_first"] = d["first"]
                 out[f"pce/case4/{q}/sobol_total"] = d["total"]
+        if self.model_classes:
+            for key, per in self.model_classes.items():
+                if key == "reference":
+                    for cls, eps in per.items():
+                        out[f"classes/reference/{cls}/eps"] = np.array(eps)
+                    continue
+                for cls, d in per.items():
+                    out[f"classes/case{key}/{cls}/eps"] = d["eps"]
+                    out[f"classes/case{key}/{cls}/censored"] = d["censored"]
         if self.sensitivity:
             out["sensitivity/dt"] = np.array([r["dt"] for r in self.sensitivity])
             out["sensitivity/duration"] = np.array([r["duration"] for r in self.sensitivity])
@@ -314,7 +326,9 @@ def _paper_block(
         chunk_size=chunk_size,
         progress=progress,
     )
-    return EnsembleResult(**{**ens.__dict__, "records": {q: ens.records[q] for q in ("x", "r")}})
+    # v only when the classes with memory need it (the blocks may cross a network)
+    keep = ("x", "v", "r") if spec.get("velocity") else ("x", "r")
+    return EnsembleResult(**{**ens.__dict__, "records": {q: ens.records[q] for q in keep}})
 
 
 def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress) -> list:
@@ -413,6 +427,56 @@ def _pce_section(
     return out
 
 
+class _ModelClasses:
+    """Identifies the records of each case's blocks with the classes with memory as the
+    blocks arrive; a case's Prandtl-Ishlinskii grid is fixed by its first block."""
+
+    CLASSES = ("blh", "prandtl_ishlinskii", "bouc_wen")
+
+    def __init__(self, dt, n_stops, n_bouc_wen, n_threads):
+        self.dt, self.n_stops, self.n_bouc_wen, self.n_threads = dt, n_stops, n_bouc_wen, n_threads
+        self.parts, self.grids, self.seconds = {}, {}, 0.0
+
+    def add(self, case, start, ens) -> None:
+        from .identification import identify_batch, threshold_grid
+
+        t0 = time.perf_counter()
+        rec, ok = ens.records, ens.ok
+        x, v, r = rec["x"][ok], rec["v"][ok], rec["r"][ok]
+        if case not in self.grids:
+            self.grids[case] = threshold_grid(self.n_stops, float(np.max(np.abs(x))) if x.size else 1.0)
+        per = self.parts.setdefault(case, {c: ([], []) for c in self.CLASSES})
+        for cls in self.CLASSES:
+            rows = slice(None)
+            if cls == "bouc_wen":
+                rows = slice(0, max(0, self.n_bouc_wen - start))
+            if x[rows].shape[0] == 0:
+                continue
+            fits = identify_batch(
+                x[rows], v[rows], r[rows], model=cls, dt=self.dt, thresholds=self.grids[case], n_threads=self.n_threads
+            )
+            per[cls][0].append(np.where(fits.ok, fits.eps, np.nan))
+            per[cls][1].append(fits.censored)
+        self.seconds += time.perf_counter() - t0
+
+    def result(self, reference) -> dict:
+        from .identification import identify
+
+        out = {"reference": {}}
+        for cls in self.CLASSES:
+            kw = {"n_stops": self.n_stops} if cls == "prandtl_ishlinskii" else {}
+            out["reference"][cls] = identify(reference.x, reference.v, reference.r, model=cls, dt=self.dt, **kw).eps
+        for case, per in self.parts.items():
+            out[case] = {
+                cls: {
+                    "eps": np.concatenate(e) if e else np.zeros(0),
+                    "censored": np.concatenate(c) if c else np.zeros(0),
+                }
+                for cls, (e, c) in per.items()
+            }
+        return out
+
+
 def paper(
     *,
     n: int = 2000,
@@ -428,6 +492,9 @@ def paper(
     percentile_samples: int = 20_000,
     block_size: int = 2000,
     pce: bool = True,
+    model_classes: bool = False,
+    class_stops: int = 32,
+    class_samples_bouc_wen: int = 50,
     progress: Callable[[str, int, int], None] | None = None,
     client=None,
 ) -> PaperStudy:
@@ -461,12 +528,21 @@ def paper(
     pce : bool
         Add the polynomial-chaos section (implied PDFs, error vs degree, NISP against
         Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis).
+    model_classes : bool
+        Add the section on the classes with memory (docs/theory/memory.md): every record
+        of every case identified as a parametric BLH element and as a Prandtl-Ishlinskii
+        law of ``class_stops`` stops (one grid per case, over the largest |x| of its first
+        block of records), and the first ``class_samples_bouc_wen`` of each case as a
+        Bouc-Wen law (its nonlinear search costs about 0.3 s a record); timed as its own
+        stage, "model classes".
     progress : callable(stage, done, total), optional
     client : dask.distributed.Client, optional
         Run the Monte Carlo blocks on a Dask cluster (one thread per task); the study is
         bit-identical to the local one.
     """
     n = as_count("n", n, minimum=2)
+    class_stops = as_count("class_stops", class_stops, minimum=1, maximum=1000)
+    class_samples_bouc_wen = as_count("class_samples_bouc_wen", class_samples_bouc_wen, minimum=0)
     percentile_samples = as_count("percentile_samples", percentile_samples, minimum=2)
     block_size = as_count("block_size", block_size, minimum=1)
     seed = as_seed(seed)
@@ -490,7 +566,7 @@ def paper(
 
     results = {}
     blocks = [(k, a, min(a + block_size, n)) for k in cases for a in range(0, n, block_size)]
-    spec = dict(method=method, load=load, seed=seed, duration=duration, dt=dt, order=order)
+    spec = dict(method=method, load=load, seed=seed, duration=duration, dt=dt, order=order, velocity=model_classes)
     if client is None:
 
         def run_block(k, a, b):
@@ -502,10 +578,15 @@ def paper(
         block_results = _blocks_on_client(client, blocks, spec, n, progress)
     # merged in (case, index) order whatever ran them, so the study is the same bits
     acc, parts, t0 = None, [], time.perf_counter()
+    classes = _ModelClasses(dt, class_stops, class_samples_bouc_wen, n_threads) if model_classes else None
     for (k, a, b), ens in zip(blocks, block_results):
         if a == 0:
             acc, parts, t0 = _HistoryAccumulator(percentile_samples), [], time.perf_counter()
         acc.add(ens.records, ens.ok)
+        if classes is not None:
+            before = classes.seconds
+            classes.add(k, a, ens)
+            t0 += classes.seconds - before  # the classes are a stage of their own
         parts.append(EnsembleResult(**{**ens.__dict__, "records": None}))
         if b == n:
             results[k] = CaseResult(k, EnsembleResult.concatenate(parts), acc.result())
@@ -520,6 +601,12 @@ def paper(
                 f = identify(r.x, r.v, r.r, order=order)
                 sens.append(dict(dt=step, duration=d, n_points=len(r.t), eps=f.eps, chebyshev=f.chebyshev))
         timings["sensitivity"] = time.perf_counter() - t0
+
+    class_results = None
+    if classes is not None:
+        t0 = time.perf_counter()
+        class_results = classes.result(ref)
+        timings["model classes"] = classes.seconds + time.perf_counter() - t0
 
     pce_results = None
     if pce:
@@ -556,7 +643,9 @@ def paper(
         options=options,
         nominal=dict(zip(PARAMETER_NAMES, BLHParams().as_tuple())),
     )
-    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance, pce_results)
+    if classes is not None:
+        options.update(class_stops=class_stops, class_samples_bouc_wen=class_samples_bouc_wen)
+    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance, pce_results, class_results)
 
 
 class StudyData(dict):
