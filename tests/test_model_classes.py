@@ -306,3 +306,51 @@ def test_resampled_pce_of_a_class_parameter_vector_predicts_bounds():
     # Monte Carlo noise of 80 samples on each side (sigma error 0.28 at n = 80, 0.14 at 300)
     assert c.mean_error < 0.05 and c.std_error < 0.4
     assert 0.8 <= c.coverage <= 0.99
+
+
+def test_diverged_and_extrapolated_are_two_flags(reference):
+    """A law driven beyond the amplitude it was identified on is kept and flagged as
+    extrapolated, with the time; it has not diverged."""
+    fit = identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, n_stops=16)
+    small = simulate_identified(fit, blh_rs.SweptSine.paper(), duration=5.0)
+    assert small.ok.all() and not small.extrapolated.any() and np.isnan(small.extrapolation_time).all()
+    strong = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=6.0, duration=10.0, seed=3))
+    big = simulate_identified(fit, strong, duration=10.0)
+    assert big.ok.all() and big.extrapolated.all()
+    x_lo, x_hi, v_lo, v_hi = fit.identified_range
+    px, pv = 0.05 * 0.5 * (x_hi - x_lo), 0.05 * 0.5 * (v_hi - v_lo)  # the default margin
+    i = int(np.rint(big.extrapolation_time[0] / 0.01))
+    x, v = big.x[0], big.v[0]
+    outside = (x < x_lo - px) | (x > x_hi + px) | (v < v_lo - pv) | (v > v_hi + pv)
+    assert outside[i] and not outside[:i].any()
+    # surfaces get the same flag against their fitted ranges
+    cheb = identify(reference.x, reference.v, reference.r)
+    stronger_sweep = blh_rs.SweptSine(amplitude=1.2 * 0.02 * K0, phase="paper")
+    out = simulate_identified(cheb, stronger_sweep, duration=5.0, divergence_limit=np.inf)
+    assert out.ok.all() and out.extrapolated.all() and out.extrapolation_time[0] > 0
+
+
+def test_run_ensemble_identifies_a_class_with_memory():
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(4), n=24, seed=5, model="blh")
+    assert ens.records is None and ens.law_fits.model == "blh"
+    fits = ens.law_fits
+    good = fits.ok & ~fits.censored
+    assert good.sum() >= 20
+    # each sample's own element, recovered from its record (the bounded solve keeps k1 >= k2)
+    truth = ens.params[good][:, 1:]
+    keep = truth[:, 1] >= truth[:, 2]
+    np.testing.assert_allclose(fits.parameters[good][keep][:, :3], truth[keep][:, :3], rtol=2e-3)
+    pi = blh_rs.run_ensemble(blh_rs.paper_case(3), n=8, seed=5, model="pi", n_stops=16, sink="records")
+    assert pi.law_fits.parameters.shape == (8, 18) and pi.records is not None
+
+
+def test_hold_out_selection_of_the_chebyshev_order(reference):
+    sel = blh_rs.select_order(reference.x, reference.v, reference.r)
+    scores = dict(zip(sel["candidates"], sel["holdout_nmse"]))
+    assert scores[(3, 3)] < scores[(1, 1)]
+    best = min(scores.values())
+    assert scores[sel["order"]] <= 1.1 * best
+    fit = identify(reference.x, reference.v, reference.r, order="cv")
+    assert fit.order == sel["order"] and fit.selection == sel
+    with pytest.raises(InvalidArgumentError, match="order"):
+        identify(reference.x, reference.v, reference.r, order="best")

@@ -45,6 +45,7 @@ from .identification import (
     identify,
     identify_batch,
     select_n_stops,
+    select_order,
     threshold_grid,
 )
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
@@ -137,6 +138,7 @@ __all__ = [
     "sample_parameters",
     "save_model",
     "select_n_stops",
+    "select_order",
     "simulate",
     "simulate_identified",
     "threshold_grid",

@@ -9,6 +9,7 @@ numpy Generator cannot drive the Rust streams).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -149,6 +150,8 @@ class EnsembleResult:
     condition: np.ndarray | None = None
     records: dict | None = None
     options: dict = field(default_factory=dict)
+    #: the fits of a class with memory (``run_ensemble(model=...)``), or None
+    law_fits: object | None = None
 
     @property
     def n(self) -> int:
@@ -359,6 +362,8 @@ def run_ensemble(
     realizations: str = "shared",
     truth: str = "blh",
     exponent: float = 2.0,
+    model: str = "chebyshev",
+    n_stops: int | str = "cv",
     _test_panic_at: int | None = None,
 ) -> EnsembleResult:
     """Simulate (and identify) an ensemble of BLH oscillators in parallel.
@@ -399,7 +404,15 @@ def run_ensemble(
         ``exponent`` (k = k1, alpha = k2 / k1, beta = gamma = 1 / (2 x_y^n), c = c1;
         docs/theory/memory.md); a sample with k2 > k1 has no equivalent and gets status
         "parameters". Summaries, fits and records are those of the Bouc-Wen response.
+    model : {"chebyshev", "blh", "prandtl_ishlinskii", "pi", "bouc_wen"}
+        A class with memory to identify as well (docs/theory/memory.md): every record is
+        fitted with :func:`identify_batch` (Prandtl-Ishlinskii with ``n_stops`` stops on one
+        grid for the ensemble) and the result is ``law_fits``. The records are simulated
+        for it even when ``sink="summaries"`` (and then dropped).
     """
+    from .identification import _model_class
+
+    model = _model_class(model)
     if truth not in ("blh", "bouc_wen"):
         raise InvalidArgumentError(f"invalid truth = {truth!r}: must be 'blh' or 'bouc_wen'")
     c = _ensemble_inputs(
@@ -437,6 +450,7 @@ def run_ensemble(
     chunk_size = as_count("chunk_size", chunk_size, minimum=1)
     if realizations not in ("shared", "per_sample"):
         raise InvalidArgumentError(f"invalid realizations = {realizations!r}: must be 'shared' or 'per_sample'")
+    keep_records = sink == "records" or model != "chebyshev"
     if truth == "bouc_wen":
         if realizations != "shared":
             raise InvalidArgumentError("invalid realizations: a Bouc-Wen truth ensemble is driven by one shared load")
@@ -451,7 +465,7 @@ def run_ensemble(
             start,
             start + n,
             fit_spec,
-            sink == "records",
+            keep_records,
             n_threads,
             chunk_size,
             progress,
@@ -476,6 +490,19 @@ def run_ensemble(
     records = None
     if sink == "records":
         records = {k: d[k] for k in ("x", "v", "a", "r", "z", "regime")}
+    law_fits = None
+    if model != "chebyshev":
+        from .identification import identify_batch
+
+        ok = np.asarray(d["status"]) == 0
+        x, v, r = (np.nan_to_num(d[k]) for k in ("x", "v", "r"))
+        law_fits = identify_batch(x, v, r, model=model, dt=dt, n_stops=n_stops, n_threads=n_threads)
+        # a sample that failed before identification keeps its own status
+        law_fits = dataclasses.replace(
+            law_fits,
+            status=np.where(ok, law_fits.status, d["status"]).astype(np.uint8),
+            parameters=np.where(ok[:, None], law_fits.parameters, np.nan),
+        )
     return EnsembleResult(
         case=label,
         seed=seed,
@@ -488,5 +515,6 @@ def run_ensemble(
         summaries={k: d[k] for k in _core.SUMMARY_NAMES},
         records=records,
         options=dict(duration=duration, dt=dt, substeps=options.substeps, load=load),
+        law_fits=law_fits,
         **fit_fields,
     )

@@ -22,6 +22,7 @@ __all__ = [
     "identify",
     "identify_batch",
     "select_n_stops",
+    "select_order",
     "threshold_grid",
 ]
 
@@ -120,6 +121,8 @@ class RestoringForceFit:
     #: the algorithm that ran: "normal_equations" (well-conditioned designs, cond <= 1e3),
     #: "pivoted_qr" or "min_norm_svd"
     method: str = "normal_equations"
+    #: the hold-out choice of the orders (``order="cv"``): order, candidates, holdout_nmse
+    selection: dict | None = None
 
     def _flat(self) -> np.ndarray:
         return np.ascontiguousarray(self.coefficients.ravel())
@@ -222,6 +225,9 @@ class LawFit:
     message: str
     #: the hold-out choice of K (``n_stops="cv"``): n_stops, candidates, holdout_nmse
     selection: dict | None = None
+    #: the range of states the record covered (x_min, x_max, v_min, v_max): a driven model
+    #: that leaves it is flagged as extrapolated
+    identified_range: tuple | None = None
 
     @property
     def ok(self) -> bool:
@@ -285,10 +291,51 @@ class LawBatchFit:
     messages: list
     #: the hold-out choice of K (``n_stops="cv"``): n_stops, candidates, holdout_nmse
     selection: dict | None = None
+    #: the range of states the record covered (x_min, x_max, v_min, v_max): a driven model
+    #: that leaves it is flagged as extrapolated
+    identified_range: tuple | None = None
 
     @property
     def ok(self) -> np.ndarray:
         return self.status == 0
+
+
+#: Candidate orders of the hold-out selection of the Chebyshev surface (``order="cv"``).
+ORDER_CANDIDATES: tuple[tuple[int, int], ...] = ((1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (6, 6))
+
+
+def select_order(x, v, r, *, candidates=ORDER_CANDIDATES, holdout_fraction: float = 0.25, basis: str = "chebyshev"):
+    """Choose the orders (I, J) of the Chebyshev surface by hold-out cross-validation.
+
+    Each candidate is fitted on the first ``1 - holdout_fraction`` of the record, normalized
+    with the whole record's ranges, and scored by its nmse on the rest. The choice is the
+    candidate of smallest I + J whose held-out nmse is within 10 % of the best.
+
+    Returns
+    -------
+    dict
+        ``order`` (the choice), ``candidates`` and ``holdout_nmse``.
+    """
+    x = as_float_array("x", x)
+    v = as_float_array("v", v)
+    r = as_float_array("r", r)
+    h = as_finite_float("holdout_fraction", holdout_fraction)
+    if not 0 < h < 0.9:
+        raise InvalidArgumentError(f"invalid holdout_fraction = {h}: must be in (0, 0.9)")
+    cands = [_order_pair(c) for c in candidates]
+    if not cands:
+        raise InvalidArgumentError("invalid candidates: at least one order")
+    m = round((1 - h) * x.shape[0])
+    bounds = (float(x.min()), float(x.max()), float(v.min()), float(v.max()))
+    scores = []
+    for c in cands:
+        fit = identify(x[:m], v[:m], r[:m], order=c, basis=basis, ranges=bounds, rank_deficient="min_norm")
+        rest = r[m:]
+        err = rest - fit.predict(x[m:], v[m:])
+        scores.append(float(np.mean(err**2) / np.var(rest)) if np.var(rest) > 0 else float("inf"))
+    best = min(scores)
+    chosen = min((c for c, s in zip(cands, scores) if s <= 1.1 * best), key=lambda c: (c[0] + c[1], c))
+    return {"order": chosen, "candidates": cands, "holdout_nmse": scores}
 
 
 #: Candidate stop counts of the hold-out selection (``n_stops="cv"``).
@@ -392,8 +439,9 @@ def identify(
         Displacement [m], velocity [m/s] and restoring force [N].
     model : {"chebyshev", "blh", "prandtl_ishlinskii", "pi", "bouc_wen"}
         The model class.
-    order : int or (int, int)
-        Polynomial orders (I, J) in x and v, each in [0, MAX_ORDER]; an int sets both.
+    order : int, (int, int) or "cv"
+        Polynomial orders (I, J) in x and v, each in [0, MAX_ORDER]; an int sets both;
+        "cv" chooses them by hold-out cross-validation (:func:`select_order`).
     basis : {"chebyshev", "power"}
         Chebyshev polynomials of the first kind (the paper) or plain powers.
     ranges : NormalizationRanges or (x_min, x_max, v_min, v_max), optional
@@ -453,7 +501,14 @@ def identify(
             status=d["status"],
             message=d["message"],
             selection=selection,
+            identified_range=(float(x.min()), float(x.max()), float(v.min()), float(v.max())),
         )
+    selection = None
+    if isinstance(order, str):
+        if order != "cv":
+            raise InvalidArgumentError(f"invalid order = {order!r}: must be an int, a pair of ints or 'cv'")
+        selection = select_order(x, v, r, basis=basis)
+        order = selection["order"]
     ox, ov = _order_pair(order)
     bounds = _bounds(ranges)
     if rcond is not None:
@@ -475,6 +530,7 @@ def identify(
         n_points=d["n_points"],
         min_norm=d["min_norm"],
         method=d["method"],
+        selection=selection,
     )
 
 
@@ -552,6 +608,7 @@ def identify_batch(
             status=d["status"],
             messages=d["messages"],
             selection=selection,
+            identified_range=np.column_stack([x.min(axis=1), x.max(axis=1), v.min(axis=1), v.max(axis=1)]),
         )
     ox, ov = _order_pair(order)
     bounds = _bounds(ranges)

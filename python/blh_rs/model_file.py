@@ -71,6 +71,7 @@ def save_model(fit, path, *, provenance: dict | None = None) -> str:
             "units": _units(fit.model, fit.parameter_names),
             "thresholds": [_float(t) for t in fit.thresholds],
             "mass": _float(fit.mass),
+            "identified_range": None if fit.identified_range is None else [_float(v) for v in fit.identified_range],
             "fit": {
                 "nmse": _float(fit.nmse),
                 "eps": _float(fit.eps),
@@ -196,4 +197,7 @@ def load_model(path):
         mass=_read_float(path, "mass", field("mass", (int, float, str))),
         status=int(fit.get("status", 0)),
         message=str(fit.get("message", "")),
+        identified_range=None
+        if doc.get("identified_range") is None
+        else tuple(_read_float(path, "identified_range", v) for v in doc["identified_range"]),
     )

@@ -39,7 +39,9 @@ class IdentifiedResponse:
     ``divergence_time`` [s] (NaN when the model did not diverge); the quantities engineers
     read, per model (n,): ``peak_x`` [m] (events between samples included),
     ``residual_x`` [m] (x at the end of the record), ``hysteretic_energy`` [J] (for a
-    surface model, all the work done on it)."""
+    surface model, all the work done on it). Two flags per model, never conflated:
+    diverged (``status`` 2) and ``extrapolated`` (the response left the range of states
+    the model was identified on; kept, with ``extrapolation_time`` [s], NaN if never)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -52,6 +54,27 @@ class IdentifiedResponse:
     peak_x: np.ndarray
     residual_x: np.ndarray
     hysteretic_energy: np.ndarray
+    extrapolated: np.ndarray | None = None
+    extrapolation_time: np.ndarray | None = None
+
+    def with_extrapolation(self, ranges, *, margin: float = 0.05) -> IdentifiedResponse:
+        """This response with the extrapolation flags against the identified ``ranges``
+        (n, 4) as (x_min, x_max, v_min, v_max): the first time x or v leaves its range by
+        more than ``margin`` of the range's half-width (a model that reproduces its own
+        record overshoots the record's extremes by its small fit error)."""
+        r = np.atleast_2d(np.asarray(ranges, dtype=float)).copy()
+        for lo, hi in ((0, 1), (2, 3)):
+            pad = margin * 0.5 * (r[:, hi] - r[:, lo])
+            r[:, lo] -= pad
+            r[:, hi] += pad
+        with np.errstate(invalid="ignore"):
+            out = (
+                (self.x < r[:, [0]]) | (self.x > r[:, [1]]) | (self.v < r[:, [2]]) | (self.v > r[:, [3]])
+            ) & np.isfinite(self.x)
+        first = np.argmax(out, axis=1)
+        hit = out[np.arange(out.shape[0]), first]
+        time_ = np.where(hit, self.t[first], np.nan)
+        return dataclasses.replace(self, extrapolated=hit, extrapolation_time=time_)
 
     @property
     def ok(self) -> np.ndarray:
@@ -126,7 +149,8 @@ def simulate_identified(
     if isinstance(models, (LawFit, LawBatchFit)):
         if realizations != "shared":
             raise InvalidArgumentError("invalid realizations: laws with memory are driven by one shared load")
-        return _simulate_laws(models, load, mass, duration, dt, options, n_threads)
+        out = _simulate_laws(models, load, mass, duration, dt, options, n_threads)
+        return out if models.identified_range is None else out.with_extrapolation(models.identified_range)
     basis, order, coef, ranges, prior = _surfaces(models)
     prior = np.asarray(prior)
     good = prior == 0
@@ -152,7 +176,11 @@ def simulate_identified(
         realizations == "per_sample",
         int(start),
     )
-    return _response(d, prior)
+    mid, half = ranges[:, [0, 2]], ranges[:, [1, 3]]
+    bounds = np.column_stack(
+        [mid[:, 0] - half[:, 0], mid[:, 0] + half[:, 0], mid[:, 1] - half[:, 1], mid[:, 1] + half[:, 1]]
+    )
+    return _response(d, prior).with_extrapolation(bounds)
 
 
 def _response(d: dict, prior: np.ndarray) -> IdentifiedResponse:
