@@ -295,17 +295,28 @@ def test_law_coordinates_keep_the_constraints():
     assert np.all(back(theta - 50.0) >= 0)
 
 
-def test_resampled_pce_of_a_class_parameter_vector_predicts_bounds():
+@pytest.mark.parametrize("method", ["regression", "projection", "nisp"])
+def test_resampled_pce_of_a_class_parameter_vector_predicts_bounds(method):
     quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=10.0, seed=2))
     pr = blh_rs.predict(
-        blh_rs.paper_case(3), quake, n=80, duration=10.0, predictors=("pce",), models=("blh",), galerkin=False
+        blh_rs.paper_case(3),
+        quake,
+        n=80,
+        duration=10.0,
+        predictors=("pce",),
+        models=("blh",),
+        galerkin=False,
+        law_pce=method,
     )
     c = pr.comparisons["blh_pce"]
     assert c.divergent_fraction == 0.0
     # a smooth function of one germ: its PCE resamples the ensemble closely, up to the
-    # Monte Carlo noise of 80 samples on each side (sigma error 0.28 at n = 80, 0.14 at 300)
-    assert c.mean_error < 0.05 and c.std_error < 0.4
-    assert 0.8 <= c.coverage <= 0.99
+    # Monte Carlo noise of 80 samples on each side (regression: sigma error 0.28 at n = 80,
+    # 0.14 at 300); projection is the noisiest of the three routes
+    assert c.mean_error < 0.05 and c.std_error < 0.5
+    assert 0.75 <= c.coverage <= 0.99
+    with pytest.raises(InvalidArgumentError, match="law_pce"):
+        blh_rs.predict(blh_rs.paper_case(3), quake, n=10, models=("blh",), law_pce="galerkin")
 
 
 def test_diverged_and_extrapolated_are_two_flags(reference):

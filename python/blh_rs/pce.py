@@ -482,10 +482,25 @@ def nisp(
     Nodes outside a parameter's support (e.g. Gauss-Hermite at CV 0.5) are refused.
     Returns the expansion and the ensemble run at the nodes."""
     g = germ(case)
-    if g.dim > 3:
-        raise InvalidArgumentError(f"invalid case: {g.dim} germs; tensor grids are offered for up to 3")
     n_nodes = degree + 1 if n_nodes is None else n_nodes
     b = _basis(g, degree, basis, orthonormal)
+    grid, weights = gauss_grid(g, b, n_nodes, basis)
+    params = g.to_params(grid, case.base)
+    sink = "records" if target.endswith("(t)") else "summaries"
+    res = run_ensemble(params, load, duration=duration, dt=dt, order=order, sink=sink, n_threads=n_threads)
+    if not res.ok.all():
+        bad = np.flatnonzero(~res.ok)
+        raise InvalidArgumentError(
+            f"invalid case: the simulation or fit failed at {bad.size} Gauss nodes ({res.messages[bad[0]]})"
+        )
+    return spectral_projection(b, g, grid, weights, target_values(res, target)), res
+
+
+def gauss_grid(g: Germ, b: ChaosBasis, n_nodes: int, basis: str = "truncated") -> tuple[np.ndarray, np.ndarray]:
+    """The tensor Gauss grid (n_nodes per germ, up to 3 germs) of the basis's families and
+    its weights; nodes outside a parameter's support are refused."""
+    if g.dim > 3:
+        raise InvalidArgumentError(f"invalid case: {g.dim} germs; tensor grids are offered for up to 3")
     rules = [f.gauss(n_nodes) for f in b.families]
     for k, (nodes, _) in enumerate(rules):
         lo, hi = g.lower[k], g.upper[k]
@@ -498,16 +513,12 @@ def nisp(
             )
     grid = np.array(list(itertools.product(*[r[0] for r in rules])))
     weights = np.prod(np.array(list(itertools.product(*[r[1] for r in rules]))), axis=1)
-    params = g.to_params(grid, case.base)
-    sink = "records" if target.endswith("(t)") else "summaries"
-    res = run_ensemble(params, load, duration=duration, dt=dt, order=order, sink=sink, n_threads=n_threads)
-    if not res.ok.all():
-        bad = np.flatnonzero(~res.ok)
-        raise InvalidArgumentError(
-            f"invalid case: the simulation or fit failed at {bad.size} Gauss nodes ({res.messages[bad[0]]})"
-        )
-    values = target_values(res, target)
+    return grid, weights
+
+
+def spectral_projection(b: ChaosBasis, g: Germ, grid, weights, values) -> PolynomialChaos:
+    """C_alpha = sum_k w_k C(xi_k) psi_alpha(xi_k) / <psi_alpha^2> from values at the nodes."""
     psi = b.evaluate(grid)
-    coef = (psi.T * weights) @ values
+    coef = (psi.T * weights) @ np.asarray(values, dtype=float)
     coef = (coef.T / b.norms()).T
-    return PolynomialChaos(b, coef, "nisp", grid.shape[0], None, g), res
+    return PolynomialChaos(b, coef, "nisp", grid.shape[0], None, g)

@@ -429,12 +429,33 @@ def _law_coordinates(model: str, p: np.ndarray):
     return fwd(p), back
 
 
-def _pce_laws(case, params, fits, n: int, seed: int, degree: int):
-    """Resample a class's parameter vectors from a PCE (regression, truncated basis) over
-    the case's germ, in coordinates that keep the class's constraints
-    (:func:`_law_coordinates`). Each sample's estimation standard error, where the class
-    gives one, is carried in as Gaussian scatter of its median relative size on the
-    coordinates. Returns the resampled parameters (n, p)."""
+def _law_nodes(case, degree: int, n_nodes: int):
+    """The case's parameters at the tensor Gauss nodes of its germ, their weights."""
+    from . import pce as _pce
+
+    g = _pce.germ(case)
+    b = _pce.ChaosBasis(g.families("truncated"), degree)
+    grid, weights = _pce.gauss_grid(g, b, n_nodes)
+    return g.to_params(grid, case.base), weights, b
+
+
+def _envelope(ranges) -> np.ndarray:
+    """(x_min, x_max, v_min, v_max) covering every row of ``ranges``."""
+    r = np.atleast_2d(np.asarray(ranges, dtype=float))
+    return np.array([np.nanmin(r[:, 0]), np.nanmax(r[:, 1]), np.nanmin(r[:, 2]), np.nanmax(r[:, 3])])
+
+
+LAW_PCE_METHODS = ("regression", "projection", "nisp")
+
+
+def _pce_laws(case, params, fits, n: int, seed: int, degree: int, method: str = "regression", weights=None):
+    """Resample a class's parameter vectors from a PCE (truncated basis) over the case's
+    germ, in coordinates that keep the class's constraints (:func:`_law_coordinates`),
+    with coefficients by regression or projection on the ensemble's samples, or by
+    spectral projection (``method="nisp"``: ``params`` and ``fits`` are then the Gauss
+    nodes' and ``weights`` their quadrature weights). Each sample's estimation standard
+    error, where the class gives one, is carried in as Gaussian scatter of its median
+    relative size on the coordinates. Returns the resampled parameters (n, p)."""
     from . import pce as _pce
 
     g = _pce.germ(case)
@@ -442,8 +463,28 @@ def _pce_laws(case, params, fits, n: int, seed: int, degree: int):
     ok = fits.ok
     p = fits.parameters[ok]
     theta, back = _law_coordinates(fits.model, p)
-    model = _pce.regress(g.from_params(params)[ok], theta, basis, germ_=g, loo=False)
-    draws = model.sample(n, seed=seed)
+    xi = g.from_params(params)[ok]
+    if method == "regression":
+        model = _pce.regress(xi, theta, basis, germ_=g, loo=False)
+    elif method == "projection":
+        # projected about the sample mean: a coordinate that does not vary (a parameter the
+        # case keeps fixed) then gets no spurious higher modes from the sample means of
+        # psi_alpha, which are O(1 / sqrt(n)) and not 0
+        center = theta.mean(axis=0)
+        model = _pce.project(xi, theta - center, basis, germ_=g)
+        return _resample(model, center, n, seed, fits, ok, back)
+    else:
+        if not ok.all():
+            raise InvalidArgumentError(f"invalid case: the {fits.model} fit failed at {int((~ok).sum())} Gauss nodes")
+        model = _pce.spectral_projection(basis, g, xi, weights, theta)
+    return _resample(model, 0.0, n, seed, fits, ok, back)
+
+
+def _resample(model, center, n: int, seed: int, fits, ok, back) -> np.ndarray:
+    """n draws of an expansion of a class's coordinates (plus ``center``), with each
+    sample's estimation scatter, back in parameters."""
+    draws = model.sample(n, seed=seed) + center
+    p = fits.parameters[ok]
     se = fits.standard_errors[ok]
     scatter = np.zeros(p.shape[1])
     if not np.all(np.isnan(se)):
@@ -483,6 +524,7 @@ def predict(
     models=(),
     n_stops: int | str = "cv",
     truth: str = "blh",
+    law_pce: str = "regression",
     duration: float = 20.0,
     dt: float = 0.01,
     identification_load: Load | None = None,
@@ -517,6 +559,12 @@ def predict(
     is kept in ``options["stop_selection"]``), is driven under ``load``. Every predictor
     is also compared on the per-sample quantities of ``QUANTITIES``.
 
+    With "pce" among the predictors, each class with memory also gets "<class>_pce": a
+    PCE of its parameter vector resampled in constraint-keeping coordinates, with
+    coefficients by ``law_pce`` = "regression" or "projection" on the identified samples,
+    or "nisp" (spectral projection: the truth simulated and the class identified at
+    ``nisp_nodes`` Gauss nodes per germ only).
+
     ``truth="bouc_wen"`` makes the true oscillators the BLH-equivalent Bouc-Wen laws of the
     same draws (see :func:`run_ensemble`), both for identification and under ``load``; the
     "response_pce" predictor and the Galerkin route, which simulate BLH elements, are then
@@ -539,6 +587,8 @@ def predict(
         raise InvalidArgumentError(
             "invalid models: 'chebyshev' is the 'identified' predictor; list classes with memory"
         )
+    if law_pce not in LAW_PCE_METHODS:
+        raise InvalidArgumentError(f"invalid law_pce = {law_pce!r}: must be one of {', '.join(LAW_PCE_METHODS)}")
     if not isinstance(load, Load):
         raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
     law = truth  # the name is the public keyword; below, truth is the true x(t)
@@ -549,6 +599,7 @@ def predict(
         galerkin = False
     id_load = SweptSine.paper() if identification_load is None else identification_load
     ident = dict(n=n, seed=seed, duration=identification_duration, dt=dt, n_threads=n_threads, truth=law)
+    ident_nodes = dict(duration=identification_duration, dt=dt, n_threads=n_threads, truth=law)
     ens = run_ensemble(case, id_load, order=order, **ident)
     true = run_ensemble(
         case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads, truth=law
@@ -598,9 +649,19 @@ def predict(
         )
         out = simulate_identified(fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
         if "pce" in predictors and fits.ok.sum() > 2 * len(case.random) + 2:
-            resampled = _pce_laws(case, ens.params, fits, n if n_resample is None else n_resample, seed, degree)
+            n_draws = n if n_resample is None else n_resample
+            if law_pce == "nisp":
+                node_params, node_weights, _ = _law_nodes(case, degree, nisp_nodes)
+                node_ens = run_ensemble(
+                    node_params, id_load, fit=False, model=name, n_stops=len(fits.thresholds) or 16, **ident_nodes
+                )
+                base = node_ens.law_fits
+                resampled = _pce_laws(case, node_params, base, n_draws, seed, degree, "nisp", node_weights)
+            else:
+                base = fits
+                resampled = _pce_laws(case, ens.params, fits, n_draws, seed, degree, law_pce)
             pce_fits = dataclasses.replace(
-                fits,
+                base,
                 parameters=resampled,
                 standard_errors=np.full_like(resampled, np.nan),
                 status=np.zeros(resampled.shape[0], dtype=np.uint8),
@@ -608,6 +669,8 @@ def predict(
                 eps=np.full(resampled.shape[0], np.nan),
                 censored=np.zeros(resampled.shape[0], dtype=bool),
                 messages=["resampled"] * resampled.shape[0],
+                # a resampled model was identified on no record: the envelope of the ranges
+                identified_range=np.tile(_envelope(base.identified_range), (resampled.shape[0], 1)),
             )
             pout = simulate_identified(pce_fits, load, mass=mass, duration=duration, dt=dt, n_threads=n_threads)
             predicted[f"{name}_pce"] = pout.x
