@@ -1,7 +1,7 @@
 """The model classes with memory against the paper's surface: every figure the README and
 docs/theory/memory.md quote, written to docs/results/model_classes.json.
 
-    python benches/model_classes.py            # n = 500 (about 10 minutes on 2 cores)
+    python benches/model_classes.py            # n = 500 (about 12 minutes on 2 cores)
     python benches/model_classes.py --n 100    # a quicker look
 
 1. A confusion table on the nominal systems: BLH truth and its BLH-equivalent Bouc-Wen law,
@@ -9,8 +9,8 @@ docs/theory/memory.md quote, written to docs/results/model_classes.json.
    Kanai-Tajimi quake (pga 1 m/s^2): eps on the sweep, the relative L2 error of x(t) under
    the quake, and the errors in peak |x| and residual displacement.
 2. Ensemble predictions (blh_rs.predict with the classes side by side): case 3 at pga 1,
-   case 4 at pga 3, case 1 at pga 3 (with its censored fraction), and case 3 with
-   Bouc-Wen truth.
+   case 4 at pga 3, case 1 at pga 3 (with its censored fraction), and cases 3 (pga 1) and 4
+   (pga 3) with Bouc-Wen truth.
 """
 
 from __future__ import annotations
@@ -110,6 +110,7 @@ def main() -> None:
             ensemble(4, 3.0, a.n, "blh", models),
             ensemble(1, 3.0, a.n, "blh", ("blh", "prandtl_ishlinskii")),
             ensemble(3, 1.0, a.n, "bouc_wen", models),
+            ensemble(4, 3.0, a.n, "bouc_wen", models),
         ],
     )
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
