@@ -376,12 +376,16 @@ def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, op
     selection = None
     if model == "prandtl_ishlinskii":
         if thresholds is None:
-            extent = float(np.max(np.abs(x))) if x.size else 0.0
+            # records of failed samples (NaN) get their own fit error, not a NaN grid
+            finite = np.isfinite(x)
+            extent = float(np.max(np.abs(x[finite]))) if finite.any() else 0.0
             if isinstance(n_stops, str):
                 if n_stops != "cv":
                     raise InvalidArgumentError(f"invalid n_stops = {n_stops!r}: must be an integer >= 1 or 'cv'")
-                rows = np.atleast_2d(x).shape[0]
-                pick = np.linspace(0, rows - 1, min(rows, 20)).round().astype(int)  # up to 20 records
+                usable = np.flatnonzero(np.all(np.isfinite(np.atleast_2d(x)), axis=1))
+                if usable.size == 0:
+                    raise InvalidArgumentError("invalid x: no finite record to choose n_stops on")
+                pick = usable[np.linspace(0, usable.size - 1, min(usable.size, 20)).round().astype(int)]
                 selection = select_n_stops(
                     np.atleast_2d(x)[pick], np.atleast_2d(v)[pick], np.atleast_2d(r)[pick], dt=dt
                 )

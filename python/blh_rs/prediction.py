@@ -627,7 +627,8 @@ def predict(
     predicted, comparisons, div_times = {}, {}, {}
     records, stop_selection, fit_summary = None, None, {}
     if models:
-        records = run_ensemble(case, id_load, fit=False, sink="records", **ident).records
+        id_ens = run_ensemble(case, id_load, fit=False, sink="records", **ident)
+        records, id_status = id_ens.records, id_ens.status
     for name in models:
         fits = identify_batch(
             records["x"],
@@ -639,6 +640,8 @@ def predict(
             mass=mass,
             n_threads=n_threads,
         )
+        # a sample that failed before identification keeps its own status
+        fits = dataclasses.replace(fits, status=np.where(id_status == 0, fits.status, id_status).astype(np.uint8))
         if getattr(fits, "selection", None) is not None:
             stop_selection = fits.selection
         fit_summary[name] = dict(

@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::errors::PyBlhError;
-use crate::{convert, flat_array, integrator, run_detached};
+use crate::{convert, flat_array, integrator, run_detached, set_statuses};
 
 /// The options object of the Python layer, read by attribute.
 #[derive(FromPyObject)]
@@ -334,22 +334,7 @@ pub(crate) fn driven_dict<'py>(
             .collect::<Vec<f64>>()
             .into_pyarray(py),
     )?;
-    d.set_item(
-        "status",
-        out.iter()
-            .map(|r| if r.is_ok() { 0u8 } else { 2u8 })
-            .collect::<Vec<u8>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "messages",
-        out.iter()
-            .map(|r| match r {
-                Ok(_) => "ok".to_string(),
-                Err(e) => format!("simulation: {e}"),
-            })
-            .collect::<Vec<String>>(),
-    )?;
+    set_statuses(py, &d, out, 2, "simulation")?;
     d.set_item(
         "divergence_time",
         out.iter()

@@ -657,22 +657,7 @@ fn fit_batch<'py>(
         columns.push(f.as_ref().ok());
     }
     columns.set_items(py, &d)?;
-    d.set_item(
-        "status",
-        fits.iter()
-            .map(|f| if f.is_ok() { 0u8 } else { 3u8 })
-            .collect::<Vec<u8>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "messages",
-        fits.iter()
-            .map(|f| match f {
-                Ok(_) => "ok".to_string(),
-                Err(e) => format!("fit: {e}"),
-            })
-            .collect::<Vec<String>>(),
-    )?;
+    set_statuses(py, &d, &fits, 3, "fit")?;
     Ok(d)
 }
 
@@ -743,6 +728,30 @@ fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
         .into());
     }
     Ok(())
+}
+
+/// `status` (0 ok, else `failed`) and `messages` ("ok", else the stage and the error) of
+/// per-item results: the one place the bindings turn results into statuses.
+pub(crate) fn set_statuses<T>(
+    py: Python<'_>,
+    d: &Bound<'_, PyDict>,
+    results: &[blh::Result<T>],
+    failed: u8,
+    stage: &str,
+) -> PyResult<()> {
+    let status: Vec<u8> = results
+        .iter()
+        .map(|r| if r.is_ok() { 0 } else { failed })
+        .collect();
+    d.set_item("status", status.into_pyarray(py))?;
+    let messages: Vec<String> = results
+        .iter()
+        .map(|r| match r {
+            Ok(_) => "ok".to_string(),
+            Err(e) => format!("{stage}: {e}"),
+        })
+        .collect();
+    d.set_item("messages", messages)
 }
 
 pub(crate) fn flat_array<'py>(
