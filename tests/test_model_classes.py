@@ -365,3 +365,22 @@ def test_hold_out_selection_of_the_chebyshev_order(reference):
     assert fit.order == sel["order"] and fit.selection == sel
     with pytest.raises(InvalidArgumentError, match="order"):
         identify(reference.x, reference.v, reference.r, order="best")
+
+
+def test_samples_without_a_bouc_wen_equivalent_are_left_out_not_diverged():
+    quake = blh_rs.BaseExcitation(blh_rs.KanaiTajimi(pga=1.0, duration=5.0, seed=2))
+    pr = blh_rs.predict(
+        blh_rs.paper_case(2),
+        quake,
+        n=60,
+        duration=5.0,
+        predictors=("identified",),
+        models=("bouc_wen",),
+        truth="bouc_wen",
+        galerkin=False,
+    )
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(2), n=60, truth="bouc_wen", fit=False)
+    assert np.any(ens.status == 1)  # k2 > k1 somewhere in case 2 (random k1)
+    c = pr.comparisons["bouc_wen"]
+    assert c.divergent_fraction == 0.0 and c.n_predicted == int(np.sum(ens.status == 0))
+    assert c.mean_error < 1e-3

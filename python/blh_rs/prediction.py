@@ -605,6 +605,10 @@ def predict(
         case, load, n=n, seed=seed, duration=duration, dt=dt, fit=False, sink="records", n_threads=n_threads, truth=law
     )
     truth = true.records["x"][true.ok]
+    # samples whose parameters have no model of the truth's law (status 1: a Bouc-Wen truth
+    # with k2 > k1) exist in no ensemble: they are left out of every comparison, not counted
+    # as diverged predictions
+    exists = ens.status != 1
     true_q = {
         "peak_x": true.summaries["peak_x"][true.ok],
         "residual_x": truth[:, -1],
@@ -682,7 +686,7 @@ def predict(
         predicted[name] = out.x
         div_times[name] = out.divergence_time
         loops[name] = (out.x[first], out.r[first])
-        c = compare(truth, out.x, true_simulations=n)
+        c = compare(truth, out.x[exists], true_simulations=n)
         comparisons[name] = dataclasses.replace(c, quantities=_quantity_errors(true_q, quantities_of(out)))
     for name in predictors:
         q = None
@@ -743,7 +747,7 @@ def predict(
             sims, div = nodes.n, np.full(n, np.nan)
         predicted[name] = x
         div_times[name] = div
-        c = compare(truth, x, true_simulations=sims)
+        c = compare(truth, x[exists] if name == "identified" else x, true_simulations=sims)
         if q is not None:
             c = dataclasses.replace(c, quantities=_quantity_errors(true_q, q))
         comparisons[name] = c
