@@ -240,64 +240,65 @@ pub fn simulate_laws<'py>(
     let rows = rows(&parameters, "parameters")?;
     let load = convert::load(load)?;
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
+    let opts = integrator(substeps, max_steps, max_events);
+    let load = ModelLoad::Shared(&*load);
+    fn built<M>(models: blh::Result<Vec<M>>) -> PyResult<Vec<M>> {
+        models.map_err(|e| PyBlhError(e).into())
+    }
+    match class {
+        ModelClass::Bilinear => {
+            let models = built(
+                rows.iter()
+                    .map(|p| model_class::bilinear_from(p, mass))
+                    .collect(),
+            )?;
+            drive(py, &models, mass, load, grid, &opts, n_threads)
+        }
+        ModelClass::PrandtlIshlinskii => {
+            let models = built(
+                rows.iter()
+                    .map(|p| model_class::prandtl_ishlinskii_from(p, &thresholds))
+                    .collect(),
+            )?;
+            drive(py, &models, mass, load, grid, &opts, n_threads)
+        }
+        ModelClass::BoucWen => {
+            let models = built(rows.iter().map(|p| model_class::bouc_wen_from(p)).collect())?;
+            drive(py, &models, mass, load, grid, &opts, n_threads)
+        }
+        ModelClass::Chebyshev => Err(PyBlhError(BlhError::InvalidInput {
+            name: "model",
+            reason: "Chebyshev surfaces are driven by simulate_surfaces".into(),
+        })
+        .into()),
+    }
+}
+
+/// Drives `models` (any law) from rest under `load`, detached and in parallel, into the
+/// output dict of [`driven_dict`]: the one path of `simulate_laws` and `simulate_surfaces`.
+pub(crate) fn drive<'py, M: blh::RestoringForce>(
+    py: Python<'py>,
+    models: &[M],
+    mass: f64,
+    load: ModelLoad<'_>,
+    grid: TimeGrid,
+    opts: &blh::IntegratorOptions,
+    n_threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     blh::ensemble::check_memory(
         "the model records (n x samples x 4 arrays)",
-        rows.len(),
+        models.len(),
         8 * 4 * grid.n_times(),
     )
     .map_err(PyBlhError)?;
-    let opts = integrator(substeps, max_steps, max_events);
-    let (n, m) = (rows.len(), grid.n_times());
+    let (n, m) = (models.len(), grid.n_times());
     let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
-    macro_rules! drive {
-        ($models:expr) => {{
-            let models = $models;
-            run_detached(py, || {
-                let [x, v, a, r] = &mut bufs[..] else {
-                    unreachable!("four buffers")
-                };
-                blh::simulate_models_into(
-                    &models,
-                    mass,
-                    ModelLoad::Shared(&*load),
-                    grid,
-                    &opts,
-                    n_threads,
-                    x,
-                    v,
-                    a,
-                    r,
-                )
-            })?
-        }};
-    }
-    let out = match class {
-        ModelClass::Bilinear => drive!(
-            rows.iter()
-                .map(|p| model_class::bilinear_from(p, mass))
-                .collect::<blh::Result<Vec<_>>>()
-                .map_err(PyBlhError)?
-        ),
-        ModelClass::PrandtlIshlinskii => drive!(
-            rows.iter()
-                .map(|p| model_class::prandtl_ishlinskii_from(p, &thresholds))
-                .collect::<blh::Result<Vec<_>>>()
-                .map_err(PyBlhError)?
-        ),
-        ModelClass::BoucWen => drive!(
-            rows.iter()
-                .map(|p| model_class::bouc_wen_from(p))
-                .collect::<blh::Result<Vec<_>>>()
-                .map_err(PyBlhError)?
-        ),
-        ModelClass::Chebyshev => {
-            return Err(PyBlhError(BlhError::InvalidInput {
-                name: "model",
-                reason: "Chebyshev surfaces are driven by simulate_surfaces".into(),
-            })
-            .into());
-        }
-    };
+    let out = run_detached(py, || {
+        let [x, v, a, r] = &mut bufs[..] else {
+            unreachable!("four buffers")
+        };
+        blh::simulate_models_into(models, mass, load, grid, opts, n_threads, x, v, a, r)
+    })?;
     driven_dict(py, bufs, &out, grid)
 }
 

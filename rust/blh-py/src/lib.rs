@@ -1137,29 +1137,15 @@ fn simulate_surfaces<'py>(
     }
     let load = convert::load(load)?;
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    check_memory(
-        "the surface-model records (n x samples x 4 arrays)",
-        models.len(),
-        8 * 4 * grid.n_times(),
-    )
-    .map_err(PyBlhError)?;
     let opts = integrator(substeps, max_steps, max_events);
-    let (n, m) = (models.len(), grid.n_times());
-    let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
-    let out = run_detached(py, || {
-        let load = match &per_sample {
-            None => blh::ModelLoad::Shared(&*load),
-            Some(random) => blh::ModelLoad::PerRealization {
-                load: random,
-                first: first_realization,
-            },
-        };
-        let [x, v, a, r] = &mut bufs[..] else {
-            unreachable!("four buffers")
-        };
-        blh::simulate_models_into(&models, mass, load, grid, &opts, n_threads, x, v, a, r)
-    })?;
-    laws::driven_dict(py, bufs, &out, grid)
+    let load = match &per_sample {
+        None => blh::ModelLoad::Shared(&*load),
+        Some(random) => blh::ModelLoad::PerRealization {
+            load: random,
+            first: first_realization,
+        },
+    };
+    laws::drive(py, &models, mass, load, grid, &opts, n_threads)
 }
 
 /// Forget the cached thread pools in a forked child (their threads were not copied).

@@ -18,6 +18,20 @@ fn reference_record() -> Record {
     .unwrap()
 }
 
+/// The record of a unit-mass law under the paper's sweep (5 s, dt 0.01 s, 8 substeps).
+fn sweep_record<M: RestoringForce>(model: &M) -> Record {
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let table = TabulatedLoad::new(&load, grid, 8).unwrap();
+    let options = IntegratorOptions {
+        substeps: 8,
+        ..Default::default()
+    };
+    Oscillator { mass: 1.0, model }
+        .simulate(&table, &options)
+        .unwrap()
+}
+
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
@@ -78,19 +92,7 @@ fn prandtl_ishlinskii_recovers_a_simulated_law() {
     let rho = threshold_grid(8, extent).unwrap();
     let w: Vec<f64> = (0..8).map(|k| 3.0 + 2.0 * k as f64).collect();
     let truth = PrandtlIshlinskii::new(4.0, rho.clone(), w.clone(), 0.02).unwrap();
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let grid = TimeGrid::new(5.0, 0.01).unwrap();
-    let table = TabulatedLoad::new(&load, grid, 8).unwrap();
-    let options = IntegratorOptions {
-        substeps: 8,
-        ..Default::default()
-    };
-    let rec = Oscillator {
-        mass: 1.0,
-        model: &truth,
-    }
-    .simulate(&table, &options)
-    .unwrap();
+    let rec = sweep_record(&truth);
     let options = PiFitOptions {
         thresholds: rho,
         min_stiffness_fraction: 1e-4,
@@ -192,19 +194,7 @@ fn bouc_wen_class_identifies_bouc_wen_truth() {
     use blh::bouc_wen::BoucWen;
     use blh::law_fit::{BoucWenFitOptions, fit_bouc_wen};
     let truth = BoucWen::blh_equivalent(&BlhParams::default(), 2.0).unwrap();
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let grid = TimeGrid::new(5.0, 0.01).unwrap();
-    let table = TabulatedLoad::new(&load, grid, 8).unwrap();
-    let options = IntegratorOptions {
-        substeps: 8,
-        ..Default::default()
-    };
-    let rec = Oscillator {
-        mass: 1.0,
-        model: &truth,
-    }
-    .simulate(&table, &options)
-    .unwrap();
+    let rec = sweep_record(&truth);
     let fit = fit_bouc_wen(&rec.x, &rec.v, &rec.r, 0.01, &BoucWenFitOptions::default()).unwrap();
     assert!(fit.converged, "{}", fit.message);
     assert!(fit.nmse <= 1e-6, "nmse {:e}", fit.nmse);
