@@ -132,3 +132,42 @@ def test_argument_errors_are_value_errors():
 def test_event_guard_is_a_simulation_error():
     with pytest.raises(blh_rs.SimulationError, match="event limit of 2"):
         simulate(options=blh_rs.IntegratorOptions(max_events=2))
+
+
+# --- the typed boundary: the core reads the package's objects by attribute name ---
+
+
+def test_the_core_refuses_a_wrong_object_with_a_type_error_naming_the_argument():
+    t = np.linspace(0.0, 1.0, 5)
+    with pytest.raises(TypeError, match=r"(?s)expected a blh_rs load.*got str.*'load'"):
+        blh_rs._core.evaluate_load("quake", t)
+    with pytest.raises(TypeError, match=r"(?s)expected a blh_rs distribution.*got float.*'distribution'"):
+        blh_rs._core.distribution_moments(3.0)
+    with pytest.raises(TypeError, match=r"(?s)expected BLHParams, got tuple.*'params'"):
+        blh_rs._core.validate_params((1.0, 0.02, 39.5, 3.9, 0.01, 0.01))
+
+
+def test_each_named_option_is_parsed_once_by_the_core_and_refused_with_the_allowed_names():
+    rec = simulate(duration=2.0)
+    spec = blh_rs.SurfaceFitOptions(basis="cubic")
+    with pytest.raises(blh_rs.InvalidArgumentError, match=r'unknown basis "cubic": use "chebyshev" or "power"') as e:
+        blh_rs._core.fit_surface(rec.x, rec.v, rec.r, options=spec)
+    assert e.value.parameter == "basis"
+    fit = identify(rec.x, rec.v, rec.r)
+    with pytest.raises(blh_rs.InvalidArgumentError, match=r'use "chebyshev", "normalized" or "physical"'):
+        fit.predict(rec.x, rec.v, form="taylor")
+    # the names the Python layer offers are the core's
+    assert tuple(blh_rs._core.BASES) == ("chebyshev", "power")
+    assert blh_rs.identification.MODEL_CLASSES == tuple(blh_rs._core.MODEL_CLASSES)
+
+
+def test_constants_and_tables_have_one_source_in_the_core():
+    assert blh_rs.K0 == blh_rs._core.K0 == pytest.approx(4 * math.pi**2, rel=1e-15)
+    assert blh_rs.PARAMETER_NAMES == ("mass", "yield_displacement", "k1", "k2", "c1", "c2")
+    assert blh_rs.PARAMETER_ALIASES["x_y"] == "yield_displacement"
+    assert blh_rs.STATUS_NAMES == {0: "ok", 1: "parameters", 2: "simulation", 3: "fit", 4: "not_converged"}
+    assert blh_rs.PAPER_CASES[4] == ("yield_displacement", "k1", "k2")
+    # the Python case and the core's case draw the same laws
+    case = paper_case(4)
+    assert tuple(case.random) == blh_rs.PAPER_CASES[4]
+    assert all(d.std == pytest.approx(0.5 * d.mean) for d in case.random.values())

@@ -57,7 +57,18 @@ def test_galerkin_agrees_with_sampling_the_same_random_polynomial_model():
     surfaces = np.ascontiguousarray(phys)
     ident = np.tile([0.0, 1.0, 0.0, 1.0], (400, 1))
     d = blh_rs._core.simulate_surfaces(
-        surfaces, ident, "power", (3, 3), 1.0, load._spec(), 3.0, 0.01, 2, None, 100000, "chebyshev", float("inf"), 0
+        coefficients=surfaces,
+        ranges=ident,
+        basis="power",
+        order=(3, 3),
+        mass=1.0,
+        load=load,
+        duration=3.0,
+        dt=0.01,
+        options=blh_rs.IntegratorOptions(),
+        form="chebyshev",
+        divergence_limit=float("inf"),
+        n_threads=0,
     )
     x = d["x"]
     assert np.all(np.isfinite(x))

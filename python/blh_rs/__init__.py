@@ -19,7 +19,15 @@ from __future__ import annotations
 from . import _core
 from .accumulate import AccumulatedEnsemble, accumulate_ensemble
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
-from .ensemble import STATUS_NAMES, EnsembleCase, EnsembleResult, paper_case, run_ensemble, sample_parameters
+from .ensemble import (
+    PAPER_CASES,
+    STATUS_NAMES,
+    EnsembleCase,
+    EnsembleResult,
+    paper_case,
+    run_ensemble,
+    sample_parameters,
+)
 from .exceptions import (
     BlhError,
     CancelledError,
@@ -42,6 +50,7 @@ from .identification import (
     LawFitOptions,
     NormalizationRanges,
     RestoringForceFit,
+    SurfaceFitOptions,
     identify,
     identify_batch,
     select_n_stops,
@@ -50,7 +59,7 @@ from .identification import (
 )
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .model_file import load_model, save_model
-from .params import K0, PARAMETER_NAMES, BLHParams
+from .params import K0, PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
 from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
 
@@ -82,6 +91,8 @@ __all__ = [
     "K0",
     "MAX_ORDER",
     "MODEL_CLASSES",
+    "PAPER_CASES",
+    "PARAMETER_ALIASES",
     "PARAMETER_NAMES",
     "RNG_ALGORITHM",
     "STATUS_NAMES",
@@ -121,6 +132,7 @@ __all__ = [
     "SamplingError",
     "SimulationError",
     "Summary",
+    "SurfaceFitOptions",
     "SweptSine",
     "TruncatedNormal",
     "Uniform",

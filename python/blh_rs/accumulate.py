@@ -123,16 +123,15 @@ class _SummaryWriter:
         self.scalars[i:j] = samples["scalars"]
 
 
-def _iter_blocks(args: tuple, blocks: list, keep_samples: bool):
+def _iter_blocks(args: dict, blocks: list, keep_samples: bool):
     """Runs blocks [(index, a, b), ...] one after another; yields (index, a, accumulator,
-    samples)."""
-    head, tail = args
+    samples). ``args`` are the core's keyword arguments shared by every block."""
     for k, a, b in blocks:
-        acc, samples = _core.accumulate_block(*head, a, b, *tail, keep_samples)
+        acc, samples = _core.accumulate_block(**args, start=a, stop=b, keep_samples=keep_samples)
         yield k, a, acc, samples
 
 
-def _run_blocks(args: tuple, blocks: list, keep_samples: bool) -> list:
+def _run_blocks(args: dict, blocks: list, keep_samples: bool) -> list:
     """A Dask task: its blocks, on the worker's one thread."""
     return list(_iter_blocks(args, blocks, keep_samples))
 
@@ -224,10 +223,20 @@ def accumulate_ensemble(
         raise InvalidArgumentError(f"invalid quantiles = {quantiles}: each must be in [0, 1]")
     if client is not None and not callable(getattr(client, "submit", None)):
         raise InvalidArgumentError(f"invalid client: must be a dask.distributed.Client, got {type(client).__name__}")
-    head = (src, load._spec(), duration, dt, *options._args())
-    tail = (fit_spec, 1 if client is not None else n_threads, alpha, min_value, bool(history_bands))
+    args = dict(
+        source=src,
+        load=load,
+        duration=duration,
+        dt=dt,
+        options=options,
+        fit=fit_spec,
+        n_threads=1 if client is not None else n_threads,
+        alpha=alpha,
+        min_value=min_value,
+        history_bands=bool(history_bands),
+    )
     # validates everything (and learns the scalar names) on an empty range
-    probe, _ = _core.accumulate_block(*head, start, start, *tail, False)
+    probe, _ = _core.accumulate_block(**args, start=start, stop=start, keep_samples=False)
     names = tuple(_core.accumulator_result(probe, list(quantiles))["scalar_names"])
     blocks = [(k, a, min(a + block_size, start + n)) for k, a in enumerate(range(start, start + n, block_size))]
     writer = None if summaries_path is None else _SummaryWriter(summaries_path, n, block_size, list(names), start, seed)
@@ -245,7 +254,7 @@ def accumulate_ensemble(
             progress(done, n)
 
     if client is None:
-        for block in _iter_blocks((head, tail), blocks, keep):
+        for block in _iter_blocks(args, blocks, keep):
             on_block(*block)
     else:
         from .distributed import run_tasks
@@ -256,7 +265,7 @@ def accumulate_ensemble(
             for block in task_blocks:
                 on_block(*block)
 
-        run_tasks(client, _run_blocks, [((head, tail), task, keep) for task in tasks], on_task)
+        run_tasks(client, _run_blocks, [(args, task, keep) for task in tasks], on_task)
     merged = reducer.finish()
     d = _core.accumulator_result(merged, list(quantiles))
     t = np.arange(len(d["x_mean"])) * dt

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from . import _core
 from ._arrays import as_finite_float
@@ -14,12 +15,14 @@ __all__ = ["Distribution", "LogNormal", "TruncatedNormal", "Uniform"]
 
 
 class Distribution:
-    def _spec(self) -> tuple:  # pragma: no cover - abstract
-        raise NotImplementedError
+    """Base class of distributions. The core reads one by its ``kind`` and its fields."""
+
+    #: the name by which the core knows the law
+    kind: ClassVar[str]
 
     def moments(self) -> tuple[float, float]:
         """Exact (mean, standard deviation) of the distribution actually sampled."""
-        return _core.distribution_moments(self._spec())
+        return _core.distribution_moments(self)
 
 
 @dataclass(frozen=True)
@@ -30,6 +33,8 @@ class TruncatedNormal(Distribution):
     uniform per draw, exact, never hangs. ``method="rejection"`` redraws until inside, as
     the paper did; an acceptance probability below 1e-6 is refused.
     """
+
+    kind: ClassVar[str] = "truncated_normal"
 
     mean: float
     std: float
@@ -42,7 +47,7 @@ class TruncatedNormal(Distribution):
             object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         if self.method not in ("inverse_cdf", "rejection"):
             raise InvalidArgumentError(f"invalid method = {self.method!r}: must be 'inverse_cdf' or 'rejection'")
-        _core.distribution_moments(self._spec())
+        _core.distribution_moments(self)
 
     @classmethod
     def paper(
@@ -56,33 +61,28 @@ class TruncatedNormal(Distribution):
         """The truncation bounds of the standardized germ xi = (p - mean) / std."""
         return ((self.lower - self.mean) / self.std, (self.upper - self.mean) / self.std)
 
-    def _spec(self) -> tuple:
-        return ("truncated_normal", self.mean, self.std, self.lower, self.upper, self.method)
-
 
 @dataclass(frozen=True)
 class Uniform(Distribution):
     """Uniform on [low, high]."""
 
+    kind: ClassVar[str] = "uniform"
+
     low: float
     high: float
 
     def __post_init__(self) -> None:
-        _core.distribution_moments(self._spec())
-
-    def _spec(self) -> tuple:
-        return ("uniform", float(self.low), float(self.high))
+        _core.distribution_moments(self)
 
 
 @dataclass(frozen=True)
 class LogNormal(Distribution):
     """Lognormal with the given median and standard deviation of log."""
 
+    kind: ClassVar[str] = "lognormal"
+
     median: float
     sigma_log: float
 
     def __post_init__(self) -> None:
-        _core.distribution_moments(self._spec())
-
-    def _spec(self) -> tuple:
-        return ("lognormal", float(self.median), float(self.sigma_log))
+        _core.distribution_moments(self)

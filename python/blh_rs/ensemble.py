@@ -20,17 +20,29 @@ from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array, as_seed
 from .distributions import Distribution, TruncatedNormal
 from .exceptions import InvalidArgumentError
-from .identification import _bounds, _order_pair
+from .identification import SurfaceFitOptions
 from .loads import Load, SweptSine
-from .params import PARAMETER_NAMES, BLHParams
+from .params import PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
 from .simulation import IntegratorOptions
 
-__all__ = ["STATUS_NAMES", "EnsembleCase", "EnsembleResult", "paper_case", "run_ensemble", "sample_parameters"]
+__all__ = [
+    "PAPER_CASES",
+    "STATUS_NAMES",
+    "EnsembleCase",
+    "EnsembleResult",
+    "paper_case",
+    "run_ensemble",
+    "sample_parameters",
+]
 
-#: Meaning of the per-sample status codes.
-STATUS_NAMES = {0: "ok", 1: "parameters", 2: "simulation", 3: "fit"}
+#: Meaning of the per-sample status codes (every result's ``status`` uses them).
+STATUS_NAMES: dict[int, str] = dict(_core.STATUS_NAMES)
 
-_ALIASES = {"x_y": "yield_displacement", "xy": "yield_displacement", "m": "mass"}
+#: The random parameters of each of the paper's cases (Table 1).
+PAPER_CASES: dict[int, tuple[str, ...]] = {k: tuple(v) for k, v in _core.PAPER_CASES}
+
+_ALIASES = PARAMETER_ALIASES
+_CODE = {name: code for code, name in STATUS_NAMES.items()}
 
 
 @dataclass(frozen=True)
@@ -66,8 +78,17 @@ class EnsembleCase:
             norm[k] = d
         object.__setattr__(self, "random", norm)
 
-    def _source(self, seed: int) -> tuple:
-        return ("random", self.base.as_tuple(), [(k, d._spec()) for k, d in self.random.items()], seed)
+    def _source(self, seed: int) -> _RandomSource:
+        return _RandomSource(self.base, dict(self.random), seed)
+
+
+@dataclass(frozen=True)
+class _RandomSource:
+    """What the core reads of a random ensemble: the fixed values, the laws, the seed."""
+
+    base: BLHParams
+    random: dict[str, Distribution]
+    seed: int
 
 
 def paper_case(
@@ -75,13 +96,13 @@ def paper_case(
     *,
     method: str = "inverse_cdf",
     nominal: BLHParams | None = None,
-    cv: float = 0.5,
-    lower_fraction: float = 0.01,
+    cv: float = _core.PAPER_CV,
+    lower_fraction: float = _core.PAPER_LOWER_FRACTION,
 ) -> EnsembleCase:
     """The paper's Table 1 case 1..4: Gaussian parameters with mean = nominal and CV 0.5,
     truncated below at 1 % of the mean. 1: x_y; 2: k1; 3: k2; 4: all three."""
     nominal = BLHParams() if nominal is None else nominal
-    which = {1: ("yield_displacement",), 2: ("k1",), 3: ("k2",), 4: ("yield_displacement", "k1", "k2")}
+    which = PAPER_CASES
     if isinstance(case, bool) or case not in which:
         raise InvalidArgumentError(f"invalid case = {case!r}: must be one of 1, 2, 3, 4")
     random = {
@@ -91,7 +112,7 @@ def paper_case(
     return EnsembleCase(random=random, base=nominal, name=f"case {case}")
 
 
-def _source(parameters, seed: int) -> tuple[tuple, int | None, str]:
+def _source(parameters, seed: int) -> tuple[_RandomSource | np.ndarray, int | None, str]:
     """The core's parameter-source spec, the explicit count, and a label."""
     if isinstance(parameters, EnsembleCase):
         return parameters._source(seed), None, parameters.name
@@ -105,7 +126,7 @@ def _source(parameters, seed: int) -> tuple[tuple, int | None, str]:
         raise InvalidArgumentError(
             f"invalid params: must have shape (n, 6) with columns {', '.join(PARAMETER_NAMES)}, got {arr.shape}"
         )
-    return ("explicit", arr), arr.shape[0], "explicit"
+    return arr, arr.shape[0], "explicit"
 
 
 def sample_parameters(case: EnsembleCase, n: int, *, seed: int = 0, start: int = 0) -> np.ndarray:
@@ -113,7 +134,7 @@ def sample_parameters(case: EnsembleCase, n: int, *, seed: int = 0, start: int =
     n = as_count("n", n, minimum=1)
     start = as_count("start", start, minimum=0)
     src, _, _ = _source(case, as_seed(seed))
-    params, _, _ = _core.sample_parameters(src, start, start + n)
+    params, _, _ = _core.sample_parameters(src, start=start, stop=start + n)
     return params
 
 
@@ -256,8 +277,10 @@ def _ensemble_inputs(
     dt = as_finite_float("dt", dt)
     fit_spec, ox, ov = None, None, None
     if fit:
-        ox, ov = _order_pair(order)
-        fit_spec = ((ox, ov), basis, _bounds(ranges), rank_deficient, rcond)
+        fit_spec = SurfaceFitOptions.build(
+            order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond
+        )
+        ox, ov = fit_spec.order
     return dict(
         seed=seed,
         start=start,
@@ -278,30 +301,30 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
     laws driven in parallel, each record fitted like a BLH one."""
     from .identification import identify_batch
 
-    params, _, _ = _core.sample_parameters(src, start, start + n)
+    params, _, _ = _core.sample_parameters(src, start=start, stop=start + n)
     bw, messages = _core.bouc_wen_equivalent(np.ascontiguousarray(params), as_finite_float("exponent", exponent))
     good = np.all(np.isfinite(bw), axis=1)
-    status = np.where(good, 0, 1).astype(np.uint8)
+    status = np.where(good, _CODE["ok"], _CODE["parameters"]).astype(np.uint8)
     masses = np.unique(params[good, 0])
     if masses.size > 1:
         raise InvalidArgumentError("invalid parameters: a Bouc-Wen truth ensemble needs one mass for every sample")
     sim = _core.simulate_laws(
-        "bouc_wen",
-        np.ascontiguousarray(bw[good]),
-        [],
-        float(masses[0]) if masses.size else 1.0,
-        load._spec(),
-        duration,
-        dt,
-        *options._args(),
-        n_threads,
+        model="bouc_wen",
+        parameters=np.ascontiguousarray(bw[good]),
+        thresholds=[],
+        mass=float(masses[0]) if masses.size else 1.0,
+        load=load,
+        duration=duration,
+        dt=dt,
+        options=options,
+        n_threads=n_threads,
     )
     m = sim["t"].shape[0]
     hist = {k: np.full((n, m), np.nan) for k in ("x", "v", "a", "r")}
     for k in hist:
         hist[k][good] = sim[k]
     sub_status = sim["status"]
-    status[good] = np.where(sub_status == 0, 0, 2)
+    status[good] = np.where(sub_status == _CODE["ok"], _CODE["ok"], _CODE["simulation"])
     for i, msg in zip(np.flatnonzero(good), sim["messages"]):
         messages[i] = msg
     ok = status == 0
@@ -315,20 +338,19 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
     d["regime"] = np.zeros((n, m), dtype=np.int8)
     d.update(summaries)
     if fit_spec is not None:
-        order, basis, bounds, rank_policy, rcond = fit_spec
         fits = identify_batch(
             np.nan_to_num(hist["x"]),
             np.nan_to_num(hist["v"]),
             np.nan_to_num(hist["r"]),
-            order=order,
-            basis=basis,
-            ranges=bounds,
-            rank_deficient=rank_policy,
-            rcond=rcond,
+            order=fit_spec.order,
+            basis=fit_spec.basis,
+            ranges=fit_spec.bounds,
+            rank_deficient=fit_spec.rank_deficient,
+            rcond=fit_spec.rcond,
             n_threads=n_threads,
         )
         bad_fit = ok & ~fits.ok
-        d["status"] = np.where(bad_fit, 3, d["status"]).astype(np.uint8)
+        d["status"] = np.where(bad_fit, _CODE["fit"], d["status"]).astype(np.uint8)
         for i in np.flatnonzero(bad_fit):
             d["messages"][i] = fits.messages[i]
         keep = d["status"] == 0
@@ -457,20 +479,20 @@ def run_ensemble(
         d = _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_threads, exponent)
     else:
         d = _core.run_ensemble(
-            src,
-            load._spec(),
-            duration,
-            dt,
-            *options._args(),
-            start,
-            start + n,
-            fit_spec,
-            keep_records,
-            n_threads,
-            chunk_size,
-            progress,
-            _test_panic_at,
-            realizations == "per_sample",
+            source=src,
+            load=load,
+            duration=duration,
+            dt=dt,
+            options=options,
+            start=start,
+            stop=start + n,
+            fit=fit_spec,
+            keep_records=keep_records,
+            n_threads=n_threads,
+            chunk_size=chunk_size,
+            progress=progress,
+            test_panic_at=_test_panic_at,
+            load_per_sample=realizations == "per_sample",
         )
     shape = (n, ox + 1, ov + 1) if fit else None
     fit_fields = {}

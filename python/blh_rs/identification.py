@@ -19,6 +19,7 @@ __all__ = [
     "LawFitOptions",
     "NormalizationRanges",
     "RestoringForceFit",
+    "SurfaceFitOptions",
     "identify",
     "identify_batch",
     "select_n_stops",
@@ -89,6 +90,48 @@ def _order_pair(order) -> tuple[int, int]:
     return int(ox), int(ov)
 
 
+@dataclass(frozen=True)
+class SurfaceFitOptions:
+    """The options of a restoring-force surface fit, as the core reads them.
+
+    Build it with :meth:`build` from the arguments of :func:`identify` (validated there).
+
+    Attributes
+    ----------
+    order : tuple of int
+        (order_x, order_v), each in [0, MAX_ORDER].
+    basis : {"chebyshev", "power"}
+    bounds : tuple of float or None
+        Normalization bounds (x_min, x_max, v_min, v_max) [m, m/s]; None: the record's own.
+    rank_deficient : {"error", "min_norm"}
+    rcond : float or None
+        Relative rank threshold; None: n_points x machine epsilon.
+    """
+
+    order: tuple[int, int] = (3, 3)
+    basis: str = "chebyshev"
+    bounds: tuple[float, float, float, float] | None = None
+    rank_deficient: str = "error"
+    rcond: float | None = None
+
+    @classmethod
+    def build(cls, *, order=(3, 3), basis="chebyshev", ranges=None, rank_deficient="error", rcond=None):
+        """The options from :func:`identify`'s arguments, each checked and named on error."""
+        for name, value, allowed in (
+            ("basis", basis, _core.BASES),
+            ("rank_deficient", rank_deficient, _core.RANK_POLICIES),
+        ):
+            if not isinstance(value, str) or value not in allowed:
+                raise InvalidArgumentError(f"invalid {name} = {value!r}: must be one of {', '.join(allowed)}")
+        return cls(
+            order=_order_pair(order),
+            basis=basis,
+            bounds=_bounds(ranges),
+            rank_deficient=rank_deficient,
+            rcond=None if rcond is None else as_finite_float("rcond", rcond),
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class RestoringForceFit:
     """A fitted surface ``rhat(x, v) = sum_ij C_ij B_i(u) B_j(w)`` and its diagnostics.
@@ -124,12 +167,8 @@ class RestoringForceFit:
     #: the hold-out choice of the orders (``order="cv"``): order, candidates, holdout_nmse
     selection: dict | None = None
 
-    def _flat(self) -> np.ndarray:
-        return np.ascontiguousarray(self.coefficients.ravel())
-
     def _form(self, form: str) -> np.ndarray:
-        out = _core.surface_form(self._flat(), self.basis, self.order, self.ranges.as_tuple(), form)
-        return out.reshape(self.coefficients.shape)
+        return _core.surface_form(self, form).reshape(self.coefficients.shape)
 
     @property
     def chebyshev(self) -> np.ndarray:
@@ -152,7 +191,7 @@ class RestoringForceFit:
         "normalized", "physical"); all agree to rounding."""
         x = as_float_array("x", x)
         v = as_float_array("v", v)
-        return _core.evaluate_surface(self._flat(), self.basis, self.order, self.ranges.as_tuple(), x, v, form)
+        return _core.evaluate_surface(self, x, v, form)
 
 
 def _model_class(model) -> str:
@@ -513,11 +552,9 @@ def identify(
             raise InvalidArgumentError(f"invalid order = {order!r}: must be an int, a pair of ints or 'cv'")
         selection = select_order(x, v, r, basis=basis)
         order = selection["order"]
-    ox, ov = _order_pair(order)
-    bounds = _bounds(ranges)
-    if rcond is not None:
-        rcond = as_finite_float("rcond", rcond)
-    d = _core.fit_surface(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond)
+    spec = SurfaceFitOptions.build(order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond)
+    ox, ov = spec.order
+    d = _core.fit_surface(x, v, r, options=spec)
     p = (ox + 1) * (ov + 1)
     return RestoringForceFit(
         basis=basis,
@@ -614,9 +651,9 @@ def identify_batch(
             selection=selection,
             identified_range=np.column_stack([x.min(axis=1), x.max(axis=1), v.min(axis=1), v.max(axis=1)]),
         )
-    ox, ov = _order_pair(order)
-    bounds = _bounds(ranges)
-    d = _core.fit_batch(x, v, r, (ox, ov), basis, bounds, rank_deficient, rcond, n_threads)
+    spec = SurfaceFitOptions.build(order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond)
+    ox, ov = spec.order
+    d = _core.fit_batch(x, v, r, options=spec, n_threads=n_threads)
     shape = (x.shape[0], ox + 1, ov + 1)
     return BatchFit(
         basis=basis,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -28,18 +29,18 @@ __all__ = [
 
 
 class Load:
-    """Base class of loads. Subclasses provide ``_spec()``, the tuple the core reads."""
+    """Base class of loads. The core reads a load by its ``kind`` and its fields."""
 
-    def _spec(self) -> tuple:  # pragma: no cover - abstract
-        raise NotImplementedError
+    #: the name by which the core knows the load's law
+    kind: ClassVar[str]
 
     def force(self, t) -> np.ndarray:
         """f(t) [N] at the times ``t`` [s] (array-like, any shape)."""
         t = np.asarray(t, dtype=float)
-        return _core.evaluate_load(self._spec(), np.ascontiguousarray(t.ravel())).reshape(t.shape)
+        return _core.evaluate_load(self, np.ascontiguousarray(t.ravel())).reshape(t.shape)
 
     def _validate(self) -> None:
-        _core.validate_load(self._spec())
+        _core.validate_load(self)
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,8 @@ class SweptSine(Load):
         reproduces the paper's tables.
     """
 
+    kind: ClassVar[str] = "swept_sine"
+
     amplitude: float = 0.02 * K0
     omega_start: float = 0.9 * 2 * math.pi
     omega_end: float = 1.1 * 2 * math.pi
@@ -77,13 +80,12 @@ class SweptSine(Load):
         """The paper's sweep: f0 = 0.02 k0, 0.9 to 1.1 w_n (w_n = 2 pi) over T_s = 10 s."""
         return cls(phase=phase)
 
-    def _spec(self) -> tuple:
-        return ("swept_sine", self.amplitude, self.omega_start, self.omega_end, self.sweep_period, self.phase)
-
 
 @dataclass(frozen=True)
 class Harmonic(Load):
     """Harmonic load ``f(t) = amplitude * sin(omega t + phase)`` (amplitude [N], omega [rad/s], phase [rad])."""
+
+    kind: ClassVar[str] = "harmonic"
 
     amplitude: float
     omega: float
@@ -93,9 +95,6 @@ class Harmonic(Load):
         for name in ("amplitude", "omega", "phase"):
             object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         self._validate()
-
-    def _spec(self) -> tuple:
-        return ("harmonic", self.amplitude, self.omega, self.phase)
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +108,8 @@ class SampledForce(Load):
     values : array_like, shape (n,)
         Force values [N].
     """
+
+    kind: ClassVar[str] = "sampled"
 
     times: np.ndarray
     values: np.ndarray
@@ -129,9 +130,6 @@ class SampledForce(Load):
         dt = as_finite_float("dt", dt)
         return cls(np.arange(values.shape[0]) * dt, values)
 
-    def _spec(self) -> tuple:
-        return ("sampled", self.times, self.values)
-
     def __eq__(self, other) -> bool:
         return (
             isinstance(other, SampledForce)
@@ -146,6 +144,8 @@ class SampledForce(Load):
 class BaseExcitation(Load):
     """Ground acceleration a_g(t) [m/s^2] as the equivalent force ``f = -mass * a_g(t)``."""
 
+    kind: ClassVar[str] = "base"
+
     ground_acceleration: Load
     mass: float = 1.0
 
@@ -153,16 +153,12 @@ class BaseExcitation(Load):
         object.__setattr__(self, "mass", as_finite_float("mass", self.mass))
         self._validate()
 
-    def _spec(self) -> tuple:
-        return ("base", self.mass, self.ground_acceleration._spec())
-
 
 @dataclass(frozen=True)
 class ZeroLoad(Load):
     """No load (the oscillator stays exactly at rest)."""
 
-    def _spec(self) -> tuple:
-        return ("zero",)
+    kind: ClassVar[str] = "zero"
 
 
 @dataclass(frozen=True)
@@ -174,6 +170,8 @@ class BandLimitedNoise(Load):
     random stream (seed, "band_limited_noise", realization). Variance std^2, flat spectrum
     over the band, Gaussian as N grows; smooth, so the integrator keeps its order.
     """
+
+    kind: ClassVar[str] = "band_limited_noise"
 
     std: float
     omega_low: float
@@ -192,17 +190,6 @@ class BandLimitedNoise(Load):
         as_count("realization", self.realization, minimum=0, maximum=2**64 - 1)
         self._validate()
 
-    def _spec(self) -> tuple:
-        return (
-            "band_limited_noise",
-            self.std,
-            self.omega_low,
-            self.omega_high,
-            int(self.n_components),
-            int(self.seed),
-            int(self.realization),
-        )
-
 
 @dataclass(frozen=True)
 class KanaiTajimi(Load):
@@ -214,6 +201,8 @@ class KanaiTajimi(Load):
     The record is linearly interpolated (the integrator stops at its knots). Use
     ``BaseExcitation(KanaiTajimi(...), mass)`` to load a structure with f = -m a_g.
     """
+
+    kind: ClassVar[str] = "kanai_tajimi"
 
     pga: float
     omega_g: float = 15.6
@@ -234,18 +223,3 @@ class KanaiTajimi(Load):
         as_seed(self.seed)
         as_count("realization", self.realization, minimum=0, maximum=2**64 - 1)
         self._validate()
-
-    def _spec(self) -> tuple:
-        return (
-            "kanai_tajimi",
-            self.pga,
-            self.omega_g,
-            self.zeta_g,
-            self.t_rise,
-            self.t_strong,
-            self.decay,
-            self.duration,
-            self.dt,
-            int(self.seed),
-            int(self.realization),
-        )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -13,10 +12,13 @@ from ._arrays import as_finite_float
 __all__ = ["K0", "PARAMETER_NAMES", "BLHParams"]
 
 #: Nominal stiffness scale of the paper, k0 = (2 pi)^2 N/m.
-K0: float = 4.0 * math.pi**2
+K0: float = _core.K0
 
 #: Names in the order of :meth:`BLHParams.as_array` and of ensemble ``params`` columns.
-PARAMETER_NAMES: tuple[str, ...] = ("mass", "yield_displacement", "k1", "k2", "c1", "c2")
+PARAMETER_NAMES: tuple[str, ...] = tuple(_core.PARAMETER_NAMES)
+
+#: Other names accepted for a parameter (``"x_y"`` for ``"yield_displacement"``).
+PARAMETER_ALIASES: dict[str, str] = dict(_core.PARAMETER_ALIASES)
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,7 @@ class BLHParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, as_finite_float(f.name, getattr(self, f.name), allowed="see BLHParams"))
-        _core.validate_params(self.as_tuple())
+        _core.validate_params(self)
 
     def as_tuple(self) -> tuple[float, float, float, float, float, float]:
         return (self.mass, self.yield_displacement, self.k1, self.k2, self.c1, self.c2)

@@ -85,7 +85,22 @@ class IdentifiedResponse:
         return int(np.sum(~self.ok))
 
 
+@dataclass(frozen=True)
+class _SurfaceSet:
+    """Chebyshev surfaces that no fit produced (resampled from a PCE, or a mean model)."""
+
+    order: tuple[int, int]
+    chebyshev: np.ndarray
+    ranges: np.ndarray
+
+    @property
+    def status(self) -> np.ndarray:
+        return np.zeros(self.chebyshev.shape[0], dtype=np.uint8)
+
+
 def _surfaces(models):
+    if isinstance(models, _SurfaceSet):
+        return "chebyshev", models.order, models.chebyshev, models.ranges, models.status
     if isinstance(models, RestoringForceFit):
         return (
             models.basis,
@@ -161,20 +176,20 @@ def simulate_identified(
         raise InvalidArgumentError("invalid models: per-sample realizations need every model's fit to be ok")
     start = getattr(models, "start", 0)
     d = _core.simulate_surfaces(
-        np.ascontiguousarray(coef[good]),
-        np.ascontiguousarray(ranges[good]),
-        basis,
-        tuple(order),
-        mass,
-        load._spec(),
-        as_finite_float("duration", duration),
-        as_finite_float("dt", dt),
-        *options._args(),
-        form,
-        limit,
-        n_threads,
-        realizations == "per_sample",
-        int(start),
+        coefficients=np.ascontiguousarray(coef[good]),
+        ranges=np.ascontiguousarray(ranges[good]),
+        basis=basis,
+        order=tuple(order),
+        mass=mass,
+        load=load,
+        duration=as_finite_float("duration", duration),
+        dt=as_finite_float("dt", dt),
+        options=options,
+        form=form,
+        divergence_limit=limit,
+        n_threads=n_threads,
+        load_per_sample=realizations == "per_sample",
+        first_realization=int(start),
     )
     mid, half = ranges[:, [0, 2]], ranges[:, [1, 3]]
     bounds = np.column_stack(
@@ -215,15 +230,15 @@ def _simulate_laws(models, load, mass, duration, dt, options, n_threads) -> Iden
     if models.model == "blh":
         mass = models.mass
     d = _core.simulate_laws(
-        models.model,
-        np.ascontiguousarray(params[good]),
-        [float(t) for t in models.thresholds],
-        mass,
-        load._spec(),
-        as_finite_float("duration", duration),
-        as_finite_float("dt", dt),
-        *options._args(),
-        n_threads,
+        model=models.model,
+        parameters=np.ascontiguousarray(params[good]),
+        thresholds=[float(t) for t in models.thresholds],
+        mass=mass,
+        load=load,
+        duration=as_finite_float("duration", duration),
+        dt=as_finite_float("dt", dt),
+        options=options,
+        n_threads=n_threads,
     )
     return _response(d, prior)
 
@@ -688,6 +703,12 @@ def predict(
         loops[name] = (out.x[first], out.r[first])
         c = compare(truth, out.x[exists], true_simulations=n)
         comparisons[name] = dataclasses.replace(c, quantities=_quantity_errors(true_q, quantities_of(out)))
+
+    def _drive_surfaces(cheb, ranges) -> IdentifiedResponse:
+        # the fitted Chebyshev coefficients, in their own form (PCE and mean models have
+        # no physical form computed)
+        return simulate_identified(_SurfaceSet(tuple(ens.order), cheb, ranges), load, form="chebyshev", **kw)
+
     for name in predictors:
         q = None
         if name == "identified":
@@ -697,40 +718,14 @@ def predict(
             loops[name] = (out.x[first], out.r[first])
         elif name == "pce":
             cheb, ranges = _pce_surfaces(case, ens, n if n_resample is None else n_resample, seed, degree)
-            d = _core.simulate_surfaces(
-                np.ascontiguousarray(cheb),
-                np.ascontiguousarray(ranges),
-                "chebyshev",
-                tuple(ens.order),
-                mass,
-                load._spec(),
-                duration,
-                dt,
-                *IntegratorOptions()._args(),
-                "chebyshev",
-                float(divergence_limit),
-                n_threads,
-            )
-            x, sims, div = d["x"], n, d["divergence_time"]
+            d = _drive_surfaces(cheb, ranges)
+            x, sims, div = d.x, n, d.divergence_time
         elif name == "mean":
             ok = ens.ok
             cheb = np.nanmean(ens.chebyshev[ok], axis=0).reshape(1, -1)
             ranges = np.nanmean(ens.ranges[ok], axis=0).reshape(1, -1)
-            d = _core.simulate_surfaces(
-                cheb,
-                ranges,
-                "chebyshev",
-                tuple(ens.order),
-                mass,
-                load._spec(),
-                duration,
-                dt,
-                *IntegratorOptions()._args(),
-                "chebyshev",
-                float(divergence_limit),
-                n_threads,
-            )
-            x, sims, div = d["x"], n, d["divergence_time"]
+            d = _drive_surfaces(cheb, ranges)
+            x, sims, div = d.x, n, d.divergence_time
         else:
             p, nodes = _pce.nisp(
                 case,

@@ -40,9 +40,6 @@ class IntegratorOptions:
             as_count("max_steps", self.max_steps, minimum=1)
         as_count("max_events", self.max_events, minimum=1)
 
-    def _args(self) -> tuple:
-        return (self.substeps, self.max_steps, self.max_events)
-
 
 @dataclass(frozen=True)
 class Summary:
@@ -181,5 +178,5 @@ def simulate(
     options = IntegratorOptions() if options is None else options
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)
-    d = _core.simulate(params.as_tuple(), load._spec(), duration, dt, *options._args())
+    d = _core.simulate(params=params, load=load, duration=duration, dt=dt, options=options)
     return _record_from_dict(d, params, load, dt)

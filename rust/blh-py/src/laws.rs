@@ -1,22 +1,25 @@
-//! Bindings of the model classes with memory: fits of one record or a batch, and driving
-//! identified laws under a load. Options arrive as one Python object read by attribute
+//! The model classes with memory: fits of one record or a batch, the stop grid and its
+//! cross-validated size, and the BLH-equivalent Bouc-Wen law. Options arrive as one Python object read by attribute
 //! name (`blh_rs.identification.LawFitOptions`), so the protocol is named, not positional.
 
+use blh::ensemble::status as code;
 use blh::law_fit::{BlhFitOptions, BoucWenFitOptions, PiFitOptions};
 use blh::model_class::{self, LawFit, LawFitOptions, ModelClass};
-use blh::{BlhError, ModelLoad, TimeGrid};
+use blh::{BlhError, BlhParams};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::PyDict;
 
+use crate::boundary::{Name, vec1};
+use crate::columns::flat_array;
+use crate::detach::run_detached;
 use crate::errors::PyBlhError;
-use crate::{convert, flat_array, integrator, run_detached, set_statuses};
 
 /// The options object of the Python layer, read by attribute.
 #[derive(FromPyObject)]
 pub struct PyLawFitOptions {
     #[pyo3(attribute("model"))]
-    model: String,
+    model: Name<ModelClass>,
     #[pyo3(attribute("dt"))]
     dt: f64,
     #[pyo3(attribute("thresholds"))]
@@ -42,7 +45,7 @@ pub struct PyLawFitOptions {
 impl PyLawFitOptions {
     fn core(&self) -> PyResult<LawFitOptions> {
         Ok(LawFitOptions {
-            class: ModelClass::from_name(&self.model).map_err(PyBlhError)?,
+            class: self.model.0,
             dt: self.dt,
             prandtl_ishlinskii: PiFitOptions {
                 thresholds: self.thresholds.clone(),
@@ -63,12 +66,12 @@ impl PyLawFitOptions {
     }
 }
 
-/// Status of a law fit: 0 ok, 3 the fit failed, 4 a nonlinear search did not converge.
+/// Status of a law fit: ok, the fit failed, or a nonlinear search did not converge.
 fn status(fit: &blh::Result<LawFit>) -> u8 {
     match fit {
-        Ok(f) if f.converged => 0,
-        Ok(_) => 4,
-        Err(_) => 3,
+        Ok(f) if f.converged => code::OK,
+        Ok(_) => code::NOT_CONVERGED,
+        Err(_) => code::FIT,
     }
 }
 
@@ -91,10 +94,17 @@ pub fn fit_law<'py>(
     options: PyLawFitOptions,
 ) -> PyResult<Bound<'py, PyDict>> {
     let opts = options.core()?;
-    let (x, v, r) = (convert::vec1(&x), convert::vec1(&v), convert::vec1(&r));
+    let (x, v, r) = (vec1(&x), vec1(&v), vec1(&r));
     let fit = run_detached(py, || model_class::fit_law(&x, &v, &r, &opts))?;
     let d = PyDict::new(py);
-    d.set_item("status", if fit.converged { 0u8 } else { 4 })?;
+    d.set_item(
+        "status",
+        if fit.converged {
+            code::OK
+        } else {
+            code::NOT_CONVERGED
+        },
+    )?;
     d.set_item(
         "message",
         if fit.message.is_empty() {
@@ -117,7 +127,10 @@ pub fn fit_law<'py>(
     Ok(d)
 }
 
-fn rows<'a>(a: &'a PyReadonlyArray2<'_, f64>, name: &'static str) -> PyResult<Vec<&'a [f64]>> {
+pub(crate) fn rows<'a>(
+    a: &'a PyReadonlyArray2<'_, f64>,
+    name: &'static str,
+) -> PyResult<Vec<&'a [f64]>> {
     let slice = a.as_slice().map_err(|_| {
         PyBlhError(BlhError::InvalidInput {
             name,
@@ -215,147 +228,6 @@ pub fn fit_law_batch<'py>(
     Ok(d)
 }
 
-/// Drives identified laws of one class from rest under a load, in parallel: one row of
-/// `parameters` (n, p) per model. Returns the histories (n, T) (NaN rows for failed
-/// models), a status per model (0 ok, 2 diverged or failed) with its message, and per
-/// model peak |x|, the residual displacement x(T) and the hysteretic energy.
-#[pyfunction]
-#[pyo3(signature = (model, parameters, thresholds, mass, load, duration, dt, substeps, max_steps, max_events, n_threads))]
-#[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
-pub fn simulate_laws<'py>(
-    py: Python<'py>,
-    model: &str,
-    parameters: PyReadonlyArray2<'py, f64>,
-    thresholds: Vec<f64>,
-    mass: f64,
-    load: &Bound<'py, PyTuple>,
-    duration: f64,
-    dt: f64,
-    substeps: usize,
-    max_steps: Option<usize>,
-    max_events: usize,
-    n_threads: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let class = ModelClass::from_name(model).map_err(PyBlhError)?;
-    let rows = rows(&parameters, "parameters")?;
-    let load = convert::load(load)?;
-    let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    let opts = integrator(substeps, max_steps, max_events);
-    let load = ModelLoad::Shared(&*load);
-    fn built<M>(models: blh::Result<Vec<M>>) -> PyResult<Vec<M>> {
-        models.map_err(|e| PyBlhError(e).into())
-    }
-    match class {
-        ModelClass::Bilinear => {
-            let models = built(
-                rows.iter()
-                    .map(|p| model_class::bilinear_from(p, mass))
-                    .collect(),
-            )?;
-            drive(py, &models, mass, load, grid, &opts, n_threads)
-        }
-        ModelClass::PrandtlIshlinskii => {
-            let models = built(
-                rows.iter()
-                    .map(|p| model_class::prandtl_ishlinskii_from(p, &thresholds))
-                    .collect(),
-            )?;
-            drive(py, &models, mass, load, grid, &opts, n_threads)
-        }
-        ModelClass::BoucWen => {
-            let models = built(rows.iter().map(|p| model_class::bouc_wen_from(p)).collect())?;
-            drive(py, &models, mass, load, grid, &opts, n_threads)
-        }
-        ModelClass::Chebyshev => Err(PyBlhError(BlhError::InvalidInput {
-            name: "model",
-            reason: "Chebyshev surfaces are driven by simulate_surfaces".into(),
-        })
-        .into()),
-    }
-}
-
-/// Drives `models` (any law) from rest under `load`, detached and in parallel, into the
-/// output dict of [`driven_dict`]: the one path of `simulate_laws` and `simulate_surfaces`.
-pub(crate) fn drive<'py, M: blh::RestoringForce>(
-    py: Python<'py>,
-    models: &[M],
-    mass: f64,
-    load: ModelLoad<'_>,
-    grid: TimeGrid,
-    opts: &blh::IntegratorOptions,
-    n_threads: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    blh::ensemble::check_memory(
-        "the model records (n x samples x 4 arrays)",
-        models.len(),
-        8 * 4 * grid.n_times(),
-    )
-    .map_err(PyBlhError)?;
-    let (n, m) = (models.len(), grid.n_times());
-    let mut bufs: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n * m]).collect();
-    let out = run_detached(py, || {
-        let [x, v, a, r] = &mut bufs[..] else {
-            unreachable!("four buffers")
-        };
-        blh::simulate_models_into(models, mass, load, grid, opts, n_threads, x, v, a, r)
-    })?;
-    driven_dict(py, bufs, &out, grid)
-}
-
-/// The outputs of driving n models: histories x, v, a, r (n, T) and t (T,), a status per
-/// model (0 ok, 2 diverged or failed) with its message and divergence time, and per model
-/// peak |x| (events included), the residual displacement x(T), the hysteretic energy and
-/// the input work.
-pub(crate) fn driven_dict<'py>(
-    py: Python<'py>,
-    bufs: Vec<Vec<f64>>,
-    out: &[blh::Result<blh::Summary>],
-    grid: TimeGrid,
-) -> PyResult<Bound<'py, PyDict>> {
-    let (n, m) = (out.len(), grid.n_times());
-    let d = PyDict::new(py);
-    let last: Vec<f64> = (0..n).map(|i| bufs[0][(i + 1) * m - 1]).collect();
-    for (name, buf) in ["x", "v", "a", "r"].iter().zip(bufs) {
-        d.set_item(*name, flat_array(py, n, m, buf))?;
-    }
-    let summary = |f: fn(&blh::Summary) -> f64| -> Vec<f64> {
-        out.iter().map(|s| s.as_ref().map_or(f64::NAN, f)).collect()
-    };
-    d.set_item("peak_x", summary(|s| s.peak_x).into_pyarray(py))?;
-    d.set_item(
-        "hysteretic_energy",
-        summary(|s| s.hysteretic_energy).into_pyarray(py),
-    )?;
-    d.set_item("input_work", summary(|s| s.input_work).into_pyarray(py))?;
-    d.set_item(
-        "residual_x",
-        out.iter()
-            .zip(last)
-            .map(|(s, x)| if s.is_ok() { x } else { f64::NAN })
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    set_statuses(py, &d, out, 2, "simulation")?;
-    d.set_item(
-        "divergence_time",
-        out.iter()
-            .map(|r| match r {
-                Err(BlhError::Diverged { t, .. }) => *t,
-                _ => f64::NAN,
-            })
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "t",
-        (0..m)
-            .map(|i| grid.time(i))
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    Ok(d)
-}
-
 /// Thresholds rho_k = k extent / K of a Prandtl-Ishlinskii grid (the one definition).
 #[pyfunction]
 pub fn threshold_grid(n_stops: usize, extent: f64) -> Result<Vec<f64>, PyBlhError> {
@@ -364,8 +236,8 @@ pub fn threshold_grid(n_stops: usize, extent: f64) -> Result<Vec<f64>, PyBlhErro
 
 /// Names of the parameter vector of a class (`n_stops` for Prandtl-Ishlinskii).
 #[pyfunction]
-pub fn parameter_names(model: &str, n_stops: usize) -> Result<Vec<String>, PyBlhError> {
-    Ok(ModelClass::from_name(model)?.parameter_names(n_stops))
+pub fn parameter_names(model: Name<ModelClass>, n_stops: usize) -> Vec<String> {
+    model.0.parameter_names(n_stops)
 }
 
 /// Hold-out cross-validation of the Prandtl-Ishlinskii stop count over the rows of (n, T)
@@ -424,7 +296,7 @@ pub fn bouc_wen_equivalent<'py>(
             .into());
         }
         match blh::BoucWen::blh_equivalent(
-            &convert::params((p[0], p[1], p[2], p[3], p[4], p[5])),
+            &BlhParams::from_array([p[0], p[1], p[2], p[3], p[4], p[5]]),
             exponent,
         ) {
             Ok(b) => {

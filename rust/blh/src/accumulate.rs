@@ -560,7 +560,7 @@ fn accumulate_sub_block(
                 .map(|run| summarize_sample(run, fit, true))
                 .collect()
         }))
-        .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&p)))?;
+        .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&*p)))?;
         for mut s in summaries {
             let history = s.record.take().map(|rec| (rec.x, rec.r));
             let scalars = acc.add(

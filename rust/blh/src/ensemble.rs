@@ -14,6 +14,7 @@ use crate::integrate::{
 };
 use crate::load::Load;
 use crate::model::BilinearHysteretic;
+use crate::names::Named;
 use crate::parallel::{panic_message, with_threads};
 use crate::params::{BlhParams, Parameter};
 use crate::sampling::{Distribution, TruncationMethod, stream};
@@ -88,30 +89,70 @@ impl ParameterSource {
     }
 }
 
-/// The random parameters of the paper's case 1..=4 (Table 1): Gaussian, mean = nominal,
-/// CV = 0.5, truncated below at 1 % of the mean. Case 1: x_y; 2: k1; 3: k2; 4: all three.
+/// The random parameters of each of the paper's cases (Table 1).
+pub const PAPER_CASES: [(u32, &[Parameter]); 4] = [
+    (1, &[Parameter::YieldDisplacement]),
+    (2, &[Parameter::K1]),
+    (3, &[Parameter::K2]),
+    (
+        4,
+        &[Parameter::YieldDisplacement, Parameter::K1, Parameter::K2],
+    ),
+];
+
+/// The paper's coefficient of variation of every random parameter (Table 1).
+pub const PAPER_CV: f64 = 0.5;
+
+/// The paper's lower truncation, as a fraction of the mean.
+pub const PAPER_LOWER_FRACTION: f64 = 0.01;
+
+/// The random parameters of the paper's case 1..=4 ([`PAPER_CASES`]): Gaussian, mean =
+/// nominal, CV [`PAPER_CV`], truncated below at [`PAPER_LOWER_FRACTION`] of the mean.
 pub fn paper_case(
     case: u32,
     nominal: &BlhParams,
     method: TruncationMethod,
 ) -> Result<Vec<(Parameter, Distribution)>> {
-    let which: &[Parameter] = match case {
-        1 => &[Parameter::YieldDisplacement],
-        2 => &[Parameter::K1],
-        3 => &[Parameter::K2],
-        4 => &[Parameter::YieldDisplacement, Parameter::K1, Parameter::K2],
-        _ => {
-            return Err(BlhError::InvalidParameter {
-                name: "case",
-                value: f64::from(case),
-                allowed: "one of 1, 2, 3, 4",
-            });
-        }
-    };
+    let which = PAPER_CASES
+        .iter()
+        .find(|(k, _)| *k == case)
+        .map(|(_, w)| *w)
+        .ok_or(BlhError::InvalidParameter {
+            name: "case",
+            value: f64::from(case),
+            allowed: "one of 1, 2, 3, 4",
+        })?;
     which
         .iter()
-        .map(|&p| Ok((p, Distribution::paper(nominal.get(p), 0.5, 0.01, method)?)))
+        .map(|&p| {
+            Ok((
+                p,
+                Distribution::paper(nominal.get(p), PAPER_CV, PAPER_LOWER_FRACTION, method)?,
+            ))
+        })
         .collect()
+}
+
+/// The per-sample status codes every result reports, and their names: the one table.
+pub mod status {
+    /// the sample ran and, where asked, was fitted
+    pub const OK: u8 = 0;
+    /// drawing or validating its parameters failed (or it has no model of the law asked)
+    pub const PARAMETERS: u8 = 1;
+    /// the simulation failed or diverged
+    pub const SIMULATION: u8 = 2;
+    /// the fit failed
+    pub const FIT: u8 = 3;
+    /// a nonlinear fit stopped before its convergence test held
+    pub const NOT_CONVERGED: u8 = 4;
+    /// `(code, name)` of every status.
+    pub const NAMES: [(u8, &str); 5] = [
+        (OK, "ok"),
+        (PARAMETERS, "parameters"),
+        (SIMULATION, "simulation"),
+        (FIT, "fit"),
+        (NOT_CONVERGED, "not_converged"),
+    ];
 }
 
 /// What went wrong with one sample (the ensemble itself goes on).
@@ -130,13 +171,13 @@ impl SampleStatus {
     pub fn is_ok(&self) -> bool {
         matches!(self, Self::Ok)
     }
-    /// Stable integer code: 0 ok, 1 parameters, 2 simulation, 3 fit.
+    /// Stable integer code ([`status`]).
     pub fn code(&self) -> u8 {
         match self {
-            Self::Ok => 0,
-            Self::Parameters(_) => 1,
-            Self::Simulation(_) => 2,
-            Self::Fit(_) => 3,
+            Self::Ok => status::OK,
+            Self::Parameters(_) => status::PARAMETERS,
+            Self::Simulation(_) => status::SIMULATION,
+            Self::Fit(_) => status::FIT,
         }
     }
     pub fn error(&self) -> Option<&BlhError> {
@@ -352,7 +393,7 @@ impl<'a> Ensemble<'a> {
         for r in results {
             match r {
                 Some(Ok(t)) => out.extend(t),
-                Some(Err(payload)) => return Err(BlhError::Internal(panic_message(&payload))),
+                Some(Err(payload)) => return Err(BlhError::Internal(panic_message(&*payload))),
                 None => return Err(BlhError::Cancelled),
             }
         }

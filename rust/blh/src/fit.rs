@@ -20,6 +20,7 @@
 //! rank is read from `|R_kk| / |R_00|`.
 
 use crate::error::{BlhError, Result, all_finite, check};
+use crate::names::Named;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::linalg::qr::col_pivoting;
@@ -41,21 +42,13 @@ pub enum Basis {
     Power,
 }
 
-impl Basis {
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "chebyshev" => Some(Self::Chebyshev),
-            "power" => Some(Self::Power),
-            _ => None,
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Chebyshev => "chebyshev",
-            Self::Power => "power",
-        }
-    }
+impl Named for Basis {
+    const ARGUMENT: &'static str = "basis";
+    const NAMES: &'static [(&'static str, Self)] =
+        &[("chebyshev", Self::Chebyshev), ("power", Self::Power)];
+}
 
+impl Basis {
     /// Values `B_0(u) .. B_order(u)` into `out`.
     #[inline]
     pub fn values(self, u: f64, out: &mut [f64]) {
@@ -159,6 +152,12 @@ pub enum RankPolicy {
     Error,
     /// return the minimum-norm least-squares solution (truncated SVD) and report the rank
     MinNorm,
+}
+
+impl Named for RankPolicy {
+    const ARGUMENT: &'static str = "rank_deficient";
+    const NAMES: &'static [(&'static str, Self)] =
+        &[("error", Self::Error), ("min_norm", Self::MinNorm)];
 }
 
 /// The affine maps x -> u, v -> w onto [-1, 1].
@@ -314,24 +313,14 @@ pub enum Form {
     PhysicalPower,
 }
 
-impl Form {
-    /// The form of a name: `"chebyshev"` (or `"fitted"`), `"normalized"`, `"physical"`.
-    ///
-    /// # Errors
-    /// [`BlhError::InvalidInput`] naming `form` and the names allowed.
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "chebyshev" | "fitted" => Ok(Self::Fitted),
-            "normalized" => Ok(Self::NormalizedPower),
-            "physical" => Ok(Self::PhysicalPower),
-            other => Err(BlhError::InvalidInput {
-                name: "form",
-                reason: format!(
-                    "unknown form {other:?}: use \"chebyshev\", \"normalized\" or \"physical\""
-                ),
-            }),
-        }
-    }
+impl Named for Form {
+    const ARGUMENT: &'static str = "form";
+    const NAMES: &'static [(&'static str, Self)] = &[
+        ("chebyshev", Self::Fitted),
+        ("normalized", Self::NormalizedPower),
+        ("physical", Self::PhysicalPower),
+        ("fitted", Self::Fitted),
+    ];
 }
 
 /// A restoring-force surface `rhat(x, v)`: coefficients on a tensor basis of the

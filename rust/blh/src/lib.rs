@@ -19,6 +19,7 @@ pub mod linalg;
 pub mod load;
 pub mod model;
 pub mod model_class;
+pub mod names;
 pub mod parallel;
 pub mod params;
 pub mod prandtl_ishlinskii;
@@ -42,6 +43,7 @@ pub use load::{
     SweptSine, ZeroLoad,
 };
 pub use model::{BilinearHysteretic, BlhRegime, EventKind, ForceRates, RestoringForce};
+pub use names::Named;
 pub use params::{BlhParams, K0, Parameter};
 pub use prandtl_ishlinskii::PrandtlIshlinskii;
 pub use sampling::{Distribution, TruncationMethod};

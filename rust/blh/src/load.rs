@@ -48,20 +48,10 @@ pub enum SweepPhase {
     Paper,
 }
 
-impl SweepPhase {
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "chirp" => Some(Self::Chirp),
-            "paper" => Some(Self::Paper),
-            _ => None,
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Chirp => "chirp",
-            Self::Paper => "paper",
-        }
-    }
+impl crate::names::Named for SweepPhase {
+    const ARGUMENT: &'static str = "phase";
+    const NAMES: &'static [(&'static str, Self)] =
+        &[("chirp", Self::Chirp), ("paper", Self::Paper)];
 }
 
 /// Swept sine f(t) = f0 sin(phi(t)), the paper's load (docs/theory/model.md). The phase law is

@@ -26,6 +26,17 @@ pub enum ModelClass {
     BoucWen,
 }
 
+impl crate::names::Named for ModelClass {
+    const ARGUMENT: &'static str = "model";
+    const NAMES: &'static [(&'static str, Self)] = &[
+        ("chebyshev", Self::Chebyshev),
+        ("blh", Self::Bilinear),
+        ("prandtl_ishlinskii", Self::PrandtlIshlinskii),
+        ("bouc_wen", Self::BoucWen),
+        ("pi", Self::PrandtlIshlinskii),
+    ];
+}
+
 impl ModelClass {
     /// Every class, in the order the reports list them.
     pub const ALL: [ModelClass; 4] = [
@@ -34,38 +45,6 @@ impl ModelClass {
         Self::PrandtlIshlinskii,
         Self::BoucWen,
     ];
-
-    /// The class of a name (`"chebyshev"`, `"blh"`, `"prandtl_ishlinskii"` or `"pi"`,
-    /// `"bouc_wen"`).
-    ///
-    /// # Errors
-    /// [`BlhError::InvalidInput`] naming `model` and the names allowed.
-    pub fn from_name(name: &str) -> Result<Self> {
-        Ok(match name {
-            "chebyshev" => Self::Chebyshev,
-            "blh" => Self::Bilinear,
-            "prandtl_ishlinskii" | "pi" => Self::PrandtlIshlinskii,
-            "bouc_wen" => Self::BoucWen,
-            other => {
-                return Err(BlhError::InvalidInput {
-                    name: "model",
-                    reason: format!(
-                        "unknown model class {other:?}: use \"chebyshev\", \"blh\", \"prandtl_ishlinskii\" (\"pi\") or \"bouc_wen\""
-                    ),
-                });
-            }
-        })
-    }
-
-    /// The canonical name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Chebyshev => "chebyshev",
-            Self::Bilinear => "blh",
-            Self::PrandtlIshlinskii => "prandtl_ishlinskii",
-            Self::BoucWen => "bouc_wen",
-        }
-    }
 
     /// Names (and units) of the parameter vector of a class with memory; `n_stops` is the
     /// Prandtl-Ishlinskii K.

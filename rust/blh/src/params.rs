@@ -64,25 +64,25 @@ impl Parameter {
         Parameter::C2,
     ];
 
-    /// The parameter's name, which also keys its random stream.
-    pub fn name(self) -> &'static str {
-        PARAMETER_NAMES[self.index()]
-    }
-
     pub fn index(self) -> usize {
         self as usize
     }
+}
 
-    /// Looks a parameter up by name (`"x_y"` is accepted for `yield_displacement`).
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "x_y" | "xy" => Some(Self::YieldDisplacement),
-            _ => PARAMETER_NAMES
-                .iter()
-                .position(|n| *n == name)
-                .map(|i| Self::ALL[i]),
-        }
-    }
+/// The names key the parameters' random streams; `x_y` is an alias.
+impl crate::names::Named for Parameter {
+    const ARGUMENT: &'static str = "parameter";
+    const NAMES: &'static [(&'static str, Self)] = &[
+        ("mass", Self::Mass),
+        ("yield_displacement", Self::YieldDisplacement),
+        ("k1", Self::K1),
+        ("k2", Self::K2),
+        ("c1", Self::C1),
+        ("c2", Self::C2),
+        ("x_y", Self::YieldDisplacement),
+        ("xy", Self::YieldDisplacement),
+        ("m", Self::Mass),
+    ];
 }
 
 impl BlhParams {

@@ -139,6 +139,14 @@ pub enum TruncationMethod {
     Rejection,
 }
 
+impl crate::names::Named for TruncationMethod {
+    const ARGUMENT: &'static str = "method";
+    const NAMES: &'static [(&'static str, Self)] = &[
+        ("inverse_cdf", Self::InverseCdf),
+        ("rejection", Self::Rejection),
+    ];
+}
+
 /// Smallest acceptance probability rejection sampling accepts.
 pub const MIN_ACCEPTANCE: f64 = 1e-6;
 
