@@ -467,13 +467,11 @@ pub fn summarize_sample(
 pub fn check_memory(what: &'static str, n_samples: usize, bytes_per_sample: usize) -> Result<()> {
     let bytes = n_samples as u128 * bytes_per_sample as u128;
     if bytes > MEMORY_LIMIT_BYTES {
-        let gib = |b: u128| b as f64 / (1u64 << 30) as f64;
-        return Err(BlhError::MemoryLimit {
+        return Err(crate::error::memory_limit(
             what,
-            bytes,
-            gib: gib(bytes),
-            limit_gib: gib(MEMORY_LIMIT_BYTES),
-        });
+            bytes as f64,
+            MEMORY_LIMIT_BYTES as f64,
+        ));
     }
     Ok(())
 }

@@ -163,3 +163,14 @@ pub(crate) fn all_finite(a: &[f64]) -> bool {
     }
     (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
 }
+
+/// The refusal of a request of `bytes` [B] over `limit` [B], sized before allocating.
+pub(crate) fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
+    let gib = |b: f64| b / (1u64 << 30) as f64;
+    BlhError::MemoryLimit {
+        what,
+        bytes: bytes as u128,
+        gib: gib(bytes),
+        limit_gib: gib(limit),
+    }
+}

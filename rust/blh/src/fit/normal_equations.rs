@@ -1,0 +1,221 @@
+//! The Gram matrix from the basis's product rule and its equilibrated Cholesky solve
+//! (the default path for well-conditioned designs).
+
+use super::*;
+use crate::error::{Result, all_finite};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+
+/// A least-squares solution on the equilibrated design `A_s = A D^-1` (unit-norm columns,
+/// `scale` = D) for r in units of max|r|.
+pub(super) struct Solved {
+    pub(super) solution: Vec<f64>,
+    pub(super) rank: usize,
+    /// (A_s^T A_s)^-1 (or its pseudo-inverse), row-major p x p, if asked for
+    pub(super) inverse_gram: Option<Vec<f64>>,
+    pub(super) scale: Vec<f64>,
+    /// sum of squared residuals
+    pub(super) ssr: f64,
+    /// singular values of the unscaled design A, descending
+    pub(super) singular_values: Vec<f64>,
+    pub(super) method: FitMethod,
+}
+
+/// The moment-based normal equations (see the module notes), or None when the design is
+/// not well enough conditioned for them (the caller then uses QR).
+pub(super) fn solve_normal_equations(
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    ranges: &Ranges,
+    options: &FitOptions,
+    rcond: f64,
+) -> Result<Option<Solved>> {
+    let (ix, iv) = (options.order_x + 1, options.order_v + 1);
+    let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
+    let n = x.len();
+    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // the basis columns and the small loops vectorize twice as wide; no FMA, so
+            // both builds round alike
+            #[target_feature(enable = "avx2")]
+            fn normal_equations_avx2(
+                scratch: &mut [f64],
+                x: &[f64],
+                v: &[f64],
+                r: &[f64],
+                ranges: &Ranges,
+                options: &FitOptions,
+                rcond: f64,
+            ) -> Result<Option<Solved>> {
+                normal_equations_in(scratch, x, v, r, ranges, options, rcond)
+            }
+            if crate::simd::has_avx2() {
+                // SAFETY: the processor supports AVX2 (checked just above).
+                return unsafe { normal_equations_avx2(scratch, x, v, r, ranges, options, rcond) };
+            }
+        }
+        normal_equations_in(scratch, x, v, r, ranges, options, rcond)
+    })
+}
+
+/// [`solve_normal_equations`] on a scratch buffer: the columns B_0..B_{2I}(u) and
+/// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major), then the fitted values and one
+/// n x (I + 1) product.
+#[inline(always)]
+pub(super) fn normal_equations_in(
+    scratch: &mut [f64],
+    x: &[f64],
+    v: &[f64],
+    r: &[f64],
+    ranges: &Ranges,
+    options: &FitOptions,
+    rcond: f64,
+) -> Result<Option<Solved>> {
+    let (ix, iv) = (options.order_x + 1, options.order_v + 1);
+    let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
+    let p = ix * iv;
+    let basis = options.basis;
+    let n = x.len();
+    let (cols_u, rest) = scratch.split_at_mut(n * mx);
+    let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
+    for ((cu, cw), (&xi, &vi)) in cols_u[..n]
+        .iter_mut()
+        .zip(&mut cols_w[..n])
+        .zip(x.iter().zip(v))
+    {
+        (*cu, *cw) = ranges.normalize(xi, vi);
+    }
+    if !(all_finite(&cols_u[..n]) && all_finite(&cols_w[..n])) {
+        for row in 0..n {
+            normalized(ranges, x[row], v[row], row)?;
+        }
+    }
+    basis.columns(cols_u, n, mx);
+    basis.columns(&mut cols_w[..n * mv], n, mv);
+    {
+        let (bw, bwr) = cols_w.split_at_mut(n * mv);
+        for j in 0..iv {
+            for ((o, b), ri) in bwr[j * n..(j + 1) * n]
+                .iter_mut()
+                .zip(&bw[j * n..(j + 1) * n])
+                .zip(r)
+            {
+                *o = b * ri;
+            }
+        }
+    }
+    let bu = MatRef::from_column_major_slice(cols_u, n, mx);
+    let bw = MatRef::from_column_major_slice(cols_w, n, mv + iv);
+    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r: one product
+    let mut prod = Mat::<f64>::zeros(mx, mv + iv);
+    matmul(
+        prod.as_mut(),
+        Accum::Replace,
+        bu.transpose(),
+        bw,
+        1.0,
+        Par::Seq,
+    );
+    // the moments as a plain row-major table (no index checks in the assembly below)
+    let width = mv + iv;
+    let table: Vec<f64> = (0..mx * width)
+        .map(|k| prod[(k / width, k % width)])
+        .collect();
+    let moments = |a: usize, b: usize| table[a * width + b];
+    let rhs: Vec<f64> = (0..p).map(|c| moments(c / iv, mv + c % iv)).collect();
+    // Gram matrix of the unscaled design from the product rule
+    let mut gram = vec![0.0; p * p];
+    for c1 in 0..p {
+        let (i, j) = (c1 / iv, c1 % iv);
+        for c2 in c1..p {
+            let (k, l) = (c2 / iv, c2 % iv);
+            let [(a0, wa0), (a1, wa1)] = basis.product(i, k);
+            let [(b0, wb0), (b1, wb1)] = basis.product(j, l);
+            let g = wa0 * (wb0 * moments(a0, b0) + wb1 * moments(a0, b1))
+                + wa1 * (wb0 * moments(a1, b0) + wb1 * moments(a1, b1));
+            gram[c1 * p + c2] = g;
+            gram[c2 * p + c1] = g;
+        }
+    }
+    let scale: Vec<f64> = (0..p).map(|c| gram[c * p + c].sqrt()).collect();
+    if !scale.iter().all(|s| *s > 0.0 && s.is_finite()) {
+        return Ok(None);
+    }
+    let eig = crate::linalg::symmetric_eigenvalues(&mut gram.clone(), p);
+    let singular_values: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
+    let condition = singular_values[0] / singular_values[p - 1];
+    // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
+    if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0)
+    {
+        return Ok(None);
+    }
+    let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
+    let gram_scaled: Vec<f64> = (0..p * p)
+        .map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p])
+        .collect();
+    let Some(factor) = crate::linalg::Cholesky::new(&gram_scaled, p) else {
+        return Ok(None);
+    };
+    let rhs_scaled: Vec<f64> = rhs.iter().zip(&inv_scale).map(|(b, s)| b * s).collect();
+    let solution = factor.solve(&rhs_scaled);
+    let inverse_gram = options.covariance.then(|| factor.inverse());
+    // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
+    // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
+    let c_t = Mat::<f64>::from_fn(iv, ix, |j, i| solution[i * iv + j] / scale[i * iv + j]);
+    let (rhat, t_cols) = rhat.split_at_mut(n);
+    let mut t = MatMut::from_column_major_slice_mut(t_cols, n, ix);
+    matmul(
+        t.as_mut(),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&cols_w[..n * iv], n, iv),
+        c_t.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    rhat.fill(0.0);
+    for i in 0..ix {
+        for ((o, a), b) in rhat.iter_mut().zip(&cols_u[i * n..(i + 1) * n]).zip(
+            t.as_ref()
+                .col(i)
+                .try_as_col_major()
+                .expect("contiguous")
+                .as_slice(),
+        ) {
+            *o += a * b;
+        }
+    }
+    let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();
+    Ok(Some(Solved {
+        solution,
+        rank: p,
+        inverse_gram,
+        scale,
+        ssr,
+        singular_values,
+        method: FitMethod::NormalEquations,
+    }))
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on a per-thread scratch buffer of `len` values (contents unspecified), so
+/// the tens of kilobytes a fit needs are not allocated and freed for every record.
+pub(super) fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    const KEEP_AT_MOST: usize = 1 << 20;
+    if len > KEEP_AT_MOST {
+        return f(&mut vec![0.0; len]);
+    }
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => {
+            if buf.len() < len {
+                buf.resize(len, 0.0);
+            }
+            f(&mut buf[..len])
+        }
+        Err(_) => f(&mut vec![0.0; len]),
+    })
+}

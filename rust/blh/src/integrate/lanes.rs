@@ -1,0 +1,348 @@
+//! Lanes: LANES samples advanced side by side through their regular steps, each lane
+//! doing exactly the operations of a lone sample.
+
+use super::grid::IntegratorOptions;
+use super::record::Record;
+use super::rk4::{Limits, LinearStep, Oscillator, Sample};
+use super::tabulated::{TabulatedLoad, substep_time};
+use super::{NSTATE, State};
+use crate::error::{Result, positive};
+use crate::model::RestoringForce;
+
+/// Samples advanced side by side by [`simulate_group`]: one AVX2 register of f64 (8
+/// lanes run the reference ensemble no faster, and leave larger remainders to run alone).
+pub const LANES: usize = 4;
+
+/// The states of L samples, component-major (`y[i][l]`: component i of lane l).
+pub(super) type Lanes<const L: usize> = [[f64; L]; NSTATE];
+
+/// The linear-regime maps of L samples, laid out so that one regular step of all of
+/// them is elementwise arithmetic on `[f64; L]` (which the compiler vectorizes). Each
+/// lane does exactly the operations of a lone sample, so the bits do not depend on L.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LaneMaps<const L: usize> {
+    pub(super) rows: [[[f64; L]; 6]; 9],
+    pub(super) c: [f64; L],
+    pub(super) ph: [f64; L],
+    pub(super) general: [bool; L],
+}
+
+impl<const L: usize> LaneMaps<L> {
+    pub(super) fn new() -> Self {
+        Self {
+            rows: [[[0.0; L]; 6]; 9],
+            c: [0.0; L],
+            ph: [0.0; L],
+            general: [false; L],
+        }
+    }
+
+    pub(super) fn set(&mut self, lane: usize, step: &LinearStep) {
+        for (r, row) in self.rows.iter_mut().zip(&step.rows) {
+            for (coef, value) in r.iter_mut().zip(row) {
+                coef[lane] = *value;
+            }
+        }
+        self.c[lane] = step.c;
+        self.ph[lane] = step.ph;
+        self.general[lane] = step.general;
+    }
+
+    /// An all-zero map for a lane that has stopped (its state is then zero too, so no
+    /// lane computes with infinities or subnormals).
+    pub(super) fn clear(&mut self, lane: usize) {
+        self.set(
+            lane,
+            &LinearStep {
+                rows: [[0.0; 6]; 9],
+                c: 0.0,
+                ph: 0.0,
+                general: false,
+            },
+        );
+    }
+
+    /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
+    /// (Plain index loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
+    pub(super) fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
+        let dot = |r: usize| -> [f64; L] {
+            let row = &self.rows[r];
+            // the state part and the load part in two independent chains
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = (row[0][l] * y[0][l] + row[1][l] * y[1][l] + row[2][l] * y[2][l])
+                    + (row[3][l] * f0 + row[4][l] * fm + row[5][l] * f1);
+            }
+            out
+        };
+        let (x, v, z) = (dot(0), dot(1), dot(2));
+        let (v2, v3, v4) = (dot(3), dot(4), dot(5));
+        // the stages' z only where some lane's law needs them (never for the BLH element)
+        let constant_z = |l: usize| y[2][l] * (y[1][l] + 2.0 * (v2[l] + v3[l]) + v4[l]);
+        let hyst: [f64; L] = if self.general.iter().any(|g| *g) {
+            let (z2, z3, z4) = (dot(6), dot(7), dot(8));
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = if self.general[l] {
+                    y[2][l] * y[1][l] + 2.0 * (z2[l] * v2[l] + z3[l] * v3[l]) + z4[l] * v4[l]
+                } else {
+                    constant_z(l)
+                };
+            }
+            out
+        } else {
+            let mut out = [0.0; L];
+            for l in 0..L {
+                out[l] = constant_z(l);
+            }
+            out
+        };
+        let mut out = [[0.0; L]; NSTATE];
+        for l in 0..L {
+            let v1 = y[1][l];
+            let work = f0 * v1 + 2.0 * fm * (v2[l] + v3[l]) + f1 * v4[l];
+            let visc = v1 * v1 + 2.0 * (v2[l] * v2[l] + v3[l] * v3[l]) + v4[l] * v4[l];
+            out[0][l] = x[l];
+            out[1][l] = v[l];
+            out[2][l] = z[l];
+            out[3][l] = y[3][l] + h6 * work;
+            out[4][l] = y[4][l] + h6 * (self.c[l] * visc);
+            out[5][l] = y[5][l] + h6 * (self.ph[l] * hyst[l]);
+        }
+        out
+    }
+}
+
+#[inline(always)]
+pub(super) fn lane<const L: usize>(y: &Lanes<L>, l: usize) -> State {
+    [y[0][l], y[1][l], y[2][l], y[3][l], y[4][l], y[5][l]]
+}
+
+#[inline(always)]
+pub(super) fn set_lane<const L: usize>(y: &mut Lanes<L>, l: usize, s: &State) {
+    for i in 0..NSTATE {
+        y[i][l] = s[i];
+    }
+}
+
+impl<M: RestoringForce> Oscillator<'_, M> {
+    /// Simulates from rest over the tabulated load's grid.
+    pub fn simulate(
+        &self,
+        load: &TabulatedLoad<'_>,
+        options: &IntegratorOptions,
+    ) -> Result<Record> {
+        let [record] = simulate_lanes(&[*self], load, options);
+        record
+    }
+}
+
+/// Simulates each oscillator from rest over the tabulated load's grid; the same records,
+/// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
+/// share their regular steps (the BLH reference ensemble simulates about 1.2x faster
+/// than one sample at a time: `cargo bench -- LANES`).
+pub fn simulate_group<M: RestoringForce>(
+    oscillators: &[Oscillator<'_, M>],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> Vec<Result<Record>> {
+    let mut out = Vec::with_capacity(oscillators.len());
+    let mut groups = oscillators.chunks_exact(LANES);
+    for group in &mut groups {
+        let group: &[Oscillator<'_, M>; LANES] = group.try_into().expect("chunks_exact");
+        out.extend(simulate_lanes_dispatch(group, load, options));
+    }
+    for osc in groups.remainder() {
+        out.push(osc.simulate(load, options));
+    }
+    out
+}
+
+/// [`simulate_lanes`] compiled for AVX2 where the processor has it. FMA stays off, so
+/// both builds round identically.
+pub(super) fn simulate_lanes_dispatch<M: RestoringForce, const L: usize>(
+    oscillators: &[Oscillator<'_, M>; L],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> [Result<Record>; L] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn simulate_lanes_avx2<M: RestoringForce, const L: usize>(
+            oscillators: &[Oscillator<'_, M>; L],
+            load: &TabulatedLoad<'_>,
+            options: &IntegratorOptions,
+        ) -> [Result<Record>; L] {
+            simulate_lanes(oscillators, load, options)
+        }
+        if crate::simd::has_avx2() {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { simulate_lanes_avx2(oscillators, load, options) };
+        }
+    }
+    simulate_lanes(oscillators, load, options)
+}
+
+/// [`Sample::finish_interval`] for lane `l`, then the lane's map for the regime it ended in.
+#[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
+#[inline(never)]
+pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
+    sample: &mut Sample<'_, M>,
+    maps: &mut LaneMaps<L>,
+    l: usize,
+    load: &TabulatedLoad<'_>,
+    y: State,
+    t: f64,
+    k: usize,
+    t_target: f64,
+    first: Option<State>,
+    h_regular: f64,
+    limits: &Limits,
+) -> Result<State> {
+    let y = sample.finish_interval(load, y, t, k, t_target, first, h_regular, limits);
+    if let Some(map) = &sample.linear {
+        maps.set(l, map);
+    }
+    y
+}
+
+/// The integrator proper: L samples node by node. A sample in a linear regime takes its
+/// regular step in the shared vectorized map; any other step (a regime switch inside the
+/// step, a breakpoint, a nonlinear law) is finished for that sample alone.
+#[inline(always)]
+pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
+    oscillators: &[Oscillator<'_, M>; L],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> [Result<Record>; L] {
+    if let Err(e) = options.validate() {
+        return std::array::from_fn(|_| Err(e.clone()));
+    }
+    let grid = load.grid;
+    let s = load.substeps;
+    debug_assert_eq!(s, options.substeps);
+    let n_regular = grid.n_intervals() * s;
+    let limits = Limits {
+        max_steps: options.max_steps.unwrap_or(10 * n_regular + 100_000),
+        max_events: options.max_events,
+    };
+    let h_regular = grid.dt() / s as f64;
+    let h6 = h_regular / 6.0;
+
+    let mut results: [Option<Result<Record>>; L] = std::array::from_fn(|_| None);
+    let mut samples: [Option<Sample<'_, M>>; L] = std::array::from_fn(|_| None);
+    let mut maps = LaneMaps::<L>::new();
+    let mut ys: Lanes<L> = [[0.0; L]; NSTATE];
+    for (l, osc) in oscillators.iter().enumerate() {
+        if let Err(e) = positive("mass", osc.mass) {
+            results[l] = Some(Err(e));
+            continue;
+        }
+        let (mut sample, y0) = Sample::new(*osc, grid.n_times(), h_regular, options.arrays);
+        sample.write_sample(0, 0.0, &y0, load.node[0]);
+        if let Some(map) = &sample.linear {
+            maps.set(l, map);
+        }
+        set_lane(&mut ys, l, &y0);
+        samples[l] = Some(sample);
+    }
+
+    // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
+    let (mut i_out, mut j_sub) = (0usize, 0usize);
+    let mut t = 0.0;
+    for k in 0..n_regular {
+        j_sub += 1;
+        if j_sub == s {
+            (i_out, j_sub) = (i_out + 1, 0);
+        }
+        let t_target = substep_time(&grid, s, i_out, j_sub);
+        let regular = load.regular[k];
+        let f_end = load.node[k + 1];
+        let trials = if regular {
+            maps.apply(&ys, load.node[k], load.mid[k], f_end, h6)
+        } else {
+            ys
+        };
+        // each lane's finiteness test as one vector sum (finite iff every component is)
+        let mut sums = [0.0; L];
+        for l in 0..L {
+            sums[l] = trials[0][l]
+                + trials[1][l]
+                + trials[2][l]
+                + trials[3][l]
+                + trials[4][l]
+                + trials[5][l];
+        }
+        let mut next = trials;
+        for (l, slot) in samples.iter_mut().enumerate() {
+            let Some(sample) = slot else { continue };
+            // the common case inline; the rest (an event, a breakpoint, a nonlinear law) cold
+            // Ok(None): the vectorized trial stands (it is already in `next`)
+            let step = if regular && sample.linear.is_some() {
+                let trial = lane(&trials, l);
+                match sample.count_step(t, &limits) {
+                    Err(e) => Err(e),
+                    Ok(()) if sample.osc.guard(&trial, sample.regime) > 0.0 => finish_lane(
+                        sample,
+                        &mut maps,
+                        l,
+                        load,
+                        lane(&ys, l),
+                        t,
+                        k,
+                        t_target,
+                        Some(trial),
+                        h_regular,
+                        &limits,
+                    )
+                    .map(Some),
+                    Ok(()) => sample
+                        .check_state_summed(&trial, sums[l], t_target)
+                        .map(|()| None),
+                }
+            } else {
+                finish_lane(
+                    sample,
+                    &mut maps,
+                    l,
+                    load,
+                    lane(&ys, l),
+                    t,
+                    k,
+                    t_target,
+                    None,
+                    h_regular,
+                    &limits,
+                )
+                .map(Some)
+            };
+            match step {
+                Ok(y) => {
+                    if let Some(y) = y {
+                        set_lane(&mut next, l, &y);
+                    }
+                    if j_sub == 0 {
+                        let y = lane(&next, l);
+                        sample.write_sample(i_out, grid.time(i_out), &y, f_end);
+                    }
+                }
+                Err(e) => {
+                    results[l] = Some(Err(e));
+                    *slot = None;
+                    set_lane(&mut next, l, &[0.0; NSTATE]);
+                    maps.clear(l);
+                }
+            }
+        }
+        ys = next;
+        t = t_target;
+    }
+    for (l, slot) in samples.into_iter().enumerate() {
+        if let Some(sample) = slot {
+            results[l] = Some(Ok(sample.finish(&lane(&ys, l))));
+        }
+    }
+    results.map(|r| r.expect("every lane ends with a record or an error"))
+}
