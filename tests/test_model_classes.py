@@ -268,7 +268,7 @@ def test_bouc_wen_truth_ensembles_run_through_the_pipeline():
 
 
 def test_law_coordinates_keep_the_constraints():
-    from blh_rs.prediction import _law_coordinates
+    from blh_rs.uq.prediction import _law_coordinates
 
     rng = np.random.default_rng(0)
     bw = np.column_stack(

@@ -117,7 +117,9 @@ def test_interrupted_run_leaves_no_output(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("stage failed")
 
-    monkeypatch.setattr(study.PaperStudy, "figures", boom)
+    from blh_rs.paper import figures
+
+    monkeypatch.setattr(figures, "paper_figures", boom)
     with pytest.raises(RuntimeError, match="stage failed"):
         cli.main(["paper", "--n", "20", "--cases", "1", "--out", str(out), "--quiet", "--no-sensitivity"])
     assert not out.exists()
@@ -229,8 +231,22 @@ def test_model_class_section_is_its_own_stage(tmp_path):
     assert "model classes" in s.timings
     arrays = s.arrays()
     np.testing.assert_array_equal(arrays["classes/case3/prandtl_ishlinskii/eps"], mc[3]["prandtl_ishlinskii"]["eps"])
-    s.save(str(tmp_path), figures=False)
+    blh_rs.write_report(s, str(tmp_path), figures=False)
     text = (tmp_path / "report.md").read_text()
     assert "## Model classes with memory" in text and "| case 3 | BLH |" in text
     with pytest.raises(blh_rs.InvalidArgumentError, match="class_stops"):
         study.paper(n=4, cases=(1,), model_classes=True, class_stops=0)
+
+
+def test_history_moments_fold_blocks_like_numpy_over_all_rows():
+    rng = np.random.default_rng(5)
+    h = rng.normal(3.0, 2.0, size=(257, 40)) * np.linspace(1.0, 1e-3, 40)
+    ok = rng.random(257) > 0.1
+    acc = blh_rs._core.HistoryMoments(40)
+    for a in range(0, 257, 64):  # uneven last block
+        acc.add(np.ascontiguousarray(h[a : a + 64]), np.ascontiguousarray(ok[a : a + 64]))
+    assert acc.count() == ok.sum()
+    np.testing.assert_allclose(acc.mean(), h[ok].mean(axis=0), rtol=1e-13)
+    np.testing.assert_allclose(acc.std(), h[ok].std(axis=0, ddof=1), rtol=1e-12)
+    with pytest.raises(blh_rs.InvalidArgumentError, match="histories"):
+        acc.add(np.zeros((3, 39)), np.ones(3, dtype=bool))

@@ -17,7 +17,6 @@ Quick start
 from __future__ import annotations
 
 from . import _core
-from .accumulate import AccumulatedEnsemble, accumulate_ensemble
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import (
     PAPER_CASES,
@@ -60,8 +59,9 @@ from .identification import (
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
 from .model_file import load_model, save_model
 from .params import K0, PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
-from .prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
+from .scale.accumulate import AccumulatedEnsemble, accumulate_ensemble
 from .simulation import Events, IntegratorOptions, Record, Summary, simulate
+from .uq.prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 
 __version__: str = _core.__version__
 #: The random-number algorithm behind every draw (for provenance).
@@ -81,10 +81,41 @@ _register_fork_handler()
 
 
 def load_study(path):
-    """Read a study file written by ``blh-rs paper`` (see :mod:`blh_rs.study`)."""
-    from .study import load_study as _load
+    """Read a study file written by ``blh-rs paper`` (see :mod:`blh_rs.paper.study`)."""
+    from .paper.study import load_study as _load
 
     return _load(path)
+
+
+def write_report(study, path, *, figures: bool = True, progress=None) -> list[str]:
+    """Write the report of a paper study into the directory ``path`` (see
+    :func:`blh_rs.paper.report.write_report`)."""
+    from .paper.report import write_report as _write
+
+    return _write(study, path, figures=figures, progress=progress)
+
+
+# The application modules by their short names (``from blh_rs import pce``), imported on
+# first use so that ``import blh_rs`` stays light (the paper modules load matplotlib).
+_MODULES = {
+    "stats": "uq.stats",
+    "pce": "uq.pce",
+    "galerkin": "uq.galerkin",
+    "prediction": "uq.prediction",
+    "study": "paper.study",
+    "plots": "paper.figures",
+    "report": "paper.report",
+    "accumulate": "scale.accumulate",
+    "distributed": "scale.distributed",
+}
+
+
+def __getattr__(name: str):
+    if name in _MODULES:
+        import importlib
+
+        return importlib.import_module(f".{_MODULES[name]}", __name__)
+    raise AttributeError(f"module 'blh_rs' has no attribute {name!r}")
 
 
 __all__ = [
@@ -154,4 +185,5 @@ __all__ = [
     "simulate",
     "simulate_identified",
     "threshold_grid",
+    "write_report",
 ]

@@ -243,7 +243,9 @@ def _new_load(args):
 
 
 def run_predict(args) -> int:
-    from . import ensemble, prediction, report
+    from . import ensemble
+    from .paper import report
+    from .uq import prediction
 
     if args.dt > args.duration:
         raise UsageError(
@@ -334,7 +336,8 @@ def _commit(tmp: str, out: str) -> None:
 
 
 def run_paper(args) -> int:
-    from . import study as study_mod
+    from .paper import report
+    from .paper import study as study_mod
 
     if args.dt > args.duration:
         raise UsageError(
@@ -346,7 +349,7 @@ def run_paper(args) -> int:
         )
     client = None
     if args.scheduler is not None:
-        from .distributed import require_dask
+        from .scale.cluster import require_dask
 
         try:
             dd = require_dask()
@@ -392,7 +395,7 @@ def run_paper(args) -> int:
         )
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
-        written = st.save(tmp, figures=not args.no_figures, progress=say)
+        written = report.write_report(st, tmp, figures=not args.no_figures, progress=say)
         st.timings["report"] = time.perf_counter() - t0
         _commit(tmp, args.out)
     except BaseException:

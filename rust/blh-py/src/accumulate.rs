@@ -191,3 +191,70 @@ pub fn accumulator_result<'py>(
     )?;
     Ok(d)
 }
+
+/// Per-time moments of time histories folded block by block (`blh::accumulate::Moments`:
+/// Welford within a block, Chan's update across blocks), so a study's mean and standard
+/// deviation histories come from the same accumulator as the streaming statistics.
+#[pyclass(module = "blh_rs._core")]
+pub struct HistoryMoments(Vec<blh::accumulate::Moments>);
+
+#[pymethods]
+impl HistoryMoments {
+    #[new]
+    fn new(n_times: usize) -> Self {
+        Self(vec![blh::accumulate::Moments::default(); n_times])
+    }
+
+    /// Folds the rows of `histories` (n, T) whose `ok` is true, in row order.
+    fn add(
+        &mut self,
+        histories: numpy::PyReadonlyArray2<'_, f64>,
+        ok: numpy::PyReadonlyArray1<'_, bool>,
+    ) -> PyResult<()> {
+        let (h, ok) = (histories.as_array(), ok.as_array());
+        if h.shape()[1] != self.0.len() || ok.len() != h.shape()[0] {
+            return Err(invalid(
+                "histories",
+                format!(
+                    "shape {:?} must be ({}, {}) with one ok flag a row",
+                    h.shape(),
+                    ok.len(),
+                    self.0.len()
+                ),
+            ));
+        }
+        let mut block = vec![blh::accumulate::Moments::default(); self.0.len()];
+        for (row, _) in h.rows().into_iter().zip(ok.iter()).filter(|(_, k)| **k) {
+            for (m, &x) in block.iter_mut().zip(row.iter()) {
+                m.add(x);
+            }
+        }
+        for (m, b) in self.0.iter_mut().zip(&block) {
+            m.merge(b);
+        }
+        Ok(())
+    }
+
+    /// Values folded so far (at the first time; every time has the same count).
+    fn count(&self) -> u64 {
+        self.0.first().map_or(0, |m| m.count)
+    }
+
+    /// The mean history (T,).
+    fn mean<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.0
+            .iter()
+            .map(|m| m.mean)
+            .collect::<Vec<f64>>()
+            .into_pyarray(py)
+    }
+
+    /// The standard deviation history (T,), unbiased (NaN below two values).
+    fn std<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.0
+            .iter()
+            .map(|m| m.variance().sqrt())
+            .collect::<Vec<f64>>()
+            .into_pyarray(py)
+    }
+}

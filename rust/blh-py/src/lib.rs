@@ -76,6 +76,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(accumulate::accumulate_block, m)?)?;
     m.add_function(wrap_pyfunction!(accumulate::accumulator_result, m)?)?;
     m.add_class::<accumulate::BlockReducer>()?;
+    m.add_class::<accumulate::HistoryMoments>()?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_laws, m)?)?;
     m.add_function(wrap_pyfunction!(laws::fit_law, m)?)?;

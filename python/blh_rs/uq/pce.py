@@ -38,10 +38,10 @@ import numpy as np
 from scipy import linalg as _la
 from scipy import special as _sp
 
-from .distributions import TruncatedNormal
-from .ensemble import EnsembleCase, EnsembleResult, run_ensemble
-from .exceptions import InvalidArgumentError
-from .params import PARAMETER_NAMES
+from ..distributions import TruncatedNormal
+from ..ensemble import EnsembleCase, EnsembleResult, run_ensemble
+from ..exceptions import InvalidArgumentError
+from ..params import PARAMETER_NAMES
 
 __all__ = [
     "MAX_DEGREE",

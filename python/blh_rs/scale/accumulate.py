@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
-from ._arrays import as_count, as_finite_float
-from .ensemble import EnsembleCase, _ensemble_inputs, paper_case
-from .exceptions import InvalidArgumentError
-from .loads import Load
-from .simulation import IntegratorOptions
+from .. import _core
+from .._arrays import as_count, as_finite_float
+from ..ensemble import EnsembleCase, _ensemble_inputs, paper_case
+from ..exceptions import InvalidArgumentError
+from ..loads import Load
+from ..simulation import IntegratorOptions
 
 __all__ = ["AccumulatedEnsemble", "accumulate_ensemble"]
 
@@ -257,7 +257,7 @@ def accumulate_ensemble(
         for block in _iter_blocks(args, blocks, keep):
             on_block(*block)
     else:
-        from .distributed import run_tasks
+        from .cluster import run_tasks
 
         tasks = [blocks[i : i + blocks_per_task] for i in range(0, len(blocks), blocks_per_task)]
 

@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
-from ._arrays import as_count, as_finite_float
-from .ensemble import EnsembleResult
-from .exceptions import InvalidArgumentError
-from .identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
-from .loads import Load
-from .simulation import IntegratorOptions
+from .. import _core
+from .._arrays import as_count, as_finite_float
+from ..ensemble import EnsembleResult
+from ..exceptions import InvalidArgumentError
+from ..identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
+from ..loads import Load
+from ..simulation import IntegratorOptions
 
 __all__ = [
     "PREDICTORS",
@@ -585,10 +585,10 @@ def predict(
     "response_pce" predictor and the Galerkin route, which simulate BLH elements, are then
     left out.
     """
+    from ..ensemble import run_ensemble
+    from ..identification import _model_class, identify_batch
+    from ..loads import SweptSine
     from . import pce as _pce
-    from .ensemble import run_ensemble
-    from .identification import _model_class, identify_batch
-    from .loads import SweptSine
 
     if isinstance(predictors, str):
         predictors = (predictors,)

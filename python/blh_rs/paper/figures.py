@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import stats
-from .params import PARAMETER_NAMES
+from ..params import PARAMETER_NAMES
+from ..uq import stats
 
 __all__ = [
     "coefficient_histograms",
@@ -302,7 +302,7 @@ def pce_pdfs(a, pce_results, *, fig=None):
 
 def pce_error_vs_degree(a, pce_results, *, fig=None):
     """Leave-one-out error of the regression PCE against the polynomial degree."""
-    from .study import PCE_DEGREES
+    from .constants import PCE_DEGREES
 
     fig, ax = _fig(fig, 1, 2, (10, 3.8))
     for c, q in enumerate(("a10", "x_rms")):
@@ -365,7 +365,7 @@ def paper_figures(study) -> dict:
 
 def prediction_bands(prediction, *, fig=None):
     """Predicted against true mean +- sigma bands of x(t), one row per predictor."""
-    from .prediction import PREDICTOR_LABELS
+    from ..uq.prediction import PREDICTOR_LABELS
 
     names = list(prediction.predicted)
     fig, ax = _fig(fig, len(names), 1, (9, 2.4 * len(names)), sharex=True)
@@ -397,7 +397,7 @@ def prediction_bands(prediction, *, fig=None):
 def prediction_loops(prediction, *, fig=None):
     """Hysteresis loops r(x) of the first sample under the new load: each per-sample
     predictor's identified model over the true element."""
-    from .prediction import PREDICTOR_LABELS
+    from ..uq.prediction import PREDICTOR_LABELS
 
     names = [k for k in prediction.loops if k != "truth"]
     fig, ax = _fig(fig, 1, max(len(names), 1), (3.6 * max(len(names), 1), 3.4))
@@ -415,7 +415,7 @@ def prediction_loops(prediction, *, fig=None):
 
 def prediction_coverage(prediction, *, ax=None):
     """Fraction of true samples inside each predictor's 5-95 % band over time."""
-    from .prediction import PREDICTOR_LABELS
+    from ..uq.prediction import PREDICTOR_LABELS
 
     if ax is None:
         _, ax = _plt().subplots(figsize=(9, 3.8), layout="constrained")

@@ -124,6 +124,9 @@ FIGURE_CAPTIONS = {
 
 
 def write_report(study, path, *, figures: bool = True, progress: Callable[[str], None] | None = None) -> list[str]:
+    """Write the report of a :class:`~blh_rs.PaperStudy` into the directory ``path`` (must
+    exist): report.md, report.html, tables/*.csv, study.npz and, if asked, figures/*.png.
+    Returns the paths written."""
     written = []
     tables = os.path.join(path, "tables")
     os.makedirs(tables, exist_ok=True)
@@ -350,7 +353,7 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
                 [[q] + list(d["first"]) + list(d["total"]) for q, d in pr["sobol"].items()],
             )
         doc.h(3, "Leave-one-out error of the regression PCE against its degree")
-        from .study import PCE_DEGREES
+        from .constants import PCE_DEGREES
 
         doc.table(
             ["case", "quantity"] + [f"degree {d}" for d in PCE_DEGREES],
@@ -364,12 +367,13 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
         import matplotlib
 
         matplotlib.use("Agg", force=True)
+        from . import figures as plots
 
         figdir = os.path.join(path, "figures")
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
         say("figures")
-        for stem, fig in study.figures().items():
+        for stem, fig in plots.paper_figures(study).items():
             written.append(doc.save_figure(fig, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
 
     doc.h(2, "Timings")
@@ -410,7 +414,7 @@ def _model_class_section(doc, study) -> None:
 
 def write_prediction_report(prediction, path, *, figures: bool = True) -> list[str]:
     """report.md, report.html, metrics.csv and prediction.npz of a :func:`blh_rs.predict` run."""
-    from .prediction import PREDICTOR_LABELS, QUANTITIES
+    from ..uq.prediction import PREDICTOR_LABELS, QUANTITIES
 
     written = []
     rows = []
@@ -547,7 +551,7 @@ def write_prediction_report(prediction, path, *, figures: bool = True) -> list[s
 
         matplotlib.use("Agg", force=True)
 
-        from . import plots
+        from . import figures as plots
 
         figdir = os.path.join(path, "figures")
         os.makedirs(figdir, exist_ok=True)

@@ -19,25 +19,25 @@ from importlib import resources
 
 import numpy as np
 
-from . import _core, stats
-from ._arrays import as_count, as_finite_float, as_seed
-from .ensemble import EnsembleResult, paper_case, run_ensemble
-from .exceptions import InvalidArgumentError
-from .identification import RestoringForceFit, _order_pair, identify
-from .loads import SweptSine
-from .params import PARAMETER_NAMES, BLHParams
-from .simulation import IntegratorOptions, Record, simulate
+from .. import _core
+from .._arrays import as_count, as_finite_float, as_seed
+from ..ensemble import EnsembleResult, paper_case, run_ensemble
+from ..exceptions import InvalidArgumentError
+from ..identification import RestoringForceFit, _order_pair, identify
+from ..loads import SweptSine
+from ..params import PARAMETER_NAMES, BLHParams
+from ..simulation import IntegratorOptions, Record, simulate
+from ..uq import stats
+from .constants import (
+    CASE_PARAMETERS,
+    PCE_DEGREES,
+    PCE_TARGETS,
+    SENSITIVITY_DT,
+    SENSITIVITY_DURATION,
+    TABLE5_QUANTITIES,
+)
 
-__all__ = ["CASE_PARAMETERS", "TABLE5_QUANTITIES", "PaperStudy", "StudyData", "load_study", "paper"]
-
-#: Random parameters of each case (docs/theory/sampling.md, the paper's Table 1).
-CASE_PARAMETERS = {1: ("yield_displacement",), 2: ("k1",), 3: ("k2",), 4: ("yield_displacement", "k1", "k2")}
-
-#: Quantities of the paper's Table 5 and how to read them from an ensemble.
-TABLE5_QUANTITIES = ("x_rms", "r_rms", "eps", "a00", "a10", "a01", "a30", "a03")
-
-SENSITIVITY_DT = (0.005, 0.01, 0.02)
-SENSITIVITY_DURATION = (5.0, 10.0)
+__all__ = ["PaperStudy", "StudyData", "load_study", "paper"]
 
 
 def paper_reference() -> dict:
@@ -169,19 +169,6 @@ class PaperStudy:
         arrays["provenance"] = np.array(json.dumps(self.provenance, default=str))
         np.savez_compressed(path, **arrays)
 
-    def figures(self) -> dict:
-        """All figures of the paper's Figs. 2-12 as matplotlib Figures, by file stem."""
-        from . import plots
-
-        return plots.paper_figures(self)
-
-    def save(self, path, *, figures: bool = True, progress: Callable[[str], None] | None = None) -> list[str]:
-        """Write the report into the directory ``path`` (must exist): report.md,
-        report.html, tables/*.csv, study.npz and, if asked, figures/*.png."""
-        from .report import write_report
-
-        return write_report(self, path, figures=figures, progress=progress)
-
 
 def table1_from_arrays(arrays: dict, options: dict) -> list[dict]:
     rows = []
@@ -192,7 +179,7 @@ def table1_from_arrays(arrays: dict, options: dict) -> list[dict]:
         params, ok = arrays[f"case{k}/params"], arrays[f"case{k}/status"] == 0
         for name in CASE_PARAMETERS[k]:
             col = params[:, PARAMETER_NAMES.index(name)]
-            from .distributions import TruncatedNormal
+            from ..distributions import TruncatedNormal
 
             mean_t, std_t = TruncatedNormal.paper(getattr(nominal, name), cv=cv, lower_fraction=lower).moments()
             m = stats.moments(col)  # every drawn value, whatever the sample's later status
@@ -251,14 +238,12 @@ def table5_from_arrays(arrays: dict) -> list[dict]:
 
 
 class _HistoryAccumulator:
-    """Ensemble mean and standard deviation of time histories, merged block by block in
-    index order (Chan's parallel update), plus the raw histories of the first
+    """Ensemble mean and standard deviation of time histories, folded block by block in
+    index order by the core's moment accumulator, plus the raw histories of the first
     ``percentile_samples`` samples for the percentile bands."""
 
     def __init__(self, percentile_samples: int):
-        self.count = None
-        self.mean = {}
-        self.m2 = {}
+        self.moments: dict = {}
         self.kept = {"x": [], "r": []}
         self.kept_ok = []
         self.limit = percentile_samples
@@ -266,22 +251,11 @@ class _HistoryAccumulator:
 
     def add(self, records: dict, ok: np.ndarray) -> None:
         ok = ok & np.all(np.isfinite(records["x"]), axis=1) & np.all(np.isfinite(records["r"]), axis=1)
-        nb = int(ok.sum())
         for q in ("x", "r"):
-            h = records[q][ok]
-            if nb == 0:
-                continue
-            mb = h.mean(axis=0)
-            m2b = ((h - mb) ** 2).sum(axis=0)
-            if q not in self.mean:
-                self.mean[q], self.m2[q] = mb, m2b
-            else:
-                na = self.count
-                delta = mb - self.mean[q]
-                tot = na + nb
-                self.mean[q] = self.mean[q] + delta * (nb / tot)
-                self.m2[q] = self.m2[q] + m2b + delta**2 * (na * nb / tot)
-        self.count = (self.count or 0) + nb
+            h = np.ascontiguousarray(records[q])
+            if q not in self.moments:
+                self.moments[q] = _core.HistoryMoments(h.shape[1])
+            self.moments[q].add(h, np.ascontiguousarray(ok))
         take = max(0, min(self.limit - self.n_kept, len(ok)))
         if take:
             for q in ("x", "r"):
@@ -290,20 +264,15 @@ class _HistoryAccumulator:
             self.n_kept += take
 
     def result(self) -> dict:
-        if not self.count or self.count < 2:
+        count = self.moments["x"].count() if self.moments else 0
+        if count < 2:
             raise InvalidArgumentError("invalid ensemble: fewer than 2 samples are ok, no statistics can be formed")
         out = {}
         ok = np.concatenate(self.kept_ok)
         for q in ("x", "r"):
             kept = np.concatenate(self.kept[q])
             p05, p50, p95 = stats.percentile_bands(kept, (5, 50, 95), ok)
-            out[q] = {
-                "mean": self.mean[q],
-                "std": np.sqrt(self.m2[q] / (self.count - 1)),
-                "p05": p05,
-                "p50": p50,
-                "p95": p95,
-            }
+            out[q] = {"mean": self.moments[q].mean(), "std": self.moments[q].std(), "p05": p05, "p50": p50, "p95": p95}
         return out
 
 
@@ -334,7 +303,7 @@ def _paper_block(
 def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress) -> list:
     """Every block on the cluster, returned in block order; progress as blocks finish;
     Ctrl-C (or any error) cancels what is outstanding."""
-    from .distributed import run_tasks
+    from ..scale.cluster import run_tasks
 
     results = [None] * len(blocks)
     done = {}
@@ -350,16 +319,12 @@ def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress) -> lis
     return results
 
 
-PCE_TARGETS = ("a10", "a01", "a30")
-PCE_DEGREES = (1, 2, 3, 4, 5, 6)
-
-
 def _pce_section(
     cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
 ) -> dict:
     """The PCE results of the report (docs/theory/pce.md): implied PDFs, error vs degree, NISP vs
     Monte Carlo, Sobol indices of case 4, Hermite vs the truncated basis for Eq. 5."""
-    from . import pce
+    from ..uq import pce
 
     out = {"degree": degree, "nisp_nodes": nisp_nodes, "pdf": {}, "loo": {}, "nisp": [], "sobol": {}, "projection": []}
     for k, c in cases.items():
@@ -438,7 +403,7 @@ class _ModelClasses:
         self.parts, self.grids, self.seconds = {}, {}, 0.0
 
     def add(self, case, start, ens) -> None:
-        from .identification import identify_batch, threshold_grid
+        from ..identification import identify_batch, threshold_grid
 
         t0 = time.perf_counter()
         rec, ok = ens.records, ens.ok
@@ -460,7 +425,7 @@ class _ModelClasses:
         self.seconds += time.perf_counter() - t0
 
     def result(self, reference) -> dict:
-        from .identification import identify
+        from ..identification import identify
 
         out = {"reference": {}}
         for cls in self.CLASSES:

@@ -1,0 +1,96 @@
+"""The package's layout: no import cycles between its modules (function-level imports
+included), every public name importable from ``blh_rs``, and each application layer
+above the model layer, never below it."""
+
+import ast
+import importlib
+import pathlib
+
+import blh_rs
+
+PACKAGE = pathlib.Path(blh_rs.__file__).parent
+MODEL_LAYER = {
+    "_arrays",
+    "exceptions",
+    "params",
+    "loads",
+    "distributions",
+    "simulation",
+    "identification",
+    "ensemble",
+    "model_file",
+}
+
+
+def _module_name(path: pathlib.Path) -> str:
+    rel = path.relative_to(PACKAGE).with_suffix("")
+    return ".".join(rel.parts)
+
+
+def _imports(path: pathlib.Path) -> set[str]:
+    """Modules of the package that ``path`` imports anywhere in its body."""
+    name = _module_name(path)
+    package = name.split(".")[:-1] if path.name != "__init__.py" else name.split(".")[:-1]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            base = package[: len(package) - (node.level - 1)] if node.level > 1 else package
+            target = [*base, *(node.module.split(".") if node.module else [])]
+            for alias in node.names:
+                candidate = ".".join([*target, alias.name])
+                if (PACKAGE / pathlib.Path(*candidate.split("."))).with_suffix(".py").exists():
+                    out.add(candidate)
+                elif target:
+                    out.add(".".join(target))
+    return {m for m in out if m and m != "_core"}
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = {p for p in PACKAGE.rglob("*.py") if p.name != "__init__.py"}
+    return {_module_name(p): {m for m in _imports(p) if not m.endswith("__init__")} for p in modules}
+
+
+def test_no_module_imports_itself_through_others():
+    graph = _graph()
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph.get(m, ())):
+            if n not in graph:
+                continue  # a subpackage's __init__ (re-exports only)
+            assert state.get(n) != 1, "import cycle: " + " -> ".join([*path, m, n])
+            if n not in state:
+                visit(n, [*path, m])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [])
+    assert len(graph) > 20
+
+
+def test_the_model_layer_does_not_import_the_application_layers():
+    graph = _graph()
+    for m in MODEL_LAYER:
+        above = {n for n in graph[m] if n.split(".")[0] in ("uq", "paper", "scale", "cli")}
+        assert not above, f"{m} imports {above}"
+
+
+def test_every_public_name_is_importable_from_blh_rs():
+    for name in blh_rs.__all__:
+        assert getattr(blh_rs, name) is not None, name
+    # the application modules by their short names, and by their places
+    for short, place in blh_rs._MODULES.items():
+        assert getattr(blh_rs, short) is importlib.import_module(f"blh_rs.{place}")
+
+
+def test_the_readme_layout_names_every_module():
+    root = pathlib.Path(__file__).resolve().parents[1]
+    layout = (root / "README.md").read_text().split("## Layout", 1)[1].split("\n## ", 1)[0]
+    names = {p.stem for p in (root / "rust").rglob("src/**/*.rs")} - {"lib", "mod", "main"}
+    names |= {p.parent.name for p in (root / "rust").rglob("src/*/mod.rs")}
+    names |= {p.stem for p in PACKAGE.rglob("*.py")} - {"__init__"}
+    names |= {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    missing = sorted(n for n in names if f"`{n}" not in layout)
+    assert not missing, f"README Layout lacks {missing}"
