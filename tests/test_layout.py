@@ -30,7 +30,7 @@ def _module_name(path: pathlib.Path) -> str:
 def _imports(path: pathlib.Path) -> set[str]:
     """Modules of the package that ``path`` imports anywhere in its body."""
     name = _module_name(path)
-    package = name.split(".")[:-1] if path.name != "__init__.py" else name.split(".")[:-1]
+    package = name.split(".")[:-1]
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom) and node.level > 0:
