@@ -16,12 +16,21 @@ impl From<BlhError> for PyBlhError {
     }
 }
 
+/// The exception class of an error: the caller's argument errors
+/// ([`BlhError::is_argument_error`]) are `InvalidArgumentError` or its subclass
+/// `LoadCoverageError`, both `ValueError`s.
 fn class_name(e: &BlhError) -> &'static str {
+    if e.is_argument_error() {
+        return match e {
+            BlhError::LoadCoverage { .. } => "LoadCoverageError",
+            _ => "InvalidArgumentError",
+        };
+    }
     match e {
         BlhError::InvalidParameter { .. }
         | BlhError::InvalidInput { .. }
-        | BlhError::MemoryLimit { .. } => "InvalidArgumentError",
-        BlhError::LoadCoverage { .. } => "LoadCoverageError",
+        | BlhError::LoadCoverage { .. }
+        | BlhError::MemoryLimit { .. } => unreachable!("argument errors are classed above"),
         BlhError::RankDeficient { .. } => "RankDeficientError",
         BlhError::TooFewPoints { .. }
         | BlhError::ZeroRange { .. }

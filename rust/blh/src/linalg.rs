@@ -160,7 +160,8 @@ fn tridiagonal_qr(d: &mut [f64], e: &mut [f64]) {
 /// from the determinant, so it keeps its relative accuracy).
 fn eigenvalues_2x2(a: f64, b: f64, c: f64) -> (f64, f64) {
     let (sm, df) = (a + c, a - c);
-    let rt = df.hypot(2.0 * b);
+    // libm's, not the platform's: the same bits on every machine
+    let rt = libm::hypot(df, 2.0 * b);
     let (acmx, acmn) = if a.abs() > c.abs() { (a, c) } else { (c, a) };
     if sm > 0.0 {
         let rt1 = 0.5 * (sm + rt);
@@ -293,9 +294,148 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Interleaved partial sums of the products of the fit's column kernels: row k goes to
+/// lane k % LANES, and the lanes are combined in one fixed tree.
+const LANES: usize = 4;
+
+#[inline(always)]
+fn combine(acc: [f64; LANES], tail: f64) -> f64 {
+    ((acc[0] + acc[2]) + (acc[1] + acc[3])) + tail
+}
+
+/// All products `out[i * nb + j] = sum_k a_i[k] b_j[k]` of the columns of `a` (n x na) and
+/// `b` (n x nb), both column-major: the Gram-like product `A^T B` of the fit.
+///
+/// Every sum runs in one fixed order (interleaved lanes, then a fixed tree) with separate
+/// multiplies and adds, never a fused multiply-add: the same bits in the baseline and the
+/// AVX2 builds, and so on every x86-64 processor, where a BLAS kernel picked by CPU
+/// features would round differently.
+#[inline(always)]
+pub fn column_products(a: &[f64], na: usize, b: &[f64], nb: usize, n: usize) -> Vec<f64> {
+    assert!(
+        a.len() >= n * na && b.len() >= n * nb,
+        "columns of length n"
+    );
+    let mut out = vec![0.0; na * nb];
+    let mut i = 0;
+    // blocks of 2 x 4 outputs: eight independent sums hide the add latency, and each load
+    // serves several products (the sums' order, and so their bits, do not depend on the
+    // blocking)
+    while i < na {
+        let rows = if na - i >= 2 { 2 } else { 1 };
+        let mut j = 0;
+        while j < nb {
+            let cols = (nb - j).min(4);
+            match (rows, cols) {
+                (2, 4) => products_block::<2, 4>(a, b, n, i, j, nb, &mut out),
+                (2, 3) => products_block::<2, 3>(a, b, n, i, j, nb, &mut out),
+                (2, 2) => products_block::<2, 2>(a, b, n, i, j, nb, &mut out),
+                (2, _) => products_block::<2, 1>(a, b, n, i, j, nb, &mut out),
+                (_, 4) => products_block::<1, 4>(a, b, n, i, j, nb, &mut out),
+                (_, 3) => products_block::<1, 3>(a, b, n, i, j, nb, &mut out),
+                (_, 2) => products_block::<1, 2>(a, b, n, i, j, nb, &mut out),
+                _ => products_block::<1, 1>(a, b, n, i, j, nb, &mut out),
+            }
+            j += cols;
+        }
+        i += rows;
+    }
+    out
+}
+
+/// The P x Q outputs of [`column_products`] at rows i.., columns j...
+#[inline(always)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the block's place in the product"
+)]
+fn products_block<const P: usize, const Q: usize>(
+    a: &[f64],
+    b: &[f64],
+    n: usize,
+    i: usize,
+    j: usize,
+    nb: usize,
+    out: &mut [f64],
+) {
+    let ac: [&[f64]; P] = std::array::from_fn(|p| &a[(i + p) * n..(i + p + 1) * n]);
+    let bc: [&[f64]; Q] = std::array::from_fn(|q| &b[(j + q) * n..(j + q + 1) * n]);
+    let body = n - n % LANES;
+    let mut acc = [[[0.0; LANES]; Q]; P];
+    for k in (0..body).step_by(LANES) {
+        let x: [[f64; LANES]; P] =
+            std::array::from_fn(|p| ac[p][k..k + LANES].try_into().expect("lanes"));
+        let y: [[f64; LANES]; Q] =
+            std::array::from_fn(|q| bc[q][k..k + LANES].try_into().expect("lanes"));
+        for p in 0..P {
+            for q in 0..Q {
+                for l in 0..LANES {
+                    acc[p][q][l] += x[p][l] * y[q][l];
+                }
+            }
+        }
+    }
+    for p in 0..P {
+        for q in 0..Q {
+            let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
+            out[(i + p) * nb + j + q] = combine(acc[p][q], tail);
+        }
+    }
+}
+
+/// `out[k + n * i] = sum_j b_j[k] c[i * nc + j]` for i < ni: the columns of `B C^T` with
+/// B (n x nc) column-major and C (ni x nc) row-major, each element summed over j in order,
+/// without fused multiply-adds (see [`column_products`]).
+#[inline(always)]
+pub fn combine_columns(b: &[f64], nc: usize, c: &[f64], ni: usize, n: usize, out: &mut [f64]) {
+    assert!(b.len() >= n * nc && c.len() >= ni * nc && out.len() >= n * ni);
+    for i in 0..ni {
+        let o = &mut out[i * n..(i + 1) * n];
+        o.fill(0.0);
+        for j in 0..nc {
+            let w = c[i * nc + j];
+            for (ok, bk) in o.iter_mut().zip(&b[j * n..(j + 1) * n]) {
+                *ok += bk * w;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn column_kernels_agree_with_plain_sums() {
+        for &(n, na, nb) in &[(501, 7, 11), (3, 2, 5), (8, 1, 4), (0, 2, 3), (17, 3, 1)] {
+            let a: Vec<f64> = (0..n * na)
+                .map(|k| ((k * 7919) % 97) as f64 / 13.0 - 3.0)
+                .collect();
+            let b: Vec<f64> = (0..n * nb)
+                .map(|k| ((k * 104729) % 89) as f64 / 7.0 - 6.0)
+                .collect();
+            let got = column_products(&a, na, &b, nb, n);
+            for i in 0..na {
+                for j in 0..nb {
+                    let want: f64 = (0..n).map(|k| a[i * n + k] * b[j * n + k]).sum();
+                    let scale: f64 = (0..n).map(|k| (a[i * n + k] * b[j * n + k]).abs()).sum();
+                    assert!(
+                        (got[i * nb + j] - want).abs() <= 1e-15 * scale.max(1.0),
+                        "{n} {i} {j}"
+                    );
+                }
+            }
+            let c: Vec<f64> = (0..na * nb).map(|k| (k as f64).sin()).collect();
+            let mut out = vec![f64::NAN; n * na];
+            combine_columns(&b, nb, &c, na, n, &mut out);
+            for i in 0..na {
+                for k in 0..n {
+                    let want: f64 = (0..nb).map(|j| b[j * n + k] * c[i * nb + j]).sum();
+                    assert!((out[i * n + k] - want).abs() <= 1e-14 * want.abs().max(1.0));
+                }
+            }
+        }
+    }
 
     fn random_symmetric(p: usize, seed: u64) -> Vec<f64> {
         let mut s = seed;

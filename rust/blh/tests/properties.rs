@@ -90,8 +90,11 @@ proptest! {
         let opts = FitOptions { order_x: ox, order_v: ov, ..Default::default() };
         let Ok(fit) = fit_surface(&x, &v, &r, &opts) else { return Ok(()) };
         prop_assume!(fit.condition < 1e8);
-        let cmax = fit.surface.coefficients.iter().fold(0.0f64, |m, c| m.max(c.abs())).max(1e-300);
-        let tol = 1e3 * fit.condition * f64::EPSILON * cmax;
+        // the coefficients are in r's units (normalized basis); rounding is relative to the
+        // data's scale, not to a coefficient that cancels to near zero
+        let cmax = fit.surface.coefficients.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+        let r_rms = (r.iter().map(|a| a * a).sum::<f64>() / n as f64).sqrt();
+        let tol = 1e3 * fit.condition * f64::EPSILON * (cmax + r_rms);
         // reversed and interleaved order
         let perm: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
         let distinct = { let mut p = perm.clone(); p.sort(); p.dedup(); p.len() == n };

@@ -3,8 +3,6 @@
 
 use super::*;
 use crate::error::{Result, all_finite};
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// A least-squares solution on the equilibrated design `A_s = A D^-1` (unit-norm columns,
 /// `scale` = D) for r in units of max|r|.
@@ -106,23 +104,10 @@ pub(super) fn normal_equations_in(
             }
         }
     }
-    let bu = MatRef::from_column_major_slice(cols_u, n, mx);
-    let bw = MatRef::from_column_major_slice(cols_w, n, mv + iv);
-    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r: one product
-    let mut prod = Mat::<f64>::zeros(mx, mv + iv);
-    matmul(
-        prod.as_mut(),
-        Accum::Replace,
-        bu.transpose(),
-        bw,
-        1.0,
-        Par::Seq,
-    );
-    // the moments as a plain row-major table (no index checks in the assembly below)
+    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r:
+    // one product, in the project's fixed-order kernel (no FMA: the same bits everywhere)
     let width = mv + iv;
-    let table: Vec<f64> = (0..mx * width)
-        .map(|k| prod[(k / width, k % width)])
-        .collect();
+    let table = crate::linalg::column_products(cols_u, mx, cols_w, width, n);
     let moments = |a: usize, b: usize| table[a * width + b];
     let rhs: Vec<f64> = (0..p).map(|c| moments(c / iv, mv + c % iv)).collect();
     // Gram matrix of the unscaled design from the product rule
@@ -163,26 +148,16 @@ pub(super) fn normal_equations_in(
     let inverse_gram = options.covariance.then(|| factor.inverse());
     // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
     // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
-    let c_t = Mat::<f64>::from_fn(iv, ix, |j, i| solution[i * iv + j] / scale[i * iv + j]);
-    let (rhat, t_cols) = rhat.split_at_mut(n);
-    let mut t = MatMut::from_column_major_slice_mut(t_cols, n, ix);
-    matmul(
-        t.as_mut(),
-        Accum::Replace,
-        MatRef::from_column_major_slice(&cols_w[..n * iv], n, iv),
-        c_t.as_ref(),
-        1.0,
-        Par::Seq,
-    );
+    let coef: Vec<f64> = (0..p).map(|c| solution[c] / scale[c]).collect();
+    let (rhat, t) = rhat.split_at_mut(n);
+    crate::linalg::combine_columns(&cols_w[..n * iv], iv, &coef, ix, n, t);
     rhat.fill(0.0);
     for i in 0..ix {
-        for ((o, a), b) in rhat.iter_mut().zip(&cols_u[i * n..(i + 1) * n]).zip(
-            t.as_ref()
-                .col(i)
-                .try_as_col_major()
-                .expect("contiguous")
-                .as_slice(),
-        ) {
+        for ((o, a), b) in rhat
+            .iter_mut()
+            .zip(&cols_u[i * n..(i + 1) * n])
+            .zip(&t[i * n..(i + 1) * n])
+        {
             *o += a * b;
         }
     }
