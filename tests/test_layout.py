@@ -7,6 +7,7 @@ import importlib
 import pathlib
 
 import blh_rs
+import numpy as np
 
 PACKAGE = pathlib.Path(blh_rs.__file__).parent
 MODEL_LAYER = {
@@ -94,3 +95,35 @@ def test_the_readme_layout_names_every_module():
     names |= {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     missing = sorted(n for n in names if f"`{n}" not in layout)
     assert not missing, f"README Layout lacks {missing}"
+
+
+RESULT_SUFFIXES = ("Result", "Fit", "Response", "Record", "Comparison", "Prediction", "Ensemble")
+
+
+def test_every_result_type_follows_the_one_result_protocol():
+    from blh_rs._result import ItemResults, SingleResult
+
+    results = [
+        getattr(blh_rs, n)
+        for n in blh_rs.__all__
+        if isinstance(getattr(blh_rs, n), type) and n.endswith(RESULT_SUFFIXES) and not n.endswith("Error")
+    ]
+    results.append(blh_rs.galerkin.GalerkinResult)
+    assert len(results) >= 11
+    for cls in results:
+        assert issubclass(cls, (ItemResults, SingleResult)), f"{cls.__name__} lacks status/ok/messages"
+
+
+def test_the_protocol_on_real_results():
+    rec = blh_rs.simulate(duration=1.0)
+    fit = blh_rs.identify(rec.x, rec.v, rec.r)
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(1), n=8)
+    for single in (rec, fit):
+        assert single.status == 0 and single.ok is True and single.messages == ["ok"]
+        assert single.status_summary() == {"ok": 1}
+    assert ens.ok.shape == (8,) and len(ens.messages) == 8
+    assert ens.status_summary() == {"ok": 8}
+    pred = blh_rs.simulate_identified(ens, blh_rs.SweptSine.paper())
+    assert pred.ok.all() and pred.status_summary() == {"ok": 8}
+    bad = blh_rs.compare(pred.x, np.full_like(pred.x, np.nan))
+    assert not bad.ok and bad.status_summary() == {"simulation": 1} and "diverged" in bad.messages[0]

@@ -17,10 +17,10 @@ Quick start
 from __future__ import annotations
 
 from . import _core
+from ._result import STATUS_NAMES
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import (
     PAPER_CASES,
-    STATUS_NAMES,
     EnsembleCase,
     EnsembleResult,
     paper_case,

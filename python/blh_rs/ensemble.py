@@ -18,6 +18,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array, as_seed
+from ._result import STATUS_CODES, STATUS_NAMES, ItemResults
 from .distributions import Distribution, TruncatedNormal
 from .exceptions import InvalidArgumentError
 from .identification import SurfaceFitOptions
@@ -35,14 +36,12 @@ __all__ = [
     "sample_parameters",
 ]
 
-#: Meaning of the per-sample status codes (every result's ``status`` uses them).
-STATUS_NAMES: dict[int, str] = dict(_core.STATUS_NAMES)
 
 #: The random parameters of each of the paper's cases (Table 1).
 PAPER_CASES: dict[int, tuple[str, ...]] = {k: tuple(v) for k, v in _core.PAPER_CASES}
 
 _ALIASES = PARAMETER_ALIASES
-_CODE = {name: code for code, name in STATUS_NAMES.items()}
+_CODE = STATUS_CODES
 
 
 @dataclass(frozen=True)
@@ -139,7 +138,7 @@ def sample_parameters(case: EnsembleCase, n: int, *, seed: int = 0, start: int =
 
 
 @dataclass(frozen=True, eq=False)
-class EnsembleResult:
+class EnsembleResult(ItemResults):
     """Per-sample arrays of an ensemble run over samples [start, start + n).
 
     ``params`` (n, 6) in ``PARAMETER_NAMES`` order; ``status`` (n,) codes of
@@ -177,11 +176,6 @@ class EnsembleResult:
     @property
     def n(self) -> int:
         return self.params.shape[0]
-
-    @property
-    def ok(self) -> np.ndarray:
-        """Boolean mask of samples whose status is ok."""
-        return self.status == 0
 
     def param(self, name: str) -> np.ndarray:
         """Column of one parameter, shape (n,)."""

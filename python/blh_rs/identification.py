@@ -8,6 +8,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array
+from ._result import ItemResults, SingleResult
 from .exceptions import InvalidArgumentError
 
 __all__ = [
@@ -133,7 +134,7 @@ class SurfaceFitOptions:
 
 
 @dataclass(frozen=True, eq=False)
-class RestoringForceFit:
+class RestoringForceFit(SingleResult):
     """A fitted surface ``rhat(x, v) = sum_ij C_ij B_i(u) B_j(w)`` and its diagnostics.
 
     ``coefficients`` has shape (order_x + 1, order_v + 1) in numpy's ``chebvander2d``
@@ -166,6 +167,9 @@ class RestoringForceFit:
     method: str = "normal_equations"
     #: the hold-out choice of the orders (``order="cv"``): order, candidates, holdout_nmse
     selection: dict | None = None
+    #: 0 (a failed fit raises); the message notes a minimum-norm solution
+    status: int = 0
+    message: str = "ok"
 
     def _form(self, form: str) -> np.ndarray:
         return _core.surface_form(self, form).reshape(self.coefficients.shape)
@@ -238,7 +242,7 @@ class LawFitOptions:
 
 
 @dataclass(frozen=True, eq=False)
-class LawFit:
+class LawFit(SingleResult):
     """An identified law with memory (class ``model``) and its diagnostics.
 
     ``parameters`` (p,) in the order of ``parameter_names`` (blh: yield_displacement [m], k1, k2 [N/m],
@@ -310,7 +314,7 @@ class LawFit:
 
 
 @dataclass(frozen=True, eq=False)
-class LawBatchFit:
+class LawBatchFit(ItemResults):
     """Fits of one class with memory to n records: ``parameters`` and ``standard_errors``
     (n, p) (NaN rows for failed fits), ``nmse``, ``eps``, ``censored`` (n,),
     ``unsaturated`` (n, K), the shared ``thresholds``, and a ``status`` per record (0 ok,
@@ -333,10 +337,6 @@ class LawBatchFit:
     #: the range of states the record covered (x_min, x_max, v_min, v_max): a driven model
     #: that leaves it is flagged as extrapolated
     identified_range: tuple | None = None
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == 0
 
 
 #: Candidate orders of the hold-out selection of the Chebyshev surface (``order="cv"``).
@@ -572,11 +572,14 @@ def identify(
         min_norm=d["min_norm"],
         method=d["method"],
         selection=selection,
+        message=f"minimum-norm solution of a rank-deficient design (rank {d['rank']} of {p})"
+        if d["min_norm"]
+        else "ok",
     )
 
 
 @dataclass(frozen=True, eq=False)
-class BatchFit:
+class BatchFit(ItemResults):
     """Restoring-force fits of n records: the three forms (n, I+1, J+1), the ranges (n, 4)
     as (x_mid, x_half, v_mid, v_half), ``nmse``, ``eps``, ``rank``, ``condition`` (n,), and
     a ``status`` (0 ok, 3 fit failed) with ``messages``. Failed rows are NaN."""
@@ -593,10 +596,6 @@ class BatchFit:
     condition: np.ndarray
     status: np.ndarray
     messages: list
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == 0
 
 
 def identify_batch(

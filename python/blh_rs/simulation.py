@@ -8,6 +8,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_count, as_finite_float
+from ._result import SingleResult
 from .exceptions import InvalidArgumentError
 from .loads import Load, SweptSine
 from .params import BLHParams
@@ -82,7 +83,7 @@ class Events:
 
 
 @dataclass(frozen=True, eq=False)
-class Record:
+class Record(SingleResult):
     """A simulated response on the uniform output grid ``t_i = i dt``.
 
     Arrays have shape (n_samples,): time ``t`` [s], displacement ``x`` [m], velocity
@@ -107,6 +108,9 @@ class Record:
     hysteretic_energy: np.ndarray
     events: Events
     summary: Summary
+    #: 0 (a failed simulation raises)
+    status: int = 0
+    message: str = "ok"
 
     @property
     def yielding(self) -> np.ndarray:

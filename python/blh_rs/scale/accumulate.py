@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import _core
 from .._arrays import as_count, as_finite_float
+from .._result import STATUS_NAMES, SingleResult
 from ..ensemble import EnsembleCase, _ensemble_inputs, paper_case
 from ..exceptions import InvalidArgumentError
 from ..loads import Load
@@ -27,7 +28,7 @@ __all__ = ["AccumulatedEnsemble", "accumulate_ensemble"]
 
 
 @dataclass(frozen=True)
-class AccumulatedEnsemble:
+class AccumulatedEnsemble(SingleResult):
     """Statistics of a streamed ensemble.
 
     ``x_*`` and ``r_*`` are per output time ``t`` (T,): mean, std (unbiased), min, max over
@@ -63,6 +64,13 @@ class AccumulatedEnsemble:
     scalar_quantiles: np.ndarray
     accumulator: bytes = field(repr=False)
     summaries_path: str | None = None
+    #: 0: the run finished (per-sample failures are counted in ``status_counts``)
+    status: int = 0
+    message: str = "ok"
+
+    def status_summary(self) -> dict[str, int]:
+        """How many samples have each status, by name (from ``status_counts``)."""
+        return {STATUS_NAMES.get(code, str(code)): int(k) for code, k in enumerate(self.status_counts) if k}
 
     @property
     def n_ok(self) -> int:

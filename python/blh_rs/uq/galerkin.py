@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._result import SingleResult
 from ..exceptions import InvalidArgumentError
 from ..loads import Load
 from .pce import ChaosBasis, PolynomialChaos
@@ -23,13 +24,16 @@ __all__ = ["GalerkinResult", "galerkin"]
 
 
 @dataclass(frozen=True, eq=False)
-class GalerkinResult:
+class GalerkinResult(SingleResult):
     """Response modes x_p(t) (P + 1, T) on ``basis``, with the implied mean and std."""
 
     t: np.ndarray
     modes: np.ndarray
     velocity_modes: np.ndarray
     basis: ChaosBasis
+    #: 0 (modes that diverge raise)
+    status: int = 0
+    message: str = "ok"
 
     @property
     def mean(self) -> np.ndarray:

@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import _core
 from .._arrays import as_count, as_finite_float
+from .._result import STATUS_CODES, ItemResults, SingleResult
 from ..ensemble import EnsembleResult
 from ..exceptions import InvalidArgumentError
 from ..identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
@@ -33,7 +34,7 @@ __all__ = [
 
 
 @dataclass(frozen=True, eq=False)
-class IdentifiedResponse:
+class IdentifiedResponse(ItemResults):
     """Responses of n identified models: histories (n, T) [m, m/s, m/s^2, N], NaN rows
     for diverged models; ``status`` 0 ok / 2 diverged or failed, ``messages``,
     ``divergence_time`` [s] (NaN when the model did not diverge); the quantities engineers
@@ -75,10 +76,6 @@ class IdentifiedResponse:
         hit = out[np.arange(out.shape[0]), first]
         time_ = np.where(hit, self.t[first], np.nan)
         return dataclasses.replace(self, extrapolated=hit, extrapolation_time=time_)
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == 0
 
     @property
     def n_diverged(self) -> int:
@@ -267,7 +264,7 @@ QUANTITIES = ("peak_x", "residual_x", "ductility", "hysteretic_energy")
 
 
 @dataclass(frozen=True, eq=False)
-class Comparison:
+class Comparison(SingleResult):
     """Metrics of one predicted ensemble against the true one.
 
     ``coverage``: at each time the fraction of true samples inside the predicted 5-95 %
@@ -292,6 +289,9 @@ class Comparison:
     #: per quantity of ``QUANTITIES``: relative errors of its mean and standard deviation
     #: over the ensemble, {"peak_x": (mean_error, std_error), ...} (survivors)
     quantities: dict = field(default_factory=dict)
+    #: 0; the message says how many predicted models diverged
+    status: int = 0
+    message: str = "ok"
 
 
 def compare(
@@ -320,7 +320,19 @@ def compare(
     truth = truth[np.all(np.isfinite(truth), axis=1)]
     if pred.shape[0] == 0:
         nan = float("nan")
-        return Comparison(nan, nan, 0.0, np.zeros(truth.shape[1]), 1.0, 1.0, true_simulations, 0, 0.0)
+        return Comparison(
+            nan,
+            nan,
+            0.0,
+            np.zeros(truth.shape[1]),
+            1.0,
+            1.0,
+            true_simulations,
+            0,
+            0.0,
+            status=STATUS_CODES["simulation"],
+            message=f"every one of the {n_bad} predicted models diverged or failed",
+        )
 
     def rel(a, b):
         nb = np.linalg.norm(b)
@@ -350,11 +362,12 @@ def compare(
         true_simulations,
         pred.shape[0],
         float(cov_t.mean()),
+        message=f"{n_bad} of {total} predicted models diverged or failed" if n_bad else "ok",
     )
 
 
 @dataclass(frozen=True, eq=False)
-class Prediction:
+class Prediction(SingleResult):
     """The true ensemble under the new load and each predictor's ensemble and metrics."""
 
     t: np.ndarray
@@ -368,6 +381,9 @@ class Prediction:
     #: hysteresis loops (x, r) under the new load of the first sample: "truth" and each
     #: per-sample predictor
     loops: dict = field(default_factory=dict)
+    #: 0 (a failed prediction raises)
+    status: int = 0
+    message: str = "ok"
 
 
 def _pce_surfaces(case, ens, n: int, seed: int, degree: int):
