@@ -17,6 +17,7 @@ Quick start
 from __future__ import annotations
 
 from . import _core
+from ._arrays import checked
 from ._result import STATUS_NAMES
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import (
@@ -80,6 +81,7 @@ def _register_fork_handler() -> None:
 _register_fork_handler()
 
 
+@checked
 def load_study(path):
     """Read a study file written by ``blh-rs paper`` (see :mod:`blh_rs.paper.study`)."""
     from .paper.study import load_study as _load
@@ -87,6 +89,7 @@ def load_study(path):
     return _load(path)
 
 
+@checked
 def write_report(study, path, *, figures: bool = True, progress=None) -> list[str]:
     """Write the report of a paper study into the directory ``path`` (see
     :func:`blh_rs.paper.report.write_report`)."""

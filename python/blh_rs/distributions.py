@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from . import _core
-from ._arrays import as_finite_float
+from ._arrays import as_finite_float, check_fields
 from .exceptions import InvalidArgumentError
 
 __all__ = ["Distribution", "LogNormal", "TruncatedNormal", "Uniform"]
@@ -43,6 +43,7 @@ class TruncatedNormal(Distribution):
     method: str = "inverse_cdf"
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("mean", "std", "lower", "upper"):
             object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         if self.method not in ("inverse_cdf", "rejection"):
@@ -72,6 +73,7 @@ class Uniform(Distribution):
     high: float
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _core.distribution_moments(self)
 
 
@@ -85,4 +87,5 @@ class LogNormal(Distribution):
     sigma_log: float
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _core.distribution_moments(self)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._arrays import as_count, as_finite_float, as_float_array, as_seed
+from ._arrays import as_count, as_finite_float, as_float_array, as_seed, check_fields, checked
 from ._result import STATUS_CODES, STATUS_NAMES, ItemResults
 from .distributions import Distribution, TruncatedNormal
 from .exceptions import InvalidArgumentError
@@ -63,6 +63,7 @@ class EnsembleCase:
     name: str = "custom"
 
     def __post_init__(self) -> None:
+        check_fields(self)
         norm = {}
         for k, d in dict(self.random).items():
             k = _ALIASES.get(k, k)
@@ -90,6 +91,7 @@ class _RandomSource:
     seed: int
 
 
+@checked
 def paper_case(
     case: int,
     *,
@@ -128,6 +130,7 @@ def _source(parameters, seed: int) -> tuple[_RandomSource | np.ndarray, int | No
     return arr, arr.shape[0], "explicit"
 
 
+@checked
 def sample_parameters(case: EnsembleCase, n: int, *, seed: int = 0, start: int = 0) -> np.ndarray:
     """Parameters of samples [start, start + n) as an (n, 6) array (NaN rows for draws that fail validation)."""
     n = as_count("n", n, minimum=1)
@@ -355,6 +358,7 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
     return d
 
 
+@checked
 def run_ensemble(
     parameters: EnsembleCase | BLHParams | list | np.ndarray,
     load: Load | None = None,

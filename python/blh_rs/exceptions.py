@@ -10,6 +10,7 @@ short machine-readable name) and, where it applies, structured fields such as
 from __future__ import annotations
 
 __all__ = [
+    "ArgumentTypeError",
     "BlhError",
     "CancelledError",
     "DivergenceError",
@@ -21,6 +22,7 @@ __all__ = [
     "RankDeficientError",
     "SamplingError",
     "SimulationError",
+    "StudyFileError",
 ]
 
 
@@ -31,9 +33,21 @@ class BlhError(Exception):
 
 
 class InvalidArgumentError(BlhError, ValueError):
-    """An argument is outside its allowed range, of the wrong shape or type."""
+    """An argument is outside its allowed range, of the wrong shape or type;
+    ``parameter`` names it where it is known."""
 
     kind = "invalid_argument"
+
+    def __init__(self, message: str = "", *, parameter: str | None = None) -> None:
+        super().__init__(message)
+        if parameter is not None:
+            self.parameter = parameter
+
+
+class ArgumentTypeError(InvalidArgumentError, TypeError):
+    """An argument of the wrong type (also a ``TypeError``); ``parameter`` names it."""
+
+    kind = "argument_type"
 
 
 class LoadCoverageError(InvalidArgumentError):
@@ -77,6 +91,17 @@ class ModelFileError(BlhError):
     version. ``path`` names the file."""
 
     kind = "model_file"
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path
+
+
+class StudyFileError(BlhError):
+    """A study file that cannot be read: missing, truncated, foreign or incomplete;
+    ``path`` names it."""
+
+    kind = "study_file"
 
     def __init__(self, message: str, *, path: str = "") -> None:
         super().__init__(message)

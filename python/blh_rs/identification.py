@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._arrays import as_count, as_finite_float, as_float_array
+from ._arrays import as_count, as_finite_float, as_float_array, check_fields, checked
 from ._result import ItemResults, SingleResult
 from .exceptions import InvalidArgumentError
 
@@ -115,6 +115,9 @@ class SurfaceFitOptions:
     rank_deficient: str = "error"
     rcond: float | None = None
 
+    def __post_init__(self) -> None:
+        check_fields(self)
+
     @classmethod
     def build(cls, *, order=(3, 3), basis="chebyshev", ranges=None, rank_deficient="error", rcond=None):
         """The options from :func:`identify`'s arguments, each checked and named on error."""
@@ -209,6 +212,7 @@ def _model_class(model) -> str:
     return name
 
 
+@checked
 def threshold_grid(n_stops: int, extent: float) -> np.ndarray:
     """Stop thresholds rho_k = k extent / K, k = 1..K [m]: K equal cells of (0, extent].
 
@@ -343,6 +347,7 @@ class LawBatchFit(ItemResults):
 ORDER_CANDIDATES: tuple[tuple[int, int], ...] = ((1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (6, 6))
 
 
+@checked
 def select_order(x, v, r, *, candidates=ORDER_CANDIDATES, holdout_fraction: float = 0.25, basis: str = "chebyshev"):
     """Choose the orders (I, J) of the Chebyshev surface by hold-out cross-validation.
 
@@ -381,6 +386,7 @@ def select_order(x, v, r, *, candidates=ORDER_CANDIDATES, holdout_fraction: floa
 STOP_CANDIDATES: tuple[int, ...] = (8, 16, 32, 64)
 
 
+@checked
 def select_n_stops(x, v, r, *, dt: float, candidates=STOP_CANDIDATES, holdout_fraction: float = 0.25) -> dict:
     """Choose the Prandtl-Ishlinskii stop count K by hold-out cross-validation.
 
@@ -451,6 +457,7 @@ def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, op
     return opts, selection
 
 
+@checked
 def identify(
     x,
     v,
@@ -598,6 +605,7 @@ class BatchFit(ItemResults):
     messages: list
 
 
+@checked
 def identify_batch(
     x,
     v,

@@ -13,7 +13,7 @@ from typing import ClassVar
 import numpy as np
 
 from . import _core
-from ._arrays import as_finite_float, as_float_array
+from ._arrays import as_finite_float, as_float_array, check_fields
 from .params import K0
 
 __all__ = [
@@ -71,6 +71,7 @@ class SweptSine(Load):
     phase: str = "chirp"
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("amplitude", "omega_start", "omega_end", "sweep_period"):
             object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         self._validate()
@@ -92,6 +93,7 @@ class Harmonic(Load):
     phase: float = 0.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("amplitude", "omega", "phase"):
             object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         self._validate()
@@ -115,6 +117,7 @@ class SampledForce(Load):
     values: np.ndarray
 
     def __post_init__(self) -> None:
+        check_fields(self)
         t = as_float_array("times", self.times, min_length=2)
         f = as_float_array("values", self.values)
         t.setflags(write=False)
@@ -150,6 +153,7 @@ class BaseExcitation(Load):
     mass: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         object.__setattr__(self, "mass", as_finite_float("mass", self.mass))
         self._validate()
 
@@ -181,6 +185,7 @@ class BandLimitedNoise(Load):
     realization: int = 0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         from ._arrays import as_count, as_seed
 
         for name in ("std", "omega_low", "omega_high"):
@@ -216,6 +221,7 @@ class KanaiTajimi(Load):
     realization: int = 0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         from ._arrays import as_count, as_seed
 
         for name in ("pga", "omega_g", "zeta_g", "t_rise", "t_strong", "decay", "duration", "dt"):

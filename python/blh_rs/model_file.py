@@ -24,6 +24,7 @@ import os
 import numpy as np
 
 from . import _core
+from ._arrays import checked
 from .exceptions import InvalidArgumentError, ModelFileError
 from .identification import LawFit, NormalizationRanges, RestoringForceFit
 
@@ -50,6 +51,7 @@ def _float(value) -> float | str:
     return value if math.isfinite(value) else repr(value)
 
 
+@checked
 def save_model(fit, path, *, provenance: dict | None = None) -> str:
     """Write ``fit`` (a :class:`LawFit` or :class:`RestoringForceFit`) to ``path`` as a
     versioned JSON model file; returns the path. ``provenance`` adds user fields (the
@@ -110,6 +112,7 @@ def _read_float(path, where: str, value) -> float:
         raise ModelFileError(f"model file {path}: {where} is not a number ({value!r})", path=path) from None
 
 
+@checked
 def load_model(path):
     """Read a model file written by :func:`save_model`: a :class:`LawFit` or a
     :class:`RestoringForceFit` with the same parameters, bit for bit (the provenance stays

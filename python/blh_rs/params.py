@@ -7,7 +7,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from . import _core
-from ._arrays import as_finite_float
+from ._arrays import as_finite_float, check_fields
 
 __all__ = ["K0", "PARAMETER_NAMES", "BLHParams"]
 
@@ -50,6 +50,7 @@ class BLHParams:
     c2: float = 0.01
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for f in fields(self):
             object.__setattr__(self, f.name, as_finite_float(f.name, getattr(self, f.name), allowed="see BLHParams"))
         _core.validate_params(self)

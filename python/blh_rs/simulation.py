@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._arrays import as_count, as_finite_float
+from ._arrays import as_count, as_finite_float, check_fields, checked
 from ._result import SingleResult
 from .exceptions import InvalidArgumentError
 from .loads import Load, SweptSine
@@ -36,6 +36,7 @@ class IntegratorOptions:
     max_events: int = 100_000
 
     def __post_init__(self) -> None:
+        check_fields(self)
         as_count("substeps", self.substeps, minimum=1, maximum=1_000_000)
         if self.max_steps is not None:
             as_count("max_steps", self.max_steps, minimum=1)
@@ -135,6 +136,7 @@ def _record_from_dict(d: dict, params: BLHParams, load: Load, dt: float) -> Reco
     )
 
 
+@checked
 def simulate(
     params: BLHParams | None = None,
     load: Load | None = None,

@@ -20,7 +20,7 @@ from importlib import resources
 import numpy as np
 
 from .. import _core
-from .._arrays import as_count, as_finite_float, as_seed
+from .._arrays import as_count, as_finite_float, as_seed, checked
 from ..ensemble import EnsembleResult, paper_case, run_ensemble
 from ..exceptions import InvalidArgumentError
 from ..identification import RestoringForceFit, _order_pair, identify
@@ -442,6 +442,7 @@ class _ModelClasses:
         return out
 
 
+@checked
 def paper(
     *,
     n: int = 2000,
@@ -629,6 +630,7 @@ class StudyData(dict):
         return table5_from_arrays(self)
 
 
+@checked
 def load_study(path) -> StudyData:
     """Read ``study.npz`` (or the report directory holding it)."""
     path = os.fspath(path)

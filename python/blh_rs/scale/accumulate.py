@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from .._arrays import as_count, as_finite_float
+from .._arrays import as_count, as_finite_float, checked
 from .._result import STATUS_NAMES, SingleResult
 from ..ensemble import EnsembleCase, _ensemble_inputs, paper_case
 from ..exceptions import InvalidArgumentError
@@ -144,6 +144,7 @@ def _run_blocks(args: dict, blocks: list, keep_samples: bool) -> list:
     return list(_iter_blocks(args, blocks, keep_samples))
 
 
+@checked
 def accumulate_ensemble(
     parameters: EnsembleCase | None = None,
     load: Load | None = None,

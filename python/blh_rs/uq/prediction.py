@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from .._arrays import as_count, as_finite_float
+from .._arrays import as_count, as_finite_float, checked
 from .._result import STATUS_CODES, ItemResults, SingleResult
 from ..ensemble import EnsembleResult
 from ..exceptions import InvalidArgumentError
@@ -116,6 +116,7 @@ def _surfaces(models):
     )
 
 
+@checked
 def simulate_identified(
     models,
     load: Load,
@@ -294,6 +295,7 @@ class Comparison(SingleResult):
     message: str = "ok"
 
 
+@checked
 def compare(
     truth, predicted, *, true_simulations: int = 0, n_diverged: int = 0, band_tolerance: float = 1e-3
 ) -> Comparison:
@@ -545,6 +547,7 @@ def _quantity_errors(true_q: dict, pred_q: dict) -> dict:
     return out
 
 
+@checked
 def predict(
     case,
     load: Load,
