@@ -133,7 +133,13 @@ def test_projection_with_hermite_is_biased_under_truncation_but_not_with_the_exa
     herm = pce.from_ensemble(case, mc, "a10", degree=3, method="projection", basis="hermite")
     m = stats_.moments(mc.coefficient(1, 0), mc.ok)
     assert abs(exact.mean - m.mean) < 1e-10 * abs(m.mean)  # C_0 is the sample mean
-    assert abs(herm.mean - m.mean) < 1e-10 * abs(m.mean)
+    assert abs(herm.coefficients[0] - m.mean) < 1e-10 * abs(m.mean)  # so is Hermite's C_0
+    # but the Hermite expansion's moments are taken under the measure that was sampled
+    # (the truncated one), where its non-orthogonal terms do not vanish: the bias shows
+    assert not herm.measure_matches and exact.measure_matches
+    assert abs(herm.mean - m.mean) > 100 * abs(exact.mean - m.mean) + 1e-3 * abs(m.mean)
+    with pytest.raises(blh_rs.InvalidArgumentError, match="orthogonal under the sampled measure"):
+        herm.sobol_first()
     # the higher Hermite coefficients are contaminated by the non-orthogonality
     reg = pce.from_ensemble(case, mc, "a10", degree=3, method="regression", basis="truncated")
     assert abs(exact.coefficients[1] - reg.coefficients[1]) < abs(herm.coefficients[1] - reg.coefficients[1])

@@ -342,9 +342,7 @@ def _pce_section(
                 "std": float(p.std),
             }
         for q in ("a10", "x_rms"):
-            out["loo"][(k, q)] = np.array(
-                [float(pce.from_ensemble(case, ens, q, degree=d).loo_error) for d in PCE_DEGREES]
-            )
+            out["loo"][(k, q)] = np.array([_loo_error(case, ens, q, d) for d in PCE_DEGREES])
         if k in (1, 2, 3):
             for q in ("a10", "x_rms"):
                 p, nodes = pce.nisp(
@@ -390,6 +388,19 @@ def _pce_section(
                     )
                 )
     return out
+
+
+def _loo_error(case, ens, target: str, degree: int) -> float:
+    """The LOO error of a regression PCE of ``target``, NaN where the samples do not
+    resolve the degree (the table then shows where the expansion stops being trusted)."""
+    from ..uq import pce
+
+    try:
+        return float(pce.from_ensemble(case, ens, target, degree=degree).loo_error)
+    except InvalidArgumentError as exc:
+        if getattr(exc, "parameter", None) == "degree":
+            return float("nan")
+        raise
 
 
 class _ModelClasses:

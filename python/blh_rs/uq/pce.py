@@ -38,6 +38,7 @@ import numpy as np
 from scipy import linalg as _la
 from scipy import special as _sp
 
+from .._arrays import as_count
 from ..distributions import TruncatedNormal
 from ..ensemble import EnsembleCase, EnsembleResult, run_ensemble
 from ..exceptions import InvalidArgumentError
@@ -120,6 +121,38 @@ class OrthogonalFamily:
         return nodes, vecs[0] ** 2
 
 
+#: Largest deviation from the identity of a family's normalized Gram matrix.
+ORTHOGONALITY_TOLERANCE = 1e-6
+
+
+def _check_orthogonal(family: OrthogonalFamily, degree: int) -> None:
+    """Refuses a family whose polynomials are not orthogonal to ORTHOGONALITY_TOLERANCE up
+    to ``degree`` under its own measure, measured by an independent 2000-point
+    Gauss-Legendre rule (not the recurrence's own quadrature)."""
+    err = _orthogonality_error(
+        family.name, family.alpha.tobytes(), family.beta.tobytes(), family.lower, family.upper, degree
+    )
+    if not err <= ORTHOGONALITY_TOLERANCE:
+        raise InvalidArgumentError(
+            f"invalid degree = {degree}: the {family.name} polynomials lose orthogonality ({err:.1e} > "
+            f"{ORTHOGONALITY_TOLERANCE:.0e}) at this degree; lower the degree",
+            parameter="degree",
+        )
+
+
+@functools.lru_cache(maxsize=256)
+def _orthogonality_error(name, alpha, beta, lower, upper, degree) -> float:
+    fam = OrthogonalFamily(name, np.frombuffer(alpha), np.frombuffer(beta), lower, upper)
+    a, b = max(lower, -_UPPER_CUTOFF - 4.0), min(upper, _UPPER_CUTOFF + 4.0)
+    t, w = np.polynomial.legendre.leggauss(2000)
+    x = 0.5 * (b - a) * t + 0.5 * (b + a)
+    w = 0.5 * (b - a) * w * np.exp(-0.5 * x * x)
+    w = w / w.sum()
+    psi = fam.evaluate(x, degree) / np.sqrt(fam.norms(degree))
+    gram = (psi.T * w) @ psi
+    return float(np.abs(gram - np.eye(degree + 1)).max())
+
+
 @functools.lru_cache(maxsize=64)
 def _truncated_normal_family(lower: float, upper: float, max_degree: int) -> OrthogonalFamily:
     if math.isinf(lower) and math.isinf(upper):
@@ -191,6 +224,8 @@ class ChaosBasis:
             raise InvalidArgumentError("invalid families: need at least one germ")
         if self.indices is None:
             object.__setattr__(self, "indices", total_degree_indices(len(self.families), int(self.degree)))
+        for f in self.families:
+            _check_orthogonal(f, int(self.degree))
 
     @property
     def dim(self) -> int:
@@ -237,12 +272,45 @@ class PolynomialChaos:
     #: leave-one-out error (regression only): mean squared LOO residual / variance of the data
     loo_error: np.ndarray | float | None = None
     germ: Germ | None = None
+    #: condition number of the normalized regression design (1 when the samples resolve
+    #: the basis exactly); None for other methods
+    design_condition: float | None = None
+
+    @property
+    def measure_matches(self) -> bool:
+        """True if the basis is orthogonal under the germ's sampled measure (the moments
+        and Sobol indices then come from the coefficients); False for a Hermite basis on a
+        truncated germ, whose moments are computed by quadrature of the sampled measure."""
+        if self.germ is None:
+            return True
+        return all(
+            (f.lower, f.upper) == (lo, hi)
+            or (math.isinf(f.lower) and math.isinf(f.upper) and lo < -_UPPER_CUTOFF and hi > _UPPER_CUTOFF)
+            for f, lo, hi in zip(self.basis.families, self.germ.lower, self.germ.upper)
+        )
+
+    def _sampled_moments(self):
+        """(mean, variance) under the germ's sampled (truncated) measure, by a tensor Gauss
+        rule exact for the squared expansion."""
+        fams = self.germ.families("truncated")
+        n = self.basis.degree + 1
+        rules = [f.gauss(n) for f in fams]
+        grids = np.meshgrid(*[r[0] for r in rules], indexing="ij")
+        weights = np.prod(np.meshgrid(*[r[1] for r in rules], indexing="ij"), axis=0).ravel()
+        xi = np.column_stack([g.ravel() for g in grids])
+        values = self(xi)
+        mean = np.tensordot(weights, values, axes=1)
+        var = np.tensordot(weights, (values - mean) ** 2, axes=1)
+        return mean, var
 
     def __call__(self, xi) -> np.ndarray:
         return self.basis.evaluate(xi) @ self.coefficients
 
     @property
     def mean(self):
+        """The mean under the sampled measure."""
+        if not self.measure_matches:
+            return self._sampled_moments()[0]
         return self.coefficients[0]
 
     def _contributions(self) -> np.ndarray:
@@ -252,7 +320,18 @@ class PolynomialChaos:
 
     @property
     def variance(self):
+        """The variance under the sampled measure."""
+        if not self.measure_matches:
+            return self._sampled_moments()[1]
         return self._contributions()[1:].sum(axis=0)
+
+    def _require_orthogonal(self, what: str) -> None:
+        if not self.measure_matches:
+            raise InvalidArgumentError(
+                f"invalid basis: {what} come from the coefficients only for a basis orthogonal under the sampled "
+                "measure; this Hermite basis is orthogonal under the untruncated N(0, 1); use basis='truncated'",
+                parameter="basis",
+            )
 
     @property
     def std(self):
@@ -260,6 +339,7 @@ class PolynomialChaos:
 
     def sobol_first(self) -> np.ndarray:
         """First-order Sobol indices S_k, shape (dim,) (or (dim, T))."""
+        self._require_orthogonal("Sobol indices")
         d = self._contributions()
         idx = self.basis.indices
         only = [(idx[:, k] > 0) & (idx.sum(axis=1) == idx[:, k]) for k in range(self.basis.dim)]
@@ -267,6 +347,7 @@ class PolynomialChaos:
 
     def sobol_total(self) -> np.ndarray:
         """Total Sobol indices T_k, shape (dim,) (or (dim, T))."""
+        self._require_orthogonal("Sobol indices")
         d = self._contributions()
         idx = self.basis.indices
         return np.array([d[idx[:, k] > 0].sum(axis=0) for k in range(self.basis.dim)]) / self.variance
@@ -392,11 +473,26 @@ def regress(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None, loo: bo
     return _regress(xi, values, basis, germ_, loo)
 
 
+#: Largest condition number of a regression's normalized design (Psi^T Psi / n in the
+#: orthonormal scale, the identity for a design that resolves the basis) that is accepted.
+MAX_DESIGN_CONDITION = 1e4
+
+
 def _regress(xi, values, basis, germ_, loo):
     psi = basis.evaluate(xi)
     n, p = psi.shape
     if n <= p:
         raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
+    # the samples must resolve the basis: with too few for the degree the fit interpolates
+    # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
+    scale = np.sqrt(basis.norms())
+    cond = float(np.linalg.cond((psi.T @ psi) / n / np.outer(scale, scale)))
+    if not cond <= MAX_DESIGN_CONDITION:
+        raise InvalidArgumentError(
+            f"invalid degree = {basis.degree}: {n} samples do not resolve the {p}-term basis (normalized design "
+            f"condition {cond:.1e} > {MAX_DESIGN_CONDITION:.0e}); lower the degree or use more samples",
+            parameter="degree",
+        )
     q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
     d = np.abs(np.diag(r))
     if np.min(d) <= n * np.finfo(float).eps * np.max(d):
@@ -413,7 +509,7 @@ def _regress(xi, values, basis, germ_, loo):
         resid /= (1.0 - h).reshape((-1,) + (1,) * (resid.ndim - 1))
         press = np.einsum("i...,i...->...", resid, resid) / n
         loo_error = press / np.maximum(values.var(axis=0), np.finfo(float).tiny)
-    return PolynomialChaos(basis, coef, "regression", n, loo_error, germ_)
+    return PolynomialChaos(basis, coef, "regression", n, loo_error, germ_, design_condition=cond)
 
 
 def target_values(result: EnsembleResult, target: str) -> np.ndarray:
@@ -482,7 +578,11 @@ def nisp(
     Nodes outside a parameter's support (e.g. Gauss-Hermite at CV 0.5) are refused.
     Returns the expansion and the ensemble run at the nodes."""
     g = germ(case)
-    n_nodes = degree + 1 if n_nodes is None else n_nodes
+    degree = as_count("degree", degree, minimum=0, maximum=MAX_DEGREE)
+    # fewer nodes than degree + 1 cannot integrate the degree-2p products exactly
+    n_nodes = (
+        degree + 1 if n_nodes is None else as_count("n_nodes", n_nodes, minimum=degree + 1, maximum=MAX_DEGREE + 1)
+    )
     b = _basis(g, degree, basis, orthonormal)
     grid, weights = gauss_grid(g, b, n_nodes, basis)
     params = g.to_params(grid, case.base)

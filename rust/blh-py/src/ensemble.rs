@@ -25,7 +25,13 @@ pub fn sample_parameters<'py>(
     let src = source.0;
     src.validate().map_err(PyBlhError)?;
     check_start_stop(start, stop)?;
-    check_memory("the parameter array", stop - start, 48).map_err(PyBlhError)?;
+    check_memory(
+        "the parameter array",
+        stop - start,
+        48,
+        "draw fewer samples at a time",
+    )
+    .map_err(PyBlhError)?;
     let rows = run_detached(py, || {
         Ok((start..stop)
             .map(|i| src.params(i).and_then(|p| p.validate().map(|_| p)))
@@ -100,12 +106,19 @@ pub fn run_ensemble<'py>(
     let n = stop - start;
     // per-sample arrays always kept: params, summaries, fit forms
     let p = fit_opts.map_or(0, |f| f.n_coef());
-    check_memory("the per-sample summaries", n, 8 * (6 + 12 + 3 * p + 8)).map_err(PyBlhError)?;
+    check_memory(
+        "the per-sample summaries",
+        n,
+        8 * (6 + 12 + 3 * p + 8),
+        "run fewer samples at a time, or stream them with accumulate_ensemble",
+    )
+    .map_err(PyBlhError)?;
     if keep_records {
         check_memory(
             "the records (n x samples x 6 arrays)",
             n,
             8 * 6 * grid.n_times(),
+            "keep summaries only (sink=\"summaries\"), or run fewer samples at a time",
         )
         .map_err(PyBlhError)?;
     }

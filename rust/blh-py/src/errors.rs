@@ -82,7 +82,10 @@ fn fields<'py>(py: Python<'py>, e: &BlhError) -> PyResult<Bound<'py, PyDict>> {
             d.set_item("t", *t)?;
             d.set_item("reason", reason)?;
         }
-        BlhError::MemoryLimit { bytes, .. } => d.set_item("bytes", *bytes)?,
+        BlhError::MemoryLimit { name, bytes, .. } => {
+            d.set_item("parameter", *name)?;
+            d.set_item("bytes", *bytes)?;
+        }
         _ => {}
     }
     Ok(d)

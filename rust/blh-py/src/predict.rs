@@ -151,6 +151,7 @@ pub(crate) fn drive<'py, M: blh::RestoringForce>(
         "the model records (n x samples x 4 arrays)",
         models.len(),
         8 * 4 * grid.n_times(),
+        "drive fewer models at a time",
     )
     .map_err(PyBlhError)?;
     let (n, m) = (models.len(), grid.n_times());

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
 
-use crate::boundary::{Wrap, vec1};
+use crate::boundary::{Wrap, invalid, vec1};
 use crate::columns::record_dict;
 use crate::detach::run_detached;
 use crate::errors::PyBlhError;
@@ -37,9 +37,27 @@ pub fn evaluate_load<'py>(
     t: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let t = vec1(&t);
+    // a record is not extrapolated: outside its span the load is undefined
+    let (start, end) = load.0.span();
+    let slack = 1e-9 * start.abs().max(end.abs()).max(1.0);
+    if let Some(&ti) = t
+        .iter()
+        .find(|&&ti| !(ti >= start - slack && ti <= end + slack))
+    {
+        return Err(invalid(
+            "t",
+            format!("t = {ti} is outside the load's record [{start}, {end}]"),
+        ));
+    }
     let out = run_detached(py, || {
         Ok(t.iter().map(|&ti| load.0.force(ti)).collect::<Vec<f64>>())
     })?;
+    if let Some(i) = out.iter().position(|f| !f.is_finite()) {
+        return Err(invalid(
+            "load",
+            format!("f(t) = {} is not finite at t = {}", out[i], t[i]),
+        ));
+    }
     Ok(out.into_pyarray(py))
 }
 

@@ -463,14 +463,22 @@ pub fn summarize_sample(
     }
 }
 
-/// Refuses a request whose per-sample arrays would exceed [`MEMORY_LIMIT_BYTES`].
-pub fn check_memory(what: &'static str, n_samples: usize, bytes_per_sample: usize) -> Result<()> {
+/// Refuses a request whose per-sample arrays would exceed [`MEMORY_LIMIT_BYTES`]; `hint`
+/// says what the caller can change (the number of samples `n` sizes it).
+pub fn check_memory(
+    what: &'static str,
+    n_samples: usize,
+    bytes_per_sample: usize,
+    hint: &'static str,
+) -> Result<()> {
     let bytes = n_samples as u128 * bytes_per_sample as u128;
     if bytes > MEMORY_LIMIT_BYTES {
         return Err(crate::error::memory_limit(
+            "n",
             what,
             bytes as f64,
             MEMORY_LIMIT_BYTES as f64,
+            hint,
         ));
     }
     Ok(())

@@ -65,15 +65,20 @@ pub enum BlhError {
         acceptance: f64,
         minimum: f64,
     },
-    /// A request whose memory would be absurd, refused before allocating.
+    /// A request whose memory would be absurd, refused before allocating; `name` is the
+    /// argument that sizes it, `hint` what to change.
     #[error(
-        "{what} would need {bytes} bytes ({gib:.1} GiB), more than the limit of {limit_gib:.1} GiB; use a summaries-only sink or a smaller range"
+        "invalid {name}: {what} would need {amount}, more than the limit of {limit_gib:.1} GiB; {hint}"
     )]
     MemoryLimit {
+        name: &'static str,
         what: &'static str,
+        /// bytes, rounded down to u128::MAX
         bytes: u128,
-        gib: f64,
+        /// the size in words ("12.5 GiB")
+        amount: String,
         limit_gib: f64,
+        hint: &'static str,
     },
     /// The caller asked to stop.
     #[error("cancelled")]
@@ -164,13 +169,27 @@ pub(crate) fn all_finite(a: &[f64]) -> bool {
     (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
 }
 
-/// The refusal of a request of `bytes` [B] over `limit` [B], sized before allocating.
-pub(crate) fn memory_limit(what: &'static str, bytes: f64, limit: f64) -> BlhError {
+/// The refusal of a request of `bytes` [B] over `limit` [B] sized by the argument `name`,
+/// made before allocating.
+pub(crate) fn memory_limit(
+    name: &'static str,
+    what: &'static str,
+    bytes: f64,
+    limit: f64,
+    hint: &'static str,
+) -> BlhError {
     let gib = |b: f64| b / (1u64 << 30) as f64;
+    let amount = if gib(bytes) < 1e12 {
+        format!("{:.1} GiB", gib(bytes))
+    } else {
+        format!("{:.1e} GiB", gib(bytes))
+    };
     BlhError::MemoryLimit {
+        name,
         what,
         bytes: bytes as u128,
-        gib: gib(bytes),
+        amount,
         limit_gib: gib(limit),
+        hint,
     }
 }

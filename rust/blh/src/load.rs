@@ -38,6 +38,9 @@ pub trait Load: Debug + Send + Sync {
     }
 }
 
+/// Largest phase [rad] whose sine keeps precision (the spacing of doubles reaches 1 here).
+pub const PHASE_LIMIT: f64 = 4_503_599_627_370_496.0;
+
 /// Phase law of a swept sine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SweepPhase {
@@ -115,6 +118,21 @@ impl SweptSine {
 }
 
 impl Load for SweptSine {
+    /// The sweep covers every t, but its phase must stay a number with precision left
+    /// (|phi| <= 2^52 rad) up to the end.
+    fn check_covers(&self, duration: f64) -> Result<()> {
+        let phi = self.phase_angle(duration);
+        if !(phi.abs() <= PHASE_LIMIT) {
+            return Err(BlhError::InvalidInput {
+                name: "sweep_period",
+                reason: format!(
+                    "the phase reaches {phi:e} rad by t = {duration}: sin has no precision left past {PHASE_LIMIT:e}; use a longer sweep_period or lower frequencies"
+                ),
+            });
+        }
+        Ok(())
+    }
+
     #[inline]
     fn force(&self, t: f64) -> f64 {
         self.amplitude * self.phase_angle(t).sin()
@@ -312,6 +330,14 @@ impl BandLimitedNoise {
         non_negative("std", std)?;
         non_negative("omega_low", omega_low)?;
         positive("omega_high", omega_high)?;
+        // |f| <= std sqrt(2 N): the sum must stay a double
+        if !(std * (2.0 * n_components as f64).sqrt() < f64::MAX / 2.0) {
+            return Err(BlhError::InvalidParameter {
+                name: "std",
+                value: std,
+                allowed: "small enough that std sqrt(2 n_components) stays finite",
+            });
+        }
         if !(omega_high > omega_low) {
             return Err(BlhError::InvalidParameter {
                 name: "omega_high",
@@ -413,6 +439,22 @@ impl KanaiTajimi {
         non_negative("decay", decay)?;
         positive("duration", duration)?;
         positive("dt", dt)?;
+        if !(duration >= dt) {
+            return Err(BlhError::InvalidParameter {
+                name: "duration",
+                value: duration,
+                allowed: "finite and >= dt (at least one step of the record)",
+            });
+        }
+        // the filter is integrated by RK4 at dt: accurate to about 1 % in amplitude up to
+        // omega_g dt = 1, unstable past 2.8
+        if !(omega_g * dt <= 1.0) {
+            return Err(BlhError::InvalidParameter {
+                name: "omega_g",
+                value: omega_g,
+                allowed: "such that omega_g * dt <= 1 (the filter is integrated at dt: use a smaller dt)",
+            });
+        }
         let n = (duration / dt).ceil() as usize;
         if n > 10_000_000 {
             return Err(BlhError::InvalidParameter {

@@ -236,6 +236,16 @@ impl Distribution {
             Self::LogNormal { median, sigma_log } => {
                 check("median", median, |m| m > 0.0, "finite and > 0")?;
                 non_negative("sigma_log", sigma_log)?;
+                // the moments exist as doubles: exp(sigma^2) and median exp(sigma^2 / 2)
+                let s2 = sigma_log * sigma_log;
+                let std = median * (0.5 * s2).exp() * (s2.exp() - 1.0).sqrt();
+                if !std.is_finite() {
+                    return Err(BlhError::InvalidParameter {
+                        name: "sigma_log",
+                        value: sigma_log,
+                        allowed: "small enough that the mean and std are finite (median exp(sigma_log^2) < 1.8e308)",
+                    });
+                }
             }
         }
         Ok(())

@@ -297,16 +297,32 @@ fn extreme_magnitudes_fit_or_fail_cleanly() {
         }
         Err(e) => assert!(!matches!(e, BlhError::Internal(_)), "{e}"),
     }
-    // huge but representable values fit exactly like their scaled copy
+    // huge values fit exactly like their scaled copy, with a finite covariance, up to the
+    // force scale whose square stays a double; beyond it r is refused by name
     let (xs, vs) = scattered(200);
     let r1: Vec<f64> = xs.iter().zip(&vs).map(|(a, b)| a + b * b).collect();
-    let big: Vec<f64> = r1.iter().map(|ri| ri * 1e300).collect();
     let f1 = fit_surface(&xs, &vs, &r1, &FitOptions::default()).unwrap();
+    let scale = 1e140;
+    let big: Vec<f64> = r1.iter().map(|ri| ri * scale).collect();
     let fb = fit_surface(&xs, &vs, &big, &FitOptions::default()).unwrap();
     for (a, b) in f1.surface.coefficients.iter().zip(&fb.surface.coefficients) {
-        assert!((a * 1e300 - b).abs() <= 1e-9 * 1e300 * max_abs(&f1.surface.coefficients));
+        assert!((a * scale - b).abs() <= 1e-9 * scale * max_abs(&f1.surface.coefficients));
     }
     assert!((f1.nmse - fb.nmse).abs() < 1e-12);
+    assert!(fb.covariance.iter().all(|c| c.is_finite()) && fb.residual_variance.is_finite());
+    let huge: Vec<f64> = r1.iter().map(|ri| ri * 1e300).collect();
+    match fit_surface(&xs, &vs, &huge, &FitOptions::default()) {
+        Err(BlhError::InvalidInput { name: "r", reason }) => {
+            assert!(reason.contains("rescale"), "{reason}")
+        }
+        other => panic!("r of 1e300 must be refused by name, got {other:?}"),
+    }
+    // a subnormal range of x is a zero range (its reciprocal powers overflow)
+    let tiny: Vec<f64> = xs.iter().map(|a| a * 1e-310).collect();
+    assert!(matches!(
+        fit_surface(&tiny, &vs, &r1, &FitOptions::default()),
+        Err(BlhError::ZeroRange { name: "x", .. })
+    ));
 }
 
 /// The moment-based normal equations (default) against pivoted QR on the design: same

@@ -39,6 +39,10 @@ use crate::names::Named;
 /// above it: converting T_n to powers multiplies coefficients by up to 2^(n-1)).
 pub const MAX_ORDER: usize = 10;
 
+/// Largest |r| the fit accepts: its square (the residual variance, the covariance) must
+/// stay finite.
+pub const MAX_FORCE_SCALE: f64 = 1e150;
+
 /// Largest condition number of the design for which [`Solver::Auto`] keeps the normal
 /// equations (their error grows with its square: 1e6 x machine epsilon here).
 pub const NORMAL_EQUATIONS_MAX_CONDITION: f64 = 1e3;
@@ -203,7 +207,16 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     // r is fitted in units of max|r| so that sums of squares neither overflow nor underflow
     let (r_lo, r_hi) = min_max(r);
     let r_scale = r_hi.max(-r_lo);
-    if !(r_scale > 0.0) {
+    // the residual variance and the covariance are in r's units squared
+    if r_scale > MAX_FORCE_SCALE {
+        return Err(BlhError::InvalidInput {
+            name: "r",
+            reason: format!(
+                "values up to {r_scale:e} would overflow the residual variance (r squared); rescale r below {MAX_FORCE_SCALE:e}"
+            ),
+        });
+    }
+    if !(r_scale >= f64::MIN_POSITIVE) {
         return Err(BlhError::ZeroRange {
             name: "r",
             value: r[0],

@@ -29,19 +29,28 @@ impl Ranges {
         ] {
             check(name, value, |_| true, "finite")?;
         }
+        for (axis, lo, hi) in [("x", x_min, x_max), ("v", v_min, v_max)] {
+            if hi < lo {
+                return Err(BlhError::InvalidInput {
+                    name: "ranges",
+                    reason: format!("{axis}_max = {hi} is below {axis}_min = {lo}"),
+                });
+            }
+        }
         let r = Self {
             x_mid: 0.5 * (x_max + x_min),
             x_half: 0.5 * (x_max - x_min),
             v_mid: 0.5 * (v_max + v_min),
             v_half: 0.5 * (v_max - v_min),
         };
-        if !(r.x_half > 0.0) {
+        // a subnormal half-range is zero for the fit: its reciprocal powers overflow
+        if !(r.x_half >= f64::MIN_POSITIVE) {
             return Err(BlhError::ZeroRange {
                 name: "x",
                 value: x_min,
             });
         }
-        if !(r.v_half > 0.0) {
+        if !(r.v_half >= f64::MIN_POSITIVE) {
             return Err(BlhError::ZeroRange {
                 name: "v",
                 value: v_min,

@@ -208,13 +208,17 @@ impl Surface {
         let r = &self.ranges;
         let mx = affine_power_matrix(1.0 / r.x_half, -r.x_mid / r.x_half, self.order_x);
         let mv = affine_power_matrix(1.0 / r.v_half, -r.v_mid / r.v_half, self.order_v);
-        Ok(transform_2d(
-            &self.normalized_power_series(),
-            &mx,
-            &mv,
-            ix,
-            iv,
-        ))
+        let out = transform_2d(&self.normalized_power_series(), &mx, &mv, ix, iv);
+        // powers of the reciprocal half-ranges of extreme ranges leave the doubles
+        if !out.iter().all(|c| c.is_finite()) {
+            return Err(BlhError::Denormalization {
+                order_x: self.order_x,
+                order_v: self.order_v,
+                amplification: f64::INFINITY,
+                limit: DENORMALIZATION_LIMIT,
+            });
+        }
+        Ok(out)
     }
 
     /// rhat(x, v) from the fitted coefficients (any point; the fit is trusted on the ranges).

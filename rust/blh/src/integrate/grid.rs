@@ -27,11 +27,13 @@ impl TimeGrid {
         }
         let ratio = duration / dt;
         let n = (ratio + 1e-9 * ratio.max(1.0)).floor();
-        if n > Self::MAX_SAMPLES as f64 {
+        if !(n <= Self::MAX_SAMPLES as f64) {
             return Err(memory_limit(
+                "dt",
                 "the record (duration / dt samples x 11 arrays)",
                 n * 88.0,
                 Self::MAX_SAMPLES as f64 * 88.0,
+                "use a larger dt or a shorter duration",
             ));
         }
         Ok(Self {

@@ -33,9 +33,11 @@ impl<'a> TabulatedLoad<'a> {
             .saturating_add(1);
         if n_nodes > Self::MAX_NODES {
             return Err(memory_limit(
+                "substeps",
                 "the tabulated load (duration / dt x substeps nodes)",
                 n_nodes as f64 * 16.0,
                 Self::MAX_NODES as f64 * 16.0,
+                "use fewer substeps, a larger dt or a shorter duration",
             ));
         }
         let node_time = |k: usize| node_time(&grid, substeps, k);
