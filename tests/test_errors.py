@@ -39,7 +39,7 @@ CASES = [
         "sampled short",
         lambda: simulate(load=SampledForce([0, 1, 2], [0, 1, 0])),
         blh_rs.LoadCoverageError,
-        ["load", "[0, 5]"],
+        ["load", "[0, 5.0]"],
     ),
     (
         "sampled late start",

@@ -250,3 +250,31 @@ def test_history_moments_fold_blocks_like_numpy_over_all_rows():
     np.testing.assert_allclose(acc.std(), h[ok].std(axis=0, ddof=1), rtol=1e-12)
     with pytest.raises(blh_rs.InvalidArgumentError, match="histories"):
         acc.add(np.zeros((3, 39)), np.ones(3, dtype=bool))
+
+
+@pytest.mark.parametrize("command", ["paper", "predict"])
+def test_sigterm_unwinds_and_leaves_no_temporary_folder(tmp_path, command):
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    args = {
+        "paper": ["paper", "--n", "4000", "--no-figures"],
+        "predict": ["predict", "--n", "3000", "--no-figures"],
+    }[command]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "blh_rs.cli", *args, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".out.tmp-*")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert list(tmp_path.glob(".out.tmp-*")), "the run never started writing"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated" in err
+    assert os.listdir(tmp_path) == []

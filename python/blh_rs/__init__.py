@@ -29,6 +29,7 @@ from .ensemble import (
     sample_parameters,
 )
 from .exceptions import (
+    ArgumentTypeError,
     BlhError,
     CancelledError,
     DivergenceError,
@@ -40,6 +41,7 @@ from .exceptions import (
     RankDeficientError,
     SamplingError,
     SimulationError,
+    StudyFileError,
 )
 from .identification import (
     MAX_ORDER,
@@ -131,6 +133,7 @@ __all__ = [
     "RNG_ALGORITHM",
     "STATUS_NAMES",
     "AccumulatedEnsemble",
+    "ArgumentTypeError",
     "BLHParams",
     "BandLimitedNoise",
     "BaseExcitation",
@@ -165,6 +168,7 @@ __all__ = [
     "SampledForce",
     "SamplingError",
     "SimulationError",
+    "StudyFileError",
     "Summary",
     "SurfaceFitOptions",
     "SweptSine",

@@ -23,6 +23,7 @@ __all__ = [
     "GIT_COMMIT",
     "K0",
     "MAX_ORDER",
+    "MEMORY_LIMIT_BYTES",
     "MODEL_CLASSES",
     "PAPER_CASES",
     "PAPER_CV",
@@ -67,6 +68,7 @@ RNG_ALGORITHM: str
 GIT_COMMIT: str
 MAX_ORDER: int
 K0: float
+MEMORY_LIMIT_BYTES: int
 SUMMARY_NAMES: list[str]
 STATUS_NAMES: list[tuple[int, str]]
 PARAMETER_NAMES: list[str]

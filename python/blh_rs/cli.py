@@ -423,8 +423,20 @@ def run_paper(args) -> int:
     return 0
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the process is, so every cleanup on the way out runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None) -> int:
+    import signal
+
     parser = build_parser()
+    # SIGTERM (a job scheduler, `kill`) unwinds like Ctrl-C: no temporary folder stays behind
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
     try:
         args = parser.parse_args(argv)
         if args.command is None:
@@ -445,7 +457,19 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("blh-rs: interrupted; no output was written", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("blh-rs: terminated; no output was written", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -74,6 +74,8 @@ class Uniform(Distribution):
 
     def __post_init__(self) -> None:
         check_fields(self)
+        for name in ("low", "high"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         _core.distribution_moments(self)
 
 
@@ -88,4 +90,6 @@ class LogNormal(Distribution):
 
     def __post_init__(self) -> None:
         check_fields(self)
+        for name in ("median", "sigma_log"):
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         _core.distribution_moments(self)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -20,7 +21,7 @@ from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array, as_seed, check_fields, checked
 from ._result import STATUS_CODES, STATUS_NAMES, ItemResults
 from .distributions import Distribution, TruncatedNormal
-from .exceptions import InvalidArgumentError
+from .exceptions import ArgumentTypeError, InvalidArgumentError
 from .identification import SurfaceFitOptions
 from .loads import Load, SweptSine
 from .params import PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
@@ -64,9 +65,20 @@ class EnsembleCase:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if not isinstance(self.random, Mapping):
+            raise ArgumentTypeError(
+                f"invalid random = {self.random!r:.60}: must be a mapping of parameter name to Distribution",
+                parameter="random",
+            )
         norm = {}
-        for k, d in dict(self.random).items():
-            k = _ALIASES.get(k, k)
+        given = {}
+        for key, d in dict(self.random).items():
+            k = _ALIASES.get(key, key)
+            if k in norm:
+                raise InvalidArgumentError(
+                    f"invalid random: {given[k]!r} and {key!r} both name {k}; give it once", parameter="random"
+                )
+            given[k] = key
             if k not in PARAMETER_NAMES:
                 raise InvalidArgumentError(
                     f"invalid random parameter {k!r}: must be one of {', '.join(PARAMETER_NAMES)}"
@@ -105,7 +117,16 @@ def paper_case(
     nominal = BLHParams() if nominal is None else nominal
     which = PAPER_CASES
     if isinstance(case, bool) or case not in which:
-        raise InvalidArgumentError(f"invalid case = {case!r}: must be one of 1, 2, 3, 4")
+        raise InvalidArgumentError(f"invalid case = {case!r}: must be one of 1, 2, 3, 4", parameter="case")
+    cv = as_finite_float("cv", cv)
+    lower_fraction = as_finite_float("lower_fraction", lower_fraction)
+    if not (cv > 0 and math.isfinite(cv)):
+        raise InvalidArgumentError(f"invalid cv = {cv}: must be finite and > 0", parameter="cv")
+    if not 0 <= lower_fraction < 1:
+        raise InvalidArgumentError(
+            f"invalid lower_fraction = {lower_fraction}: must be in [0, 1) (a fraction of the mean)",
+            parameter="lower_fraction",
+        )
     random = {
         name: TruncatedNormal.paper(getattr(nominal, name), cv=cv, lower_fraction=lower_fraction, method=method)
         for name in which[case]
@@ -195,6 +216,10 @@ class EnsembleResult(ItemResults):
         a = arrays[form]
         if a is None:
             raise InvalidArgumentError("this ensemble was run without a fit (fit=False)")
+        ox, ov = a.shape[1] - 1, a.shape[2] - 1
+        # no negative indices: a10 names a term, not a position from the end
+        i = as_count("i", i, minimum=0, maximum=ox)
+        j = as_count("j", j, minimum=0, maximum=ov)
         return a[:, i, j]
 
     @classmethod

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,14 @@ class NormalizationRanges:
     x_half: float
     v_mid: float
     v_half: float
+
+    def __post_init__(self) -> None:
+        for name in ("x_mid", "x_half", "v_mid", "v_half"):
+            value = as_finite_float(name, getattr(self, name))
+            if not math.isfinite(value) or (name.endswith("half") and not value > 0):
+                allowed = "finite and > 0" if name.endswith("half") else "finite"
+                raise InvalidArgumentError(f"invalid {name} = {value}: must be {allowed}", parameter=name)
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_bounds(cls, x_min: float, x_max: float, v_min: float, v_max: float) -> NormalizationRanges:
@@ -243,6 +252,13 @@ class LawFitOptions:
     max_evaluations: int = 800
     starts: tuple[float, ...] = (0.15, 0.4, 0.8)
     z_substeps: int = 4
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.model not in MODEL_CLASSES or self.model == "chebyshev":
+            raise InvalidArgumentError(
+                f"invalid model = {self.model!r}: must be one of {', '.join(MODEL_CLASSES[1:])}", parameter="model"
+            )
 
 
 @dataclass(frozen=True, eq=False)

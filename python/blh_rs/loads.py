@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_finite_float, as_float_array, check_fields
+from .exceptions import InvalidArgumentError
 from .params import K0
 
 __all__ = [
@@ -131,6 +132,8 @@ class SampledForce(Load):
         """A record sampled every ``dt`` [s] from t = 0."""
         values = as_float_array("values", values, min_length=2)
         dt = as_finite_float("dt", dt)
+        if not (dt > 0 and math.isfinite(dt)):
+            raise InvalidArgumentError(f"invalid dt = {dt}: must be finite and > 0", parameter="dt")
         return cls(np.arange(values.shape[0]) * dt, values)
 
     def __eq__(self, other) -> bool:

@@ -7,7 +7,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from . import _core
-from ._arrays import as_finite_float, check_fields
+from ._arrays import as_finite_float, as_float_array, check_fields
+from .exceptions import InvalidArgumentError
 
 __all__ = ["K0", "PARAMETER_NAMES", "BLHParams"]
 
@@ -64,7 +65,12 @@ class BLHParams:
 
     @classmethod
     def from_array(cls, a) -> BLHParams:
-        a = np.asarray(a, dtype=float)
+        """Parameters from ``[m, x_y, k1, k2, c1, c2]`` (exactly six values)."""
+        a = as_float_array("a", a)
+        if a.shape != (6,):
+            raise InvalidArgumentError(
+                f"invalid a: needs the 6 values ({', '.join(PARAMETER_NAMES)}), got {a.shape[0]}", parameter="a"
+            )
         return cls(*map(float, a))
 
     def replace(self, **changes) -> BLHParams:

@@ -12,6 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..exceptions import ArgumentTypeError
+
 __all__ = ["write_report"]
 
 
@@ -127,6 +129,13 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     """Write the report of a :class:`~blh_rs.PaperStudy` into the directory ``path`` (must
     exist): report.md, report.html, tables/*.csv, study.npz and, if asked, figures/*.png.
     Returns the paths written."""
+    from .study import PaperStudy
+
+    if not isinstance(study, PaperStudy):
+        raise ArgumentTypeError(
+            f"invalid study = {study!r:.60}: must be a PaperStudy (from blh_rs.study.paper), got {type(study).__name__}",
+            parameter="study",
+        )
     written = []
     tables = os.path.join(path, "tables")
     os.makedirs(tables, exist_ok=True)

@@ -22,7 +22,7 @@ import numpy as np
 from .. import _core
 from .._arrays import as_count, as_finite_float, as_seed, checked
 from ..ensemble import EnsembleResult, paper_case, run_ensemble
-from ..exceptions import InvalidArgumentError
+from ..exceptions import InvalidArgumentError, StudyFileError
 from ..identification import RestoringForceFit, _order_pair, identify
 from ..loads import SweptSine
 from ..params import PARAMETER_NAMES, BLHParams
@@ -517,7 +517,9 @@ def paper(
         Run the Monte Carlo blocks on a Dask cluster (one thread per task); the study is
         bit-identical to the local one.
     """
-    n = as_count("n", n, minimum=2)
+    # the study keeps every sample's parameters, summaries and fit forms (about 600 B)
+    # for each case: refuse what cannot fit before running anything
+    n = as_count("n", n, minimum=2, maximum=_core.MEMORY_LIMIT_BYTES // (600 * 4))
     class_stops = as_count("class_stops", class_stops, minimum=1, maximum=1000)
     class_samples_bouc_wen = as_count("class_samples_bouc_wen", class_samples_bouc_wen, minimum=0)
     percentile_samples = as_count("percentile_samples", percentile_samples, minimum=2)
@@ -647,9 +649,36 @@ def load_study(path) -> StudyData:
     path = os.fspath(path)
     if os.path.isdir(path):
         path = os.path.join(path, "study.npz")
-    if not os.path.exists(path):
-        raise InvalidArgumentError(f"invalid path: no study file at {path!r}")
-    with np.load(path, allow_pickle=False) as z:
-        data = StudyData({k: z[k] for k in z.files if k != "provenance"})
-        data.provenance = json.loads(str(z["provenance"]))
+
+    def bad(what: str) -> StudyFileError:
+        return StudyFileError(f"cannot read the study file {path!r}: {what}", path=path)
+
+    if not os.path.isfile(path):
+        raise bad("no such file")
+    # never unpickles: object arrays stay refused
+    try:
+        z = np.load(path, allow_pickle=False)
+    except Exception as exc:
+        raise bad(f"not a study archive ({type(exc).__name__}: {exc})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise bad("a single .npy array, not a study archive (.npz)")
+    try:
+        with z:
+            if "provenance" not in z.files:
+                raise bad("no provenance record (it was not written by blh-rs paper)")
+            try:
+                data = StudyData({k: z[k] for k in z.files if k != "provenance"})
+                data.provenance = json.loads(str(z["provenance"]))
+            except StudyFileError:
+                raise
+            except ValueError as exc:
+                raise bad(f"an entry holds objects or bad JSON ({exc})") from None
+            except Exception as exc:  # truncated members: BadZipFile, EOFError, zlib errors
+                raise bad(f"truncated or corrupt ({type(exc).__name__}: {exc})") from None
+    except StudyFileError:
+        raise
+    except Exception as exc:
+        raise bad(f"truncated or corrupt ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data.provenance, dict):
+        raise bad("the provenance record is not a JSON object")
     return data

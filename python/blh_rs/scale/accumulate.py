@@ -11,7 +11,7 @@ order. Per-sample scalars can be streamed to a zarr store block by block.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +22,7 @@ from .._result import STATUS_NAMES, SingleResult
 from ..ensemble import EnsembleCase, _ensemble_inputs, paper_case
 from ..exceptions import InvalidArgumentError
 from ..loads import Load
+from ..params import PARAMETER_NAMES
 from ..simulation import IntegratorOptions
 
 __all__ = ["AccumulatedEnsemble", "accumulate_ensemble"]
@@ -105,8 +106,10 @@ class _SummaryWriter:
             import zarr
         except ImportError:
             raise ImportError(
-                "writing per-sample summaries needs zarr: pip install 'blh-rs[distributed]' (or pip install zarr)"
+                "writing per-sample summaries needs zarr >= 3: pip install 'blh-rs[distributed]' (or pip install 'zarr>=3')"
             ) from None
+        if int(zarr.__version__.split(".")[0]) < 3:
+            raise ImportError(f"writing per-sample summaries needs zarr >= 3 (its array API), found {zarr.__version__}")
         self.start = start
         root = zarr.open_group(str(path), mode="w")
         chunk = max(1, min(block_size, n))
@@ -120,7 +123,7 @@ class _SummaryWriter:
                 scalar_names=list(scalar_names),
                 first_sample=start,
                 seed=seed,
-                parameters=["mass", "yield_displacement", "k1", "k2", "c1", "c2"],
+                parameters=list(PARAMETER_NAMES),
             )
         )
 
@@ -131,7 +134,26 @@ class _SummaryWriter:
         self.scalars[i:j] = samples["scalars"]
 
 
-def _iter_blocks(args: dict, blocks: list, keep_samples: bool):
+class _BlockRanges(Sequence):
+    """The blocks (index, a, b) of samples [start, start + n), made on demand: memory does
+    not grow with n."""
+
+    def __init__(self, start: int, n: int, size: int):
+        self.start, self.n, self.size = start, n, size
+
+    def __len__(self) -> int:
+        return -(-self.n // self.size)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        a = self.start + k * self.size
+        return (k, a, min(a + self.size, self.start + self.n))
+
+
+def _iter_blocks(args: dict, blocks, keep_samples: bool):
     """Runs blocks [(index, a, b), ...] one after another; yields (index, a, accumulator,
     samples). ``args`` are the core's keyword arguments shared by every block."""
     for k, a, b in blocks:
@@ -247,7 +269,7 @@ def accumulate_ensemble(
     # validates everything (and learns the scalar names) on an empty range
     probe, _ = _core.accumulate_block(**args, start=start, stop=start, keep_samples=False)
     names = tuple(_core.accumulator_result(probe, list(quantiles))["scalar_names"])
-    blocks = [(k, a, min(a + block_size, start + n)) for k, a in enumerate(range(start, start + n, block_size))]
+    blocks = _BlockRanges(start, n, block_size)
     writer = None if summaries_path is None else _SummaryWriter(summaries_path, n, block_size, list(names), start, seed)
     keep = writer is not None
     reducer = _core.BlockReducer()
@@ -268,13 +290,13 @@ def accumulate_ensemble(
     else:
         from .cluster import run_tasks
 
-        tasks = [blocks[i : i + blocks_per_task] for i in range(0, len(blocks), blocks_per_task)]
+        tasks = (blocks[i : i + blocks_per_task] for i in range(0, len(blocks), blocks_per_task))
 
         def on_task(_i: int, task_blocks: list) -> None:
             for block in task_blocks:
                 on_block(*block)
 
-        run_tasks(client, _run_blocks, [(args, task, keep) for task in tasks], on_task)
+        run_tasks(client, _run_blocks, ((args, task, keep) for task in tasks), on_task)
     merged = reducer.finish()
     d = _core.accumulator_result(merged, list(quantiles))
     t = np.arange(len(d["x_mean"])) * dt

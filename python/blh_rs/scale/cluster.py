@@ -26,16 +26,31 @@ def client_for(address: str):
     return dd.Client(address)
 
 
-def run_tasks(client, fn: Callable, calls: list, on_result: Callable, *, retries: int = 3) -> None:
-    """Submits ``fn(*calls[i])`` for every i and hands each result to ``on_result(i,
-    result)`` as tasks complete; cancels everything on any error or KeyboardInterrupt."""
+def run_tasks(client, fn: Callable, calls, on_result: Callable, *, retries: int = 3, max_in_flight: int = 256) -> None:
+    """Submits ``fn(*args)`` for each ``args`` of the iterable ``calls`` (read lazily, at
+    most ``max_in_flight`` tasks outstanding, so memory does not grow with their number)
+    and hands each result to ``on_result(i, result)`` as tasks complete; cancels
+    everything outstanding on any error or KeyboardInterrupt."""
     dd = require_dask()
-    futures = [client.submit(fn, *args, pure=False, retries=retries) for args in calls]
-    index = {fut.key: i for i, fut in enumerate(futures)}
+    pending = iter(enumerate(calls))
+    outstanding: dict = {}
+    done = dd.as_completed()
+
+    def submit_next() -> None:
+        for i, args in pending:
+            fut = client.submit(fn, *args, pure=False, retries=retries)
+            outstanding[fut.key] = (i, fut)
+            done.add(fut)
+            return
+
     try:
-        for fut in dd.as_completed(futures):
-            on_result(index[fut.key], fut.result())
+        for _ in range(max_in_flight):
+            submit_next()
+        for fut in done:
+            i, _ = outstanding.pop(fut.key)
+            on_result(i, fut.result())
             fut.release()
+            submit_next()
     except BaseException:
-        client.cancel(futures)
+        client.cancel([f for _, f in outstanding.values()])
         raise

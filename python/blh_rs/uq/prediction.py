@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from .._arrays import as_count, as_finite_float, checked
+from .._arrays import as_count, as_finite_float, as_float_array, checked
 from .._result import STATUS_CODES, ItemResults, SingleResult
 from ..ensemble import EnsembleResult
 from ..exceptions import InvalidArgumentError
@@ -310,9 +310,9 @@ def compare(
     0 gives the strict count."""
     from scipy.stats import ks_2samp
 
-    truth = np.asarray(truth, dtype=float)
-    pred = np.asarray(predicted, dtype=float)
-    if pred.ndim != 2 or truth.ndim != 2 or pred.shape[1] != truth.shape[1]:
+    truth = as_float_array("truth", truth, ndim=2)
+    pred = as_float_array("predicted", predicted, ndim=2)
+    if pred.shape[1] != truth.shape[1]:
         raise InvalidArgumentError(
             f"invalid predicted: shape {pred.shape} must be (m, {truth.shape[1]}) like the truth {truth.shape}"
         )

@@ -36,6 +36,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GIT_COMMIT", env!("BLH_GIT_COMMIT"))?;
     m.add("MAX_ORDER", blh::fit::MAX_ORDER)?;
     m.add("K0", blh::K0)?;
+    m.add(
+        "MEMORY_LIMIT_BYTES",
+        blh::ensemble::MEMORY_LIMIT_BYTES as u64,
+    )?;
     m.add("SUMMARY_NAMES", columns::SUMMARY_NAMES.to_vec())?;
     m.add("STATUS_NAMES", blh::ensemble::status::NAMES.to_vec())?;
     m.add("PARAMETER_NAMES", names::<blh::Parameter>())?;

@@ -8,7 +8,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum BlhError {
     /// A scalar argument outside its allowed range (or not finite).
-    #[error("invalid {name} = {value}: must be {allowed}")]
+    #[error("invalid {name} = {value:?}: must be {allowed}")]
     InvalidParameter {
         name: &'static str,
         value: f64,
@@ -19,7 +19,7 @@ pub enum BlhError {
     InvalidInput { name: &'static str, reason: String },
     /// A sampled load asked for a time outside its record.
     #[error(
-        "load does not cover the simulated span: the record spans [{start}, {end}] s but the simulation needs [0, {needed}] s"
+        "load does not cover the simulated span: the record spans [{start:?}, {end:?}] s but the simulation needs [0, {needed:?}] s"
     )]
     LoadCoverage { start: f64, end: f64, needed: f64 },
     /// The restoring-force design matrix has lower rank than the number of coefficients.
@@ -32,7 +32,7 @@ pub enum BlhError {
     TooFewPoints { n_points: usize, n_coef: usize },
     /// A state whose range over the record is zero cannot be normalized.
     #[error(
-        "zero range of {name} over the record (min = max = {value}): the record never moves in {name}, so it cannot be normalized to [-1, 1]"
+        "zero range of {name} over the record (from {value:?}): the record does not move in {name} by a normal double, so it cannot be normalized to [-1, 1]"
     )]
     ZeroRange { name: &'static str, value: f64 },
     /// Denormalizing a high-order fit would amplify rounding beyond use.
@@ -179,7 +179,9 @@ pub(crate) fn memory_limit(
     hint: &'static str,
 ) -> BlhError {
     let gib = |b: f64| b / (1u64 << 30) as f64;
-    let amount = if gib(bytes) < 1e12 {
+    let amount = if !gib(bytes).is_finite() {
+        "more memory than a double can count".to_string()
+    } else if gib(bytes) < 1e12 {
         format!("{:.1} GiB", gib(bytes))
     } else {
         format!("{:.1e} GiB", gib(bytes))
