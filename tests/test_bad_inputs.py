@@ -349,6 +349,13 @@ def test_pce_entry_points_name_their_arguments():
         ens().coefficient(-1, 0)
     with pytest.raises(E, match=r"invalid degree = -5"):
         pce.ChaosBasis((pce.OrthogonalFamily.hermite(),), -5)
+    with pytest.raises(E, match=r"invalid max_degree = -5: must be an integer in \[0, 20\]"):
+        pce.OrthogonalFamily.hermite(max_degree=-5)
+    with pytest.raises(E, match=r"invalid target 'a44': the fit's orders are \(3, 3\)"):
+        pce.from_ensemble(case1(), ens(), "a44")
+    # a one-name string is one predictor, not its letters
+    with pytest.raises(E, match="'oracle' is not one of"):
+        blh_rs.predict(case1(), blh_rs.ZeroLoad(), predictors="oracle")
 
 
 def test_blocks_are_made_lazily_so_a_huge_n_starts_at_once():

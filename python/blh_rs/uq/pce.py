@@ -77,6 +77,7 @@ class OrthogonalFamily:
     @classmethod
     def hermite(cls, max_degree: int = MAX_DEGREE) -> OrthogonalFamily:
         """Probabilists' Hermite He_n, orthogonal under N(0, 1)."""
+        max_degree = as_count("max_degree", max_degree, minimum=0, maximum=MAX_DEGREE)
         k = np.arange(max_degree + 2, dtype=float)
         beta = k.copy()
         beta[0] = 1.0
@@ -89,7 +90,8 @@ class OrthogonalFamily:
         """Orthogonal polynomials of the standard normal truncated to [lower, upper]."""
         if not lower < upper:
             raise InvalidArgumentError(f"invalid lower = {lower}: must be below upper = {upper}")
-        return _truncated_normal_family(float(lower), float(upper), int(max_degree))
+        max_degree = as_count("max_degree", max_degree, minimum=0, maximum=MAX_DEGREE)
+        return _truncated_normal_family(float(lower), float(upper), max_degree)
 
     def _replace_name(self, name):
         return OrthogonalFamily(name, self.alpha, self.beta, self.lower, self.upper)
@@ -529,7 +531,16 @@ def target_values(result: EnsembleResult, target: str) -> np.ndarray:
     for prefix in ("a'", "a", "C"):
         rest = target[len(prefix) :]
         if target.startswith(prefix) and len(rest) == 2 and rest.isdigit():
-            return result.coefficient(int(rest[0]), int(rest[1]), form=forms[prefix])
+            if result.order is None:
+                raise InvalidArgumentError(f"invalid target {target!r}: the ensemble has no fit", parameter="target")
+            i, j = int(rest[0]), int(rest[1])
+            if i > result.order[0] or j > result.order[1]:
+                raise InvalidArgumentError(
+                    f"invalid target {target!r}: the fit's orders are {result.order}, so i <= {result.order[0]} "
+                    f"and j <= {result.order[1]}",
+                    parameter="target",
+                )
+            return result.coefficient(i, j, form=forms[prefix])
     raise InvalidArgumentError(
         f"invalid target {target!r}: use x_rms, r_rms, v_rms, eps, nmse, aIJ, a'IJ, CIJ, x(t), r(t), v(t)"
     )

@@ -24,7 +24,7 @@ pub enum BlhError {
     LoadCoverage { start: f64, end: f64, needed: f64 },
     /// The restoring-force design matrix has lower rank than the number of coefficients.
     #[error(
-        "rank-deficient design: rank {rank} < {n_coef} coefficients (the record does not excite every basis function; use rank_deficient = \"min_norm\" to accept a minimum-norm solution)"
+        "rank-deficient design: rank {rank} < {n_coef} coefficients (the record does not excite every basis function; accept a minimum-norm solution with rank_deficient=\"min_norm\", in Rust RankPolicy::MinNorm)"
     )]
     RankDeficient { rank: usize, n_coef: usize },
     /// Fewer distinct points than coefficients.
@@ -47,11 +47,11 @@ pub enum BlhError {
     },
     /// The integrator hit its step budget (a guard against runaway work).
     #[error(
-        "step limit of {limit} internal steps reached at t = {t} s (raise max_steps or the internal step)"
+        "step limit of {limit} internal steps reached at t = {t} s (raise IntegratorOptions.max_steps, or use fewer substeps)"
     )]
     StepLimit { limit: usize, t: f64 },
     /// The integrator hit its event budget (a guard against event chatter).
-    #[error("event limit of {limit} regime switches reached at t = {t} s (raise max_events)")]
+    #[error("event limit of {limit} regime switches reached at t = {t} s (raise IntegratorOptions.max_events)")]
     EventLimit { limit: usize, t: f64 },
     /// The response left the allowed region or became non-finite.
     #[error("response diverged at t = {t} s: {reason}")]
