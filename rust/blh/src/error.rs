@@ -51,7 +51,9 @@ pub enum BlhError {
     )]
     StepLimit { limit: usize, t: f64 },
     /// The integrator hit its event budget (a guard against event chatter).
-    #[error("event limit of {limit} regime switches reached at t = {t} s (raise IntegratorOptions.max_events)")]
+    #[error(
+        "event limit of {limit} regime switches reached at t = {t} s (raise IntegratorOptions.max_events)"
+    )]
     EventLimit { limit: usize, t: f64 },
     /// The response left the allowed region or became non-finite.
     #[error("response diverged at t = {t} s: {reason}")]
