@@ -35,6 +35,14 @@ def case1():
     return blh_rs.paper_case(1)
 
 
+def _measured(test="force"):
+    t = np.arange(200) * 0.01
+    a = np.sin(3 * t)
+    if test == "force":
+        return blh_rs.Measurement.from_channels(t=t, acceleration=(a, "m/s^2"), force=(np.cos(t), "N"), mass=1.0)
+    return blh_rs.Measurement.from_channels(t=t, acceleration=(a, "m/s^2"), base_acceleration=(a / 2, "m/s^2"))
+
+
 def _rows():
     r = rec
     return {
@@ -260,6 +268,78 @@ def _rows():
         "load_study": [
             ("missing", lambda: blh_rs.load_study("/nonexistent/study.npz"), SF, ["/nonexistent/study.npz", "no such"]),
         ],
+        "Accelerogram": [
+            ("unknown unit", lambda: blh_rs.Accelerogram.from_values(0.01, [0, 1, 0], unit="gal"), E, ["unit", "g"]),
+            ("out of range dt", lambda: blh_rs.Accelerogram.from_values(-0.01, [0, 1, 0], unit="g"), E, ["dt", "> 0"]),
+            ("wrong type", lambda: blh_rs.Accelerogram([0, 1], [0, 1], unit=9.81), T, ["unit", "str"]),
+        ],
+        "Measurement": [
+            ("unknown test", lambda: blh_rs.Measurement(np.arange(10.0), np.zeros(10), "shake"), E, ["test", "force"]),
+            ("missing channel", lambda: blh_rs.Measurement(np.arange(10.0), np.zeros(10), "force"), E, ["force"]),
+            (
+                "no unit",
+                lambda: blh_rs.Measurement.from_channels(dt=0.01, acceleration=np.zeros(10)),
+                E,
+                ["acceleration", "(values, unit)"],
+            ),
+            (
+                "wrong shape",
+                lambda: blh_rs.Measurement.from_channels(
+                    dt=0.01, acceleration=(np.zeros(10), "g"), force=(np.zeros(9), "N")
+                ),
+                E,
+                ["force", "length"],
+            ),
+            (
+                "non-uniform t",
+                lambda: blh_rs.Measurement(
+                    np.r_[0, np.cumsum(np.arange(1, 10.0))], np.zeros(10), "base", base_acceleration=np.zeros(10)
+                ),
+                E,
+                ["t", "uniformly"],
+            ),
+        ],
+        "add_noise": [
+            ("wrong type", lambda: blh_rs.add_noise("m", snr_db=20), T, ["measurement", "Measurement"]),
+            ("non-finite", lambda: blh_rs.add_noise(_measured(), snr_db=math.nan), E, ["snr_db"]),
+        ],
+        "condition": [
+            ("unknown method", lambda: blh_rs.condition(_measured(), method="magic"), E, ["method", "baseline"]),
+            (
+                "out of range",
+                lambda: blh_rs.condition(_measured(), method="highpass", highpass_hz=1e6),
+                E,
+                ["highpass_hz", "Nyquist"],
+            ),
+            ("no displacement", lambda: blh_rs.condition(_measured(), method="displacement"), E, ["displacement"]),
+        ],
+        "estimate_mass": [
+            ("base test", lambda: blh_rs.estimate_mass(_measured(test="base")), E, ["base-driven", "r / m"]),
+        ],
+        "read_at2": [
+            (
+                "missing",
+                lambda: blh_rs.read_at2("/nonexistent/x.AT2"),
+                blh_rs.MeasurementFileError,
+                ["/nonexistent/x.AT2"],
+            ),
+        ],
+        "read_csv": [
+            (
+                "missing",
+                lambda: blh_rs.read_csv("/nonexistent/x.csv"),
+                blh_rs.MeasurementFileError,
+                ["/nonexistent/x.csv"],
+            ),
+        ],
+        "read_npz": [
+            (
+                "missing",
+                lambda: blh_rs.read_npz("/nonexistent/x.npz"),
+                blh_rs.MeasurementFileError,
+                ["/nonexistent/x.npz"],
+            ),
+        ],
         "write_report": [
             ("wrong type", lambda: blh_rs.write_report("study", "/tmp"), E, ["study"]),
         ],
@@ -287,7 +367,7 @@ def _entry_points():
 def test_every_public_entry_point_has_rows():
     missing = sorted(set(_entry_points()) - set(ROWS) - BUILT_BY_THE_PACKAGE)
     assert not missing, f"entry points without bad-input rows: {missing}"
-    assert sum(len(v) for v in ROWS.values()) >= 100
+    assert sum(len(v) for v in ROWS.values()) >= 120
 
 
 CASES = [(f"{ep}: {label}", call, exc, words) for ep, rows in ROWS.items() for label, call, exc, words in rows]
@@ -376,6 +456,8 @@ CLI_ROWS = [
     (["paper", "--cases", "7"], ["case"]),
     (["predict", "--n", "abc"], ["--n", "abc"]),
     (["predict", "--pga", "nan"], ["pga"]),
+    (["predict", "--record", "/nonexistent/quake.AT2"], ["/nonexistent/quake.AT2"]),
+    (["predict", "--scale-pga", "2.0"], ["--scale-pga", "--record"]),
 ]
 
 

@@ -37,7 +37,7 @@ CASES = [
     ("absurd grid", lambda: simulate(duration=1e9, dt=1e-6), E, ["GiB"]),
     (
         "sampled short",
-        lambda: simulate(load=SampledForce([0, 1, 2], [0, 1, 0])),
+        lambda: simulate(load=SampledForce([0, 1, 2], [0, 1, 0]), duration=5.0),
         blh_rs.LoadCoverageError,
         ["load", "[0, 5.0]"],
     ),

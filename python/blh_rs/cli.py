@@ -8,7 +8,7 @@ import shutil
 import sys
 import time
 
-from .exceptions import BlhError
+from .exceptions import BlhError, MeasurementFileError, ModelFileError, StudyFileError
 
 MARKER = ".blh-rs-report"
 
@@ -164,12 +164,26 @@ def build_parser() -> argparse.ArgumentParser:
         default="quake",
         help="new load: Kanai-Tajimi ground motion, band-limited noise, harmonic at w_n, or the linear-chirp sweep",
     )
+    q.add_argument(
+        "--record",
+        default=None,
+        help="a recorded ground motion (PEER NGA .AT2 file, in g) as the new load, applied at the base; replaces --load",
+    )
+    q.add_argument(
+        "--scale-pga",
+        type=_positive_float("--scale-pga"),
+        default=None,
+        help="scale the --record to this peak ground acceleration [m/s^2]",
+    )
     q.add_argument("--n", type=_positive_int("--n"), default=2000, help="samples")
     q.add_argument(
         "--seed", type=_nonneg_int("--seed", 2**64 - 1), default=0, help="seed of the parameters and of the random load"
     )
     q.add_argument(
-        "--duration", type=_positive_float("--duration"), default=20.0, help="length of the new load's record [s]"
+        "--duration",
+        type=_positive_float("--duration"),
+        default=None,
+        help="length of the new load's record [s] (default: the --record's, else 20)",
     )
     q.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output step [s]")
     q.add_argument(
@@ -224,11 +238,25 @@ def _stops(text: str):
 def _new_load(args):
     from . import loads
 
+    if args.record is not None:
+        from .measurement import read_at2
+
+        acc = read_at2(args.record)
+        if args.scale_pga is not None:
+            acc = acc.scaled(pga=args.scale_pga)
+        args.load = os.path.basename(args.record)
+        if args.duration is None:
+            args.duration = acc.duration
+        return loads.BaseExcitation(acc)
+    if args.scale_pga is not None:
+        raise UsageError("--scale-pga scales a --record; give the record")
+    if args.duration is None:
+        args.duration = 20.0
     if args.amplitude is None:
         args.amplitude = {"quake": 1.0, "noise": 0.3, "harmonic": 0.6, "chirp": 0.02 * loads.K0}[args.load]
     if args.load == "quake":
         return loads.BaseExcitation(
-            loads.KanaiTajimi(pga=args.amplitude, duration=args.duration + 0.01, seed=args.seed), mass=1.0
+            loads.KanaiTajimi(pga=args.amplitude, duration=args.duration + 0.01, seed=args.seed)
         )
     if args.load == "noise":
         return loads.BandLimitedNoise(
@@ -247,6 +275,7 @@ def run_predict(args) -> int:
     from .paper import report
     from .uq import prediction
 
+    load = _new_load(args)
     if args.dt > args.duration:
         raise UsageError(
             f"--dt {args.dt} is larger than --duration {args.duration}: the output step cannot exceed the record"
@@ -262,7 +291,6 @@ def run_predict(args) -> int:
         )
     memory = tuple(dict.fromkeys(m for m in classes if m != "chebyshev"))
     predictors = prediction.PREDICTORS if "chebyshev" in classes else ()
-    load = _new_load(args)
     tmp = _prepare_out(args.out, args.force)
     t0 = time.perf_counter()
     try:
@@ -450,7 +478,8 @@ def main(argv=None) -> int:
         print(f"blh-rs: error: {exc}", file=sys.stderr)
         return 2
     except BlhError as exc:
-        if isinstance(exc, ValueError):
+        # bad arguments and unreadable files are the user's to fix: one line, exit 2
+        if isinstance(exc, (ValueError, MeasurementFileError, ModelFileError, StudyFileError)):
             print(f"blh-rs: error: {exc}", file=sys.stderr)
             return 2
         raise

@@ -23,7 +23,7 @@ from ._result import STATUS_CODES, STATUS_NAMES, ItemResults
 from .distributions import Distribution, TruncatedNormal
 from .exceptions import ArgumentTypeError, InvalidArgumentError
 from .identification import SurfaceFitOptions
-from .loads import Load, SweptSine
+from .loads import BaseExcitation, Load, SweptSine, for_mass, resolve_duration
 from .params import PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
 from .simulation import IntegratorOptions
 
@@ -276,6 +276,28 @@ class EnsembleResult(ItemResults):
         raise KeyError(name)
 
 
+def _load_for_samples(load: Load, src) -> Load:
+    """The load with the samples' mass filled into a base excitation that has none (they
+    must then share one mass), or a stated mass checked against a shared one."""
+    if not isinstance(load, BaseExcitation):
+        return load
+    if isinstance(src, np.ndarray):
+        masses = np.unique(src[:, 0])
+    elif "mass" in src.random:
+        masses = np.array([])  # drawn per sample
+    else:
+        masses = np.array([src.base.mass])
+    if masses.size == 1:
+        return for_mass(load, float(masses[0]))
+    if load.mass is None:
+        raise InvalidArgumentError(
+            "invalid load: a BaseExcitation without a mass takes the oscillator's, but these samples have "
+            "different masses; state the mass of the base excitation",
+            parameter="mass",
+        )
+    return load
+
+
 def _ensemble_inputs(
     parameters, load, *, n, seed, start, duration, dt, fit, order, basis, ranges, rank_deficient, rcond, options
 ) -> dict:
@@ -295,7 +317,8 @@ def _ensemble_inputs(
     if not isinstance(load, Load):
         raise InvalidArgumentError(f"invalid load: must be a blh_rs load, got {type(load).__name__}")
     options = IntegratorOptions() if options is None else options
-    duration = as_finite_float("duration", duration)
+    load = _load_for_samples(load, src)
+    duration = resolve_duration(load, duration)
     dt = as_finite_float("dt", dt)
     fit_spec, ox, ov = None, None, None
     if fit:
@@ -391,7 +414,7 @@ def run_ensemble(
     n: int | None = None,
     seed: int = 0,
     start: int = 0,
-    duration: float = 5.0,
+    duration: float | None = None,
     dt: float = 0.01,
     sink: str = "summaries",
     fit: bool = True,

@@ -18,6 +18,7 @@ __all__ = [
     "InternalError",
     "InvalidArgumentError",
     "LoadCoverageError",
+    "MeasurementFileError",
     "ModelFileError",
     "RankDeficientError",
     "SamplingError",
@@ -95,6 +96,18 @@ class ModelFileError(BlhError):
     def __init__(self, message: str, *, path: str = "") -> None:
         super().__init__(message)
         self.path = path
+
+
+class MeasurementFileError(BlhError):
+    """A measurement or accelerogram file that cannot be read; ``path`` names it and
+    ``line`` the line (1-based) where that is known."""
+
+    kind = "measurement_file"
+
+    def __init__(self, message: str, *, path: str = "", line: int | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+        self.line = line
 
 
 class StudyFileError(BlhError):

@@ -148,17 +148,89 @@ class SampledForce(Load):
 
 @dataclass(frozen=True)
 class BaseExcitation(Load):
-    """Ground acceleration a_g(t) [m/s^2] as the equivalent force ``f = -mass * a_g(t)``."""
+    """Ground acceleration a_g(t) [m/s^2] as the equivalent force ``f = -mass * a_g(t)``.
+
+    ``mass`` [kg] defaults to None: the mass of the oscillator it drives (the simulation
+    fills it in). A mass that differs from the oscillator's is refused, since the force
+    would then not be the one the ground motion exerts.
+    """
 
     kind: ClassVar[str] = "base"
 
     ground_acceleration: Load
-    mass: float = 1.0
+    mass: float | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.mass is None:
+            _core.validate_load(self.ground_acceleration)
+            return
         object.__setattr__(self, "mass", as_finite_float("mass", self.mass))
         self._validate()
+
+    def with_mass(self, mass: float) -> BaseExcitation:
+        """The same ground motion acting on a mass ``mass`` [kg]."""
+        return BaseExcitation(self.ground_acceleration, mass)
+
+    def force(self, t) -> np.ndarray:
+        if self.mass is None:
+            raise InvalidArgumentError(
+                "invalid load: a BaseExcitation without a mass has no force until it drives an oscillator; "
+                "use .with_mass(m)",
+                parameter="mass",
+            )
+        return super().force(t)
+
+
+def for_mass(load: Load, mass: float) -> Load:
+    """``load`` as it acts on an oscillator of ``mass`` [kg]: a base excitation without a
+    mass takes this one; one with a different mass is refused."""
+    if isinstance(load, BaseExcitation):
+        if load.mass is None:
+            return load.with_mass(mass)
+        if not math.isclose(load.mass, mass, rel_tol=1e-12):
+            raise InvalidArgumentError(
+                f"invalid load: BaseExcitation(mass={load.mass}) drives an oscillator of mass {mass}; "
+                "leave its mass out (it takes the oscillator's) or make them equal",
+                parameter="mass",
+            )
+    return load
+
+
+def record_end(load: Load) -> float | None:
+    """The end [s] of the record a load is (a sampled force, an accelerogram, a base
+    excitation by one), or None for a load defined at every t."""
+    if isinstance(load, BaseExcitation):
+        return record_end(load.ground_acceleration)
+    if isinstance(load, KanaiTajimi):
+        return load.duration
+    times = getattr(load, "times", None)
+    return float(times[-1]) if times is not None else None
+
+
+def resolve_duration(load: Load, duration: float | None, default: float = 5.0) -> float:
+    """The simulated duration: the given one, else the record's end for a record (else
+    ``default``). Warns when a given duration leaves out more than 5 % of an
+    accelerogram's Arias intensity."""
+    end = record_end(load)
+    if duration is None:
+        return end if end is not None else default
+    duration = as_finite_float("duration", duration)
+    ground = load.ground_acceleration if isinstance(load, BaseExcitation) else load
+    # Arias intensity is a ground motion's measure: only for accelerograms (they carry a unit)
+    if end is not None and duration < end and getattr(ground, "unit", None) is not None:
+        t, a = ground.times, ground.values
+        total = float(np.trapezoid(a * a, t))
+        kept = float(np.trapezoid((a * a)[t <= duration], t[t <= duration])) if np.any(t <= duration) else 0.0
+        if total > 0 and kept < 0.95 * total:
+            import warnings
+
+            warnings.warn(
+                f"duration = {duration} s keeps {kept / total:.0%} of the record's Arias intensity (it ends at "
+                f"{end} s); leave duration out to simulate the whole record",
+                stacklevel=3,
+            )
+    return duration
 
 
 @dataclass(frozen=True)

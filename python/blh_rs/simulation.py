@@ -10,7 +10,7 @@ from . import _core
 from ._arrays import as_count, as_finite_float, check_fields, checked
 from ._result import SingleResult
 from .exceptions import InvalidArgumentError
-from .loads import Load, SweptSine
+from .loads import Load, SweptSine, for_mass, resolve_duration
 from .params import BLHParams
 
 __all__ = ["Events", "IntegratorOptions", "Record", "Summary", "simulate"]
@@ -26,7 +26,8 @@ class IntegratorOptions:
         RK4 steps per output interval (internal step = dt / substeps). The default 2
         keeps the reference case converged to 7e-9 relative at dt = 0.01 s.
     max_steps : int or None
-        Bound on internal steps per record (None: 10 x the regular steps + 100000).
+        Bound on internal steps per record (None: 10 x (the regular steps + the load's
+        knots inside the record) + 100000).
     max_events : int
         Bound on regime switches per record (a guard against chatter).
     """
@@ -141,7 +142,7 @@ def simulate(
     params: BLHParams | None = None,
     load: Load | None = None,
     *,
-    duration: float = 5.0,
+    duration: float | None = None,
     dt: float = 0.01,
     options: IntegratorOptions | None = None,
 ) -> Record:
@@ -153,8 +154,9 @@ def simulate(
         The oscillator (default: the paper's nominal system).
     load : Load, optional
         The excitation (default: ``SweptSine.paper()``).
-    duration : float
-        Record length [s], > 0.
+    duration : float, optional
+        Record length [s], > 0. Default: the load's record when the load is one (a
+        sampled force, an accelerogram, a base excitation by one), else 5 s.
     dt : float
         Output step [s], 0 < dt <= duration. Samples are at ``i * dt`` for
         ``i = 0..floor(duration / dt)``.
@@ -182,7 +184,8 @@ def simulate(
             f"invalid load: must be a blh_rs load (SweptSine, Harmonic, SampledForce, ...), got {type(load).__name__}"
         )
     options = IntegratorOptions() if options is None else options
-    duration = as_finite_float("duration", duration)
+    load = for_mass(load, params.mass)
+    duration = resolve_duration(load, duration)
     dt = as_finite_float("dt", dt)
     d = _core.simulate(params=params, load=load, duration=duration, dt=dt, options=options)
     return _record_from_dict(d, params, load, dt)

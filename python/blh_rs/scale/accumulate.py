@@ -174,7 +174,7 @@ def accumulate_ensemble(
     n: int,
     seed: int = 0,
     start: int = 0,
-    duration: float = 5.0,
+    duration: float | None = None,
     dt: float = 0.01,
     fit: bool = True,
     order=(3, 3),

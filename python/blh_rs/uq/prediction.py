@@ -18,7 +18,7 @@ from .._result import STATUS_CODES, ItemResults, SingleResult
 from ..ensemble import EnsembleResult
 from ..exceptions import InvalidArgumentError
 from ..identification import BatchFit, LawBatchFit, LawFit, RestoringForceFit
-from ..loads import Load
+from ..loads import Load, for_mass, resolve_duration
 from ..simulation import IntegratorOptions
 
 __all__ = [
@@ -122,7 +122,7 @@ def simulate_identified(
     load: Load,
     *,
     mass: float = 1.0,
-    duration: float = 5.0,
+    duration: float | None = None,
     dt: float = 0.01,
     form: str = "physical",
     divergence_limit: float = 3.0,
@@ -158,6 +158,8 @@ def simulate_identified(
         )
     options = IntegratorOptions() if options is None else options
     mass = as_finite_float("mass", mass)
+    load = for_mass(load, mass)
+    duration = resolve_duration(load, duration)
     n_threads = as_count("n_threads", n_threads, minimum=0, maximum=4096)
     if isinstance(models, (LawFit, LawBatchFit)):
         if realizations != "shared":

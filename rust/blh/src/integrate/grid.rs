@@ -68,7 +68,8 @@ impl TimeGrid {
 pub struct IntegratorOptions {
     /// RK4 steps per output interval (internal step h = dt / substeps).
     pub substeps: usize,
-    /// Bound on internal steps per record (None: 10 x the regular steps + 100,000).
+    /// Bound on internal steps per record (None: 10 x (the regular steps + the load's
+    /// knots inside the record) + 100,000).
     pub max_steps: Option<usize>,
     /// Bound on regime switches per record (guards against chatter).
     pub max_events: usize,

@@ -224,8 +224,12 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
     let s = load.substeps;
     debug_assert_eq!(s, options.substeps);
     let n_regular = grid.n_intervals() * s;
+    // every knot of a record inside the span is a step end of its own
+    let n_knots = load.breakpoints.len();
     let limits = Limits {
-        max_steps: options.max_steps.unwrap_or(10 * n_regular + 100_000),
+        max_steps: options
+            .max_steps
+            .unwrap_or(10 * (n_regular + n_knots) + 100_000),
         max_events: options.max_events,
     };
     let h_regular = grid.dt() / s as f64;
