@@ -81,3 +81,33 @@ def test_a_campaign_predicts_bounds_under_a_new_load_with_stated_intervals():
     print("campaign of 20 -> coverage of the truth's 5-95 % band:", round(c.coverage, 3), c.message)
     # measured: coverage 0.81 (0.87 over the survivors), 7 % of the resampled surfaces diverge
     assert c.coverage > 0.7 and c.divergent_fraction < 0.12
+
+
+def test_the_noise_study_separates_noise_from_parameter_spread():
+    from blh_rs.uq import noise
+
+    st = noise.noise_study(blh_rs.paper_case(1), snr_db=(float("inf"), 40.0, 20.0), n=300, nested=(60, 6))
+    c10 = {r["snr_db"]: r for r in st.table("C10")}
+    # noise-free: the measurement path reproduces the clean fit exactly
+    assert c10[float("inf")]["bias"] == 0 and c10[float("inf")]["scatter"] == 0
+    # the noise-induced scatter grows as the SNR falls, and the two designs agree on it
+    assert 0 < c10[40.0]["scatter"] < c10[20.0]["scatter"]
+    for s in (40.0, 20.0):
+        assert c10[s]["noise_std"] == pytest.approx(c10[s]["scatter"], rel=0.3)
+        # the parameter-induced spread does not depend on the noise
+        assert c10[s]["parameter_std"] == pytest.approx(c10[float("inf")]["spread"], rel=0.25)
+    eps = {r["snr_db"]: r for r in st.table("eps")}
+    assert eps[40.0]["bias"] < eps[20.0]["bias"]  # noise raises the normalized error
+    assert [r["snr_db"] for r in st.ridge] == [40.0, 20.0]
+    with pytest.raises(blh_rs.InvalidArgumentError, match="models"):
+        noise.noise_study(blh_rs.paper_case(1), models=("spring",))
+
+
+def test_select_ridge_chooses_a_ridge_under_strong_noise_by_its_block_cv_score():
+    from blh_rs.uq import noise
+
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(1), n=4, seed=0, sink="records")
+    x, v, r = noise._measure(ens.records, ens.f, 0.01, 20.0, 1, 11)
+    for i in range(4):
+        sel = blh_rs.select_ridge(x[i], v[i], r[i])
+        assert sel["ridge"] > 0 and min(sel["cv_nmse"]) == sel["cv_nmse"][sel["candidates"].index(sel["ridge"])]

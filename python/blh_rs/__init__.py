@@ -58,6 +58,7 @@ from .identification import (
     identify_batch,
     select_n_stops,
     select_order,
+    select_ridge,
     threshold_grid,
 )
 from .loads import BandLimitedNoise, BaseExcitation, Harmonic, KanaiTajimi, Load, SampledForce, SweptSine, ZeroLoad
@@ -213,6 +214,7 @@ __all__ = [
     "save_model",
     "select_n_stops",
     "select_order",
+    "select_ridge",
     "simulate",
     "simulate_identified",
     "threshold_grid",

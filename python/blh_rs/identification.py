@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -26,6 +27,7 @@ __all__ = [
     "identify_batch",
     "select_n_stops",
     "select_order",
+    "select_ridge",
     "threshold_grid",
 ]
 
@@ -123,12 +125,14 @@ class SurfaceFitOptions:
     bounds: tuple[float, float, float, float] | None = None
     rank_deficient: str = "error"
     rcond: float | None = None
+    #: ridge weight on the unit diagonal of the equilibrated normal equations (0: plain)
+    ridge: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(self)
 
     @classmethod
-    def build(cls, *, order=(3, 3), basis="chebyshev", ranges=None, rank_deficient="error", rcond=None):
+    def build(cls, *, order=(3, 3), basis="chebyshev", ranges=None, rank_deficient="error", rcond=None, ridge=0.0):
         """The options from :func:`identify`'s arguments, each checked and named on error."""
         for name, value, allowed in (
             ("basis", basis, _core.BASES),
@@ -142,6 +146,7 @@ class SurfaceFitOptions:
             bounds=_bounds(ranges),
             rank_deficient=rank_deficient,
             rcond=None if rcond is None else as_finite_float("rcond", rcond),
+            ridge=as_finite_float("ridge", ridge),
         )
 
 
@@ -208,6 +213,32 @@ class RestoringForceFit(SingleResult):
         x = as_float_array("x", x)
         v = as_float_array("v", v)
         return _core.evaluate_surface(self, x, v, form)
+
+
+@checked
+def select_ridge(x, v, r, *, order=(3, 3), candidates=(0.0, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1), folds: int = 5):
+    """The ridge weight of a Chebyshev fit chosen by cross-validation over ``folds``
+    contiguous blocks of the record (blocks, as a record's samples are correlated): each
+    candidate is fitted without one block and scored by its nmse on that block (in the
+    whole record's ranges, so no extrapolation is scored), averaged over the blocks.
+    Returns {"ridge", "candidates", "cv_nmse"}."""
+    x, v, r = as_float_array("x", x), as_float_array("v", v), as_float_array("r", r)
+    folds = as_count("folds", folds, minimum=2, maximum=max(2, x.size // 20))
+    cands = [as_finite_float("candidates", c) for c in candidates]
+    if not cands or min(cands) < 0:
+        raise InvalidArgumentError("invalid candidates: need ridge weights >= 0", parameter="candidates")
+    bounds = (x.min(), x.max(), v.min(), v.max())
+    edges = np.linspace(0, x.size, folds + 1).astype(int)
+    scores = []
+    for lam in cands:
+        total = 0.0
+        for a, b in itertools.pairwise(edges):
+            keep = np.r_[0:a, b : x.size]
+            fit = identify(x[keep], v[keep], r[keep], order=order, ranges=bounds, ridge=lam)
+            resid = r[a:b] - fit.predict(x[a:b], v[a:b], form="chebyshev")
+            total += float(np.mean(resid**2) / np.var(r))
+        scores.append(total / folds)
+    return {"ridge": cands[int(np.argmin(scores))], "candidates": tuple(cands), "cv_nmse": tuple(scores)}
 
 
 def _model_class(model) -> str:
@@ -485,6 +516,7 @@ def identify(
     ranges: NormalizationRanges | tuple | None = None,
     rank_deficient: str = "error",
     rcond: float | None = None,
+    ridge: float = 0.0,
     dt: float | None = None,
     n_stops: int = 16,
     thresholds=None,
@@ -517,6 +549,10 @@ def identify(
         minimum-norm solution with ``min_norm=True`` and its rank.
     rcond : float, optional
         Relative rank threshold (default n * machine epsilon, numpy's polyfit default).
+    ridge : float
+        Ridge (Tikhonov) weight on the unit diagonal of the equilibrated normal equations,
+        >= 0 (0: the plain fit). For noisy records; :func:`select_ridge` chooses it by
+        hold-out cross-validation.
     dt : float
         Sampling step of the record [s] (classes with memory only).
     n_stops : int or "cv"
@@ -575,7 +611,9 @@ def identify(
             raise InvalidArgumentError(f"invalid order = {order!r}: must be an int, a pair of ints or 'cv'")
         selection = select_order(x, v, r, basis=basis)
         order = selection["order"]
-    spec = SurfaceFitOptions.build(order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond)
+    spec = SurfaceFitOptions.build(
+        order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, ridge=ridge
+    )
     ox, ov = spec.order
     d = _core.fit_surface(x, v, r, options=spec)
     p = (ox + 1) * (ov + 1)
@@ -633,6 +671,7 @@ def identify_batch(
     ranges: NormalizationRanges | tuple | None = None,
     rank_deficient: str = "error",
     rcond: float | None = None,
+    ridge: float = 0.0,
     dt: float | None = None,
     n_stops: int = 16,
     thresholds=None,
@@ -674,7 +713,9 @@ def identify_batch(
             selection=selection,
             identified_range=np.column_stack([x.min(axis=1), x.max(axis=1), v.min(axis=1), v.max(axis=1)]),
         )
-    spec = SurfaceFitOptions.build(order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond)
+    spec = SurfaceFitOptions.build(
+        order=order, basis=basis, ranges=ranges, rank_deficient=rank_deficient, rcond=rcond, ridge=ridge
+    )
     ox, ov = spec.order
     d = _core.fit_batch(x, v, r, options=spec, n_threads=n_threads)
     shape = (x.shape[0], ox + 1, ov + 1)

@@ -406,6 +406,21 @@ def read_npz(path, *, mass: float | None = None) -> Measurement:
 # --- noise -----------------------------------------------------------------------------
 
 
+def _channel_noise(x: np.ndarray, snr_db: float, seed: int, channel: int) -> np.ndarray:
+    """White Gaussian noise for channel ``channel`` of ``x`` (one record or rows of them):
+    each row's RMS over 10^(snr_db / 20), from the stream (seed, channel)."""
+    rng = np.random.default_rng([seed, channel])
+    rms = np.sqrt(np.mean(x * x, axis=-1, keepdims=True))
+    return rms * 10 ** (-snr_db / 20) * rng.standard_normal(x.shape)
+
+
+def _savgol_velocity(x: np.ndarray, dt: float, window: int) -> np.ndarray:
+    """The cubic Savitzky-Golay derivative of x along its last axis."""
+    from scipy import signal
+
+    return signal.savgol_filter(x, window, 3, deriv=1, delta=dt, axis=-1)
+
+
 @checked
 def add_noise(measurement: Measurement, *, snr_db: float, seed: int = 0) -> Measurement:
     """The measurement with white Gaussian noise on every channel, at a signal-to-noise
@@ -420,11 +435,8 @@ def add_noise(measurement: Measurement, *, snr_db: float, seed: int = 0) -> Meas
     noisy = {}
     for k, name in enumerate(("acceleration", "force", "base_acceleration", "displacement")):
         x = getattr(measurement, name)
-        if x is None:
-            continue
-        rng = np.random.default_rng([seed, k])
-        sigma = np.sqrt(np.mean(x * x)) * 10 ** (-snr_db / 20)
-        noisy[name] = x + sigma * rng.standard_normal(x.shape)
+        if x is not None:
+            noisy[name] = x + _channel_noise(x, snr_db, seed, k)
     import dataclasses
 
     return dataclasses.replace(measurement, **noisy, source=f"{measurement.source} + noise {snr_db} dB (seed {seed})")
@@ -511,7 +523,7 @@ def condition(
         w = as_count("smoothing_window", smoothing_window, minimum=5, maximum=m.t.size)
         w += 1 - w % 2  # odd
         x = m.displacement
-        v = signal.savgol_filter(x, w, 3, deriv=1, delta=dt)
+        v = _savgol_velocity(x, dt, w)
         options.update(smoothing_window=w, polyorder=3)
     elif method == "baseline":
         deg = as_count("baseline_degree", baseline_degree, minimum=0, maximum=3)

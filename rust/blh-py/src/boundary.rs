@@ -321,6 +321,7 @@ impl<'py> FromPyObject<'_, 'py> for Wrap<FitOptions> {
             ranges,
             rank_policy: attr::<Name<blh::RankPolicy>>(&obj, what, "rank_deficient")?.0,
             rcond: attr(&obj, what, "rcond")?,
+            ridge: attr(&obj, what, "ridge")?,
             ..Default::default()
         };
         o.validate().map_err(PyBlhError)?;

@@ -421,3 +421,58 @@ fn normal_equations_agree_with_qr() {
     assert_eq!(a, b);
     assert_eq!(a.method, FitMethod::PivotedQr);
 }
+
+/// Ridge: no weight is the plain fit, a growing weight shrinks the equilibrated
+/// coefficients monotonically toward zero, and the QR solver refuses it.
+#[test]
+fn ridge_shrinks_the_fit_monotonically() {
+    let rec = simulate(
+        &BlhParams::default(),
+        &SweptSine::paper(SweepPhase::Paper),
+        5.0,
+        0.01,
+        &Default::default(),
+    )
+    .unwrap();
+    let fit = |ridge: f64| {
+        fit_surface(
+            &rec.x,
+            &rec.v,
+            &rec.r,
+            &FitOptions {
+                ridge,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let plain = fit(0.0);
+    let tiny = fit(1e-14);
+    for (a, b) in plain
+        .surface
+        .coefficients
+        .iter()
+        .zip(&tiny.surface.coefficients)
+    {
+        assert!((a - b).abs() <= 1e-9 * max_abs(&plain.surface.coefficients));
+    }
+    let norms: Vec<f64> = [1e-6, 1e-3, 1e-1, 1e1, 1e3]
+        .iter()
+        .map(|&r| max_abs(&fit(r).surface.coefficients))
+        .collect();
+    assert!(
+        norms.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-12)),
+        "{norms:?}"
+    );
+    assert!(norms[4] < 1e-2 * max_abs(&plain.surface.coefficients));
+    assert!(fit(1e-3).covariance.iter().all(|c| c.is_finite()));
+    let qr = FitOptions {
+        ridge: 1e-3,
+        solver: blh::Solver::Qr,
+        ..Default::default()
+    };
+    assert!(matches!(
+        qr.validate(),
+        Err(BlhError::InvalidInput { name: "ridge", .. })
+    ));
+}

@@ -101,6 +101,11 @@ pub struct FitOptions {
     /// compute [`SurfaceFit::covariance`] (a p x p inverse; ensembles that keep only the
     /// coefficients turn it off, and the coefficients do not depend on it)
     pub covariance: bool,
+    /// ridge (Tikhonov) weight added to the unit diagonal of the equilibrated normal
+    /// equations, >= 0 (0: the plain least-squares fit); a ridge fit is always solved by
+    /// the normal equations, and its covariance is the sandwich
+    /// sigma^2 (G + ridge I)^-1 G (G + ridge I)^-1
+    pub ridge: f64,
 }
 
 impl Default for FitOptions {
@@ -114,6 +119,7 @@ impl Default for FitOptions {
             rcond: None,
             solver: Solver::Auto,
             covariance: true,
+            ridge: 0.0,
         }
     }
 }
@@ -132,6 +138,13 @@ impl FitOptions {
                     allowed: "an integer in [0, 10]",
                 });
             }
+        }
+        check("ridge", self.ridge, |r| r >= 0.0, "finite and >= 0")?;
+        if self.ridge > 0.0 && self.solver == Solver::Qr {
+            return Err(BlhError::InvalidInput {
+                name: "ridge",
+                reason: "a ridge fit is solved by the normal equations; use Solver::Auto".into(),
+            });
         }
         if let Some(rc) = self.rcond {
             check(

@@ -132,7 +132,10 @@ pub(super) fn normal_equations_in(
     let singular_values: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
     let condition = singular_values[0] / singular_values[p - 1];
     // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
-    if !(condition <= NORMAL_EQUATIONS_MAX_CONDITION && (p as f64).sqrt() * condition * rcond < 1.0)
+    let ridge = options.ridge;
+    if ridge == 0.0
+        && !(condition <= NORMAL_EQUATIONS_MAX_CONDITION
+            && (p as f64).sqrt() * condition * rcond < 1.0)
     {
         return Ok(None);
     }
@@ -140,12 +143,28 @@ pub(super) fn normal_equations_in(
     let gram_scaled: Vec<f64> = (0..p * p)
         .map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p])
         .collect();
-    let Some(factor) = crate::linalg::Cholesky::new(&gram_scaled, p) else {
+    let mut regularized = gram_scaled.clone();
+    for k in 0..p {
+        regularized[k * p + k] += ridge;
+    }
+    let Some(factor) = crate::linalg::Cholesky::new(&regularized, p) else {
         return Ok(None);
     };
     let rhs_scaled: Vec<f64> = rhs.iter().zip(&inv_scale).map(|(b, s)| b * s).collect();
     let solution = factor.solve(&rhs_scaled);
-    let inverse_gram = options.covariance.then(|| factor.inverse());
+    let inverse_gram = options.covariance.then(|| {
+        let inv = factor.inverse();
+        if ridge == 0.0 {
+            return inv;
+        }
+        // the sandwich (G + rI)^-1 G (G + rI)^-1 of the regularized estimator
+        let mul = |a: &[f64], b: &[f64]| -> Vec<f64> {
+            (0..p * p)
+                .map(|k| (0..p).map(|j| a[(k / p) * p + j] * b[j * p + k % p]).sum())
+                .collect()
+        };
+        mul(&mul(&inv, &gram_scaled), &inv)
+    });
     // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
     // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
     let coef: Vec<f64> = (0..p).map(|c| solution[c] / scale[c]).collect();
