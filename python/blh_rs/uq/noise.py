@@ -152,7 +152,7 @@ def noise_study(
             truth = clean["chebyshev"].chebyshev[:n]
             ok = plain.ok & ridged.ok & clean["chebyshev"].ok[:n]
 
-            def rms(a):
+            def rms(a, ok=ok, truth=truth):
                 return float(np.sqrt(np.mean((a[ok] - truth[ok]) ** 2)))
 
             ridge_rows.append(
