@@ -111,3 +111,39 @@ def test_select_ridge_chooses_a_ridge_under_strong_noise_by_its_block_cv_score()
     for i in range(4):
         sel = blh_rs.select_ridge(x[i], v[i], r[i])
         assert sel["ridge"] > 0 and min(sel["cv_nmse"]) == sel["cv_nmse"][sel["candidates"].index(sel["ridge"])]
+
+
+def test_identify_command_writes_fits_statistics_and_report(tmp_path, capsys):
+    import json
+
+    from blh_rs import cli
+
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(1), n=5, seed=3, sink="records")
+    files = []
+    for i in range(5):
+        m = blh_rs.Measurement.from_channels(
+            t=ens.t,
+            acceleration=(ens.records["a"][i], "m/s^2"),
+            force=(ens.f, "N"),
+            displacement=(ens.records["x"][i], "m"),
+            mass=1.0,
+        )
+        path = tmp_path / f"specimen{i}.csv"
+        blh_rs.measurement.write_csv(blh_rs.add_noise(m, snr_db=40, seed=i), path)
+        files.append(str(path))
+    out = tmp_path / "out"
+    argv = ["identify", *files, "--mass", "1", "--method", "displacement", "--out", str(out), "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    stats = json.loads((out / "statistics.json").read_text())
+    assert stats["specimens"] == 5 and stats["conditioning"]["method"] == "displacement"
+    est, lo, hi = stats["coefficients"]["C10"]["mean"]
+    assert lo <= est <= hi
+    fit = blh_rs.load_model(out / "fits" / "specimen0.json")
+    assert fit.eps == pytest.approx(stats["eps"][0])
+    assert "BCa" in (out / "report.md").read_text()
+    # a bad file is one line and exit 2, and nothing is written
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t [s],acceleration [g]\n0,x\n")
+    assert cli.main(["identify", str(bad), "--out", str(tmp_path / "o2"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.csv, line 2" in err and len(err.splitlines()) == 1 and not (tmp_path / "o2").exists()

@@ -226,7 +226,95 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--no-figures", action="store_true", help="skip the figures")
     q.add_argument("--quiet", action="store_true", help="no closing summary")
     q.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
+    i = sub.add_parser(
+        "identify",
+        help="identify measured specimens and build their stochastic model",
+        description="Read measured tests (CSV with 'name [unit]' headers, or NPZ), condition each into x, v and r, "
+        "identify it with a model class, and, with three or more specimens, build the campaign's stochastic model "
+        "(Karhunen-Loeve, BCa bootstrap intervals). Writes one model file per specimen (fits/), statistics.json and "
+        "report.md into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    i.add_argument("data", nargs="+", help="measurement files (.csv or .npz)")
+    i.add_argument(
+        "--model", default="chebyshev", help="model class: chebyshev, blh, pi (prandtl_ishlinskii), bouc_wen"
+    )
+    i.add_argument("--mass", type=_positive_float("--mass"), default=None, help="the specimens' mass [kg], if known")
+    i.add_argument(
+        "--method",
+        choices=("baseline", "highpass", "frequency", "displacement"),
+        default="baseline",
+        help="how x and v come from the acceleration (docs/theory/measured.md)",
+    )
+    i.add_argument("--bootstrap", type=_positive_int("--bootstrap"), default=2000, help="bootstrap resamples")
+    i.add_argument("--out", default="./blh-identify", help="output directory (written atomically)")
+    i.add_argument("--quiet", action="store_true", help="no closing summary")
+    i.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     return parser
+
+
+def run_identify(args) -> int:
+    import json
+
+    import numpy as np
+
+    from . import identification, measurement
+    from .model_file import save_model
+    from .uq import campaign
+
+    model = {"pi": "prandtl_ishlinskii"}.get(args.model, args.model)
+    if model not in identification.MODEL_CLASSES:
+        raise UsageError(f"--model: unknown class {args.model!r}; use {', '.join(identification.MODEL_CLASSES)}, pi")
+    tests = []
+    for path in args.data:
+        reader = measurement.read_npz if path.endswith(".npz") else measurement.read_csv
+        tests.append(reader(path, mass=args.mass))
+    tmp = _prepare_out(args.out, args.force)
+    try:
+        conditioned = [measurement.condition(m, method=args.method) for m in tests]
+        fits = []
+        os.makedirs(os.path.join(tmp, "fits"))
+        for path, c in zip(args.data, conditioned):
+            fit = identification.identify(c.x, c.v, c.r, model=model, dt=float(c.t[1] - c.t[0]))
+            fits.append(fit)
+            stem = os.path.splitext(os.path.basename(path))[0]
+            save_model(fit, os.path.join(tmp, "fits", f"{stem}.json"), provenance={"test": path, **c.options})
+        stats = {"model": model, "specimens": len(fits), "conditioning": conditioned[0].options}
+        stats["per_unit_mass"] = conditioned[0].per_unit_mass
+        lines = [
+            f"# Identified specimens ({model})",
+            "",
+            f"{len(fits)} tests, conditioned with {conditioned[0].options}.",
+        ]
+        if model == "chebyshev" and len(fits) >= 3:
+            n = min(c.x.size for c in conditioned)
+            batch = identification.identify_batch(
+                np.array([c.x[:n] for c in conditioned]),
+                np.array([c.v[:n] for c in conditioned]),
+                np.array([c.r[:n] for c in conditioned]),
+            )
+            table = campaign.campaign_statistics(batch, n_resamples=args.bootstrap)
+            stats["coefficients"] = table
+            kl = campaign.fit_specimen_model(batch)
+            stats["kl_modes"] = int(kl.variances.size)
+            stats["kl_energy"] = kl.energy
+            lines += ["", "| coefficient | mean [90 % BCa] | std [90 % BCa] |", "|---|---|---|"]
+            for name, row in table.items():
+                m, s = row["mean"], row["std"]
+                lines.append(f"| {name} | {m[0]:.4g} [{m[1]:.4g}, {m[2]:.4g}] | {s[0]:.4g} [{s[1]:.4g}, {s[2]:.4g}] |")
+            lines += ["", f"Karhunen-Loeve model: {kl.variances.size} modes carry {kl.energy:.1%} of the variance."]
+        stats["eps"] = [float(f.eps) for f in fits]
+        with open(os.path.join(tmp, "statistics.json"), "w") as fh:
+            json.dump(stats, fh, indent=1, default=float)
+        with open(os.path.join(tmp, "report.md"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        _commit(tmp, args.out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if not args.quiet:
+        print(f"wrote {os.path.abspath(args.out)}/: {len(fits)} fits, statistics.json, report.md", file=sys.stderr)
+    return 0
 
 
 def _stops(text: str):
@@ -474,6 +562,8 @@ def main(argv=None) -> int:
             return run_paper(args)
         if args.command == "predict":
             return run_predict(args)
+        if args.command == "identify":
+            return run_identify(args)
     except UsageError as exc:
         print(f"blh-rs: error: {exc}", file=sys.stderr)
         return 2
