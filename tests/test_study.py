@@ -278,3 +278,11 @@ def test_sigterm_unwinds_and_leaves_no_temporary_folder(tmp_path, command):
     assert proc.returncode == 143, err
     assert "terminated" in err
     assert os.listdir(tmp_path) == []
+
+
+def test_the_noise_study_is_a_section_of_the_paper_report(tmp_path):
+    out = tmp_path / "out"
+    argv = ["paper", "--n", "60", "--cases", "1", "--no-figures", "--no-sensitivity", "--no-pce"]
+    assert cli.main([*argv, "--noise-study", "--quiet", "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "## Identification from noisy measurements" in text and "ridge (5-block CV)" in text

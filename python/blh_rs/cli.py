@@ -144,6 +144,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="add the section on the classes with memory (BLH, Prandtl-Ishlinskii, Bouc-Wen identification), "
         "timed as its own stage",
     )
+    p.add_argument(
+        "--noise-study",
+        action="store_true",
+        help="add the section on identification from noisy measurements (case 1, 4 SNR levels), timed as its own stage",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars and no closing summary")
     p.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     q = sub.add_parser(
@@ -506,6 +511,7 @@ def run_paper(args) -> int:
             sensitivity=not args.no_sensitivity,
             pce=not args.no_pce,
             model_classes=args.model_classes,
+            noise_study=args.noise_study,
             progress=progress,
             client=client,
         )

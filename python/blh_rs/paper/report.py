@@ -372,6 +372,9 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     if study.model_classes:
         _model_class_section(doc, study)
 
+    if study.noise:
+        _noise_section(doc, study)
+
     if figures:
         import matplotlib
 
@@ -388,6 +391,38 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
     doc.h(2, "Timings")
     doc.table(["stage", "seconds"], [[k, v] for k, v in study.timings.items()])
     return written + doc.write(path, "blh-rs paper study")
+
+
+def _noise_section(doc, study) -> None:
+    """The paper report's section on measurement noise (docs/theory/noise.md)."""
+    nz = study.noise
+    o = nz["options"]
+    doc.h(2, "Identification from noisy measurements")
+    doc.p(
+        f"Case 1 measured with white noise on the displacement, acceleration and force channels, conditioned as a "
+        f"test (v from the noisy displacement), identified, and compared with each sample's clean fit: {o['n']} "
+        f"samples, nested {o['nested'][0]} x {o['nested'][1]} noise draws (docs/theory/noise.md). Bias and scatter of "
+        "the noisy minus the clean value; noise std and parameter std from the nested design."
+    )
+    rows = [
+        [
+            r["model"],
+            r["parameter"],
+            r["snr_db"],
+            r["bias"],
+            r["scatter"],
+            r["spread"],
+            r["noise_std"],
+            r["parameter_std"],
+        ]
+        for r in nz["rows"]
+        if r["parameter"] in ("C10", "C01", "C30", "eps")
+    ]
+    doc.table(["model", "parameter", "SNR [dB]", "bias", "scatter", "clean spread", "noise std", "parameter std"], rows)
+    doc.table(
+        ["SNR [dB]", "ridge (5-block CV)", "RMS error, plain", "RMS error, ridge"],
+        [[r["snr_db"], r["ridge"], r["plain_rms_error"], r["ridge_rms_error"]] for r in nz["ridge"]],
+    )
 
 
 def _model_class_section(doc, study) -> None:

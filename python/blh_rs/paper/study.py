@@ -82,6 +82,8 @@ class PaperStudy:
     #: identification by the classes with memory (None unless model_classes=True):
     #: {"reference": {class: eps}, case: {class: {"eps": (m,), "censored": (m,)}}}
     model_classes: dict | None = None
+    #: the noise study of case 1 (None unless noise_study=True): its rows and ridge rows
+    noise: dict | None = None
 
     # ---- tables -------------------------------------------------------------------
     def table1(self) -> list[dict]:
@@ -472,6 +474,7 @@ def paper(
     model_classes: bool = False,
     class_stops: int = 32,
     class_samples_bouc_wen: int = 50,
+    noise_study: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     client=None,
 ) -> PaperStudy:
@@ -624,7 +627,28 @@ def paper(
     )
     if classes is not None:
         options.update(class_stops=class_stops, class_samples_bouc_wen=class_samples_bouc_wen)
-    return PaperStudy(options, ref, ref_fit, results, sens, timings, provenance, pce_results, class_results)
+    noise_results = None
+    if noise_study:
+        from ..uq.noise import noise_study as _noise_study
+
+        t0 = time.perf_counter()
+        if progress is not None:
+            progress("noise study", 0, 1)
+        st = _noise_study(
+            paper_case(1, method=method),
+            n=n,
+            nested=(max(2, min(200, n // 10)), 10),
+            models=("chebyshev", "prandtl_ishlinskii"),
+            seed=seed,
+            n_threads=n_threads,
+        )
+        noise_results = dict(rows=st.rows, ridge=st.ridge, options=st.options)
+        timings["noise study"] = time.perf_counter() - t0
+        if progress is not None:
+            progress("noise study", 1, 1)
+    return PaperStudy(
+        options, ref, ref_fit, results, sens, timings, provenance, pce_results, class_results, noise_results
+    )
 
 
 class StudyData(dict):

@@ -114,7 +114,8 @@ def noise_study(
             ok = noisy.ok & clean[m].ok[:n]
             # nested: n2 samples x k draws
             draws = []
-            for j in range(k):
+            # noise-free draws are all the clean fit: one stands for k
+            for j in range(1 if math.isinf(s) else k):
                 xx, vv, rr = _measure({q: a[:n2] for q, a in ens.records.items()}, ens.f, dt, s, seed + 100 + j, window)
                 draws.append(_params(fit(m, xx, vv, rr), m)[1])
             nested_p = np.stack(draws, axis=1)  # (n2, k, p)
@@ -128,7 +129,9 @@ def noise_study(
                         bias=float(err.mean()),
                         scatter=float(err.std(ddof=1)),
                         spread=float(p_clean[ok, c].std(ddof=1)),
-                        noise_std=float(np.sqrt(np.nanmean(np.nanvar(nested_p[:, :, c], axis=1, ddof=1)))),
+                        noise_std=0.0
+                        if math.isinf(s)
+                        else float(np.sqrt(np.nanmean(np.nanvar(nested_p[:, :, c], axis=1, ddof=1)))),
                         parameter_std=float(np.nanstd(np.nanmean(nested_p[:, :, c], axis=1), ddof=1)),
                     )
                 )
