@@ -9,6 +9,7 @@
 pub mod accumulate;
 pub mod bouc_wen;
 pub mod bounded_lsq;
+pub mod chain;
 pub mod drive;
 pub mod ensemble;
 pub mod error;
@@ -29,6 +30,7 @@ pub mod stop;
 pub mod surface_model;
 
 pub use bouc_wen::BoucWen;
+pub use chain::{Chain, ChainLoad, ChainOptions, ChainRecord};
 pub use drive::{ModelLoad, simulate_models, simulate_models_into};
 pub use error::{BlhError, Result};
 pub use fit::{
