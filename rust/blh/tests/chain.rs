@@ -1,4 +1,7 @@
-#![allow(clippy::needless_range_loop, reason = "floor and story indices read clearer")]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "floor and story indices read clearer"
+)]
 //! Chains: one story is the single oscillator; a linear chain follows its modal closed
 //! form; the energy balance closes; events of every story are located.
 
@@ -156,7 +159,10 @@ fn a_linear_chain_follows_its_modal_closed_form() {
         }
     }
     // RK4 at w_max h <= 0.05: a global error of order (w h)^4, 1e-6 of the response
-    eprintln!("linear chain vs modal closed form: max error {:e} of the peak", err / peak);
+    eprintln!(
+        "linear chain vs modal closed form: max error {:e} of the peak",
+        err / peak
+    );
     assert!(err <= 1e-6 * peak, "max error {err:e} of peak {peak:e}");
     assert!(
         rec.energy_residual.abs()
