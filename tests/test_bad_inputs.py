@@ -35,6 +35,10 @@ def case1():
     return blh_rs.paper_case(1)
 
 
+def _chain():
+    return blh_rs.Chain((1.0, 1.0), (blh_rs.BLHParams(), blh_rs.BLHParams()))
+
+
 def _measured(test="force"):
     t = np.arange(200) * 0.01
     a = np.sin(3 * t)
@@ -227,6 +231,15 @@ def _rows():
         "select_n_stops": [
             ("wrong type", lambda: blh_rs.select_n_stops(r().x, r().v, r().r, dt="0.01"), T, ["dt", "real number"]),
         ],
+        "select_ridge": [
+            (
+                "out of range",
+                lambda: blh_rs.select_ridge(r().x, r().v, r().r, candidates=(-1.0,)),
+                E,
+                ["candidates", ">= 0"],
+            ),
+            ("wrong type", lambda: blh_rs.select_ridge(r().x, r().v, r().r, folds=2.5), T, ["folds", "integer"]),
+        ],
         "threshold_grid": [
             ("wrong type", lambda: blh_rs.threshold_grid(2.5, 0.1), T, ["n_stops", "integer"]),
             ("out of range", lambda: blh_rs.threshold_grid(0, 0.1), E, ["n_stops", "[1, "]),
@@ -338,6 +351,21 @@ def _rows():
                 lambda: blh_rs.read_npz("/nonexistent/x.npz"),
                 blh_rs.MeasurementFileError,
                 ["/nonexistent/x.npz"],
+            ),
+        ],
+        "Chain": [
+            ("wrong type", lambda: blh_rs.Chain((1.0,), ("story",)), E, ["stories", "BLHParams"]),
+            ("contradictory", lambda: blh_rs.Chain((1.0, 2.0), (blh_rs.BLHParams(),)), E, ["stories", "2 floors"]),
+            ("out of range", lambda: blh_rs.Chain((-1.0,), (blh_rs.BLHParams(),)), E, ["masses", "> 0"]),
+        ],
+        "simulate_chain": [
+            ("wrong type", lambda: blh_rs.simulate_chain("building"), T, ["chain", "Chain"]),
+            ("no load", lambda: blh_rs.simulate_chain(_chain()), E, ["base_acceleration"]),
+            (
+                "wrong shape",
+                lambda: blh_rs.simulate_chain(_chain(), floor_forces=[None]),
+                E,
+                ["floor_forces", "2 floors"],
             ),
         ],
         "write_report": [

@@ -19,6 +19,7 @@ from __future__ import annotations
 from . import _core
 from ._arrays import checked
 from ._result import STATUS_NAMES
+from .chain import Chain, ChainRecord, simulate_chain
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import (
     PAPER_CASES,
@@ -155,6 +156,8 @@ __all__ = [
     "BatchFit",
     "BlhError",
     "CancelledError",
+    "Chain",
+    "ChainRecord",
     "Comparison",
     "ConditionedRecord",
     "Distribution",
@@ -216,6 +219,7 @@ __all__ = [
     "select_order",
     "select_ridge",
     "simulate",
+    "simulate_chain",
     "simulate_identified",
     "threshold_grid",
     "write_report",

@@ -55,6 +55,7 @@ __all__ = [
     "sample_parameters",
     "select_n_stops",
     "simulate",
+    "simulate_chain",
     "simulate_laws",
     "simulate_surfaces",
     "surface_form",
@@ -302,6 +303,17 @@ def simulate_surfaces(
     load_per_sample: bool = False,
     first_realization: int = 0,
 ) -> _Driven: ...
+def simulate_chain(
+    *,
+    masses: list[float],
+    stories: list[BLHParams],
+    base_acceleration: Load | None,
+    floor_forces: list[Load | None],
+    duration: float,
+    dt: float,
+    min_substeps: int,
+    max_events: int,
+) -> dict[str, Any]: ...
 def simulate_laws(
     *,
     model: str,

@@ -5,6 +5,7 @@
 
 mod accumulate;
 mod boundary;
+mod chain;
 mod columns;
 mod detach;
 mod ensemble;
@@ -82,6 +83,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<accumulate::BlockReducer>()?;
     m.add_class::<accumulate::HistoryMoments>()?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
+    m.add_function(wrap_pyfunction!(chain::simulate_chain, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_laws, m)?)?;
     m.add_function(wrap_pyfunction!(laws::fit_law, m)?)?;
     m.add_function(wrap_pyfunction!(laws::fit_law_batch, m)?)?;
