@@ -1,7 +1,7 @@
 """Timing of the measured-data path (run: python benches/measured.py).
 
-- conditioning 2000 measured records of 5 s: one `condition` call per Measurement, and the
-  batch path of the noise study (the same arithmetic on (n, T) arrays);
+- conditioning 2000 measured records of 5 s: one `condition` call per Measurement, and
+  one `condition_batch` call (the same arithmetic on (n, T) arrays);
 - identifying the conditioned records against identifying the clean ones;
 - the 4-level noise study (2000 samples x 1 draw + 200 x 10 nested), Chebyshev and PI.
 Best of 3 for the short stages; one run for the study.
@@ -40,7 +40,7 @@ def main():
         for i in range(2000)
     ]
     per_object = best(lambda: [blh_rs.condition(m, method="displacement") for m in tests])
-    batch = best(lambda: noise._measure(ens.records, ens.f, 0.01, 40.0, 1, 11))
+    batch = best(lambda: blh_rs.condition_batch(tests, method="displacement"))
     x, v, r = noise._measure(ens.records, ens.f, 0.01, 40.0, 1, 11)
     cx, cv, cr = noise._measure(ens.records, ens.f, 0.01, float("inf"), 1, 11)
     noisy_fit = best(lambda: blh_rs.identify_batch(x, v, r))
@@ -49,7 +49,7 @@ def main():
     noise.noise_study(blh_rs.paper_case(1), models=("chebyshev", "prandtl_ishlinskii"))
     study = time.perf_counter() - t0
     print(f"conditioning 2000 records, one condition() each: {per_object:.3f} s")
-    print(f"conditioning 2000 records, batch (noise study):   {batch:.3f} s")
+    print(f"conditioning 2000 records, condition_batch:       {batch:.3f} s")
     print(f"identifying 2000 noisy records: {noisy_fit:.3f} s; clean: {clean_fit:.3f} s")
     print(f"noise study, 4 levels, Chebyshev + PI: {study:.2f} s")
     assert np.isfinite(x).all()

@@ -326,6 +326,10 @@ def _rows():
             ),
             ("no displacement", lambda: blh_rs.condition(_measured(), method="displacement"), E, ["displacement"]),
         ],
+        "condition_batch": [
+            ("empty", lambda: blh_rs.condition_batch([]), E, ["measurements", "non-empty"]),
+            ("mixed", lambda: blh_rs.condition_batch([_measured(), _measured("base")]), E, ["measurements", "shares"]),
+        ],
         "estimate_mass": [
             ("base test", lambda: blh_rs.estimate_mass(_measured(test="base")), E, ["base-driven", "r / m"]),
         ],

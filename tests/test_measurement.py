@@ -213,3 +213,29 @@ def test_predict_runs_under_a_real_record_from_the_command_line(tmp_path, capsys
     z = np.load(out / "prediction.npz")
     # the default duration is the record's (29.98 s at dt = 0.01 s)
     assert z["t"][-1] == pytest.approx(29.98) and np.all(np.isfinite(z["truth"]))
+
+
+@pytest.mark.parametrize("method", ["baseline", "highpass", "frequency", "displacement"])
+def test_a_batch_is_conditioned_exactly_as_its_records_one_by_one(method):
+    ens = blh_rs.run_ensemble(blh_rs.paper_case(1), n=6, seed=2, sink="records")
+    ms = [
+        blh_rs.add_noise(
+            Measurement.from_channels(
+                t=ens.t,
+                acceleration=(ens.records["a"][i], "m/s^2"),
+                force=(ens.f, "N"),
+                displacement=(ens.records["x"][i], "m"),
+                mass=1.0,
+            ),
+            snr_db=40,
+            seed=i,
+        )
+        for i in range(6)
+    ]
+    batch = blh_rs.condition_batch(ms, method=method)
+    for i, m in enumerate(ms):
+        one = blh_rs.condition(m, method=method)
+        np.testing.assert_allclose(batch.x[i], one.x, rtol=0, atol=1e-14 * np.abs(one.x).max())
+        np.testing.assert_allclose(batch.v[i], one.v, rtol=0, atol=1e-14 * np.abs(one.v).max())
+        np.testing.assert_array_equal(batch.r[i], one.r)
+    assert batch.options == one.options and batch.ok.all()

@@ -20,18 +20,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._arrays import as_count, as_finite_float, as_float_array, check_fields, checked
-from ._result import SingleResult
+from ._result import ItemResults, SingleResult
 from .exceptions import InvalidArgumentError, MeasurementFileError
 from .loads import Load
 
 __all__ = [
     "Accelerogram",
+    "ConditionedBatch",
     "ConditionedRecord",
     "G",
     "MassEstimate",
     "Measurement",
     "add_noise",
     "condition",
+    "condition_batch",
     "estimate_mass",
     "read_at2",
     "read_csv",
@@ -470,10 +472,80 @@ class ConditionedRecord(SingleResult):
 
 
 def _cumtrapz(y: np.ndarray, dt: float) -> np.ndarray:
+    """The cumulative trapezoid along the last axis, from 0."""
     out = np.empty_like(y)
-    out[0] = 0.0
-    np.cumsum(0.5 * dt * (y[1:] + y[:-1]), out=out[1:])
+    out[..., 0] = 0.0
+    np.cumsum(0.5 * dt * (y[..., 1:] + y[..., :-1]), axis=-1, out=out[..., 1:])
     return out
+
+
+def _kinematics(
+    t, a_rel, displacement, method, *, baseline_degree, baseline_tail, highpass_hz, filter_order, smoothing_window
+):
+    """x and v (n, T) of records sharing the time grid t, by ``method`` (see
+    :func:`condition`), with the options used and the drift removed (per record)."""
+    from scipy import signal
+
+    if method not in METHODS:
+        raise InvalidArgumentError(
+            f"invalid method = {method!r}: must be one of {', '.join(METHODS)}", parameter="method"
+        )
+    dt = float(t[1] - t[0])
+    options = dict(method=method)
+    drift = {}
+    if method == "displacement":
+        w = as_count("smoothing_window", smoothing_window, minimum=5, maximum=t.size)
+        w += 1 - w % 2  # odd
+        x = displacement
+        v = _savgol_velocity(x, dt, w)
+        options.update(smoothing_window=w, polyorder=3)
+    elif method == "baseline":
+        deg = as_count("baseline_degree", baseline_degree, minimum=0, maximum=3)
+        tail = as_finite_float("baseline_tail", baseline_tail)
+        if not 0 < tail <= 1:
+            raise InvalidArgumentError(f"invalid baseline_tail = {tail}: must be in (0, 1]", parameter="baseline_tail")
+        v_raw = _cumtrapz(a_rel, dt)
+        tn = t / t[-1]
+        # v_raw = baseline + signal; the baseline vanishes at t = 0 (the test starts at rest),
+        # and the signal vanishes in the quiet tail, where the baseline is fitted
+        design = np.column_stack([tn**k for k in range(1, deg + 1)]) if deg else np.zeros((tn.size, 0))
+        quiet = tn >= 1 - tail
+        coef = (
+            np.linalg.lstsq(design[quiet], v_raw[:, quiet].T, rcond=None)[0] if deg else np.zeros((0, a_rel.shape[0]))
+        )
+        base_v = (design @ coef).T
+        v = v_raw - base_v
+        x = _cumtrapz(v, dt)
+        base_x = _cumtrapz(base_v, dt)
+        drift.update(velocity_removed_at_end=base_v[:, -1], displacement_removed_at_end=base_x[:, -1])
+        options.update(baseline_degree=deg, baseline_tail=tail)
+    else:
+        fc = as_finite_float("highpass_hz", highpass_hz)
+        if not 0 < fc < 0.5 / dt:
+            raise InvalidArgumentError(
+                f"invalid highpass_hz = {fc}: must be in (0, {0.5 / dt}) (the Nyquist frequency)",
+                parameter="highpass_hz",
+            )
+        options.update(highpass_hz=fc)
+        if method == "highpass":
+            order = as_count("filter_order", filter_order, minimum=1, maximum=10)
+            sos = signal.butter(order, fc, btype="highpass", fs=1 / dt, output="sos")
+            a_f = signal.sosfiltfilt(sos, a_rel, axis=-1)
+            v = signal.sosfiltfilt(sos, _cumtrapz(a_f, dt), axis=-1)
+            x = signal.sosfiltfilt(sos, _cumtrapz(v, dt), axis=-1)
+            options.update(filter_order=order, filter="butterworth, zero-phase (sosfiltfilt)")
+        else:
+            n = a_rel.shape[-1]
+            w = 2 * np.pi * np.fft.rfftfreq(n, dt)
+            spec = np.fft.rfft(a_rel, axis=-1)
+            keep = w >= 2 * np.pi * fc
+            vs = np.zeros_like(spec)
+            vs[:, keep] = spec[:, keep] / (1j * w[keep])
+            v = np.fft.irfft(vs, n, axis=-1)
+            xs = np.zeros_like(spec)
+            xs[:, keep] = vs[:, keep] / (1j * w[keep])
+            x = np.fft.irfft(xs, n, axis=-1)
+    return np.ascontiguousarray(x), np.ascontiguousarray(v), options, drift
 
 
 @checked
@@ -504,71 +576,25 @@ def condition(
         ``highpass_hz``. ``"displacement"`` takes the measured displacement and
         differentiates it (Savitzky-Golay, ``smoothing_window`` samples, cubic).
     """
-    from scipy import signal
-
-    if method not in METHODS:
-        raise InvalidArgumentError(
-            f"invalid method = {method!r}: must be one of {', '.join(METHODS)}", parameter="method"
-        )
     m = measurement
-    dt = m.dt
     a_rel = m.acceleration if m.test == "force" else m.acceleration - m.base_acceleration
-    options = dict(method=method)
-    drift = {}
-    if method == "displacement":
-        if m.displacement is None:
-            raise InvalidArgumentError(
-                "invalid method = 'displacement': the measurement has no displacement channel", parameter="method"
-            )
-        w = as_count("smoothing_window", smoothing_window, minimum=5, maximum=m.t.size)
-        w += 1 - w % 2  # odd
-        x = m.displacement
-        v = _savgol_velocity(x, dt, w)
-        options.update(smoothing_window=w, polyorder=3)
-    elif method == "baseline":
-        deg = as_count("baseline_degree", baseline_degree, minimum=0, maximum=3)
-        tail = as_finite_float("baseline_tail", baseline_tail)
-        if not 0 < tail <= 1:
-            raise InvalidArgumentError(f"invalid baseline_tail = {tail}: must be in (0, 1]", parameter="baseline_tail")
-        v_raw = _cumtrapz(a_rel, dt)
-        tn = m.t / m.t[-1]
-        # v_raw = baseline + signal; the baseline vanishes at t = 0 (the test starts at rest),
-        # and the signal vanishes in the quiet tail, where the baseline is fitted
-        design = np.column_stack([tn**k for k in range(1, deg + 1)]) if deg else np.zeros((tn.size, 0))
-        quiet = tn >= 1 - tail
-        coef = np.linalg.lstsq(design[quiet], v_raw[quiet], rcond=None)[0] if deg else np.zeros(0)
-        base_v = design @ coef
-        v = v_raw - base_v
-        x = _cumtrapz(v, dt)
-        base_x = _cumtrapz(base_v, dt)
-        drift.update(velocity_removed_at_end=float(base_v[-1]), displacement_removed_at_end=float(base_x[-1]))
-        options.update(baseline_degree=deg, baseline_tail=tail)
-    else:
-        fc = as_finite_float("highpass_hz", highpass_hz)
-        if not 0 < fc < 0.5 / dt:
-            raise InvalidArgumentError(
-                f"invalid highpass_hz = {fc}: must be in (0, {0.5 / dt}) (the Nyquist frequency)",
-                parameter="highpass_hz",
-            )
-        options.update(highpass_hz=fc)
-        if method == "highpass":
-            order = as_count("filter_order", filter_order, minimum=1, maximum=10)
-            sos = signal.butter(order, fc, btype="highpass", fs=1 / dt, output="sos")
-            a_f = signal.sosfiltfilt(sos, a_rel)
-            v = signal.sosfiltfilt(sos, _cumtrapz(a_f, dt))
-            x = signal.sosfiltfilt(sos, _cumtrapz(v, dt))
-            options.update(filter_order=order, filter="butterworth, zero-phase (sosfiltfilt)")
-        else:
-            n = a_rel.size
-            w = 2 * np.pi * np.fft.rfftfreq(n, dt)
-            spec = np.fft.rfft(a_rel)
-            keep = w >= 2 * np.pi * fc
-            vs = np.zeros_like(spec)
-            vs[keep] = spec[keep] / (1j * w[keep])
-            v = np.fft.irfft(vs, n)
-            xs = np.zeros_like(spec)
-            xs[keep] = vs[keep] / (1j * w[keep])
-            x = np.fft.irfft(xs, n)
+    if method == "displacement" and m.displacement is None:
+        raise InvalidArgumentError(
+            "invalid method = 'displacement': the measurement has no displacement channel", parameter="method"
+        )
+    x, v, options, drift = _kinematics(
+        m.t,
+        a_rel[None, :],
+        None if m.displacement is None else m.displacement[None, :],
+        method,
+        baseline_degree=baseline_degree,
+        baseline_tail=baseline_tail,
+        highpass_hz=highpass_hz,
+        filter_order=filter_order,
+        smoothing_window=smoothing_window,
+    )
+    x, v = x[0], v[0]
+    drift = {k: float(val[0]) for k, val in drift.items()}
     if m.test == "force":
         if m.mass is None:
             raise InvalidArgumentError(
@@ -581,6 +607,89 @@ def condition(
     per_unit = m.test == "base" and m.mass is None
     message = "ok" if not per_unit else "base-driven test without a mass: r is r / m [m/s^2]"
     return ConditionedRecord(m.t, x, v, r, per_unit, m.mass, options, drift, message=message)
+
+
+@dataclass(frozen=True, eq=False)
+class ConditionedBatch(ItemResults):
+    """x, v and r (n, T) of n measurements on one time grid, ready for
+    :func:`blh_rs.identify_batch`; as :class:`ConditionedRecord` otherwise."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    per_unit_mass: bool
+    options: dict
+    drift: dict
+    status: np.ndarray
+    messages: list
+
+
+@checked
+def condition_batch(
+    measurements,
+    *,
+    method: str = "baseline",
+    baseline_degree: int = 1,
+    baseline_tail: float = 0.25,
+    highpass_hz: float = 0.1,
+    filter_order: int = 4,
+    smoothing_window: int = 11,
+) -> ConditionedBatch:
+    """:func:`condition` for many measurements of one kind (same time grid, test and
+    mass), on (n, T) arrays at once: the choices and the arithmetic are the same."""
+    ms = list(measurements)
+    if not ms or not all(isinstance(m, Measurement) for m in ms):
+        raise InvalidArgumentError(
+            "invalid measurements: need a non-empty sequence of Measurement", parameter="measurements"
+        )
+    first = ms[0]
+    for m in ms[1:]:
+        if m.test != first.test or m.mass != first.mass or not np.array_equal(m.t, first.t):
+            raise InvalidArgumentError(
+                "invalid measurements: a batch shares its time grid, test and mass; condition the others apart",
+                parameter="measurements",
+            )
+    acc = np.array([m.acceleration for m in ms])
+    a_rel = acc if first.test == "force" else acc - np.array([m.base_acceleration for m in ms])
+    disp = None
+    if method == "displacement":
+        if any(m.displacement is None for m in ms):
+            raise InvalidArgumentError(
+                "invalid method = 'displacement': a measurement has no displacement channel", parameter="method"
+            )
+        disp = np.array([m.displacement for m in ms])
+    x, v, options, drift = _kinematics(
+        first.t,
+        a_rel,
+        disp,
+        method,
+        baseline_degree=baseline_degree,
+        baseline_tail=baseline_tail,
+        highpass_hz=highpass_hz,
+        filter_order=filter_order,
+        smoothing_window=smoothing_window,
+    )
+    if first.test == "force":
+        if first.mass is None:
+            raise InvalidArgumentError(
+                "invalid measurement: a force-driven test needs its mass for r = f - m a", parameter="mass"
+            )
+        r = np.array([m.force for m in ms]) - first.mass * acc
+    else:
+        r = -acc if first.mass is None else -first.mass * acc
+    n = len(ms)
+    return ConditionedBatch(
+        first.t,
+        x,
+        v,
+        np.ascontiguousarray(r),
+        first.test == "base" and first.mass is None,
+        options,
+        drift,
+        np.zeros(n, dtype=np.uint8),
+        ["ok"] * n,
+    )
 
 
 # --- mass ------------------------------------------------------------------------------
