@@ -39,6 +39,11 @@ def _chain():
     return blh_rs.Chain((1.0, 1.0), (blh_rs.BLHParams(), blh_rs.BLHParams()))
 
 
+@functools.cache
+def _chain_record():
+    return blh_rs.simulate_chain(_chain(), blh_rs.Harmonic(1.0, 3.0), duration=1.0)
+
+
 def _measured(test="force"):
     t = np.arange(200) * 0.01
     a = np.sin(3 * t)
@@ -371,6 +376,32 @@ def _rows():
                 E,
                 ["floor_forces", "2 floors"],
             ),
+        ],
+        "identify_chain": [
+            ("wrong type", lambda: blh_rs.identify_chain("record", (1.0,)), T, ["record", "ChainRecord"]),
+        ],
+        "run_chain_ensemble": [
+            ("wrong type", lambda: blh_rs.run_chain_ensemble(_chain(), "quake", random={}), T, ["base_acceleration"]),
+            (
+                "contradictory",
+                lambda: blh_rs.run_chain_ensemble(_chain(), blh_rs.Harmonic(1, 1), random={}, correlation=np.eye(3)),
+                E,
+                ["correlation", "(2, 2)"],
+            ),
+            (
+                "not positive definite",
+                lambda: blh_rs.run_chain_ensemble(
+                    _chain(), blh_rs.Harmonic(1, 1), random={}, correlation=[[1.0, 2.0], [2.0, 1.0]]
+                ),
+                E,
+                ["correlation", "positive definite"],
+            ),
+        ],
+        "story_forces": [
+            ("wrong shape", lambda: blh_rs.story_forces(_chain_record(), [[1.0]]), E, ["masses", "1-dimensional"]),
+        ],
+        "three_story_frame": [
+            ("arity", lambda: blh_rs.three_story_frame(3), TypeError, ["argument"]),
         ],
         "write_report": [
             ("wrong type", lambda: blh_rs.write_report("study", "/tmp"), E, ["study"]),

@@ -52,3 +52,44 @@ def test_a_yielding_building_under_a_real_record():
     m = np.array([1e5, 1e5, 0.8e5])[:, None]
     r_from_a = -np.cumsum((m * rec.a_abs)[::-1], axis=0)[::-1]
     np.testing.assert_allclose(r_from_a, rec.story_force, atol=1e-8 * np.abs(rec.story_force).max())
+
+
+def test_each_story_is_identified_from_floor_accelerations():
+    frame = blh_rs.three_story_frame()
+    ag = blh_rs.KanaiTajimi(pga=8.0, duration=10.0, seed=3)
+    rec = blh_rs.simulate_chain(frame, ag)
+    assert {e[1] for e in rec.events} == {0, 1, 2}, "every story must yield for the test to mean something"
+    fits = blh_rs.identify_chain(rec, frame.masses, model="blh")
+    for story, fit in zip(frame.stories, fits):
+        assert fit.ok and not fit.censored
+        assert fit.parameter("k1") == pytest.approx(story.k1, rel=1e-3)
+        assert fit.parameter("yield_displacement") == pytest.approx(story.yield_displacement, rel=1e-3)
+    cheb = blh_rs.identify_chain(rec, frame.masses)
+    assert all(f.ok for f in cheb) and len(cheb) == 3
+
+
+def test_the_three_story_preset_has_its_documented_period():
+    frame = blh_rs.three_story_frame()
+    k = np.array([s.k1 for s in frame.stories])
+    kmat = np.diag(k + np.r_[k[1:], 0.0]) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
+    w = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag(frame.masses), kmat)).real.min())
+    assert 2 * np.pi / w == pytest.approx(0.41, rel=1e-9)
+    assert all(s.yield_displacement == pytest.approx(0.02) for s in frame.stories)
+
+
+def test_a_chain_ensemble_draws_correlated_stories_reproducibly():
+    frame = blh_rs.three_story_frame()
+    law = blh_rs.TruncatedNormal(1.0, 0.1, lower=0.5, upper=1.5)
+    rho = np.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]])
+    ag = blh_rs.Harmonic(2.0, 2 * np.pi)
+    kw = dict(random={"k1": law}, n=400, seed=5, correlation=rho, duration=1.0, dt=0.02)
+    a = blh_rs.run_chain_ensemble(frame, ag, n_threads=1, **kw)
+    b = blh_rs.run_chain_ensemble(frame, ag, n_threads=2, **kw)
+    np.testing.assert_array_equal(a.drift, b.drift)
+    assert a.ok.all()
+    factors = a.params[:, :, 2] / np.array([s.k1 for s in frame.stories])
+    # the copula's correlation, within sampling error (n = 400)
+    np.testing.assert_allclose(np.corrcoef(factors.T), rho, atol=0.08)
+    # a sub-range draws the same samples
+    c = blh_rs.run_chain_ensemble(frame, ag, n_threads=2, **{**kw, "n": 10}, start=100)
+    np.testing.assert_array_equal(c.params, a.params[100:110])

@@ -19,7 +19,16 @@ from __future__ import annotations
 from . import _core
 from ._arrays import checked
 from ._result import STATUS_NAMES
-from .chain import Chain, ChainRecord, simulate_chain
+from .chain import (
+    Chain,
+    ChainEnsemble,
+    ChainRecord,
+    identify_chain,
+    run_chain_ensemble,
+    simulate_chain,
+    story_forces,
+    three_story_frame,
+)
 from .distributions import Distribution, LogNormal, TruncatedNormal, Uniform
 from .ensemble import (
     PAPER_CASES,
@@ -159,6 +168,7 @@ __all__ = [
     "BlhError",
     "CancelledError",
     "Chain",
+    "ChainEnsemble",
     "ChainRecord",
     "Comparison",
     "ConditionedBatch",
@@ -209,6 +219,7 @@ __all__ = [
     "estimate_mass",
     "identify",
     "identify_batch",
+    "identify_chain",
     "load_model",
     "load_study",
     "paper_case",
@@ -216,6 +227,7 @@ __all__ = [
     "read_at2",
     "read_csv",
     "read_npz",
+    "run_chain_ensemble",
     "run_ensemble",
     "sample_parameters",
     "save_model",
@@ -225,6 +237,8 @@ __all__ = [
     "simulate",
     "simulate_chain",
     "simulate_identified",
+    "story_forces",
+    "three_story_frame",
     "threshold_grid",
     "write_report",
 ]

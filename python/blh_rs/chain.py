@@ -10,12 +10,21 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_count, as_finite_float, as_float_array, check_fields, checked
-from ._result import SingleResult
+from ._result import ItemResults, SingleResult
 from .exceptions import InvalidArgumentError
 from .loads import Load, record_end, resolve_duration
 from .params import BLHParams
 
-__all__ = ["Chain", "ChainRecord", "simulate_chain"]
+__all__ = [
+    "Chain",
+    "ChainEnsemble",
+    "ChainRecord",
+    "identify_chain",
+    "run_chain_ensemble",
+    "simulate_chain",
+    "story_forces",
+    "three_story_frame",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,3 +146,176 @@ def simulate_chain(
         substeps=int(d["substeps"]),
         energy_residual=float(d["energy_residual"]),
     )
+
+
+# --- identification, ensembles and a preset -----------------------------------------
+
+
+def story_forces(record: ChainRecord, masses, floor_forces=None) -> np.ndarray:
+    """Story forces (n, T) from the floors' absolute accelerations, as a test measures
+    them: r_i = -sum_{j >= i} m_j a_abs_j + sum_{j >= i} f_j (the forces applied to
+    the floors above story i, ``floor_forces`` (n, T) if any)."""
+    m = as_float_array("masses", masses)[:, None]
+    total = -m * record.a_abs
+    if floor_forces is not None:
+        total = total + as_float_array("floor_forces", floor_forces, ndim=2)
+    return np.cumsum(total[::-1], axis=0)[::-1]
+
+
+@checked
+def identify_chain(record: ChainRecord, masses, *, floor_forces=None, model: str = "chebyshev", **options) -> list:
+    """Identify every story as a law of its drift and drift velocity, with the story
+    forces from the floor accelerations (:func:`story_forces`); ``options`` go to
+    :func:`blh_rs.identify` (``dt`` is set for the classes with memory)."""
+    from .identification import identify
+
+    r = story_forces(record, masses, floor_forces)
+    dt = float(record.t[1] - record.t[0])
+    dv = np.diff(np.vstack([np.zeros((1, record.v.shape[1])), record.v]), axis=0)
+    extra = {} if model == "chebyshev" else {"dt": dt}
+    return [identify(record.drift[i], dv[i], r[i], model=model, **extra, **options) for i in range(r.shape[0])]
+
+
+#: The three-story preset (see :func:`three_story_frame`).
+STORY_HEIGHT = 4.0
+
+
+def three_story_frame() -> Chain:
+    """A three-story steel moment frame, one bay of a office building:
+    floor masses 1.0e5, 1.0e5 and 0.8e5 kg (about 8 kPa of seismic weight on 12 x 10 m
+    floors, the roof lighter); story stiffnesses in the ratio 1 : 0.8 : 0.55 up the height,
+    scaled so that the fundamental period is 0.41 s, the approximate period of ASCE 7-16
+    Eq. 12.8-7 for steel moment frames (Ct = 0.028, x = 0.8) of height 12 m; yield at a
+    drift ratio of 0.5 % of the 4 m story height (0.02 m), the usual first-yield drift of
+    steel moment frames; post-yield stiffness 5 % (strain hardening); story dampers
+    c_i = 2 zeta k_i / w_1 with zeta = 0.05 (stiffness-proportional, 5 % in the first mode).
+    """
+    masses = np.array([1.0e5, 1.0e5, 0.8e5])
+    shape = np.array([1.0, 0.8, 0.55])
+    target = 2 * np.pi / 0.41
+
+    def w1(scale):
+        k = scale * shape
+        kmat = np.diag(k + np.r_[k[1:], 0.0]) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
+        s = 1 / np.sqrt(masses)
+        return np.sqrt(np.linalg.eigvalsh(s[:, None] * kmat * s[None, :]).min())
+
+    scale = (target / w1(1.0)) ** 2
+    k = scale * shape
+    zeta = 0.05
+    stories = tuple(
+        BLHParams(
+            k1=ki,
+            k2=0.05 * ki,
+            yield_displacement=0.005 * STORY_HEIGHT,
+            c1=2 * zeta * ki / target,
+            c2=2 * zeta * ki / target,
+        )
+        for ki in k
+    )
+    return Chain(tuple(masses), stories)
+
+
+@dataclass(frozen=True, eq=False)
+class ChainEnsemble(ItemResults):
+    """An ensemble of chains: the sampled story parameters (n, n_stories, 6) and arrays
+    (n, n_stories, T) of drifts, story forces and floor absolute accelerations, with a
+    status per sample."""
+
+    t: np.ndarray
+    params: np.ndarray
+    drift: np.ndarray
+    story_force: np.ndarray
+    a_abs: np.ndarray
+    status: np.ndarray
+    messages: list
+
+
+def _stream_normals(seed: int, story: int, parameter: int, samples: np.ndarray) -> np.ndarray:
+    """One standard normal per sample from the stream keyed (seed, story, parameter,
+    sample): the same draw for a sample whatever the range it is run in."""
+    return np.array([np.random.default_rng([seed, story, parameter, int(i)]).standard_normal() for i in samples])
+
+
+@checked
+def run_chain_ensemble(
+    chain: Chain,
+    base_acceleration: Load,
+    *,
+    random: dict,
+    n: int = 200,
+    seed: int = 0,
+    start: int = 0,
+    correlation=None,
+    duration: float | None = None,
+    dt: float = 0.01,
+    n_threads: int = 0,
+) -> ChainEnsemble:
+    """Simulate n chains whose story parameters are random: ``random`` maps a parameter
+    name ("k1", "yield_displacement", ...) to a TruncatedNormal of the factor applied to
+    every story's nominal value; the stories' factors are joined by a Gaussian copula with
+    the (n_stories x n_stories) ``correlation`` (None: independent). Draws come from
+    streams keyed by (seed, story, parameter, sample), and samples run in parallel
+    threads (the core releases the GIL), so results do not depend on n_threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from scipy.stats import norm, truncnorm
+
+    from .distributions import TruncatedNormal
+    from .params import PARAMETER_NAMES
+
+    n = as_count("n", n, minimum=1, maximum=10**6)
+    start = as_count("start", start)
+    ns = chain.n_floors
+    corr = np.eye(ns) if correlation is None else as_float_array("correlation", correlation, ndim=2)
+    if corr.shape != (ns, ns) or not np.allclose(corr, corr.T) or not np.allclose(np.diag(corr), 1.0):
+        raise InvalidArgumentError(
+            f"invalid correlation: must be a symmetric ({ns}, {ns}) matrix with a unit diagonal",
+            parameter="correlation",
+        )
+    try:
+        lower = np.linalg.cholesky(corr)
+    except np.linalg.LinAlgError:
+        raise InvalidArgumentError("invalid correlation: must be positive definite", parameter="correlation") from None
+    samples = np.arange(start, start + n)
+    params = np.array([[s.as_tuple() for s in chain.stories]] * n)  # (n, ns, 6)
+    for p_name, law in random.items():
+        if p_name not in PARAMETER_NAMES or not isinstance(law, TruncatedNormal):
+            raise InvalidArgumentError(
+                f"invalid random: {p_name!r} must name a parameter and map to a TruncatedNormal factor",
+                parameter="random",
+            )
+        col = PARAMETER_NAMES.index(p_name)
+        xi = np.column_stack([_stream_normals(seed, i, col, samples) for i in range(ns)])  # (n, ns)
+        u = norm.cdf(xi @ lower.T)
+        a, b = law.germ_bounds
+        factor = law.mean + law.std * truncnorm.ppf(u, a, b)
+        params[:, :, col] *= factor
+    duration = resolve_duration(base_acceleration, duration)
+
+    def one(k: int):
+        try:
+            c = Chain(chain.masses, tuple(BLHParams(*params[k, i]) for i in range(ns)))
+            rec = simulate_chain(c, base_acceleration, duration=duration, dt=dt)
+            return rec.drift, rec.story_force, rec.a_abs, 0, "ok"
+        except Exception as exc:  # a sample that fails keeps its status, the others go on
+            return None, None, None, 2, f"simulation: {exc}"
+
+    workers = n_threads or (__import__("os").cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        out = list(pool.map(one, range(n)))
+    m = max((d.shape[1] for d, *_ in out if d is not None), default=round(duration / dt) + 1)
+    arrays = {k: np.full((n, ns, m), np.nan) for k in ("drift", "story_force", "a_abs")}
+    status = np.zeros(n, dtype=np.uint8)
+    messages = []
+    for k, (d, r, a, st, msg) in enumerate(out):
+        status[k] = st
+        messages.append(msg)
+        if d is not None:
+            mm = min(m, d.shape[1])
+            arrays["drift"][k, :, :mm], arrays["story_force"][k, :, :mm], arrays["a_abs"][k, :, :mm] = (
+                d[:, :mm],
+                r[:, :mm],
+                a[:, :mm],
+            )
+    return ChainEnsemble(np.arange(m) * dt, params, status=status, messages=messages, **arrays)
