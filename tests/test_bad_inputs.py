@@ -346,6 +346,9 @@ def _rows():
                 ["/nonexistent/x.AT2"],
             ),
         ],
+        "northridge": [
+            ("arity", lambda: blh_rs.northridge("other"), TypeError, ["argument"]),
+        ],
         "read_csv": [
             (
                 "missing",

@@ -38,7 +38,7 @@ def test_one_story_chain_is_the_single_oscillator_from_python():
 
 
 def test_a_yielding_building_under_a_real_record():
-    acc = blh_rs.read_at2(__import__("pathlib").Path(__file__).parent / "data" / "RSN953_NORTHR_MUL009.AT2")
+    acc = blh_rs.northridge()
     k = (2.0e8, 1.6e8, 1.0e8)
     stories = tuple(
         blh_rs.BLHParams(k1=ki, k2=0.1 * ki, yield_displacement=0.01, c1=1e-3 * ki, c2=1e-3 * ki) for ki in k
@@ -73,7 +73,8 @@ def test_the_three_story_preset_has_its_documented_period():
     k = np.array([s.k1 for s in frame.stories])
     kmat = np.diag(k + np.r_[k[1:], 0.0]) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
     w = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag(frame.masses), kmat)).real.min())
-    assert 2 * np.pi / w == pytest.approx(0.41, rel=1e-9)
+    # ASCE 7-16 Eq. 12.8-7: 0.028 (h = 12 m in ft)^0.8
+    assert 2 * np.pi / w == pytest.approx(0.028 * (12 / 0.3048) ** 0.8, rel=2e-3)
     assert all(s.yield_displacement == pytest.approx(0.02) for s in frame.stories)
 
 
@@ -93,3 +94,19 @@ def test_a_chain_ensemble_draws_correlated_stories_reproducibly():
     # a sub-range draws the same samples
     c = blh_rs.run_chain_ensemble(frame, ag, n_threads=2, **{**kw, "n": 10}, start=100)
     np.testing.assert_array_equal(c.params, a.params[100:110])
+
+
+def test_the_mdof_command_writes_envelopes_identification_and_prediction(tmp_path, capsys):
+    from blh_rs import cli
+
+    out = tmp_path / "out"
+    assert cli.main(["mdof", "--n", "8", "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    text = (out / "report.md").read_text()
+    for section in ("Story drift envelopes", "Identified stories", "Prediction under"):
+        assert section in text
+    assert (out / "figures" / "loops.png").exists()
+    z = np.load(out / "mdof.npz")
+    assert z["drift"].shape[:2] == (8, 3) and z["peaks_predicted"].shape[1] == 3
+    # the rebuilt buildings predict the true peak drifts' mean within 10 %
+    np.testing.assert_allclose(z["peaks_predicted"].mean(axis=0), z["peaks_true"].mean(axis=0), rtol=0.1)
+    assert cli.main(["mdof", "--correlation", "1.5", "--out", str(tmp_path / "o2"), "--quiet"]) == 2

@@ -11,7 +11,7 @@ import pytest
 from blh_rs import BLHParams, Measurement
 
 DATA = __import__("pathlib").Path(__file__).parent / "data"
-AT2 = DATA / "RSN953_NORTHR_MUL009.AT2"
+AT2 = DATA.parent.parent / "python" / "blh_rs" / "data" / "RSN953_NORTHR_MUL009.AT2"
 
 
 def test_the_real_at2_record_reads_with_its_header_and_units():

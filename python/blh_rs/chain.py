@@ -21,6 +21,7 @@ __all__ = [
     "ChainRecord",
     "identify_chain",
     "run_chain_ensemble",
+    "shear_frame",
     "simulate_chain",
     "story_forces",
     "three_story_frame",
@@ -180,19 +181,26 @@ def identify_chain(record: ChainRecord, masses, *, floor_forces=None, model: str
 STORY_HEIGHT = 4.0
 
 
-def three_story_frame() -> Chain:
-    """A three-story steel moment frame, one bay of a office building:
-    floor masses 1.0e5, 1.0e5 and 0.8e5 kg (about 8 kPa of seismic weight on 12 x 10 m
-    floors, the roof lighter); story stiffnesses in the ratio 1 : 0.8 : 0.55 up the height,
-    scaled so that the fundamental period is 0.41 s, the approximate period of ASCE 7-16
-    Eq. 12.8-7 for steel moment frames (Ct = 0.028, x = 0.8) of height 12 m; yield at a
-    drift ratio of 0.5 % of the 4 m story height (0.02 m), the usual first-yield drift of
-    steel moment frames; post-yield stiffness 5 % (strain hardening); story dampers
-    c_i = 2 zeta k_i / w_1 with zeta = 0.05 (stiffness-proportional, 5 % in the first mode).
-    """
-    masses = np.array([1.0e5, 1.0e5, 0.8e5])
-    shape = np.array([1.0, 0.8, 0.55])
-    target = 2 * np.pi / 0.41
+def approximate_period(height: float) -> float:
+    """ASCE 7-16 Eq. 12.8-7, T_a = C_t h^x for steel moment frames: C_t = 0.0724 and
+    x = 0.8 with h in m (0.028 with h in ft)."""
+    return 0.0724 * height**0.8
+
+
+def shear_frame(n_stories: int) -> Chain:
+    """The preset of :func:`three_story_frame` for any number of stories: floor masses
+    1.0e5 kg (the roof 0.8e5), stiffnesses falling linearly from 1 to 0.55 up the height,
+    the fundamental period of ASCE 7-16 Eq. 12.8-7 for steel moment frames of height
+    4 n m, the same yield drift, hardening and damping."""
+    n_stories = as_count("n_stories", n_stories, minimum=1, maximum=100)
+    masses = np.full(n_stories, 1.0e5)
+    masses[-1] = 0.8e5
+    shape = np.linspace(1.0, 0.55, n_stories) if n_stories > 1 else np.ones(1)
+    return _frame(masses, shape, approximate_period(STORY_HEIGHT * n_stories))
+
+
+def _frame(masses: np.ndarray, shape: np.ndarray, period: float) -> Chain:
+    target = 2 * np.pi / period
 
     def w1(scale):
         k = scale * shape
@@ -200,8 +208,7 @@ def three_story_frame() -> Chain:
         s = 1 / np.sqrt(masses)
         return np.sqrt(np.linalg.eigvalsh(s[:, None] * kmat * s[None, :]).min())
 
-    scale = (target / w1(1.0)) ** 2
-    k = scale * shape
+    k = (target / w1(1.0)) ** 2 * shape
     zeta = 0.05
     stories = tuple(
         BLHParams(
@@ -216,6 +223,20 @@ def three_story_frame() -> Chain:
     return Chain(tuple(masses), stories)
 
 
+def three_story_frame() -> Chain:
+    """A three-story steel moment frame, one bay of a office building:
+    floor masses 1.0e5, 1.0e5 and 0.8e5 kg (about 8 kPa of seismic weight on 12 x 10 m
+    floors, the roof lighter); story stiffnesses in the ratio 1 : 0.8 : 0.55 up the height,
+    scaled so that the fundamental period is 0.53 s, the approximate period of ASCE 7-16
+    Eq. 12.8-7 for steel moment frames (C_t = 0.0724 in m, 0.028 in ft; x = 0.8) of
+    height 12 m (:func:`approximate_period`); yield at a
+    drift ratio of 0.5 % of the 4 m story height (0.02 m), the usual first-yield drift of
+    steel moment frames; post-yield stiffness 5 % (strain hardening); story dampers
+    c_i = 2 zeta k_i / w_1 with zeta = 0.05 (stiffness-proportional, 5 % in the first mode).
+    """
+    return _frame(np.array([1.0e5, 1.0e5, 0.8e5]), np.array([1.0, 0.8, 0.55]), approximate_period(3 * STORY_HEIGHT))
+
+
 @dataclass(frozen=True, eq=False)
 class ChainEnsemble(ItemResults):
     """An ensemble of chains: the sampled story parameters (n, n_stories, 6) and arrays
@@ -225,6 +246,7 @@ class ChainEnsemble(ItemResults):
     t: np.ndarray
     params: np.ndarray
     drift: np.ndarray
+    drift_velocity: np.ndarray
     story_force: np.ndarray
     a_abs: np.ndarray
     status: np.ndarray
@@ -297,25 +319,23 @@ def run_chain_ensemble(
         try:
             c = Chain(chain.masses, tuple(BLHParams(*params[k, i]) for i in range(ns)))
             rec = simulate_chain(c, base_acceleration, duration=duration, dt=dt)
-            return rec.drift, rec.story_force, rec.a_abs, 0, "ok"
+            dv = np.diff(np.vstack([np.zeros((1, rec.v.shape[1])), rec.v]), axis=0)
+            return rec.drift, dv, rec.story_force, rec.a_abs, 0, "ok"
         except Exception as exc:  # a sample that fails keeps its status, the others go on
-            return None, None, None, 2, f"simulation: {exc}"
+            return None, None, None, None, 2, f"simulation: {exc}"
 
     workers = n_threads or (__import__("os").cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         out = list(pool.map(one, range(n)))
     m = max((d.shape[1] for d, *_ in out if d is not None), default=round(duration / dt) + 1)
-    arrays = {k: np.full((n, ns, m), np.nan) for k in ("drift", "story_force", "a_abs")}
+    names = ("drift", "drift_velocity", "story_force", "a_abs")
+    arrays = {k: np.full((n, ns, m), np.nan) for k in names}
     status = np.zeros(n, dtype=np.uint8)
     messages = []
-    for k, (d, r, a, st, msg) in enumerate(out):
+    for k, (*values, st, msg) in enumerate(out):
         status[k] = st
         messages.append(msg)
-        if d is not None:
-            mm = min(m, d.shape[1])
-            arrays["drift"][k, :, :mm], arrays["story_force"][k, :, :mm], arrays["a_abs"][k, :, :mm] = (
-                d[:, :mm],
-                r[:, :mm],
-                a[:, :mm],
-            )
+        if values[0] is not None:
+            for name, val in zip(names, values):
+                arrays[name][k, :, : val.shape[1]] = val[:, :m]
     return ChainEnsemble(np.arange(m) * dt, params, status=status, messages=messages, **arrays)

@@ -255,7 +255,175 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--out", default="./blh-identify", help="output directory (written atomically)")
     i.add_argument("--quiet", action="store_true", help="no closing summary")
     i.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
+    d = sub.add_parser(
+        "mdof",
+        help="an uncertain shear building: drift envelopes, story identification, prediction",
+        description="Simulate an uncertain shear building (the steel-frame preset, docs/theory/chain.md) under a ground "
+        "motion, identify every story of every sample from its floor accelerations (Chebyshev surface and BLH "
+        "element), and predict the building under a second ground motion from the identified BLH stories. Writes "
+        "report.md, mdof.npz and figures/ into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    d.add_argument("--stories", type=_positive_int("--stories"), default=3, help="number of stories")
+    d.add_argument(
+        "--record", default=None, help="a recorded ground motion (.AT2, in g); default: a Kanai-Tajimi motion"
+    )
+    d.add_argument(
+        "--scale-pga", type=_positive_float("--scale-pga"), default=8.0, help="peak ground acceleration [m/s^2]"
+    )
+    d.add_argument("--n", type=_positive_int("--n"), default=100, help="buildings sampled")
+    d.add_argument("--cv", type=_positive_float("--cv"), default=0.1, help="CV of every story's k1 and x_y factor")
+    d.add_argument("--correlation", type=float, default=0.5, help="correlation of adjacent stories' factors (r^|i-j|)")
+    d.add_argument(
+        "--seed", type=_nonneg_int("--seed", 2**63 - 1), default=0, help="seed of the parameters and motions"
+    )
+    d.add_argument("--dt", type=_positive_float("--dt"), default=0.01, help="output step [s]")
+    d.add_argument("--out", default="./blh-mdof", help="output directory (written atomically)")
+    d.add_argument("--no-figures", action="store_true", help="skip the figures")
+    d.add_argument("--quiet", action="store_true", help="no closing summary")
+    d.add_argument("--force", action="store_true", help="replace --out even if it is not a previous blh-rs report")
     return parser
+
+
+def _envelope_rows(drift, ok) -> list:
+    import numpy as np
+
+    peak = np.max(np.abs(drift[ok]), axis=2)  # (n_ok, n_stories)
+    return [[i + 1, peak[:, i].mean(), *np.percentile(peak[:, i], [5, 95])] for i in range(peak.shape[1])]
+
+
+def run_mdof(args) -> int:
+    import numpy as np
+
+    from . import chain as ch
+    from . import distributions, identification, loads, measurement
+
+    if not -1 < args.correlation < 1:
+        raise UsageError("--correlation must be in (-1, 1)")
+    frame = ch.shear_frame(args.stories)
+    record = measurement.read_at2(args.record) if args.record is not None else measurement.northridge()
+    motion = record.scaled(pga=args.scale_pga)
+    duration = motion.duration
+    # the second motion: a Kanai-Tajimi record of the same length and PGA
+    second = loads.KanaiTajimi(pga=args.scale_pga, duration=duration + 0.01, seed=args.seed + 1)
+    second_name = f"a Kanai-Tajimi motion (seed {args.seed + 1}, PGA {args.scale_pga:g} m/s^2)"
+    ns = args.stories
+    rho = args.correlation ** np.abs(np.subtract.outer(np.arange(ns), np.arange(ns)))
+    law = distributions.TruncatedNormal(1.0, args.cv, lower=max(0.05, 1 - 4 * args.cv), upper=1 + 4 * args.cv)
+    random = {"k1": law, "yield_displacement": law}
+    tmp = _prepare_out(args.out, args.force)
+    try:
+        if not args.quiet:
+            print(f"blh-rs mdof: {ns} stories, {args.n} buildings", file=sys.stderr)
+        ens = ch.run_chain_ensemble(
+            frame, motion, random=random, n=args.n, seed=args.seed, correlation=rho, duration=duration, dt=args.dt
+        )
+        ok = ens.ok
+        lines = [f"# Uncertain {ns}-story shear building", ""]
+        lines.append(
+            f"The steel-frame preset (docs/theory/chain.md) with every story's k1 and x_y scaled by truncated-normal "
+            f"factors (CV {args.cv}), adjacent stories correlated at {args.correlation}; {int(ok.sum())} of {args.n} "
+            f"buildings simulated under the record {record.name.strip() or args.record} "
+            f"(PGA {args.scale_pga:g} m/s^2)."
+        )
+        lines += [
+            "",
+            "## Story drift envelopes (peak |drift| [m])",
+            "",
+            "| story | mean | 5 % | 95 % |",
+            "|---|---|---|---|",
+        ]
+        lines += [f"| {r[0]} | {r[1]:.4g} | {r[2]:.4g} | {r[3]:.4g} |" for r in _envelope_rows(ens.drift, ok)]
+        lines += [
+            "",
+            "## Identified stories",
+            "",
+            "| story | C10 mean | C10 std | BLH k1 mean | BLH x_y mean | x_y censored | eps (BLH) median |",
+        ]
+        lines.append("|---|---|---|---|---|---|---|")
+        identified = []
+        for i in range(ns):
+            x, v, r = (np.ascontiguousarray(a[ok, i]) for a in (ens.drift, ens.drift_velocity, ens.story_force))
+            cheb = identification.identify_batch(x, v, r)
+            blh = identification.identify_batch(x, v, r, model="blh", dt=args.dt)
+            identified.append(blh)
+            c10 = cheb.chebyshev[cheb.ok, 1, 0]
+            p = blh.parameters[blh.ok]
+            lines.append(
+                f"| {i + 1} | {c10.mean():.4g} | {c10.std(ddof=1):.4g} | {p[:, 1].mean():.4g} | {p[:, 0].mean():.4g} | "
+                f"{np.mean(blh.censored[blh.ok]):.0%} | {np.median(blh.eps[blh.ok]):.3g} |"
+            )
+        # prediction: the buildings rebuilt from their identified BLH stories, under a new motion
+        good = np.all([f.ok for f in identified], axis=0)
+        pred_params = np.array([[f.parameters[k] for f in identified] for k in range(int(ok.sum()))])[good]
+        true2 = ch.run_chain_ensemble(
+            frame, second, random=random, n=args.n, seed=args.seed, correlation=rho, duration=duration, dt=args.dt
+        )
+        peaks_pred = []
+        for p in pred_params:
+            stories = tuple(ch.BLHParams(yield_displacement=q[0], k1=q[1], k2=q[2], c1=q[3], c2=q[4]) for q in p)
+            rec = ch.simulate_chain(ch.Chain(frame.masses, stories), second, duration=duration, dt=args.dt)
+            peaks_pred.append(np.max(np.abs(rec.drift), axis=1))
+        peaks_pred = np.array(peaks_pred)
+        peaks_true = np.max(np.abs(true2.drift[true2.ok]), axis=2)
+        lines += ["", f"## Prediction under {second_name}", ""]
+        lines.append(
+            "Peak |drift| [m] of the true buildings and of the buildings rebuilt from their identified BLH stories."
+        )
+        lines += [
+            "",
+            "| story | true mean | predicted mean | true 5-95 % | predicted 5-95 % |",
+            "|---|---|---|---|---|",
+        ]
+        for i in range(ns):
+            tp, pp = np.percentile(peaks_true[:, i], [5, 95]), np.percentile(peaks_pred[:, i], [5, 95])
+            lines.append(
+                f"| {i + 1} | {peaks_true[:, i].mean():.4g} | {peaks_pred[:, i].mean():.4g} | "
+                f"[{tp[0]:.4g}, {tp[1]:.4g}] | [{pp[0]:.4g}, {pp[1]:.4g}] |"
+            )
+        np.savez_compressed(
+            os.path.join(tmp, "mdof.npz"),
+            t=ens.t,
+            params=ens.params,
+            drift=ens.drift,
+            status=ens.status,
+            peaks_true=peaks_true,
+            peaks_predicted=peaks_pred,
+        )
+        if not args.no_figures:
+            import matplotlib
+
+            matplotlib.use("Agg", force=True)
+            import matplotlib.pyplot as plt
+
+            os.makedirs(os.path.join(tmp, "figures"))
+            first = int(np.flatnonzero(ok)[0])
+            fig, axes = plt.subplots(1, ns, figsize=(3.2 * ns, 3.0), squeeze=False)
+            for i, ax in enumerate(axes[0]):
+                ax.plot(ens.drift[first, i], ens.story_force[first, i] / 1e3, lw=0.7)
+                ax.set(title=f"story {i + 1}", xlabel="drift [m]", ylabel="story force [kN]")
+            fig.tight_layout()
+            fig.savefig(os.path.join(tmp, "figures", "loops.png"), dpi=110)
+            plt.close(fig)
+            fig, ax = plt.subplots(figsize=(5, 3.2))
+            env = np.abs(ens.drift[ok]).max(axis=0)  # per story, over buildings, per time
+            for i in range(ns):
+                ax.plot(ens.t, env[i], lw=0.8, label=f"story {i + 1}")
+            ax.set(xlabel="t [s]", ylabel="max |drift| over buildings [m]")
+            ax.legend()
+            fig.tight_layout()
+            fig.savefig(os.path.join(tmp, "figures", "drift_envelopes.png"), dpi=110)
+            plt.close(fig)
+            lines += ["", "![loops](figures/loops.png)", "", "![envelopes](figures/drift_envelopes.png)"]
+        with open(os.path.join(tmp, "report.md"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        _commit(tmp, args.out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if not args.quiet:
+        print(f"wrote {os.path.abspath(args.out)}/", file=sys.stderr)
+    return 0
 
 
 def run_identify(args) -> int:
@@ -570,6 +738,8 @@ def main(argv=None) -> int:
             return run_predict(args)
         if args.command == "identify":
             return run_identify(args)
+        if args.command == "mdof":
+            return run_mdof(args)
     except UsageError as exc:
         print(f"blh-rs: error: {exc}", file=sys.stderr)
         return 2
