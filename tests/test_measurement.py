@@ -239,3 +239,24 @@ def test_a_batch_is_conditioned_exactly_as_its_records_one_by_one(method):
         np.testing.assert_allclose(batch.v[i], one.v, rtol=0, atol=1e-14 * np.abs(one.v).max())
         np.testing.assert_array_equal(batch.r[i], one.r)
     assert batch.options == one.options and batch.ok.all()
+
+
+def test_a_sampled_force_from_a_record_is_the_base_excitation():
+    acc = blh_rs.northridge().scaled(pga=3.0)
+    p = BLHParams(mass=2.0, k1=2 * blh_rs.K0, k2=0.2 * blh_rs.K0)
+    a = blh_rs.simulate(p, blh_rs.BaseExcitation(acc))
+    b = blh_rs.simulate(p, blh_rs.SampledForce.from_record(acc, mass=2.0))
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12 * np.abs(a.x).max())
+    with pytest.raises(blh_rs.InvalidArgumentError, match="Accelerogram"):
+        blh_rs.SampledForce.from_record(blh_rs.ZeroLoad(), mass=1.0)
+
+
+def test_the_prandtl_ishlinskii_ridge_shrinks_the_stop_weights_from_python():
+    rec = blh_rs.simulate()
+    plain = blh_rs.identify(rec.x, rec.v, rec.r, model="pi", dt=0.01, n_stops=16)
+    ridged = blh_rs.identify(rec.x, rec.v, rec.r, model="pi", dt=0.01, n_stops=16, ridge=1.0)
+    w = [n for n in plain.parameter_names if n.startswith("w")]
+    total = lambda f: sum(f.parameter(n) for n in w)  # noqa: E731
+    assert total(ridged) < total(plain) and ridged.nmse >= plain.nmse
+    with pytest.raises(blh_rs.InvalidArgumentError, match="ridge"):
+        blh_rs.identify(rec.x, rec.v, rec.r, model="blh", dt=0.01, ridge=1.0)

@@ -277,6 +277,9 @@ class LawFitOptions:
     thresholds: tuple[float, ...] = ()
     min_stiffness_fraction: float = 1e-4
     min_damping_fraction: float = 1e-4
+    #: Prandtl-Ishlinskii: ridge weight on the stop weights, relative to each stop
+    #: column's norm (0: the plain bounded fit)
+    ridge: float = 0.0
     grid_points: int = 24
     xtol: float = 1e-6
     mass: float = 1.0
@@ -459,7 +462,7 @@ def select_n_stops(x, v, r, *, dt: float, candidates=STOP_CANDIDATES, holdout_fr
     )
 
 
-def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, options: dict, v=None, r=None):
+def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, options: dict, v=None, r=None, ridge=0.0):
     if dt is None:
         raise InvalidArgumentError(
             f"invalid dt = None: the {model} class evaluates its memory between samples and needs the sampling step [s]"
@@ -490,15 +493,25 @@ def _law_options(model: str, x: np.ndarray, *, dt, n_stops, thresholds, mass, op
     options = {} if options is None else options
     if not isinstance(options, dict):
         raise InvalidArgumentError(f"invalid options: must be a dict of fit options, got {type(options).__name__}")
-    allowed = sorted(set(LawFitOptions.__dataclass_fields__) - {"model", "dt", "thresholds", "mass"})
+    allowed = sorted(set(LawFitOptions.__dataclass_fields__) - {"model", "dt", "thresholds", "mass", "ridge"})
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise InvalidArgumentError(f"invalid options {unknown}: the options of the classes with memory are {allowed}")
+    ridge = as_finite_float("ridge", ridge)
+    if ridge != 0 and model != "prandtl_ishlinskii":
+        raise InvalidArgumentError(
+            f"invalid ridge = {ridge}: a ridge applies to the linear classes (chebyshev, prandtl_ishlinskii), "
+            f"not to {model}",
+            parameter="ridge",
+        )
+    if not (ridge >= 0 and math.isfinite(ridge)):
+        raise InvalidArgumentError(f"invalid ridge = {ridge}: must be finite and >= 0", parameter="ridge")
     opts = LawFitOptions(
         model=model,
         dt=dt,
         thresholds=tuple(float(t) for t in thresholds),
         mass=as_finite_float("mass", mass),
+        ridge=ridge,
         **options,
     )
     return opts, selection
@@ -586,7 +599,7 @@ def identify(
     r = as_float_array("r", r)
     if model != "chebyshev":
         opts, selection = _law_options(
-            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r
+            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r, ridge=ridge
         )
         d = _core.fit_law(x, v, r, opts)
         return LawFit(
@@ -694,7 +707,7 @@ def identify_batch(
         raise InvalidArgumentError(f"invalid v, r: shapes {v.shape}, {r.shape} must equal x's {x.shape}")
     if model != "chebyshev":
         opts, selection = _law_options(
-            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r
+            model, x, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=mass, options=options, v=v, r=r, ridge=ridge
         )
         d = _core.fit_law_batch(x, v, r, opts, n_threads)
         return LawBatchFit(

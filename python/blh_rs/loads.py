@@ -128,6 +128,21 @@ class SampledForce(Load):
         self._validate()
 
     @classmethod
+    def from_record(cls, record, *, mass: float) -> SampledForce:
+        """The force f = -mass a_g(t) [N] of a recorded ground acceleration (an
+        ``Accelerogram``, in m/s^2) on a structure of ``mass`` [kg], on the record's knots
+        (``BaseExcitation(record)`` is the same load, with the mass from the oscillator)."""
+        if getattr(record, "unit", None) is None or not hasattr(record, "values"):
+            raise InvalidArgumentError(
+                f"invalid record: must be an Accelerogram (read_at2, Accelerogram.from_values), got {type(record).__name__}",
+                parameter="record",
+            )
+        mass = as_finite_float("mass", mass)
+        if not (mass > 0 and math.isfinite(mass)):
+            raise InvalidArgumentError(f"invalid mass = {mass}: must be finite and > 0", parameter="mass")
+        return cls(record.times, -mass * record.values)
+
+    @classmethod
     def uniform(cls, dt: float, values) -> SampledForce:
         """A record sampled every ``dt`` [s] from t = 0."""
         values = as_float_array("values", values, min_length=2)

@@ -28,6 +28,8 @@ pub struct PyLawFitOptions {
     min_stiffness_fraction: f64,
     #[pyo3(attribute("min_damping_fraction"))]
     min_damping_fraction: f64,
+    #[pyo3(attribute("ridge"))]
+    ridge: f64,
     #[pyo3(attribute("grid_points"))]
     grid_points: usize,
     #[pyo3(attribute("xtol"))]
@@ -51,6 +53,7 @@ impl PyLawFitOptions {
                 thresholds: self.thresholds.clone(),
                 min_stiffness_fraction: self.min_stiffness_fraction,
                 min_damping_fraction: self.min_damping_fraction,
+                ridge: self.ridge,
             },
             bilinear: BlhFitOptions {
                 grid_points: self.grid_points,

@@ -5,7 +5,7 @@
 //! ([`crate::stop::TurningPath`]). See docs/theory/memory.md.
 
 use crate::bounded_lsq::{NormalEquations, minimize_scalar, solve_lower_bounded};
-use crate::error::{BlhError, Result};
+use crate::error::{BlhError, Result, check};
 use crate::linalg::Cholesky;
 use crate::params::BlhParams;
 use crate::prandtl_ishlinskii::PrandtlIshlinskii;
@@ -141,6 +141,9 @@ pub struct PiFitOptions {
     pub min_stiffness_fraction: f64,
     /// lower bound of c as a fraction of rms(r) / rms(v)
     pub min_damping_fraction: f64,
+    /// ridge weight on the stop weights w_k, relative to each stop column's own norm
+    /// (0: the plain bounded fit); a and c are not penalized
+    pub ridge: f64,
 }
 
 impl PiFitOptions {
@@ -150,6 +153,7 @@ impl PiFitOptions {
             thresholds: threshold_grid(n_stops, extent)?,
             min_stiffness_fraction: 1e-4,
             min_damping_fraction: 1e-4,
+            ridge: 0.0,
         })
     }
 }
@@ -195,7 +199,11 @@ pub fn fit_prandtl_ishlinskii(
     let data = Data::new(x, v, r, dt, p)?;
     let n = x.len();
     let (columns, lower, unsaturated) = pi_design(&data, options)?;
-    let eq = NormalEquations::from_columns(&columns, p, r);
+    let mut eq = NormalEquations::from_columns(&columns, p, r);
+    check("ridge", options.ridge, |x| x >= 0.0, "finite and >= 0")?;
+    for j in 1..=k {
+        eq.gram[j * p + j] *= 1.0 + options.ridge;
+    }
     let sol = solve_lower_bounded(&eq, &lower);
     let ssr = data.ssr(&columns, &sol.x);
     let nmse = ssr / data.tss;

@@ -405,6 +405,7 @@ fn rows() -> Vec<Row> {
                         thresholds: vec![0.01],
                         min_stiffness_fraction: 1e-4,
                         min_damping_fraction: 1e-4,
+                        ridge: 0.0,
                     },
                     bilinear: Default::default(),
                     bouc_wen: Default::default(),

@@ -97,6 +97,7 @@ fn prandtl_ishlinskii_recovers_a_simulated_law() {
         thresholds: rho,
         min_stiffness_fraction: 1e-4,
         min_damping_fraction: 1e-4,
+        ridge: 0.0,
     };
     let fit = fit_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &options).unwrap();
     assert!(fit.converged);
@@ -157,6 +158,7 @@ fn bad_input_gets_typed_errors() {
         thresholds: vec![0.01, 0.01],
         min_stiffness_fraction: 1e-4,
         min_damping_fraction: 1e-4,
+        ridge: 0.0,
     };
     assert_eq!(
         named(fit_prandtl_ishlinskii(x, v, r, 0.01, &bad).unwrap_err()),
@@ -242,4 +244,37 @@ fn hold_out_selection_of_the_stop_count() {
     assert!(sel.holdout_nmse[k] <= 1.1 * best);
     assert!(select_n_stops(&records, 0.01, extent, &[16], 0.95).is_err());
     assert!(select_n_stops(&records, 0.01, extent, &[], 0.25).is_err());
+}
+
+/// The Prandtl-Ishlinskii ridge: no weight is the plain fit; a growing weight shrinks the
+/// stop weights' total and never the fit below the plain one's accuracy.
+#[test]
+fn the_stop_weight_ridge_shrinks_the_weights() {
+    let extent = 0.05;
+    let rho = threshold_grid(8, extent).unwrap();
+    let w: Vec<f64> = (0..8).map(|k| 3.0 + 2.0 * k as f64).collect();
+    let truth = PrandtlIshlinskii::new(4.0, rho.clone(), w, 0.02).unwrap();
+    let rec = sweep_record(&truth);
+    let fit = |ridge: f64| {
+        let options = PiFitOptions {
+            thresholds: rho.clone(),
+            min_stiffness_fraction: 1e-4,
+            min_damping_fraction: 1e-4,
+            ridge,
+        };
+        fit_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &options).unwrap()
+    };
+    let plain = fit(0.0);
+    let total = |f: &blh::law_fit::PiFit| f.model.weights.iter().sum::<f64>();
+    let totals: Vec<f64> = [1e-3, 1e-1, 10.0].iter().map(|&r| total(&fit(r))).collect();
+    assert!(totals[0] <= total(&plain) * (1.0 + 1e-9));
+    assert!(totals.windows(2).all(|t| t[1] <= t[0]), "{totals:?}");
+    assert!(fit(10.0).nmse > plain.nmse);
+    let bad = PiFitOptions {
+        thresholds: rho.clone(),
+        min_stiffness_fraction: 1e-4,
+        min_damping_fraction: 1e-4,
+        ridge: -1.0,
+    };
+    assert!(fit_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &bad).is_err());
 }
