@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import sys
@@ -311,8 +312,7 @@ def run_mdof(args) -> int:
     rho = args.correlation ** np.abs(np.subtract.outer(np.arange(ns), np.arange(ns)))
     law = distributions.TruncatedNormal(1.0, args.cv, lower=max(0.05, 1 - 4 * args.cv), upper=1 + 4 * args.cv)
     random = {"k1": law, "yield_displacement": law}
-    tmp = _prepare_out(args.out, args.force)
-    try:
+    with _atomic_out(args) as tmp:
         if not args.quiet:
             print(f"blh-rs mdof: {ns} stories, {args.n} buildings", file=sys.stderr)
         ens = ch.run_chain_ensemble(
@@ -417,10 +417,6 @@ def run_mdof(args) -> int:
             lines += ["", "![loops](figures/loops.png)", "", "![envelopes](figures/drift_envelopes.png)"]
         with open(os.path.join(tmp, "report.md"), "w") as fh:
             fh.write("\n".join(lines) + "\n")
-        _commit(tmp, args.out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     if not args.quiet:
         print(f"wrote {os.path.abspath(args.out)}/", file=sys.stderr)
     return 0
@@ -442,8 +438,7 @@ def run_identify(args) -> int:
     for path in args.data:
         reader = measurement.read_npz if path.endswith(".npz") else measurement.read_csv
         tests.append(reader(path, mass=args.mass))
-    tmp = _prepare_out(args.out, args.force)
-    try:
+    with _atomic_out(args) as tmp:
         conditioned = [measurement.condition(m, method=args.method) for m in tests]
         fits = []
         os.makedirs(os.path.join(tmp, "fits"))
@@ -481,10 +476,6 @@ def run_identify(args) -> int:
             json.dump(stats, fh, indent=1, default=float)
         with open(os.path.join(tmp, "report.md"), "w") as fh:
             fh.write("\n".join(lines) + "\n")
-        _commit(tmp, args.out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     if not args.quiet:
         print(f"wrote {os.path.abspath(args.out)}/: {len(fits)} fits, statistics.json, report.md", file=sys.stderr)
     return 0
@@ -552,9 +543,8 @@ def run_predict(args) -> int:
         )
     memory = tuple(dict.fromkeys(m for m in classes if m != "chebyshev"))
     predictors = prediction.PREDICTORS if "chebyshev" in classes else ()
-    tmp = _prepare_out(args.out, args.force)
     t0 = time.perf_counter()
-    try:
+    with _atomic_out(args) as tmp:
         if not args.quiet:
             print(f"blh-rs predict: case {args.case} under {args.load}", file=sys.stderr)
         pr = prediction.predict(
@@ -574,10 +564,6 @@ def run_predict(args) -> int:
             truth=args.truth,
         )
         report.write_prediction_report(pr, tmp, figures=not args.no_figures)
-        _commit(tmp, args.out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     if not args.quiet:
         print(f"wrote {os.path.abspath(args.out)}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         for name, c in pr.comparisons.items():
@@ -593,6 +579,19 @@ def run_predict(args) -> int:
                 file=sys.stderr,
             )
     return 0
+
+
+@contextlib.contextmanager
+def _atomic_out(args):
+    """A temporary folder beside ``--out`` that becomes ``--out`` when the block ends, and
+    is removed when it does not (an error, Ctrl-C, SIGTERM): no partial output is left."""
+    tmp = _prepare_out(args.out, args.force)
+    try:
+        yield tmp
+        _commit(tmp, args.out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def _prepare_out(out: str, force: bool) -> str:

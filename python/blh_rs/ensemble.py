@@ -41,9 +41,6 @@ __all__ = [
 #: The random parameters of each of the paper's cases (Table 1).
 PAPER_CASES: dict[int, tuple[str, ...]] = {k: tuple(v) for k, v in _core.PAPER_CASES}
 
-_ALIASES = PARAMETER_ALIASES
-_CODE = STATUS_CODES
-
 
 @dataclass(frozen=True)
 class EnsembleCase:
@@ -73,7 +70,7 @@ class EnsembleCase:
         norm = {}
         given = {}
         for key, d in dict(self.random).items():
-            k = _ALIASES.get(key, key)
+            k = PARAMETER_ALIASES.get(key, key)
             if k in norm:
                 raise InvalidArgumentError(
                     f"invalid random: {given[k]!r} and {key!r} both name {k}; give it once", parameter="random"
@@ -203,7 +200,7 @@ class EnsembleResult(ItemResults):
 
     def param(self, name: str) -> np.ndarray:
         """Column of one parameter, shape (n,)."""
-        name = _ALIASES.get(name, name)
+        name = PARAMETER_ALIASES.get(name, name)
         if name not in PARAMETER_NAMES:
             raise InvalidArgumentError(f"invalid parameter name {name!r}: must be one of {', '.join(PARAMETER_NAMES)}")
         return self.params[:, PARAMETER_NAMES.index(name)]
@@ -349,7 +346,7 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
     params, _, _ = _core.sample_parameters(src, start=start, stop=start + n)
     bw, messages = _core.bouc_wen_equivalent(np.ascontiguousarray(params), as_finite_float("exponent", exponent))
     good = np.all(np.isfinite(bw), axis=1)
-    status = np.where(good, _CODE["ok"], _CODE["parameters"]).astype(np.uint8)
+    status = np.where(good, STATUS_CODES["ok"], STATUS_CODES["parameters"]).astype(np.uint8)
     masses = np.unique(params[good, 0])
     if masses.size > 1:
         raise InvalidArgumentError("invalid parameters: a Bouc-Wen truth ensemble needs one mass for every sample")
@@ -369,7 +366,7 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
     for k in hist:
         hist[k][good] = sim[k]
     sub_status = sim["status"]
-    status[good] = np.where(sub_status == _CODE["ok"], _CODE["ok"], _CODE["simulation"])
+    status[good] = np.where(sub_status == STATUS_CODES["ok"], STATUS_CODES["ok"], STATUS_CODES["simulation"])
     for i, msg in zip(np.flatnonzero(good), sim["messages"]):
         messages[i] = msg
     ok = status == 0
@@ -395,7 +392,7 @@ def _bouc_wen_truth(src, load, start, n, duration, dt, options, fit_spec, n_thre
             n_threads=n_threads,
         )
         bad_fit = ok & ~fits.ok
-        d["status"] = np.where(bad_fit, _CODE["fit"], d["status"]).astype(np.uint8)
+        d["status"] = np.where(bad_fit, STATUS_CODES["fit"], d["status"]).astype(np.uint8)
         for i in np.flatnonzero(bad_fit):
             d["messages"][i] = fits.messages[i]
         keep = d["status"] == 0

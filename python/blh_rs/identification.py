@@ -134,12 +134,8 @@ class SurfaceFitOptions:
     @classmethod
     def build(cls, *, order=(3, 3), basis="chebyshev", ranges=None, rank_deficient="error", rcond=None, ridge=0.0):
         """The options from :func:`identify`'s arguments, each checked and named on error."""
-        for name, value, allowed in (
-            ("basis", basis, _core.BASES),
-            ("rank_deficient", rank_deficient, _core.RANK_POLICIES),
-        ):
-            if not isinstance(value, str) or value not in allowed:
-                raise InvalidArgumentError(f"invalid {name} = {value!r}: must be one of {', '.join(allowed)}")
+        # basis and rank_deficient are str (checked by the constructor) and parsed by name in
+        # the core, which refuses an unknown one with the names it knows
         return cls(
             order=_order_pair(order),
             basis=basis,

@@ -119,12 +119,7 @@ class SampledForce(Load):
 
     def __post_init__(self) -> None:
         check_fields(self)
-        t = as_float_array("times", self.times, min_length=2)
-        f = as_float_array("values", self.values)
-        t.setflags(write=False)
-        f.setflags(write=False)
-        object.__setattr__(self, "times", t)
-        object.__setattr__(self, "values", f)
+        freeze_record(self)
         self._validate()
 
     @classmethod
@@ -195,6 +190,17 @@ class BaseExcitation(Load):
                 parameter="mass",
             )
         return super().force(t)
+
+
+def freeze_record(record) -> None:
+    """Sets a sampled record's ``times`` and ``values`` (a frozen dataclass's fields) to
+    read-only float64 arrays, checked (at least two times)."""
+    t = as_float_array("times", record.times, min_length=2)
+    v = as_float_array("values", record.values)
+    t.setflags(write=False)
+    v.setflags(write=False)
+    object.__setattr__(record, "times", t)
+    object.__setattr__(record, "values", v)
 
 
 def for_mass(load: Load, mass: float) -> Load:

@@ -22,7 +22,7 @@ import numpy as np
 from ._arrays import as_count, as_finite_float, as_float_array, check_fields, checked
 from ._result import ItemResults, SingleResult
 from .exceptions import InvalidArgumentError, MeasurementFileError
-from .loads import Load
+from .loads import Load, freeze_record
 
 __all__ = [
     "Accelerogram",
@@ -83,12 +83,7 @@ class Accelerogram(Load):
 
     def __post_init__(self) -> None:
         check_fields(self)
-        t = as_float_array("times", self.times, min_length=2)
-        a = as_float_array("values", self.values)
-        t.setflags(write=False)
-        a.setflags(write=False)
-        object.__setattr__(self, "times", t)
-        object.__setattr__(self, "values", a)
+        freeze_record(self)
         if self.unit not in UNITS["acceleration"]:
             raise InvalidArgumentError(
                 f"invalid unit = {self.unit!r}: the record's unit must be one of {', '.join(UNITS['acceleration'])}",
@@ -588,37 +583,20 @@ def condition(
         ``highpass_hz``. ``"displacement"`` takes the measured displacement and
         differentiates it (Savitzky-Golay, ``smoothing_window`` samples, cubic).
     """
-    m = measurement
-    a_rel = m.acceleration if m.test == "force" else m.acceleration - m.base_acceleration
-    if method == "displacement" and m.displacement is None:
-        raise InvalidArgumentError(
-            "invalid method = 'displacement': the measurement has no displacement channel", parameter="method"
-        )
-    x, v, options, drift = _kinematics(
-        m.t,
-        a_rel[None, :],
-        None if m.displacement is None else m.displacement[None, :],
-        method,
+    b = condition_batch(
+        [measurement],
+        method=method,
         baseline_degree=baseline_degree,
         baseline_tail=baseline_tail,
         highpass_hz=highpass_hz,
         filter_order=filter_order,
         smoothing_window=smoothing_window,
     )
-    x, v = x[0], v[0]
-    drift = {k: float(val[0]) for k, val in drift.items()}
-    if m.test == "force":
-        if m.mass is None:
-            raise InvalidArgumentError(
-                "invalid measurement: a force-driven test needs its mass for r = f - m a (estimate_mass gives it)",
-                parameter="mass",
-            )
-        r = m.force - m.mass * m.acceleration
-    else:
-        r = -m.acceleration if m.mass is None else -m.mass * m.acceleration
-    per_unit = m.test == "base" and m.mass is None
-    message = "ok" if not per_unit else "base-driven test without a mass: r is r / m [m/s^2]"
-    return ConditionedRecord(m.t, x, v, r, per_unit, m.mass, options, drift, message=message)
+    drift = {k: float(val[0]) for k, val in b.drift.items()}
+    message = "base-driven test without a mass: r is r / m [m/s^2]" if b.per_unit_mass else "ok"
+    return ConditionedRecord(
+        b.t, b.x[0], b.v[0], b.r[0], b.per_unit_mass, measurement.mass, b.options, drift, message=message
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -668,7 +646,7 @@ def condition_batch(
     if method == "displacement":
         if any(m.displacement is None for m in ms):
             raise InvalidArgumentError(
-                "invalid method = 'displacement': a measurement has no displacement channel", parameter="method"
+                "invalid method = 'displacement': the measurement has no displacement channel", parameter="method"
             )
         disp = np.array([m.displacement for m in ms])
     x, v, options, drift = _kinematics(
@@ -685,7 +663,8 @@ def condition_batch(
     if first.test == "force":
         if first.mass is None:
             raise InvalidArgumentError(
-                "invalid measurement: a force-driven test needs its mass for r = f - m a", parameter="mass"
+                "invalid measurement: a force-driven test needs its mass for r = f - m a (estimate_mass gives it)",
+                parameter="mass",
             )
         r = np.array([m.force for m in ms]) - first.mass * acc
     else:

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use crate::boundary::{Wrap, invalid};
 use crate::columns::flat_array;
 use crate::detach::run_detached;
-use crate::ensemble::check_start_stop;
+use crate::ensemble::{check_start_stop, per_sample_fit};
 use crate::errors::PyBlhError;
 
 /// Accumulates samples [start, stop) of an ensemble as one block (see
@@ -36,10 +36,7 @@ pub fn accumulate_block<'py>(
     history_bands: bool,
     keep_samples: bool,
 ) -> PyResult<(Bound<'py, PyBytes>, Option<Bound<'py, PyDict>>)> {
-    let fit_opts = fit.map(|f| FitOptions {
-        covariance: false,
-        ..f.0
-    });
+    let fit_opts = per_sample_fit(fit);
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_start_stop(start, stop)?;
     let statistics = blh::accumulate::AccumulatorOptions {

@@ -58,6 +58,14 @@ pub fn sample_parameters<'py>(
     Ok((flat_array(py, n, 6, flat), codes, msgs))
 }
 
+/// The per-sample fit of an ensemble: its outputs keep no covariance, so none is computed.
+pub(crate) fn per_sample_fit(fit: Option<Wrap<FitOptions>>) -> Option<FitOptions> {
+    fit.map(|f| FitOptions {
+        covariance: false,
+        ..f.0
+    })
+}
+
 pub(crate) fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
     if start > stop {
         return Err(invalid(
@@ -96,11 +104,7 @@ pub fn run_ensemble<'py>(
     };
     let load: Wrap<Arc<dyn Load>> = load.extract()?;
     let load = load.0;
-    // the ensemble's fit columns keep no covariance, so none is computed
-    let fit_opts = fit.map(|f| FitOptions {
-        covariance: false,
-        ..f.0
-    });
+    let fit_opts = per_sample_fit(fit);
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
     check_start_stop(start, stop)?;
     let n = stop - start;
