@@ -3,8 +3,9 @@
 - conditioning 2000 measured records of 5 s: one `condition` call per Measurement, and
   one `condition_batch` call (the same arithmetic on (n, T) arrays);
 - identifying the conditioned records against identifying the clean ones;
-- the 4-level noise study (2000 samples x 1 draw + 200 x 10 nested), Chebyshev and PI.
-Best of 3 for the short stages; one run for the study.
+- the 4-level noise study (2000 samples x 1 draw + 200 x 10 nested), Chebyshev and PI;
+- the Bouc-Wen class apart (its fit is a nonlinear search): 20 samples, nested 5 x 3.
+Best of 3 for the short stages; one run for each study.
 """
 
 import time
@@ -48,10 +49,14 @@ def main():
     t0 = time.perf_counter()
     noise.noise_study(blh_rs.paper_case(1), models=("chebyshev", "prandtl_ishlinskii"))
     study = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    noise.noise_study(blh_rs.paper_case(1), n=20, nested=(5, 3), models=("bouc_wen",))
+    bouc_wen = time.perf_counter() - t0
     print(f"conditioning 2000 records, one condition() each: {per_object:.3f} s")
     print(f"conditioning 2000 records, condition_batch:       {batch:.3f} s")
     print(f"identifying 2000 noisy records: {noisy_fit:.3f} s; clean: {clean_fit:.3f} s")
     print(f"noise study, 4 levels, Chebyshev + PI: {study:.2f} s")
+    print(f"noise study, 4 levels, Bouc-Wen, 20 samples, nested 5 x 3: {bouc_wen:.1f} s")
     assert np.isfinite(x).all()
 
 

@@ -244,6 +244,19 @@ def _rows():
                 ["candidates", ">= 0"],
             ),
             ("wrong type", lambda: blh_rs.select_ridge(r().x, r().v, r().r, folds=2.5), T, ["folds", "integer"]),
+            (
+                "not a linear class",
+                lambda: blh_rs.select_ridge(r().x, r().v, r().r, model="blh", dt=0.01),
+                E,
+                ["model", "linear classes"],
+            ),
+            ("missing dt", lambda: blh_rs.select_ridge(r().x, r().v, r().r, model="pi"), E, ["dt", "sampling step"]),
+            (
+                "hold-out out of range",
+                lambda: blh_rs.select_ridge(r().x, r().v, r().r, model="pi", dt=0.01, holdout_fraction=0.95),
+                E,
+                ["holdout_fraction", "(0, 0.9)"],
+            ),
         ],
         "threshold_grid": [
             ("wrong type", lambda: blh_rs.threshold_grid(2.5, 0.1), T, ["n_stops", "integer"]),

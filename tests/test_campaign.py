@@ -98,7 +98,7 @@ def test_the_noise_study_separates_noise_from_parameter_spread():
         assert c10[s]["parameter_std"] == pytest.approx(c10[float("inf")]["spread"], rel=0.25)
     eps = {r["snr_db"]: r for r in st.table("eps")}
     assert eps[40.0]["bias"] < eps[20.0]["bias"]  # noise raises the normalized error
-    assert [r["snr_db"] for r in st.ridge] == [40.0, 20.0]
+    assert [(r["snr_db"], r["model"]) for r in st.ridge] == [(40.0, "chebyshev"), (20.0, "chebyshev")]
     with pytest.raises(blh_rs.InvalidArgumentError, match="models"):
         noise.noise_study(blh_rs.paper_case(1), models=("spring",))
 
@@ -111,6 +111,62 @@ def test_select_ridge_chooses_a_ridge_under_strong_noise_by_its_block_cv_score()
     for i in range(4):
         sel = blh_rs.select_ridge(x[i], v[i], r[i])
         assert sel["ridge"] > 0 and min(sel["cv_nmse"]) == sel["cv_nmse"][sel["candidates"].index(sel["ridge"])]
+
+
+def test_the_stop_weight_ridge_is_chosen_by_a_forward_hold_out():
+    """On a noise-free record of a true Prandtl-Ishlinskii law the plain fit is exact, so the
+    forward hold-out chooses no ridge; each score is the held-out nmse of a fit on the first
+    75 % with that ridge, recomputed here from the law the fit returns."""
+    truth = blh_rs.LawFit.from_parameters(
+        "pi", [4.0, *(3.0 + 2.0 * k for k in range(8)), 0.02], thresholds=blh_rs.threshold_grid(8, 0.05)
+    )
+    rec = blh_rs.simulate_identified(truth, blh_rs.SweptSine(), duration=5.0, dt=0.01)
+    x, v, r = rec.x[0], rec.v[0], rec.r[0]
+    sel = blh_rs.select_ridge(x, v, r, model="pi", dt=0.01, thresholds=truth.thresholds)
+    assert sel["ridge"] == 0.0 and sel["cv_nmse"][0] < 1e-10
+    assert sel["cv_nmse"][-1] > 10 * sel["cv_nmse"][1]  # the ridge enters the held-out fit
+    # stops by their own recursion (from rest), independent of the core: one clip of the
+    # increment per monotone piece of the cubic Hermite interpolant of (x, v)
+    stops = np.zeros((truth.thresholds.size, x.size))
+    s, prev = np.zeros(truth.thresholds.size), x[0]
+    for i in range(1, x.size):
+        x0, v0, x1, v1 = x[i - 1], v[i - 1] * 0.01, x[i], v[i] * 0.01  # v in units of x per step
+        # dx/ds of the Hermite cubic on s in [0, 1]
+        turns = [q.real for q in np.roots([6 * x0 + 3 * v0 - 6 * x1 + 3 * v1, -6 * x0 - 4 * v0 + 6 * x1 - 2 * v1, v0])]
+        for q in sorted(q for q in turns if 0 < q < 1):
+            xq = (
+                (2 * q**3 - 3 * q**2 + 1) * x0
+                + (q**3 - 2 * q**2 + q) * v0
+                + (-2 * q**3 + 3 * q**2) * x1
+                + (q**3 - q**2) * v1
+            )
+            s, prev = np.clip(s + xq - prev, -truth.thresholds, truth.thresholds), xq
+        s, prev = np.clip(s + x1 - prev, -truth.thresholds, truth.thresholds), x1
+        stops[:, i] = s
+    n_train = round(0.75 * x.size)
+    for lam, score in zip(sel["candidates"], sel["cv_nmse"], strict=True):
+        fit = blh_rs.identify(
+            x[:n_train], v[:n_train], r[:n_train], model="pi", dt=0.01, thresholds=truth.thresholds, ridge=lam
+        )
+        a, w, c = fit.parameters[0], fit.parameters[1:-1], fit.parameters[-1]
+        # the held-out part continues the memory the training part left
+        rhat = (a * x + w @ stops + c * v)[n_train:]
+        held = r[n_train:]
+        assert score == pytest.approx(np.mean((held - rhat) ** 2) / np.var(held), rel=1e-6, abs=1e-14)
+
+
+def test_the_noise_study_compares_ridge_and_plain_fits_of_both_linear_classes():
+    from blh_rs.uq import noise
+
+    st = noise.noise_study(
+        blh_rs.paper_case(1), snr_db=(30.0,), n=60, nested=(6, 2), models=("chebyshev", "prandtl_ishlinskii")
+    )
+    rows = {r["model"]: r for r in st.ridge}
+    assert set(rows) == {"chebyshev", "prandtl_ishlinskii"}
+    for r in rows.values():
+        assert r["ridge"] in blh_rs.RIDGE_CANDIDATES[r["model"]] and r["plain_rms_error"] > 0
+        if r["ridge"] == 0:
+            assert r["ridge_rms_error"] == r["plain_rms_error"]
 
 
 def test_identify_command_writes_fits_statistics_and_report(tmp_path, capsys):

@@ -285,4 +285,4 @@ def test_the_noise_study_is_a_section_of_the_paper_report(tmp_path):
     argv = ["paper", "--n", "60", "--cases", "1", "--no-figures", "--no-sensitivity", "--no-pce"]
     assert cli.main([*argv, "--noise-study", "--quiet", "--out", str(out)]) == 0
     text = (out / "report.md").read_text()
-    assert "## Identification from noisy measurements" in text and "ridge (5-block CV)" in text
+    assert "## Identification from noisy measurements" in text and "ridge (CV)" in text

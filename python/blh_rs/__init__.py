@@ -57,6 +57,7 @@ from .exceptions import (
 from .identification import (
     MAX_ORDER,
     MODEL_CLASSES,
+    RIDGE_CANDIDATES,
     BatchFit,
     LawBatchFit,
     LawFit,
@@ -157,6 +158,7 @@ __all__ = [
     "PAPER_CASES",
     "PARAMETER_ALIASES",
     "PARAMETER_NAMES",
+    "RIDGE_CANDIDATES",
     "RNG_ALGORITHM",
     "STATUS_NAMES",
     "Accelerogram",

@@ -54,6 +54,7 @@ __all__ = [
     "run_ensemble",
     "sample_parameters",
     "select_n_stops",
+    "select_stop_ridge",
     "simulate",
     "simulate_chain",
     "simulate_laws",
@@ -220,6 +221,11 @@ class _StopSelection(TypedDict):
     candidates: list[int]
     holdout_nmse: list[float]
 
+class _RidgeSelection(TypedDict):
+    ridge: float
+    candidates: list[float]
+    holdout_nmse: list[float]
+
 class _BlockSamples(TypedDict):
     params: _F64
     status: _U8
@@ -333,5 +339,8 @@ def parameter_names(model: str, n_stops: int) -> list[str]: ...
 def select_n_stops(
     x: _F64, v: _F64, r: _F64, dt: float, extent: float, candidates: list[int], holdout_fraction: float
 ) -> _StopSelection: ...
+def select_stop_ridge(
+    x: _F64, v: _F64, r: _F64, options: LawFitOptions, candidates: list[float], holdout_fraction: float
+) -> _RidgeSelection: ...
 def bouc_wen_equivalent(params: _F64, exponent: float) -> tuple[_F64, list[str]]: ...
 def _after_fork_in_child() -> None: ...

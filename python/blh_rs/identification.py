@@ -16,6 +16,7 @@ from .exceptions import InvalidArgumentError
 __all__ = [
     "MAX_ORDER",
     "MODEL_CLASSES",
+    "RIDGE_CANDIDATES",
     "BatchFit",
     "LawBatchFit",
     "LawFit",
@@ -211,18 +212,77 @@ class RestoringForceFit(SingleResult):
         return _core.evaluate_surface(self, x, v, form)
 
 
+#: default ridge candidates of :func:`select_ridge`, per linear class
+RIDGE_CANDIDATES = {
+    "chebyshev": (0.0, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1),
+    "prandtl_ishlinskii": (0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0),
+}
+
+
 @checked
-def select_ridge(x, v, r, *, order=(3, 3), candidates=(0.0, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1), folds: int = 5):
-    """The ridge weight of a Chebyshev fit chosen by cross-validation over ``folds``
-    contiguous blocks of the record (blocks, as a record's samples are correlated): each
-    candidate is fitted without one block and scored by its nmse on that block (in the
-    whole record's ranges, so no extrapolation is scored), averaged over the blocks.
-    Returns {"ridge", "candidates", "cv_nmse"}."""
-    x, v, r = as_float_array("x", x), as_float_array("v", v), as_float_array("r", r)
-    folds = as_count("folds", folds, minimum=2, maximum=max(2, x.size // 20))
+def select_ridge(
+    x,
+    v,
+    r,
+    *,
+    model: str = "chebyshev",
+    order=(3, 3),
+    candidates=None,
+    folds: int = 5,
+    dt: float | None = None,
+    n_stops: int = 16,
+    thresholds=None,
+    holdout_fraction: float = 0.25,
+):
+    """The ridge weight of a linear-class fit chosen by cross-validation.
+
+    Chebyshev class: ``folds`` contiguous blocks of the record (blocks, as a record's
+    samples are correlated); each candidate is fitted without one block and scored by its
+    nmse on that block (in the whole record's ranges, so no extrapolation is scored),
+    averaged over the blocks.
+
+    Prandtl-Ishlinskii class (``model="pi"``; the ridge is on the stop weights): the stops
+    carry memory, so the hold-out is forward in time. Each candidate is fitted on the first
+    ``1 - holdout_fraction`` of each record (x, v, r of shape (n,) or (n_records, n)) and
+    scored on the rest, where the stops continue from the state the training part left;
+    the score is the median over the records. The grid is ``thresholds`` or ``n_stops``
+    cells over the largest |x|, as in :func:`identify`.
+
+    Parameters
+    ----------
+    x, v, r : array_like
+        Displacement [m], velocity [m/s] and restoring force [N].
+    model : {"chebyshev", "prandtl_ishlinskii", "pi"}
+        The linear class.
+    candidates : sequence of float, optional
+        Ridge weights >= 0; default :data:`RIDGE_CANDIDATES` of the class.
+
+    Returns
+    -------
+    dict
+        ``ridge`` (the candidate of smallest score, the first on a tie), ``candidates``
+        and ``cv_nmse`` (the score of each).
+    """
+    model = _model_class(model)
+    if model not in RIDGE_CANDIDATES:
+        raise InvalidArgumentError(
+            f"invalid model = {model!r}: a ridge applies to the linear classes ({', '.join(RIDGE_CANDIDATES)})",
+            parameter="model",
+        )
+    if candidates is None:
+        candidates = RIDGE_CANDIDATES[model]
     cands = [as_finite_float("candidates", c) for c in candidates]
     if not cands or min(cands) < 0:
         raise InvalidArgumentError("invalid candidates: need ridge weights >= 0", parameter="candidates")
+    if model == "prandtl_ishlinskii":
+        x2 = np.atleast_2d(as_float_array("x", x, ndim=np.ndim(x)))
+        v2 = np.atleast_2d(as_float_array("v", v, ndim=np.ndim(v)))
+        r2 = np.atleast_2d(as_float_array("r", r, ndim=np.ndim(r)))
+        opts, _ = _law_options(model, x2, dt=dt, n_stops=n_stops, thresholds=thresholds, mass=1.0, options={})
+        sel = _core.select_stop_ridge(x2, v2, r2, opts, cands, as_finite_float("holdout_fraction", holdout_fraction))
+        return {"ridge": sel["ridge"], "candidates": tuple(cands), "cv_nmse": tuple(sel["holdout_nmse"])}
+    x, v, r = as_float_array("x", x), as_float_array("v", v), as_float_array("r", r)
+    folds = as_count("folds", folds, minimum=2, maximum=max(2, x.size // 20))
     bounds = (x.min(), x.max(), v.min(), v.max())
     edges = np.linspace(0, x.size, folds + 1).astype(int)
     scores = []

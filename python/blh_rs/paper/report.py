@@ -419,9 +419,14 @@ def _noise_section(doc, study) -> None:
         if r["parameter"] in ("C10", "C01", "C30", "eps")
     ]
     doc.table(["model", "parameter", "SNR [dB]", "bias", "scatter", "clean spread", "noise std", "parameter std"], rows)
+    doc.p(
+        "Plain against ridge fits of the linear classes, the ridge weight chosen by cross-validation on the noisy "
+        "records (Chebyshev: 5 contiguous blocks; Prandtl-Ishlinskii: a forward hold-out, as the stops carry memory). "
+        "RMS error of the penalized coefficients against the clean fits: Chebyshev coefficients [N], stop weights [N/m]."
+    )
     doc.table(
-        ["SNR [dB]", "ridge (5-block CV)", "RMS error, plain", "RMS error, ridge"],
-        [[r["snr_db"], r["ridge"], r["plain_rms_error"], r["ridge_rms_error"]] for r in nz["ridge"]],
+        ["model", "SNR [dB]", "ridge (CV)", "RMS error, plain", "RMS error, ridge"],
+        [[r["model"], r["snr_db"], r["ridge"], r["plain_rms_error"], r["ridge_rms_error"]] for r in nz["ridge"]],
     )
 
 

@@ -32,8 +32,9 @@ class NoiseStudy(SingleResult):
     ``scatter`` (mean and std over the samples of the noisy minus the clean value),
     ``spread`` (the clean values' std over the samples, the parameter-induced spread),
     and from the nested design ``noise_std`` (within a sample) and ``parameter_std``
-    (between the samples' means). ``ridge`` rows compare the plain and the ridge fit of
-    the Chebyshev class: RMS error of the coefficients against the clean fit."""
+    (between the samples' means). ``ridge`` rows (snr_db, model, ridge, plain_rms_error,
+    ridge_rms_error) compare the plain and the ridge fit of each linear class: RMS error of
+    the penalized coefficients against the clean fit."""
 
     rows: list
     ridge: list
@@ -57,6 +58,47 @@ def _measure(records: dict, f: np.ndarray, dt: float, snr_db: float, seed: int, 
         ff = f + _channel_noise(np.broadcast_to(f, records["x"].shape), snr_db, seed, 2)
     v = _savgol_velocity(x, dt, window)
     return np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(ff - a)
+
+
+def _ridge_rows(snr_db, models, clean, fit, x, v, r, dt) -> list[dict]:
+    """Plain against ridge fits of the linear classes at one noise level: the ridge is
+    chosen by cross-validation on the noisy records (Chebyshev: 5 blocks of the first;
+    Prandtl-Ishlinskii: forward hold-out over up to 20), and each fit is scored by the RMS
+    error of its penalized coefficients against the clean fits (Chebyshev coefficients [N],
+    stop weights [N/m])."""
+    out = []
+    for m in (m for m in ("chebyshev", "prandtl_ishlinskii") if m in models):
+        if m == "chebyshev":
+            choice = select_ridge(x[0], v[0], r[0])
+
+            def penalized(f):
+                return f.chebyshev.reshape(f.chebyshev.shape[0], -1)
+        else:
+            pick = np.linspace(0, x.shape[0] - 1, min(x.shape[0], 20)).round().astype(int)
+            choice = select_ridge(x[pick], v[pick], r[pick], model=m, dt=dt, thresholds=clean[m].thresholds)
+
+            def penalized(f):
+                return f.parameters[:, 1:-1]
+
+        plain = fit(m, x, v, r)
+        ridged = fit(m, x, v, r, ridge=choice["ridge"])
+        n = x.shape[0]
+        truth = penalized(clean[m])[:n]
+        ok = plain.ok & ridged.ok & clean[m].ok[:n]
+
+        def rms(f, ok=ok, truth=truth, penalized=penalized):
+            return float(np.sqrt(np.mean((penalized(f)[ok] - truth[ok]) ** 2)))
+
+        out.append(
+            dict(
+                snr_db=snr_db,
+                model=m,
+                ridge=choice["ridge"],
+                plain_rms_error=rms(plain),
+                ridge_rms_error=rms(ridged),
+            )
+        )
+    return out
 
 
 def _params(fits, model: str):
@@ -83,7 +125,8 @@ def noise_study(
     """Bias and scatter of the identified parameters and of eps at each SNR [dB] (``inf``:
     noise-free), for each model class in ``models``, against each sample's clean fit; the
     nested design (n2 samples x k draws) separates the noise- and parameter-induced spread;
-    the Chebyshev class also gets a ridge fit (weight by hold-out CV on the first sample)."""
+    the linear classes (Chebyshev, Prandtl-Ishlinskii) also get a ridge fit, its weight
+    chosen by cross-validation (:func:`blh_rs.select_ridge`)."""
     levels = [as_finite_float("snr_db", s) for s in snr_db]
     n = as_count("n", n, minimum=2, maximum=10**6)
     n2, k = (as_count("nested", x, minimum=2, maximum=10**5) for x in nested)
@@ -98,11 +141,17 @@ def noise_study(
     dt = float(ens.t[1] - ens.t[0])
     kw = dict(dt=dt, n_threads=n_threads)
 
+    clean_x, clean_v, clean_r = _measure(ens.records, ens.f, dt, math.inf, seed, window)
+    clean = {}
+
     def fit(model, x, v, r, **extra):
+        if model == "prandtl_ishlinskii" and model in clean:
+            # the clean fits' stop grid, so that w_k means the same stop in every fit
+            extra.setdefault("thresholds", clean[model].thresholds)
         return identify_batch(x, v, r, model=model, **({} if model == "chebyshev" else kw), **extra)
 
-    clean_x, clean_v, clean_r = _measure(ens.records, ens.f, dt, math.inf, seed, window)
-    clean = {m: fit(m, clean_x, clean_v, clean_r) for m in models}
+    for m in models:
+        clean[m] = fit(m, clean_x, clean_v, clean_r)
     rows, ridge_rows = [], []
     for s in levels:
         x, v, r = _measure({q: a[:n] for q, a in ens.records.items()}, ens.f, dt, s, seed + 1, window)
@@ -148,23 +197,7 @@ def noise_study(
                     parameter_std=float("nan"),
                 )
             )
-        if "chebyshev" in models and not math.isinf(s):
-            choice = select_ridge(x[0], v[0], r[0])
-            plain = fit("chebyshev", x, v, r)
-            ridged = fit("chebyshev", x, v, r, ridge=choice["ridge"])
-            truth = clean["chebyshev"].chebyshev[:n]
-            ok = plain.ok & ridged.ok & clean["chebyshev"].ok[:n]
-
-            def rms(a, ok=ok, truth=truth):
-                return float(np.sqrt(np.mean((a[ok] - truth[ok]) ** 2)))
-
-            ridge_rows.append(
-                dict(
-                    snr_db=s,
-                    ridge=choice["ridge"],
-                    plain_rms_error=rms(plain.chebyshev),
-                    ridge_rms_error=rms(ridged.chebyshev),
-                )
-            )
+        if not math.isinf(s):
+            ridge_rows += _ridge_rows(s, models, clean, fit, x, v, r, dt)
     options = dict(snr_db=levels, n=n, nested=(n2, k), models=tuple(models), seed=seed, smoothing_window=window)
     return NoiseStudy(rows, ridge_rows, options)

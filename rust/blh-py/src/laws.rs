@@ -275,6 +275,43 @@ pub fn select_n_stops<'py>(
     Ok(d)
 }
 
+/// Forward hold-out cross-validation of the Prandtl-Ishlinskii stop-weight ridge over the
+/// rows of (n, T) records, with the grid and bounds of `options`; returns the chosen
+/// ridge, the candidates and the median held-out nmse of each.
+#[pyfunction]
+pub fn select_stop_ridge<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    v: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+    options: PyLawFitOptions,
+    candidates: Vec<f64>,
+    holdout_fraction: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
+    let records: Vec<(&[f64], &[f64], &[f64])> = xs
+        .iter()
+        .zip(&vs)
+        .zip(&rs)
+        .map(|((a, b), c)| (*a, *b, *c))
+        .collect();
+    let core = options.core()?;
+    let sel = run_detached(py, || {
+        blh::law_fit::select_stop_ridge(
+            &records,
+            core.dt,
+            &core.prandtl_ishlinskii,
+            &candidates,
+            holdout_fraction,
+        )
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("ridge", sel.ridge)?;
+    d.set_item("candidates", sel.candidates)?;
+    d.set_item("holdout_nmse", sel.holdout_nmse)?;
+    Ok(d)
+}
+
 /// The BLH-equivalent Bouc-Wen laws of BLH parameter rows (m, x_y, k1, k2, c1, c2):
 /// (k, alpha, beta, gamma, n, c) rows, NaN with a message where the equivalent law does
 /// not exist (k2 > k1 gives alpha > 1).

@@ -90,6 +90,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(laws::threshold_grid, m)?)?;
     m.add_function(wrap_pyfunction!(laws::parameter_names, m)?)?;
     m.add_function(wrap_pyfunction!(laws::select_n_stops, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::select_stop_ridge, m)?)?;
     m.add_function(wrap_pyfunction!(laws::bouc_wen_equivalent, m)?)?;
     m.add_function(wrap_pyfunction!(_after_fork_in_child, m)?)?;
     Ok(())

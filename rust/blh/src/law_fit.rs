@@ -200,10 +200,7 @@ pub fn fit_prandtl_ishlinskii(
     let n = x.len();
     let (columns, lower, unsaturated) = pi_design(&data, options)?;
     let mut eq = NormalEquations::from_columns(&columns, p, r);
-    check("ridge", options.ridge, |x| x >= 0.0, "finite and >= 0")?;
-    for j in 1..=k {
-        eq.gram[j * p + j] *= 1.0 + options.ridge;
-    }
+    penalize_stop_weights(&mut eq, options.ridge)?;
     let sol = solve_lower_bounded(&eq, &lower);
     let ssr = data.ssr(&columns, &sol.x);
     let nmse = ssr / data.tss;
@@ -227,6 +224,17 @@ pub fn fit_prandtl_ishlinskii(
         unsaturated,
         converged: sol.converged,
     })
+}
+
+/// Adds the ridge to the stop weights' diagonal entries (1..=K of a, w_1..w_K, c), relative
+/// to each stop column's own squared norm; a and c stay unpenalized.
+fn penalize_stop_weights(eq: &mut NormalEquations, ridge: f64) -> Result<()> {
+    check("ridge", ridge, |x| x >= 0.0, "finite and >= 0")?;
+    let p = eq.p;
+    for j in 1..p - 1 {
+        eq.gram[j * p + j] *= 1.0 + ridge;
+    }
+    Ok(())
 }
 
 /// The Prandtl-Ishlinskii design on a checked record: columns x, S_1..S_K, v
@@ -311,7 +319,8 @@ pub fn holdout_nmse_prandtl_ishlinskii(
     let train: Vec<f64> = (0..p)
         .flat_map(|j| columns[j * n..j * n + n_train].iter().copied())
         .collect();
-    let eq = NormalEquations::from_columns(&train, p, &r[..n_train]);
+    let mut eq = NormalEquations::from_columns(&train, p, &r[..n_train]);
+    penalize_stop_weights(&mut eq, options.ridge)?;
     let sol = solve_lower_bounded(&eq, &lower);
     let held = &r[n_train..];
     let mean = held.iter().sum::<f64>() / held.len() as f64;
@@ -341,6 +350,42 @@ pub struct StopSelection {
     pub holdout_nmse: Vec<f64>,
 }
 
+/// The median over `records` of the held-out nmse of `options` (each record fitted on its
+/// first `1 - holdout_fraction`).
+fn median_holdout_nmse(
+    records: &[(&[f64], &[f64], &[f64])],
+    dt: f64,
+    options: &PiFitOptions,
+    holdout_fraction: f64,
+) -> Result<f64> {
+    let mut per = records
+        .iter()
+        .map(|(x, v, r)| {
+            let n_train = ((1.0 - holdout_fraction) * x.len() as f64).round() as usize;
+            holdout_nmse_prandtl_ishlinskii(x, v, r, dt, options, n_train)
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    per.sort_by(f64::total_cmp);
+    Ok(per[per.len() / 2])
+}
+
+fn check_selection(n_records: usize, n_candidates: usize, holdout_fraction: f64) -> Result<()> {
+    if n_candidates == 0 || n_records == 0 {
+        return Err(BlhError::InvalidInput {
+            name: "candidates",
+            reason: "at least one candidate and one record are needed".into(),
+        });
+    }
+    if !(holdout_fraction > 0.0 && holdout_fraction < 0.9) {
+        return Err(BlhError::InvalidParameter {
+            name: "holdout_fraction",
+            value: holdout_fraction,
+            allowed: "in (0, 0.9)",
+        });
+    }
+    Ok(())
+}
+
 /// Chooses K for a set of records `(x, v, r)` sharing one grid over `extent`: each
 /// candidate is fitted on the first `1 - holdout_fraction` of every record and scored on
 /// the rest.
@@ -354,32 +399,14 @@ pub fn select_n_stops(
     candidates: &[usize],
     holdout_fraction: f64,
 ) -> Result<StopSelection> {
-    if candidates.is_empty() || records.is_empty() {
-        return Err(BlhError::InvalidInput {
-            name: "candidates",
-            reason: "at least one candidate K and one record are needed".into(),
-        });
-    }
-    if !(holdout_fraction > 0.0 && holdout_fraction < 0.9) {
-        return Err(BlhError::InvalidParameter {
-            name: "holdout_fraction",
-            value: holdout_fraction,
-            allowed: "in (0, 0.9)",
-        });
-    }
-    let mut scores = Vec::with_capacity(candidates.len());
-    for &k in candidates {
-        let options = PiFitOptions::uniform(k, extent)?;
-        let mut per = records
-            .iter()
-            .map(|(x, v, r)| {
-                let n_train = ((1.0 - holdout_fraction) * x.len() as f64).round() as usize;
-                holdout_nmse_prandtl_ishlinskii(x, v, r, dt, &options, n_train)
-            })
-            .collect::<Result<Vec<f64>>>()?;
-        per.sort_by(f64::total_cmp);
-        scores.push(per[per.len() / 2]);
-    }
+    check_selection(records.len(), candidates.len(), holdout_fraction)?;
+    let scores = candidates
+        .iter()
+        .map(|&k| {
+            let options = PiFitOptions::uniform(k, extent)?;
+            median_holdout_nmse(records, dt, &options, holdout_fraction)
+        })
+        .collect::<Result<Vec<f64>>>()?;
     let best = scores.iter().copied().fold(f64::INFINITY, f64::min);
     let chosen = candidates
         .iter()
@@ -390,6 +417,59 @@ pub fn select_n_stops(
         .expect("the best candidate qualifies");
     Ok(StopSelection {
         n_stops: chosen,
+        candidates: candidates.to_vec(),
+        holdout_nmse: scores,
+    })
+}
+
+/// The stop-weight ridge chosen by forward hold-out cross-validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RidgeSelection {
+    /// the candidate with the smallest median held-out nmse (the first, on a tie)
+    pub ridge: f64,
+    pub candidates: Vec<f64>,
+    /// median over the records of the held-out nmse, per candidate
+    pub holdout_nmse: Vec<f64>,
+}
+
+/// Chooses the stop-weight ridge of a Prandtl-Ishlinskii fit (`options.ridge` is replaced by
+/// each candidate in turn) for a set of records: each candidate is fitted on the first
+/// `1 - holdout_fraction` of every record and scored on the rest. The hold-out is forward
+/// in time, as the stops carry memory: the held-out part starts from the state the
+/// training part left, which a random split would break.
+///
+/// # Errors
+/// No candidates or records, a negative or non-finite candidate, a hold-out fraction
+/// outside (0, 0.9), or a record's own error.
+pub fn select_stop_ridge(
+    records: &[(&[f64], &[f64], &[f64])],
+    dt: f64,
+    options: &PiFitOptions,
+    candidates: &[f64],
+    holdout_fraction: f64,
+) -> Result<RidgeSelection> {
+    check_selection(records.len(), candidates.len(), holdout_fraction)?;
+    let scores = candidates
+        .iter()
+        .map(|&ridge| {
+            check(
+                "candidates",
+                ridge,
+                |x| x >= 0.0,
+                "finite ridge weights >= 0",
+            )?;
+            let options = PiFitOptions {
+                ridge,
+                ..options.clone()
+            };
+            median_holdout_nmse(records, dt, &options, holdout_fraction)
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    let best = (0..scores.len())
+        .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+        .expect("at least one candidate");
+    Ok(RidgeSelection {
+        ridge: candidates[best],
         candidates: candidates.to_vec(),
         holdout_nmse: scores,
     })

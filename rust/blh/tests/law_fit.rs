@@ -278,3 +278,45 @@ fn the_stop_weight_ridge_shrinks_the_weights() {
     };
     assert!(fit_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &bad).is_err());
 }
+
+/// The forward hold-out choice of the stop-weight ridge: on a noise-free record of a true
+/// Prandtl-Ishlinskii law the plain fit is exact, so any ridge only biases it and the
+/// choice is 0; each score is the hold-out nmse of a fit with that ridge.
+#[test]
+fn forward_hold_out_selection_of_the_stop_weight_ridge() {
+    use blh::law_fit::{holdout_nmse_prandtl_ishlinskii, select_stop_ridge};
+    let rho = threshold_grid(8, 0.05).unwrap();
+    let w: Vec<f64> = (0..8).map(|k| 3.0 + 2.0 * k as f64).collect();
+    let truth = PrandtlIshlinskii::new(4.0, rho.clone(), w, 0.02).unwrap();
+    let rec = sweep_record(&truth);
+    let records = [(&rec.x[..], &rec.v[..], &rec.r[..])];
+    let options = PiFitOptions {
+        thresholds: rho,
+        min_stiffness_fraction: 1e-4,
+        min_damping_fraction: 1e-4,
+        ridge: 0.0,
+    };
+    let candidates = [0.0, 1e-3, 1e-1, 10.0];
+    let sel = select_stop_ridge(&records, 0.01, &options, &candidates, 0.25).unwrap();
+    assert_eq!(sel.ridge, 0.0);
+    assert!(sel.holdout_nmse[0] < 1e-10, "{:?}", sel.holdout_nmse);
+    let n_train = (0.75 * rec.x.len() as f64).round() as usize;
+    for (&ridge, &score) in candidates.iter().zip(&sel.holdout_nmse) {
+        let with = PiFitOptions {
+            ridge,
+            ..options.clone()
+        };
+        let direct =
+            holdout_nmse_prandtl_ishlinskii(&rec.x, &rec.v, &rec.r, 0.01, &with, n_train).unwrap();
+        assert_eq!(score.to_bits(), direct.to_bits());
+    }
+    // the ridge enters the hold-out fit: a heavy one scores worse than a light one
+    assert!(
+        sel.holdout_nmse[3] > 10.0 * sel.holdout_nmse[1],
+        "{:?}",
+        sel.holdout_nmse
+    );
+    for bad in [[-1.0].as_slice(), [f64::NAN].as_slice(), [].as_slice()] {
+        assert!(select_stop_ridge(&records, 0.01, &options, bad, 0.25).is_err());
+    }
+}
