@@ -396,8 +396,67 @@ def _rows():
         "identify_chain": [
             ("wrong type", lambda: blh_rs.identify_chain("record", (1.0,)), T, ["record", "ChainRecord"]),
         ],
+        "element_fits": [
+            ("wrong type", lambda: blh_rs.element_fits(_chain_record(), "frame"), E, ["chain", "Chain"]),
+            ("wrong record", lambda: blh_rs.element_fits("record", _chain()), T, ["record", "ChainRecord"]),
+        ],
+        "element_force": [
+            (
+                "wrong type",
+                lambda: blh_rs.element_force("p", [0.0, 1.0], [0.0, 1.0], dt=0.01),
+                T,
+                ["params", "BLHParams"],
+            ),
+            (
+                "shape mismatch",
+                lambda: blh_rs.element_force(blh_rs.BLHParams(), [0.0, 1.0], [0.0], dt=0.01),
+                E,
+                ["v", "shape"],
+            ),
+            (
+                "bad dt",
+                lambda: blh_rs.element_force(blh_rs.BLHParams(), [0.0, 1.0], [0.0, 1.0], dt=-1.0),
+                E,
+                ["dt", "> 0"],
+            ),
+            (
+                "not finite",
+                lambda: blh_rs.element_force(blh_rs.BLHParams(), [0.0, np.nan], [0.0, 1.0], dt=0.01),
+                E,
+                ["x", "finite"],
+            ),
+        ],
         "run_chain_ensemble": [
             ("wrong type", lambda: blh_rs.run_chain_ensemble(_chain(), "quake", random={}), T, ["base_acceleration"]),
+            (
+                "bad sink",
+                lambda: blh_rs.run_chain_ensemble(_chain(), blh_rs.Harmonic(1, 1), random={}, sink="disk"),
+                E,
+                ["sink", "summaries"],
+            ),
+            (
+                "params of the wrong shape",
+                lambda: blh_rs.run_chain_ensemble(_chain(), blh_rs.Harmonic(1, 1), params=np.ones((4, 3, 6))),
+                E,
+                ["params", "(n, 2, 6)"],
+            ),
+            (
+                "params and random",
+                lambda: blh_rs.run_chain_ensemble(
+                    _chain(),
+                    blh_rs.Harmonic(1, 1),
+                    params=np.ones((4, 2, 6)),
+                    random={"k1": blh_rs.TruncatedNormal(1.0, 0.1, lower=0.5, upper=1.5)},
+                ),
+                E,
+                ["random", "not both"],
+            ),
+            (
+                "bad mode step",
+                lambda: blh_rs.run_chain_ensemble(_chain(), blh_rs.Harmonic(1, 1), random={}, max_mode_step=0.0),
+                E,
+                ["max_mode_step", "(0, 2]"],
+            ),
             (
                 "contradictory",
                 lambda: blh_rs.run_chain_ensemble(_chain(), blh_rs.Harmonic(1, 1), random={}, correlation=np.eye(3)),
@@ -415,6 +474,13 @@ def _rows():
         ],
         "story_forces": [
             ("wrong shape", lambda: blh_rs.story_forces(_chain_record(), [[1.0]]), E, ["masses", "1-dimensional"]),
+            ("law-count mismatch", lambda: blh_rs.story_forces(_chain_record(), [1.0]), E, ["masses", "2 floors"]),
+            (
+                "floor forces of the wrong shape",
+                lambda: blh_rs.story_forces(_chain_record(), [1.0, 1.0], floor_forces=np.zeros((2, 7))),
+                E,
+                ["floor_forces", "(2, 101)"],
+            ),
         ],
         "three_story_frame": [
             ("arity", lambda: blh_rs.three_story_frame(3), TypeError, ["argument"]),

@@ -23,6 +23,7 @@ from .chain import (
     Chain,
     ChainEnsemble,
     ChainRecord,
+    element_fits,
     identify_chain,
     run_chain_ensemble,
     simulate_chain,
@@ -91,7 +92,7 @@ from .measurement import (
 from .model_file import load_model, save_model
 from .params import K0, PARAMETER_ALIASES, PARAMETER_NAMES, BLHParams
 from .scale.accumulate import AccumulatedEnsemble, accumulate_ensemble
-from .simulation import Events, IntegratorOptions, Record, Summary, simulate
+from .simulation import Events, IntegratorOptions, Record, Summary, element_force, simulate
 from .uq.prediction import Comparison, IdentifiedResponse, Prediction, compare, predict, simulate_identified
 
 __version__: str = _core.__version__
@@ -219,6 +220,8 @@ __all__ = [
     "compare",
     "condition",
     "condition_batch",
+    "element_fits",
+    "element_force",
     "estimate_mass",
     "identify",
     "identify_batch",

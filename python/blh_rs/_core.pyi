@@ -44,6 +44,7 @@ __all__ = [
     "accumulator_result",
     "bouc_wen_equivalent",
     "distribution_moments",
+    "element_force",
     "evaluate_load",
     "evaluate_surface",
     "fit_batch",
@@ -51,6 +52,7 @@ __all__ = [
     "fit_law_batch",
     "fit_surface",
     "parameter_names",
+    "run_chain_ensemble",
     "run_ensemble",
     "sample_parameters",
     "select_n_stops",
@@ -318,7 +320,25 @@ def simulate_chain(
     duration: float,
     dt: float,
     min_substeps: int,
+    max_mode_step: float,
     max_events: int,
+) -> dict[str, Any]: ...
+def run_chain_ensemble(
+    *,
+    masses: list[float],
+    stories: _F64,
+    base_acceleration: Load | None,
+    floor_forces: list[Load | None],
+    duration: float,
+    dt: float,
+    min_substeps: int,
+    max_mode_step: float,
+    max_events: int,
+    fit: SurfaceFitOptions | None,
+    keep_records: bool,
+    n_threads: int,
+    chunk_size: int,
+    progress: Callable[[int, int], object] | None = None,
 ) -> dict[str, Any]: ...
 def simulate_laws(
     *,
@@ -342,5 +362,6 @@ def select_n_stops(
 def select_stop_ridge(
     x: _F64, v: _F64, r: _F64, options: LawFitOptions, candidates: list[float], holdout_fraction: float
 ) -> _RidgeSelection: ...
+def element_force(params: BLHParams, x: _F64, v: _F64, dt: float) -> _F64: ...
 def bouc_wen_equivalent(params: _F64, exponent: float) -> tuple[_F64, list[str]]: ...
 def _after_fork_in_child() -> None: ...

@@ -19,6 +19,7 @@ __all__ = [
     "Chain",
     "ChainEnsemble",
     "ChainRecord",
+    "element_fits",
     "identify_chain",
     "run_chain_ensemble",
     "shear_frame",
@@ -85,20 +86,8 @@ class ChainRecord(SingleResult):
     message: str = "ok"
 
 
-@checked
-def simulate_chain(
-    chain: Chain,
-    base_acceleration: Load | None = None,
-    *,
-    floor_forces=None,
-    duration: float | None = None,
-    dt: float = 0.01,
-    min_substeps: int = 2,
-    max_events: int = 1_000_000,
-) -> ChainRecord:
-    """Simulate a chain from rest under a base acceleration a_g(t) [m/s^2] (a ground
-    motion: ``Accelerogram``, ``KanaiTajimi``, ``Harmonic``, ...) and/or ``floor_forces``
-    (a sequence of one load or None per floor). The duration defaults to a record's."""
+def _floor_forces(chain: Chain, floor_forces) -> list:
+    """One load or None per floor, checked."""
     forces = [None] * chain.n_floors if floor_forces is None else list(floor_forces)
     if len(forces) != chain.n_floors:
         raise InvalidArgumentError(
@@ -109,9 +98,20 @@ def simulate_chain(
             raise InvalidArgumentError(
                 f"invalid floor_forces: each is a blh_rs load or None, got {type(f).__name__}", parameter="floor_forces"
             )
+    return forces
+
+
+def _chain_duration(base_acceleration, forces: list, duration) -> float:
+    """The duration [s]: the shortest record's by default (warning, as for one oscillator,
+    when a given one leaves out most of a record's Arias intensity)."""
     if base_acceleration is None and all(f is None for f in forces):
         raise InvalidArgumentError(
             "invalid load: give a base_acceleration, floor_forces, or both", parameter="base_acceleration"
+        )
+    if base_acceleration is not None and not isinstance(base_acceleration, Load):
+        raise InvalidArgumentError(
+            f"invalid base_acceleration: must be a blh_rs load, got {type(base_acceleration).__name__}",
+            parameter="base_acceleration",
         )
     records = [x for x in [base_acceleration, *forces] if x is not None]
     if duration is None:
@@ -123,6 +123,30 @@ def simulate_chain(
     duration = as_finite_float("duration", duration)
     if not (duration > 0 and math.isfinite(duration)):
         raise InvalidArgumentError(f"invalid duration = {duration}: must be finite and > 0", parameter="duration")
+    return duration
+
+
+@checked
+def simulate_chain(
+    chain: Chain,
+    base_acceleration: Load | None = None,
+    *,
+    floor_forces=None,
+    duration: float | None = None,
+    dt: float = 0.01,
+    min_substeps: int = 2,
+    max_mode_step: float = 0.1,
+    max_events: int = 1_000_000,
+) -> ChainRecord:
+    """Simulate a chain from rest under a base acceleration a_g(t) [m/s^2] (a ground
+    motion: ``Accelerogram``, ``KanaiTajimi``, ``Harmonic``, ...) and/or ``floor_forces``
+    (a sequence of one load or None per floor). The duration defaults to a record's.
+
+    The internal RK4 step is dt / substeps, with substeps at least ``min_substeps`` and
+    enough that w_max h <= ``max_mode_step`` for the chain's highest elastic mode
+    (docs/theory/chain.md has the measured error of each choice)."""
+    forces = _floor_forces(chain, floor_forces)
+    duration = _chain_duration(base_acceleration, forces, duration)
     d = _core.simulate_chain(
         masses=list(chain.masses),
         stories=list(chain.stories),
@@ -131,6 +155,7 @@ def simulate_chain(
         duration=duration,
         dt=as_finite_float("dt", dt),
         min_substeps=as_count("min_substeps", min_substeps, minimum=1, maximum=1_000_000),
+        max_mode_step=as_finite_float("max_mode_step", max_mode_step),
         max_events=as_count("max_events", max_events, minimum=1),
     )
     return ChainRecord(
@@ -157,9 +182,19 @@ def story_forces(record: ChainRecord, masses, floor_forces=None) -> np.ndarray:
     them: r_i = -sum_{j >= i} m_j a_abs_j + sum_{j >= i} f_j (the forces applied to
     the floors above story i, ``floor_forces`` (n, T) if any)."""
     m = as_float_array("masses", masses)[:, None]
+    if m.shape[0] != record.a_abs.shape[0]:
+        raise InvalidArgumentError(
+            f"invalid masses: {m.shape[0]} for the record's {record.a_abs.shape[0]} floors", parameter="masses"
+        )
     total = -m * record.a_abs
     if floor_forces is not None:
-        total = total + as_float_array("floor_forces", floor_forces, ndim=2)
+        f = as_float_array("floor_forces", floor_forces, ndim=2)
+        if f.shape != total.shape:
+            raise InvalidArgumentError(
+                f"invalid floor_forces: shape {f.shape}, need {total.shape} (floors, times of the record)",
+                parameter="floor_forces",
+            )
+        total = total + f
     return np.cumsum(total[::-1], axis=0)[::-1]
 
 
@@ -175,6 +210,32 @@ def identify_chain(record: ChainRecord, masses, *, floor_forces=None, model: str
     dv = np.diff(np.vstack([np.zeros((1, record.v.shape[1])), record.v]), axis=0)
     extra = {} if model == "chebyshev" else {"dt": dt}
     return [identify(record.drift[i], dv[i], r[i], model=model, **extra, **options) for i in range(r.shape[0])]
+
+
+def element_fit(story: BLHParams, drift, drift_velocity, dt: float, **options):
+    """One story's law tested alone along a drift history (displacement-controlled,
+    :func:`blh_rs.element_force`) and identified (``options`` go to
+    :func:`blh_rs.identify`)."""
+    from .identification import identify
+    from .simulation import element_force
+
+    return identify(drift, drift_velocity, element_force(story, drift, drift_velocity, dt=dt), **options)
+
+
+@checked
+def element_fits(record: ChainRecord, chain: Chain, **options) -> list:
+    """Each story's law tested alone along the drift history it had in the chain
+    (displacement-controlled, :func:`blh_rs.element_force`) and identified as
+    :func:`identify_chain` identifies the story (Chebyshev class; ``options`` go to
+    :func:`blh_rs.identify`): the single-element fits whose eps the story's eps is
+    compared with. A surface's error depends on the law and the drift history only, so
+    the two agree as far as the story force measured from the floor accelerations is the
+    law's force."""
+    if not isinstance(chain, Chain):
+        raise InvalidArgumentError(f"invalid chain: must be a Chain, got {type(chain).__name__}", parameter="chain")
+    dt = float(record.t[1] - record.t[0])
+    dv = np.diff(np.vstack([np.zeros((1, record.v.shape[1])), record.v]), axis=0)
+    return [element_fit(story, record.drift[i], dv[i], dt, **options) for i, story in enumerate(chain.stories)]
 
 
 #: The three-story preset (see :func:`three_story_frame`).
@@ -239,55 +300,128 @@ def three_story_frame() -> Chain:
 
 @dataclass(frozen=True, eq=False)
 class ChainEnsemble(ItemResults):
-    """An ensemble of chains: the sampled story parameters (n, n_stories, 6) and arrays
-    (n, n_stories, T) of drifts, story forces and floor absolute accelerations, with a
-    status per sample."""
+    """An ensemble of chains (docs/theory/chain.md).
+
+    ``params`` (n, n_stories, 6) are the sampled story rows (mass, yield_displacement, k1,
+    k2, c1, c2); per sample and story (n, n_stories): ``peak_drift`` and
+    ``residual_drift`` [m], ``hysteretic_energy`` [J], ``n_events``; ``drift_mean`` and
+    ``drift_std`` (n_stories, T) over the samples that ran; with ``identify``, the
+    Chebyshev ``coefficients`` (n, n_stories, I + 1, J + 1) [N] of each story's surface
+    r_i(d_i, d_i') identified from the floor accelerations, and their ``eps``; with
+    ``sink="records"``, ``drift``, ``drift_velocity``, ``story_force`` and ``a_abs``
+    (n, n_stories, T). ``substeps`` is the RK4 count per output step every sample ran
+    at (the highest mode over the samples asks for it). NaN marks a failed sample."""
 
     t: np.ndarray
     params: np.ndarray
-    drift: np.ndarray
-    drift_velocity: np.ndarray
-    story_force: np.ndarray
-    a_abs: np.ndarray
     status: np.ndarray
     messages: list
+    substeps: int
+    peak_drift: np.ndarray
+    residual_drift: np.ndarray
+    hysteretic_energy: np.ndarray
+    n_events: np.ndarray
+    drift_mean: np.ndarray
+    drift_std: np.ndarray
+    coefficients: np.ndarray | None = None
+    eps: np.ndarray | None = None
+    drift: np.ndarray | None = None
+    drift_velocity: np.ndarray | None = None
+    story_force: np.ndarray | None = None
+    a_abs: np.ndarray | None = None
+
+
+def _splitmix(z: np.ndarray) -> np.ndarray:
+    """The SplitMix64 finalizer on uint64 (wrapping arithmetic): a bijection whose
+    outputs of consecutive inputs pass BigCrush, so hashing a key gives a counter-based
+    stream."""
+    z = z + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
 
 
 def _stream_normals(seed: int, story: int, parameter: int, samples: np.ndarray) -> np.ndarray:
     """One standard normal per sample from the stream keyed (seed, story, parameter,
-    sample): the same draw for a sample whatever the range it is run in."""
-    return np.array([np.random.default_rng([seed, story, parameter, int(i)]).standard_normal() for i in samples])
+    sample): the key is hashed (SplitMix64) into a 53-bit uniform in (0, 1), mapped by the
+    normal quantile. A sample's draw depends on its key alone, never on the range it is
+    run in, and integer hashing gives the same uniforms on every machine."""
+    from scipy.special import ndtri
+
+    with np.errstate(over="ignore"):
+        key = _splitmix(np.array([seed], dtype=np.uint64))
+        key = _splitmix(key ^ np.uint64(story))
+        key = _splitmix(key ^ np.uint64(parameter))
+        h = _splitmix(key ^ np.asarray(samples, dtype=np.uint64))
+    u = ((h >> np.uint64(11)).astype(np.float64) + 0.5) * 2.0**-53
+    return ndtri(u)
 
 
 @checked
 def run_chain_ensemble(
     chain: Chain,
-    base_acceleration: Load,
+    base_acceleration: Load | None = None,
     *,
-    random: dict,
+    random: dict | None = None,
+    params=None,
     n: int = 200,
     seed: int = 0,
     start: int = 0,
     correlation=None,
+    floor_forces=None,
     duration: float | None = None,
     dt: float = 0.01,
+    identify: bool = False,
+    order=(3, 3),
+    sink: str = "records",
+    min_substeps: int = 2,
+    max_mode_step: float = 0.1,
+    chunk_size: int = 256,
     n_threads: int = 0,
+    progress=None,
 ) -> ChainEnsemble:
-    """Simulate n chains whose story parameters are random: ``random`` maps a parameter
-    name ("k1", "yield_displacement", ...) to a TruncatedNormal of the factor applied to
-    every story's nominal value; the stories' factors are joined by a Gaussian copula with
-    the (n_stories x n_stories) ``correlation`` (None: independent). Draws come from
-    streams keyed by (seed, story, parameter, sample), and samples run in parallel
-    threads (the core releases the GIL), so results do not depend on n_threads."""
-    from concurrent.futures import ThreadPoolExecutor
+    """Simulate n chains whose story parameters are random, in parallel in the Rust core.
 
+    ``random`` maps a parameter name ("k1", "yield_displacement", ...) to a
+    TruncatedNormal of the factor applied to every story's nominal value; the stories'
+    factors are joined by a Gaussian copula with the (n_stories x n_stories)
+    ``correlation`` (None: independent). Draws come from streams keyed by (seed, story,
+    parameter, sample), so a sample is the same whatever range it runs in; every sample
+    runs at one substep count on one shared load table, and the results are the same
+    bits for any ``n_threads`` and ``chunk_size``.
+
+    Parameters
+    ----------
+    params : array_like, shape (n, n_stories, 6), optional
+        Explicit story rows (mass, yield_displacement, k1, k2, c1, c2) instead of
+        sampled ones, e.g. buildings rebuilt from identified stories; ``n`` follows from
+        them and ``random`` must be empty.
+    identify : bool
+        Identify each story's Chebyshev surface of ``order`` from the floor absolute
+        accelerations (story forces r_i = -sum_{j >= i} m_j a_abs_j plus the applied
+        floor forces), in the same pass.
+    sink : {"records", "summaries"}
+        Keep the (n, n_stories, T) histories, or only the per-story summaries, the drift
+        moments and the fits.
+    chunk_size : int
+        Samples per call into the core; progress is reported and Ctrl-C answered between
+        chunks.
+    """
     from scipy.stats import norm, truncnorm
 
     from .distributions import TruncatedNormal
+    from .identification import SurfaceFitOptions
     from .params import PARAMETER_NAMES
 
     n = as_count("n", n, minimum=1, maximum=10**6)
     start = as_count("start", start)
+    chunk_size = as_count("chunk_size", chunk_size, minimum=1)
+    if sink not in ("records", "summaries"):
+        raise InvalidArgumentError(f"invalid sink = {sink!r}: must be 'records' or 'summaries'", parameter="sink")
+    if random is not None and not isinstance(random, dict):
+        raise InvalidArgumentError(
+            "invalid random: must be a dict of parameter name -> TruncatedNormal", parameter="random"
+        )
     ns = chain.n_floors
     corr = np.eye(ns) if correlation is None else as_float_array("correlation", correlation, ndim=2)
     if corr.shape != (ns, ns) or not np.allclose(corr, corr.T) or not np.allclose(np.diag(corr), 1.0):
@@ -299,8 +433,25 @@ def run_chain_ensemble(
         lower = np.linalg.cholesky(corr)
     except np.linalg.LinAlgError:
         raise InvalidArgumentError("invalid correlation: must be positive definite", parameter="correlation") from None
+    forces = _floor_forces(chain, floor_forces)
+    duration = _chain_duration(base_acceleration, forces, duration)
+    random = {} if random is None else random
+    if params is not None:
+        if random:
+            raise InvalidArgumentError(
+                "invalid random: give random factors or explicit params, not both", parameter="random"
+            )
+        params = as_float_array("params", params, ndim=3)
+        if params.shape[1:] != (ns, 6) or params.shape[0] == 0:
+            raise InvalidArgumentError(
+                f"invalid params: shape {params.shape}, need (n, {ns}, 6) story rows", parameter="params"
+            )
+        for row in params.reshape(-1, 6):
+            BLHParams(*row)  # each row checked and named on error
+        n = params.shape[0]
     samples = np.arange(start, start + n)
-    params = np.array([[s.as_tuple() for s in chain.stories]] * n)  # (n, ns, 6)
+    if params is None:
+        params = np.array([[s.as_tuple() for s in chain.stories]] * n)  # (n, ns, 6)
     for p_name, law in random.items():
         if p_name not in PARAMETER_NAMES or not isinstance(law, TruncatedNormal):
             raise InvalidArgumentError(
@@ -313,29 +464,44 @@ def run_chain_ensemble(
         a, b = law.germ_bounds
         factor = law.mean + law.std * truncnorm.ppf(u, a, b)
         params[:, :, col] *= factor
-    duration = resolve_duration(base_acceleration, duration)
-
-    def one(k: int):
-        try:
-            c = Chain(chain.masses, tuple(BLHParams(*params[k, i]) for i in range(ns)))
-            rec = simulate_chain(c, base_acceleration, duration=duration, dt=dt)
-            dv = np.diff(np.vstack([np.zeros((1, rec.v.shape[1])), rec.v]), axis=0)
-            return rec.drift, dv, rec.story_force, rec.a_abs, 0, "ok"
-        except Exception as exc:  # a sample that fails keeps its status, the others go on
-            return None, None, None, None, 2, f"simulation: {exc}"
-
-    workers = n_threads or (__import__("os").cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        out = list(pool.map(one, range(n)))
-    m = max((d.shape[1] for d, *_ in out if d is not None), default=round(duration / dt) + 1)
-    names = ("drift", "drift_velocity", "story_force", "a_abs")
-    arrays = {k: np.full((n, ns, m), np.nan) for k in names}
-    status = np.zeros(n, dtype=np.uint8)
-    messages = []
-    for k, (*values, st, msg) in enumerate(out):
-        status[k] = st
-        messages.append(msg)
-        if values[0] is not None:
-            for name, val in zip(names, values):
-                arrays[name][k, :, : val.shape[1]] = val[:, :m]
-    return ChainEnsemble(np.arange(m) * dt, params, status=status, messages=messages, **arrays)
+    fit = SurfaceFitOptions.build(order=order) if identify else None
+    d = _core.run_chain_ensemble(
+        masses=list(chain.masses),
+        stories=np.ascontiguousarray(params),
+        base_acceleration=base_acceleration,
+        floor_forces=forces,
+        duration=as_finite_float("duration", duration),
+        dt=as_finite_float("dt", dt),
+        min_substeps=as_count("min_substeps", min_substeps, minimum=1, maximum=10_000),
+        max_mode_step=as_finite_float("max_mode_step", max_mode_step),
+        max_events=1_000_000,
+        fit=fit,
+        keep_records=sink == "records",
+        n_threads=as_count("n_threads", n_threads, maximum=4096),
+        chunk_size=chunk_size,
+        progress=progress,
+    )
+    m = d["drift_moments"]
+    coefficients = None
+    if identify:
+        coefficients = d["coefficients"].reshape(n, ns, fit.order[0] + 1, fit.order[1] + 1)
+    t = np.arange(round(duration / dt) + 1) * dt
+    return ChainEnsemble(
+        t=t[: m[0].mean().size],
+        params=params,
+        status=d["status"],
+        messages=d["messages"],
+        substeps=d["substeps"],
+        peak_drift=d["peak_drift"],
+        residual_drift=d["residual_drift"],
+        hysteretic_energy=d["hysteretic_energy"],
+        n_events=d["n_events"],
+        drift_mean=np.stack([x.mean() for x in m]),
+        drift_std=np.stack([x.std() for x in m]),
+        coefficients=coefficients,
+        eps=d.get("eps"),
+        drift=d.get("drift"),
+        drift_velocity=d.get("drift_velocity"),
+        story_force=d.get("story_force"),
+        a_abs=d.get("a_abs"),
+    )

@@ -266,9 +266,19 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     d.add_argument("--stories", type=_positive_int("--stories"), default=3, help="number of stories")
-    d.add_argument(
-        "--record", default=None, help="a recorded ground motion (.AT2, in g); default: a Kanai-Tajimi motion"
+    motion = d.add_mutually_exclusive_group()
+    motion.add_argument(
+        "--record",
+        default=None,
+        help="a recorded ground motion (.AT2, in g); default: the shipped Northridge record (NGA RSN 953)",
     )
+    motion.add_argument(
+        "--load",
+        choices=("quake",),
+        default=None,
+        help="quake: a Kanai-Tajimi ground motion (seed --seed, --duration long) instead of a record",
+    )
+    d.add_argument("--duration", type=_positive_float("--duration"), default=20.0, help="--load quake's length [s]")
     d.add_argument(
         "--scale-pga", type=_positive_float("--scale-pga"), default=8.0, help="peak ground acceleration [m/s^2]"
     )
@@ -286,6 +296,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _progress(unit: str):
+    """A progress callback (done, total) drawing one bar on stderr."""
+    from tqdm import tqdm
+
+    bar = None
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, unit=unit, leave=True, file=sys.stderr)
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    return update
+
+
 def _envelope_rows(drift, ok) -> list:
     import numpy as np
 
@@ -293,38 +320,66 @@ def _envelope_rows(drift, ok) -> list:
     return [[i + 1, peak[:, i].mean(), *np.percentile(peak[:, i], [5, 95])] for i in range(peak.shape[1])]
 
 
+def _mdof_motions(args):
+    """The first and the second ground motion of ``blh-rs mdof``, with their names: a record
+    is predicted under a Kanai-Tajimi motion of its length and PGA, a Kanai-Tajimi motion
+    under the shipped record."""
+    from . import loads, measurement
+
+    pga = args.scale_pga
+    if args.load == "quake":
+        first = loads.KanaiTajimi(pga=pga, duration=args.duration + 0.01, seed=args.seed)
+        record = measurement.northridge().scaled(pga=pga)
+        return (
+            (first, f"a Kanai-Tajimi motion (seed {args.seed}, PGA {pga:g} m/s^2)", args.duration),
+            (record, f"the record {record.name.strip()} (PGA {pga:g} m/s^2)", record.duration),
+        )
+    record = measurement.read_at2(args.record) if args.record is not None else measurement.northridge()
+    motion = record.scaled(pga=pga)
+    second = loads.KanaiTajimi(pga=pga, duration=motion.duration + 0.01, seed=args.seed + 1)
+    return (
+        (motion, f"the record {record.name.strip() or args.record} (PGA {pga:g} m/s^2)", motion.duration),
+        (second, f"a Kanai-Tajimi motion (seed {args.seed + 1}, PGA {pga:g} m/s^2)", motion.duration),
+    )
+
+
 def run_mdof(args) -> int:
     import numpy as np
 
     from . import chain as ch
-    from . import distributions, identification, loads, measurement
+    from . import distributions, identification
 
     if not -1 < args.correlation < 1:
         raise UsageError("--correlation must be in (-1, 1)")
     frame = ch.shear_frame(args.stories)
-    record = measurement.read_at2(args.record) if args.record is not None else measurement.northridge()
-    motion = record.scaled(pga=args.scale_pga)
-    duration = motion.duration
-    # the second motion: a Kanai-Tajimi record of the same length and PGA
-    second = loads.KanaiTajimi(pga=args.scale_pga, duration=duration + 0.01, seed=args.seed + 1)
-    second_name = f"a Kanai-Tajimi motion (seed {args.seed + 1}, PGA {args.scale_pga:g} m/s^2)"
+    (motion, motion_name, duration), (second, second_name, duration2) = _mdof_motions(args)
     ns = args.stories
     rho = args.correlation ** np.abs(np.subtract.outer(np.arange(ns), np.arange(ns)))
     law = distributions.TruncatedNormal(1.0, args.cv, lower=max(0.05, 1 - 4 * args.cv), upper=1 + 4 * args.cv)
     random = {"k1": law, "yield_displacement": law}
+    progress = None if args.quiet else _progress("buildings")
     with _atomic_out(args) as tmp:
         if not args.quiet:
             print(f"blh-rs mdof: {ns} stories, {args.n} buildings", file=sys.stderr)
         ens = ch.run_chain_ensemble(
-            frame, motion, random=random, n=args.n, seed=args.seed, correlation=rho, duration=duration, dt=args.dt
+            frame,
+            motion,
+            random=random,
+            n=args.n,
+            seed=args.seed,
+            correlation=rho,
+            duration=duration,
+            dt=args.dt,
+            identify=True,
+            chunk_size=32,
+            progress=progress,
         )
         ok = ens.ok
         lines = [f"# Uncertain {ns}-story shear building", ""]
         lines.append(
             f"The steel-frame preset (docs/theory/chain.md) with every story's k1 and x_y scaled by truncated-normal "
             f"factors (CV {args.cv}), adjacent stories correlated at {args.correlation}; {int(ok.sum())} of {args.n} "
-            f"buildings simulated under the record {record.name.strip() or args.record} "
-            f"(PGA {args.scale_pga:g} m/s^2)."
+            f"buildings simulated under {motion_name}, {ens.substeps} RK4 steps per {args.dt:g} s output step."
         )
         lines += [
             "",
@@ -338,34 +393,59 @@ def run_mdof(args) -> int:
             "",
             "## Identified stories",
             "",
-            "| story | C10 mean | C10 std | BLH k1 mean | BLH x_y mean | x_y censored | eps (BLH) median |",
+            "Each story identified from the floor absolute accelerations: the Chebyshev surface r_i(d_i, d_i') "
+            "(coefficients [N]) and the parametric BLH element. The eps of each story's surface stands beside the eps "
+            "of the same law tested alone along the same drift history (`element_fits`, displacement-controlled).",
+            "",
+            "| story | C10 mean | C10 std | C01 mean | C01 std | eps (surface) median | eps (element alone) median "
+            "| BLH k1 mean | BLH x_y mean | x_y censored | eps (BLH) median |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
-        lines.append("|---|---|---|---|---|---|---|")
+        good = np.flatnonzero(ok)
+        alone = np.array(
+            [
+                [
+                    ch.element_fit(
+                        ch.BLHParams(*ens.params[k, i]), ens.drift[k, i], ens.drift_velocity[k, i], args.dt
+                    ).eps
+                    for i in range(ns)
+                ]
+                for k in good
+            ]
+        )
         identified = []
         for i in range(ns):
             x, v, r = (np.ascontiguousarray(a[ok, i]) for a in (ens.drift, ens.drift_velocity, ens.story_force))
-            cheb = identification.identify_batch(x, v, r)
             blh = identification.identify_batch(x, v, r, model="blh", dt=args.dt)
             identified.append(blh)
-            c10 = cheb.chebyshev[cheb.ok, 1, 0]
+            c = ens.coefficients[ok, i]
             p = blh.parameters[blh.ok]
             lines.append(
-                f"| {i + 1} | {c10.mean():.4g} | {c10.std(ddof=1):.4g} | {p[:, 1].mean():.4g} | {p[:, 0].mean():.4g} | "
-                f"{np.mean(blh.censored[blh.ok]):.0%} | {np.median(blh.eps[blh.ok]):.3g} |"
+                f"| {i + 1} | {c[:, 1, 0].mean():.4g} | {c[:, 1, 0].std(ddof=1):.4g} | {c[:, 0, 1].mean():.4g} | "
+                f"{c[:, 0, 1].std(ddof=1):.4g} | {np.median(ens.eps[ok, i]):.4f} | {np.median(alone[:, i]):.4f} | "
+                f"{p[:, 1].mean():.4g} | {p[:, 0].mean():.4g} | {np.mean(blh.censored[blh.ok]):.0%} | "
+                f"{np.median(blh.eps[blh.ok]):.3g} |"
             )
         # prediction: the buildings rebuilt from their identified BLH stories, under a new motion
-        good = np.all([f.ok for f in identified], axis=0)
-        pred_params = np.array([[f.parameters[k] for f in identified] for k in range(int(ok.sum()))])[good]
+        both = np.all([f.ok for f in identified], axis=0)
+        rows = np.stack([f.parameters for f in identified], axis=1)[both]  # (n_ok, ns, 5): x_y, k1, k2, c1, c2
+        pred_params = np.concatenate([np.ones(rows.shape[:2] + (1,)), rows], axis=2)
         true2 = ch.run_chain_ensemble(
-            frame, second, random=random, n=args.n, seed=args.seed, correlation=rho, duration=duration, dt=args.dt
+            frame,
+            second,
+            random=random,
+            n=args.n,
+            seed=args.seed,
+            correlation=rho,
+            duration=duration2,
+            dt=args.dt,
+            sink="summaries",
         )
-        peaks_pred = []
-        for p in pred_params:
-            stories = tuple(ch.BLHParams(yield_displacement=q[0], k1=q[1], k2=q[2], c1=q[3], c2=q[4]) for q in p)
-            rec = ch.simulate_chain(ch.Chain(frame.masses, stories), second, duration=duration, dt=args.dt)
-            peaks_pred.append(np.max(np.abs(rec.drift), axis=1))
-        peaks_pred = np.array(peaks_pred)
-        peaks_true = np.max(np.abs(true2.drift[true2.ok]), axis=2)
+        pred2 = ch.run_chain_ensemble(
+            frame, second, params=pred_params, duration=duration2, dt=args.dt, sink="summaries"
+        )
+        peaks_true = true2.peak_drift[true2.ok]
+        peaks_pred = pred2.peak_drift[pred2.ok]
         lines += ["", f"## Prediction under {second_name}", ""]
         lines.append(
             "Peak |drift| [m] of the true buildings and of the buildings rebuilt from their identified BLH stories."
@@ -387,6 +467,9 @@ def run_mdof(args) -> int:
             params=ens.params,
             drift=ens.drift,
             status=ens.status,
+            coefficients=ens.coefficients,
+            eps=ens.eps,
+            eps_element_alone=alone,
             peaks_true=peaks_true,
             peaks_predicted=peaks_pred,
         )
@@ -397,7 +480,7 @@ def run_mdof(args) -> int:
             import matplotlib.pyplot as plt
 
             os.makedirs(os.path.join(tmp, "figures"))
-            first = int(np.flatnonzero(ok)[0])
+            first = int(good[0])
             fig, axes = plt.subplots(1, ns, figsize=(3.2 * ns, 3.0), squeeze=False)
             for i, ax in enumerate(axes[0]):
                 ax.plot(ens.drift[first, i], ens.story_force[first, i] / 1e3, lw=0.7)
@@ -406,10 +489,11 @@ def run_mdof(args) -> int:
             fig.savefig(os.path.join(tmp, "figures", "loops.png"), dpi=110)
             plt.close(fig)
             fig, ax = plt.subplots(figsize=(5, 3.2))
-            env = np.abs(ens.drift[ok]).max(axis=0)  # per story, over buildings, per time
+            q5, q95 = np.percentile(np.abs(ens.drift[ok]), [5, 95], axis=0)  # per story and time
             for i in range(ns):
-                ax.plot(ens.t, env[i], lw=0.8, label=f"story {i + 1}")
-            ax.set(xlabel="t [s]", ylabel="max |drift| over buildings [m]")
+                line = ax.plot(ens.t, np.abs(ens.drift[ok, i]).mean(axis=0), lw=0.8, label=f"story {i + 1}")[0]
+                ax.fill_between(ens.t, q5[i], q95[i], color=line.get_color(), alpha=0.2, lw=0)
+            ax.set(xlabel="t [s]", ylabel="|drift| [m]: mean, 5-95 %")
             ax.legend()
             fig.tight_layout()
             fig.savefig(os.path.join(tmp, "figures", "drift_envelopes.png"), dpi=110)

@@ -1,4 +1,5 @@
-"""Single simulations: :func:`simulate` and the :class:`Record` it returns."""
+"""Single simulations: :func:`simulate` and the :class:`Record` it returns, and the
+element alone under a displacement history (:func:`element_force`)."""
 
 from __future__ import annotations
 
@@ -7,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._arrays import as_count, as_finite_float, check_fields, checked
+from ._arrays import as_count, as_finite_float, as_float_array, check_fields, checked
 from ._result import SingleResult
-from .exceptions import InvalidArgumentError
+from .exceptions import ArgumentTypeError, InvalidArgumentError
 from .loads import Load, SweptSine, for_mass, resolve_duration
 from .params import BLHParams
 
-__all__ = ["Events", "IntegratorOptions", "Record", "Summary", "simulate"]
+__all__ = ["Events", "IntegratorOptions", "Record", "Summary", "element_force", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -189,3 +190,33 @@ def simulate(
     dt = as_finite_float("dt", dt)
     d = _core.simulate(params=params, load=load, duration=duration, dt=dt, options=options)
     return _record_from_dict(d, params, load, dt)
+
+
+@checked
+def element_force(params: BLHParams, x, v, *, dt: float) -> np.ndarray:
+    """The force [N] of a BLH element driven along a displacement history from rest: a
+    displacement-controlled test, no oscillator integrated.
+
+    Parameters
+    ----------
+    params : BLHParams
+        The element (its ``mass`` is not used).
+    x, v : array_like, shape (n,)
+        Displacement [m] and velocity [m/s] sampled at step ``dt``.
+    dt : float
+        Sampling step [s]. The element's z is the stop operator of the Hermite
+        interpolant of (x, v), with the turning points between samples located
+        (docs/theory/memory.md); a sample is yielding (damping c2) where |z| = x_y and
+        the motion is outward.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    if not isinstance(params, BLHParams):
+        raise ArgumentTypeError(f"invalid params: must be a BLHParams, got {type(params).__name__}")
+    x = as_float_array("x", x)
+    v = as_float_array("v", v)
+    if v.shape != x.shape:
+        raise InvalidArgumentError(f"invalid v: shape {v.shape} differs from x's {x.shape}", parameter="v")
+    return _core.element_force(params, x, v, as_finite_float("dt", dt))

@@ -193,7 +193,7 @@ pub fn accumulator_result<'py>(
 /// Welford within a block, Chan's update across blocks), so a study's mean and standard
 /// deviation histories come from the same accumulator as the streaming statistics.
 #[pyclass(module = "blh_rs._core")]
-pub struct HistoryMoments(Vec<blh::accumulate::Moments>);
+pub struct HistoryMoments(pub(crate) Vec<blh::accumulate::Moments>);
 
 #[pymethods]
 impl HistoryMoments {

@@ -351,3 +351,20 @@ pub fn bouc_wen_equivalent<'py>(
     }
     Ok((flat_array(py, rows.len(), 6, out), messages))
 }
+
+/// The force of a BLH element driven along a displacement history (x, v) sampled at step
+/// `dt` from rest: a displacement-controlled test, no oscillator integrated.
+#[pyfunction]
+pub fn element_force<'py>(
+    py: Python<'py>,
+    params: crate::boundary::Wrap<BlhParams>,
+    x: PyReadonlyArray1<'py, f64>,
+    v: PyReadonlyArray1<'py, f64>,
+    dt: f64,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    params.0.validate().map_err(PyBlhError)?;
+    let law = blh::BilinearHysteretic::from_params(&params.0);
+    let (x, v) = (vec1(&x), vec1(&v));
+    let r = run_detached(py, || law.force_along(&x, &v, dt))?;
+    Ok(r.into_pyarray(py))
+}

@@ -84,6 +84,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<accumulate::HistoryMoments>()?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(chain::simulate_chain, m)?)?;
+    m.add_function(wrap_pyfunction!(chain::run_chain_ensemble, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_laws, m)?)?;
     m.add_function(wrap_pyfunction!(laws::fit_law, m)?)?;
     m.add_function(wrap_pyfunction!(laws::fit_law_batch, m)?)?;
@@ -91,6 +92,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(laws::parameter_names, m)?)?;
     m.add_function(wrap_pyfunction!(laws::select_n_stops, m)?)?;
     m.add_function(wrap_pyfunction!(laws::select_stop_ridge, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::element_force, m)?)?;
     m.add_function(wrap_pyfunction!(laws::bouc_wen_equivalent, m)?)?;
     m.add_function(wrap_pyfunction!(_after_fork_in_child, m)?)?;
     Ok(())

@@ -139,6 +139,29 @@ impl BilinearHysteretic {
     fn elastic_force(&self, x: f64, v: f64, z: f64) -> f64 {
         self.k2 * x + (self.k1 - self.k2) * z + self.c1 * v
     }
+
+    /// The force of the element driven along a displacement history from rest, sampled
+    /// at step `dt` [s] with its velocity: z is the stop operator of the history's
+    /// Hermite interpolant ([`crate::stop::TurningPath`]), and a sample is yielding (c2)
+    /// where |z| = x_y and the motion is outward. A displacement-controlled test of the
+    /// element; no oscillator is integrated.
+    ///
+    /// # Errors
+    /// Arrays of different lengths, empty or not finite, or `dt` not positive.
+    pub fn force_along(&self, x: &[f64], v: &[f64], dt: f64) -> crate::Result<Vec<f64>> {
+        let path = crate::stop::TurningPath::new(x, v, dt)?;
+        let mut z = vec![0.0; x.len()];
+        path.stop(self.yield_displacement, 0.0, &mut z);
+        Ok(x.iter()
+            .zip(v)
+            .zip(&z)
+            .map(|((&x, &v), &z)| {
+                let yielding = z.abs() >= self.yield_displacement && v * z > 0.0;
+                let c = if yielding { self.c2 } else { self.c1 };
+                self.k2 * x + (self.k1 - self.k2) * z + c * v
+            })
+            .collect())
+    }
 }
 
 impl RestoringForce for BilinearHysteretic {

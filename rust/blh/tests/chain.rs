@@ -12,18 +12,51 @@ fn blh(p: &BlhParams) -> BilinearHysteretic {
     BilinearHysteretic::from_params(p)
 }
 
-#[test]
-fn one_story_is_the_single_oscillator() {
-    let p = BlhParams::default();
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let sdof = simulate(&p, &load, 5.0, 0.01, &IntegratorOptions::default()).unwrap();
-    let story = blh(&p);
+/// The BLH law without its linear regimes: the oscillator then takes its general RK4
+/// path in every regime, the chain's own path.
+#[derive(Debug)]
+struct General(BilinearHysteretic);
+
+impl RestoringForce for General {
+    type Regime = BlhRegime;
+    type Memory = ();
+    fn initial(&self) -> (BlhRegime, f64) {
+        self.0.initial()
+    }
+    fn initial_memory(&self) {}
+    fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
+        self.0.rates(x, v, z, regime)
+    }
+    fn guard(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> f64 {
+        self.0.guard(x, v, z, regime)
+    }
+    fn switch(
+        &self,
+        x: f64,
+        v: f64,
+        z: &mut f64,
+        regime: BlhRegime,
+        force: f64,
+        mass: f64,
+        memory: &mut (),
+    ) -> (BlhRegime, Option<EventKind>) {
+        self.0.switch(x, v, z, regime, force, mass, memory)
+    }
+    fn stored_energy(&self, x: f64, z: f64, memory: &()) -> f64 {
+        self.0.stored_energy(x, z, memory)
+    }
+    fn regime_code(&self, regime: BlhRegime) -> i8 {
+        self.0.regime_code(regime)
+    }
+}
+
+fn one_story<M: RestoringForce>(law: &M, mass: f64, load: &dyn Load) -> blh::chain::ChainRecord {
     let chain = Chain {
-        masses: vec![p.mass],
-        stories: vec![&story],
+        masses: vec![mass],
+        stories: vec![law],
     };
-    let forces: [Option<&dyn Load>; 1] = [Some(&load)];
-    let rec = chain
+    let forces: [Option<&dyn Load>; 1] = [Some(load)];
+    chain
         .simulate(
             ChainLoad {
                 base_acceleration: None,
@@ -32,24 +65,67 @@ fn one_story_is_the_single_oscillator() {
             TimeGrid::new(5.0, 0.01).unwrap(),
             &ChainOptions::default(),
         )
-        .unwrap();
+        .unwrap()
+}
+
+/// One story under a floor force is the oscillator's record bit for bit: the chain takes
+/// the oscillator's steps, loads, stops and event location, in its order.
+#[test]
+fn one_story_is_the_single_oscillator_bit_for_bit() {
+    let p = BlhParams::default();
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let law = General(blh(&p));
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let table = TabulatedLoad::new(&load, grid, 2).unwrap();
+    let sdof = Oscillator {
+        mass: p.mass,
+        model: &law,
+    }
+    .simulate(&table, &IntegratorOptions::default())
+    .unwrap();
+    let rec = one_story(&law, p.mass, &load);
     assert_eq!(rec.substeps, 2);
+    let bits = |a: &[f64]| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&rec.x[0]), bits(&sdof.x));
+    assert_eq!(bits(&rec.v[0]), bits(&sdof.v));
+    assert_eq!(bits(&rec.story_force[0]), bits(&sdof.r));
+    assert_eq!(bits(&rec.a_abs[0]), bits(&sdof.a));
+    assert_eq!(
+        bits(&rec.hysteretic_energy[0]),
+        bits(&sdof.hysteretic_energy)
+    );
+    assert_eq!(bits(&rec.input_work), bits(&sdof.input_work));
+    let times = |t: Vec<f64>| bits(&t);
+    assert_eq!(
+        times(rec.events.iter().map(|e| e.t).collect()),
+        times(sdof.events.iter().map(|e| e.t).collect())
+    );
+}
+
+/// Against the oscillator's default path (cached linear maps of the linear regimes,
+/// which round differently) the records agree to rounding: measured 4.4e-15 of the peak.
+#[test]
+fn one_story_matches_the_oscillator_default_path_to_rounding() {
+    let p = BlhParams::default();
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let sdof = simulate(&p, &load, 5.0, 0.01, &IntegratorOptions::default()).unwrap();
+    let story = blh(&p);
+    let rec = one_story(&story, p.mass, &load);
     let peak = sdof.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let err = sdof
         .x
         .iter()
         .zip(&rec.x[0])
         .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-    // the same RK4 steps, but the SDOF path applies cached linear step maps and locates
-    // events by Illinois, this one by bisection: not the same bits; measured 3.1e-12
-    eprintln!("one story vs SDOF: max |dx| = {:e} of the peak", err / peak);
+    eprintln!(
+        "one story vs SDOF default path: max |dx| = {:e} of the peak",
+        err / peak
+    );
     assert!(
-        err <= 1e-11 * peak,
+        err <= 1e-13 * peak,
         "max |x_chain - x_sdof| = {err:e} of peak {peak:e}"
     );
     assert_eq!(rec.events.len(), sdof.events.len());
-    let e = sdof.hysteretic_energy.last().unwrap();
-    assert!((rec.hysteretic_energy[0].last().unwrap() - e).abs() <= 1e-8 * e);
 }
 
 #[test]
@@ -215,9 +291,11 @@ fn a_yielding_building_closes_its_energy_balance_and_locates_every_storys_events
             &ChainOptions::default(),
         )
         .unwrap();
-    // the highest mode sets the step: w_max h <= 0.05
+    // the highest mode sets the step: w_max h <= MAX_MODE_STEP, with no step to spare
     let w = chain.highest_frequency();
-    assert!(w * 0.01 / rec.substeps as f64 <= 0.05 + 1e-12);
+    let mode_step = |s: usize| w * 0.01 / s as f64;
+    assert!(mode_step(rec.substeps) <= blh::chain::MAX_MODE_STEP + 1e-12);
+    assert!(mode_step(rec.substeps - 1) > blh::chain::MAX_MODE_STEP);
     assert!(rec.substeps > 2);
     let flow = rec.input_work.iter().fold(0.0f64, |m, e| m.max(e.abs()))
         + rec
@@ -253,5 +331,102 @@ fn a_yielding_building_closes_its_energy_balance_and_locates_every_storys_events
                 .windows(2)
                 .all(|w| w[1] >= w[0] - 1e-9 * w[0].abs())
         );
+    }
+}
+
+/// The parallel ensemble: the same bits for any thread count, a part run at the whole's
+/// substeps gives the whole's samples, and each story's fit is `fit_surface` on the
+/// story's drift, drift velocity and the story force from the floor accelerations.
+#[test]
+fn chain_ensembles_are_reproducible_and_identify_each_story() {
+    use blh::chain::{ChainEnsembleOptions, ensemble_substeps, run_chain_ensemble, story_forces};
+    let masses = [1.0e5, 1.0e5, 0.8e5];
+    let stories: Vec<Vec<BilinearHysteretic>> = (0..12)
+        .map(|s| {
+            [2.0e8, 1.6e8, 1.0e8]
+                .iter()
+                .map(|&k| {
+                    let f = 1.0 + 0.2 * ((s as f64) * 0.7).sin();
+                    blh(&BlhParams {
+                        mass: 1.0,
+                        k1: k * f,
+                        k2: 0.1 * k * f,
+                        yield_displacement: 0.01,
+                        c1: 1e-3 * k,
+                        c2: 1e-3 * k,
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let ag = Harmonic::new(12.0, 2.0 * std::f64::consts::PI * 1.5, 0.0).unwrap();
+    let load = ChainLoad {
+        base_acceleration: Some(&ag),
+        floor_forces: &[],
+    };
+    let grid = TimeGrid::new(3.0, 0.01).unwrap();
+    let options = ChainEnsembleOptions {
+        fit: Some(FitOptions::default()),
+        keep_records: true,
+        ..Default::default()
+    };
+    let run = |part: &[Vec<BilinearHysteretic>], options: &ChainEnsembleOptions, threads| {
+        run_chain_ensemble(&masses, part, load, grid, options, threads, None).unwrap()
+    };
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (s1, one) = run(&stories, &options, 1);
+    let (s2, two) = run(&stories, &options, 2);
+    assert_eq!(s1, s2);
+    assert_eq!(
+        s1,
+        ensemble_substeps(&masses, &stories, 0.01, &options.chain).unwrap()
+    );
+    for (a, b) in one.iter().zip(&two) {
+        let (ra, rb) = (a.record.as_ref().unwrap(), b.record.as_ref().unwrap());
+        for i in 0..3 {
+            assert_eq!(bits(&ra.drift[i]), bits(&rb.drift[i]));
+        }
+    }
+    // a part at the whole's substeps is the whole's samples
+    let at_whole = ChainEnsembleOptions {
+        chain: ChainOptions {
+            min_substeps: s1,
+            ..Default::default()
+        },
+        ..options.clone()
+    };
+    let (_, part) = run(&stories[5..8], &at_whole, 2);
+    for (a, b) in part.iter().zip(&one[5..8]) {
+        let (ra, rb) = (a.record.as_ref().unwrap(), b.record.as_ref().unwrap());
+        assert_eq!(bits(&ra.a_abs[2]), bits(&rb.a_abs[2]));
+    }
+    for sample in &one {
+        let rec = sample.record.as_ref().unwrap();
+        let r = story_forces(&masses, &rec.a_abs, &[]);
+        for i in 0..3 {
+            // the measured story force is the law's, to rounding
+            let peak = rec.story_force[i]
+                .iter()
+                .fold(0.0f64, |m, f| m.max(f.abs()));
+            for (a, b) in r[i].iter().zip(&rec.story_force[i]) {
+                assert!((a - b).abs() <= 1e-9 * peak);
+            }
+            let dv: Vec<f64> = if i == 0 {
+                rec.v[0].clone()
+            } else {
+                rec.v[i]
+                    .iter()
+                    .zip(&rec.v[i - 1])
+                    .map(|(a, b)| a - b)
+                    .collect()
+            };
+            let direct = fit_surface(&rec.drift[i], &dv, &r[i], &FitOptions::default()).unwrap();
+            let fit = sample.fits[i].as_ref().unwrap();
+            assert_eq!(
+                bits(&fit.surface.chebyshev()),
+                bits(&direct.surface.chebyshev())
+            );
+            assert!(sample.stories[i].peak_drift > 0.01, "every story yields");
+        }
     }
 }

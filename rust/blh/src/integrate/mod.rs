@@ -20,6 +20,7 @@ pub use lanes::{LANES, simulate_group};
 pub use record::{Event, Record, Summary, rms};
 pub use rk4::Oscillator;
 pub use tabulated::TabulatedLoad;
+pub(crate) use tabulated::{stop_point, substep_time};
 
 /// x, v, z and the three energy quadratures (input work, viscous, hysteretic).
 pub(super) const NSTATE: usize = 6;

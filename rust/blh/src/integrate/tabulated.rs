@@ -12,13 +12,13 @@ pub struct TabulatedLoad<'a> {
     pub(super) load: &'a dyn Load,
     pub(super) grid: TimeGrid,
     pub(super) substeps: usize,
-    pub(super) node: Vec<f64>,
-    pub(super) mid: Vec<f64>,
-    pub(super) breakpoints: Vec<f64>,
+    pub(crate) node: Vec<f64>,
+    pub(crate) mid: Vec<f64>,
+    pub(crate) breakpoints: Vec<f64>,
     /// interval k has no breakpoint inside, so its step from the node is a regular one
     pub(super) regular: Vec<bool>,
     /// breakpoints within this distance of a node are the node (records sampled on the grid)
-    pub(super) node_tol: f64,
+    pub(crate) node_tol: f64,
 }
 
 impl<'a> TabulatedLoad<'a> {
@@ -95,7 +95,7 @@ impl<'a> TabulatedLoad<'a> {
         self.substeps
     }
     #[inline]
-    pub(super) fn force(&self, t: f64) -> f64 {
+    pub(crate) fn force(&self, t: f64) -> f64 {
         self.load.force(t)
     }
 }
@@ -104,7 +104,7 @@ impl<'a> TabulatedLoad<'a> {
 /// strictly between them (false: not a regular step), else at the node (true).
 /// `next` indexes the first breakpoint not yet passed and is advanced past `t`.
 #[inline]
-pub(super) fn stop_point(
+pub(crate) fn stop_point(
     breakpoints: &[f64],
     next: &mut usize,
     t: f64,
@@ -127,7 +127,7 @@ pub(super) fn node_time(grid: &TimeGrid, substeps: usize, k: usize) -> f64 {
 
 /// Time of substep j of output interval i.
 #[inline]
-pub(super) fn substep_time(grid: &TimeGrid, substeps: usize, i: usize, j: usize) -> f64 {
+pub(crate) fn substep_time(grid: &TimeGrid, substeps: usize, i: usize, j: usize) -> f64 {
     if j == 0 {
         grid.time(i)
     } else {
