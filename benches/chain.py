@@ -20,13 +20,13 @@ stories of the peak drift, and the largest difference of eps.
 
 Run:  python benches/chain.py [--n 2000] [--opensees-samples 20]
           [--opensees-python /path/to/venv/bin/python]
-Writes benches/results/chain.json and prints the table. Not a test: nothing asserts a time.
+Writes docs/results/chain.json (benches/provenance.py) and prints the table. Not a test:
+nothing asserts a time.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -36,6 +36,7 @@ from pathlib import Path
 
 import blh_rs
 import numpy as np
+from provenance import write_results
 
 HERE = Path(__file__).resolve().parent
 DT, DURATION, PGA = 0.01, 20.0, 4.0
@@ -126,23 +127,18 @@ def main() -> None:
         extra = "".join(f"  {k} {r[k]:.3g}" for k in ("seconds_2_processes", "peak_error", "eps_error") if k in r)
         print(f"  {r['contender']:<52} {r['seconds']:8.3f} s{extra}")
     print(f"  2-thread speed-up of blh-rs: {t1 / t2:.2f}x")
-    out = HERE / "results"
-    out.mkdir(exist_ok=True)
-    (out / "chain.json").write_text(
-        json.dumps(
-            dict(
-                n=args.n,
-                opensees_samples=m,
-                substeps=int(ens.substeps),
-                speedup_2_threads=t1 / t2,
-                rows=rows,
-                python=sys.version.split()[0],
-                blh_rs=blh_rs.__version__,
-            ),
-            indent=1,
-        )
-        + "\n"
+    path = write_results(
+        "chain",
+        dict(
+            n=args.n,
+            opensees_samples=m,
+            substeps=int(ens.substeps),
+            speedup_2_threads=t1 / t2,
+            rows=rows,
+            python=sys.version.split()[0],
+        ),
     )
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

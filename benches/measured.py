@@ -5,7 +5,8 @@
 - identifying the conditioned records against identifying the clean ones;
 - the 4-level noise study (2000 samples x 1 draw + 200 x 10 nested), Chebyshev and PI;
 - the Bouc-Wen class apart (its fit is a nonlinear search): 20 samples, nested 5 x 3.
-Best of 3 for the short stages; one run for each study.
+Best of 3 for the short stages; one run for each study. Writes docs/results/measured.json
+(the timings and the noise study's rows, which docs/theory/noise.md quotes).
 """
 
 import time
@@ -13,6 +14,7 @@ import time
 import blh_rs
 import numpy as np
 from blh_rs.uq import noise
+from provenance import write_results
 
 
 def best(f, repeat=3):
@@ -47,7 +49,7 @@ def main():
     noisy_fit = best(lambda: blh_rs.identify_batch(x, v, r))
     clean_fit = best(lambda: blh_rs.identify_batch(cx, cv, cr))
     t0 = time.perf_counter()
-    noise.noise_study(blh_rs.paper_case(1), models=("chebyshev", "prandtl_ishlinskii"))
+    st = noise.noise_study(blh_rs.paper_case(1), models=("chebyshev", "prandtl_ishlinskii"))
     study = time.perf_counter() - t0
     t0 = time.perf_counter()
     noise.noise_study(blh_rs.paper_case(1), n=20, nested=(5, 3), models=("bouc_wen",))
@@ -58,6 +60,30 @@ def main():
     print(f"noise study, 4 levels, Chebyshev + PI: {study:.2f} s")
     print(f"noise study, 4 levels, Bouc-Wen, 20 samples, nested 5 x 3: {bouc_wen:.1f} s")
     assert np.isfinite(x).all()
+
+    def by_snr(rows):
+        return {("inf" if np.isinf(r["snr_db"]) else f"{r['snr_db']:g}"): r for r in rows}
+
+    write_results(
+        "measured",
+        dict(
+            seconds=dict(
+                condition_each=per_object,
+                condition_batch=batch,
+                identify_noisy=noisy_fit,
+                identify_clean=clean_fit,
+                noise_study=study,
+                noise_study_bouc_wen=bouc_wen,
+            ),
+            noise=dict(
+                C10=by_snr(st.table("C10")),
+                eps_chebyshev=by_snr([r for r in st.table("eps") if r["model"] == "chebyshev"]),
+                eps_pi=by_snr([r for r in st.table("eps") if r["model"] == "prandtl_ishlinskii"]),
+                ridge_chebyshev=by_snr([r for r in st.ridge if r["model"] == "chebyshev"]),
+                ridge_pi=by_snr([r for r in st.ridge if r["model"] == "prandtl_ishlinskii"]),
+            ),
+        ),
+    )
 
 
 if __name__ == "__main__":

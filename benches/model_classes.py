@@ -16,16 +16,13 @@ docs/theory/memory.md quote, written to docs/results/model_classes.json.
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
-import os
 import time
 
 import blh_rs
 import numpy as np
+from provenance import write_results
 
 CLASSES = ("chebyshev", "blh", "prandtl_ishlinskii", "bouc_wen")
-OUT = os.path.join(os.path.dirname(__file__), "..", "docs", "results", "model_classes.json")
 
 
 def quake(pga: float, seed: int = 0) -> blh_rs.BaseExcitation:
@@ -95,15 +92,9 @@ def ensemble(case: int, pga: float, n: int, truth: str, models) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=500)
-    ap.add_argument("--out", default=OUT)
     a = ap.parse_args()
     models = ("blh", "prandtl_ishlinskii", "bouc_wen")
     result = dict(
-        script="benches/model_classes.py",
-        command=f"python benches/model_classes.py --n {a.n}",
-        blh_rs=blh_rs.__version__,
-        git_commit=blh_rs._core.GIT_COMMIT,
-        date=datetime.date.today().isoformat(),
         confusion=confusion(),
         ensembles=[
             ensemble(3, 1.0, a.n, "blh", models),
@@ -113,10 +104,7 @@ def main() -> None:
             ensemble(4, 3.0, a.n, "bouc_wen", models),
         ],
     )
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(result, f, indent=1)
-        f.write("\n")
+    write_results("model_classes", result)
     for row in result["confusion"]:
         print(row)
     for e in result["ensembles"]:

@@ -86,15 +86,15 @@ def test_every_public_name_is_importable_from_blh_rs():
         assert getattr(blh_rs, short) is importlib.import_module(f"blh_rs.{place}")
 
 
-def test_the_readme_layout_names_every_module():
+def test_the_layout_guide_names_every_module():
     root = pathlib.Path(__file__).resolve().parents[1]
-    layout = (root / "README.md").read_text().split("## Layout", 1)[1].split("\n## ", 1)[0]
+    layout = (root / "docs" / "guide" / "layout.md").read_text()
     names = {p.stem for p in (root / "rust").rglob("src/**/*.rs")} - {"lib", "mod", "main"}
     names |= {p.parent.name for p in (root / "rust").rglob("src/*/mod.rs")}
     names |= {p.stem for p in PACKAGE.rglob("*.py")} - {"__init__"}
     names |= {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     missing = sorted(n for n in names if f"`{n}" not in layout)
-    assert not missing, f"README Layout lacks {missing}"
+    assert not missing, f"docs/guide/layout.md lacks {missing}"
 
 
 RESULT_SUFFIXES = ("Result", "Fit", "Response", "Record", "Comparison", "Prediction", "Ensemble")

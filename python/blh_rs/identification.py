@@ -246,7 +246,7 @@ def select_ridge(
     ``1 - holdout_fraction`` of each record (x, v, r of shape (n,) or (n_records, n)) and
     scored on the rest, where the stops continue from the state the training part left;
     the score is the median over the records. The grid is ``thresholds`` or ``n_stops``
-    cells over the largest |x|, as in :func:`identify`.
+    cells over the largest ``|x|``, as in :func:`identify`.
 
     Parameters
     ----------
@@ -312,7 +312,7 @@ def _model_class(model) -> str:
 def threshold_grid(n_stops: int, extent: float) -> np.ndarray:
     """Stop thresholds rho_k = k extent / K, k = 1..K [m]: K equal cells of (0, extent].
 
-    One grid per ensemble (``extent`` = the largest |x| over its records) keeps the stop
+    One grid per ensemble (``extent`` = the largest ``|x|`` over its records) keeps the stop
     weights of different samples comparable."""
     return np.array(_core.threshold_grid(as_count("n_stops", n_stops, minimum=1, maximum=1000), float(extent)))
 
@@ -497,7 +497,7 @@ def select_n_stops(x, v, r, *, dt: float, candidates=STOP_CANDIDATES, holdout_fr
     """Choose the Prandtl-Ishlinskii stop count K by hold-out cross-validation.
 
     Each candidate is fitted on the first ``1 - holdout_fraction`` of every record (rows
-    of 2-D arrays; one threshold grid over the largest |x|) and scored by its nmse on the
+    of 2-D arrays; one threshold grid over the largest ``|x|``) and scored by its nmse on the
     rest, where the stops continue from the memory the training part left. The choice is
     the smallest K whose median held-out nmse is within 10 % of the best.
 
@@ -625,7 +625,7 @@ def identify(
     dt : float
         Sampling step of the record [s] (classes with memory only).
     n_stops : int or "cv"
-        Prandtl-Ishlinskii K, on :func:`threshold_grid` over the record's max |x|; "cv"
+        Prandtl-Ishlinskii K, on :func:`threshold_grid` over the record's max ``|x|``; "cv"
         chooses it by hold-out cross-validation (:func:`select_n_stops`) and reports the
         choice in ``selection``.
     thresholds : array_like, optional
@@ -752,7 +752,7 @@ def identify_batch(
 
     Options as in :func:`identify`; one bad record gets a status, the others go on. The
     Prandtl-Ishlinskii class uses one threshold grid for the whole batch (over the largest
-    |x| of all records, unless ``thresholds`` is given), so that weights are comparable.
+    ``|x|`` of all records, unless ``thresholds`` is given), so that weights are comparable.
     Results do not depend on ``n_threads``."""
     model = _model_class(model)
     x = as_float_array("x", x, ndim=2)

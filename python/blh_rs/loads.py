@@ -298,7 +298,7 @@ class KanaiTajimi(Load):
     constant over ``dt``, from the stream (seed, "kanai_tajimi", realization)) through the
     Kanai-Tajimi filter ``x'' + 2 zeta_g omega_g x' + omega_g^2 x = -n(t)``,
     ``a_g = -(2 zeta_g omega_g x' + omega_g^2 x)``, under the envelope (t / t_rise)^2 up to
-    t_rise, 1 up to t_strong, then exp(-decay (t - t_strong)), scaled to max |a_g| = pga.
+    t_rise, 1 up to t_strong, then exp(-decay (t - t_strong)), scaled to max ``|a_g|`` = pga.
     The record is linearly interpolated (the integrator stops at its knots). Use
     ``BaseExcitation(KanaiTajimi(...), mass)`` to load a structure with f = -m a_g.
     """

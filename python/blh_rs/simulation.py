@@ -52,7 +52,7 @@ class Summary:
     x_rms: float
     v_rms: float
     r_rms: float
-    #: max |x| over the output samples and the event points [m]
+    #: max ``|x|`` over the output samples and the event points [m]
     peak_x: float
     n_yield_events: int
     n_events: int
@@ -206,7 +206,7 @@ def element_force(params: BLHParams, x, v, *, dt: float) -> np.ndarray:
     dt : float
         Sampling step [s]. The element's z is the stop operator of the Hermite
         interpolant of (x, v), with the turning points between samples located
-        (docs/theory/memory.md); a sample is yielding (damping c2) where |z| = x_y and
+        (docs/theory/memory.md); a sample is yielding (damping c2) where ``|z|`` = x_y and
         the motion is outward.
 
     Returns

@@ -511,7 +511,7 @@ def paper(
     model_classes : bool
         Add the section on the classes with memory (docs/theory/memory.md): every record
         of every case identified as a parametric BLH element and as a Prandtl-Ishlinskii
-        law of ``class_stops`` stops (one grid per case, over the largest |x| of its first
+        law of ``class_stops`` stops (one grid per case, over the largest ``|x|`` of its first
         block of records), and the first ``class_samples_bouc_wen`` of each case as a
         Bouc-Wen law (its nonlinear search costs about 0.3 s a record); timed as its own
         stage, "model classes".

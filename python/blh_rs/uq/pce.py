@@ -195,7 +195,7 @@ def _stieltjes(x, w, n):
 
 
 def total_degree_indices(dim: int, degree: int) -> np.ndarray:
-    """Multi-indices with |alpha| <= degree, graded (by total degree, then reverse lexicographic)."""
+    """Multi-indices with ``|alpha|`` <= degree, graded (by total degree, then reverse lexicographic)."""
     out = []
     for total in range(degree + 1):
         for combo in itertools.combinations_with_replacement(range(dim), total):

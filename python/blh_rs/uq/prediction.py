@@ -146,7 +146,7 @@ def simulate_identified(
         amplification is checked when the model is built) or the Chebyshev form on the
         normalized states (best conditioned, about 15 % slower).
     divergence_limit : float
-        A response counts as diverged once |x - x_mid| or |v - v_mid| exceeds this many
+        A response counts as diverged once ``|x - x_mid|`` or ``|v - v_mid|`` exceeds this many
         fitted half-ranges (>= 1; ``inf``: only non-finite states).
     realizations : {"shared", "per_sample"}
         With a random load, "per_sample" drives model i with realization ``start + i``
@@ -261,7 +261,7 @@ PREDICTOR_LABELS = {
 }
 
 #: Per-sample quantities engineers read, compared between truth and each predictor:
-#: peak |x| [m], residual displacement x(T) [m], ductility peak |x| / x_y of the true sample,
+#: peak ``|x|`` [m], residual displacement x(T) [m], ductility peak ``|x|`` / x_y of the true sample,
 #: hysteretic energy [J].
 QUANTITIES = ("peak_x", "residual_x", "ductility", "hysteretic_energy")
 
@@ -414,7 +414,7 @@ def _law_coordinates(model: str, p: np.ndarray):
     a resampled vector always satisfies the class's constraints. Non-negative parameters
     go to log(p + delta) (delta: 1e-3 of the parameter's median positive value, so that a
     weight at its bound 0 stays finite); Bouc-Wen also maps alpha in [0, 1] by a logit and
-    (beta, gamma) with |gamma| <= beta to (log(beta + gamma), atanh(gamma / beta))."""
+    (beta, gamma) with ``|gamma|`` <= beta to (log(beta + gamma), atanh(gamma / beta))."""
     import warnings
 
     positive = np.where(p > 0, p, np.nan)

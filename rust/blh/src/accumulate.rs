@@ -18,10 +18,15 @@ use std::sync::atomic::AtomicBool;
 /// Count, mean, sum of squared deviations (Welford; Chan's update to merge), min and max.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Moments {
+    /// values folded
     pub count: u64,
+    /// their mean
     pub mean: f64,
+    /// sum of squared deviations from the mean (Welford's M2)
     pub m2: f64,
+    /// smallest value (+inf when empty)
     pub min: f64,
+    /// largest value (-inf when empty)
     pub max: f64,
 }
 
@@ -39,6 +44,7 @@ impl Default for Moments {
 
 impl Moments {
     #[inline]
+    /// Folds one value in (Welford's update).
     pub fn add(&mut self, x: f64) {
         self.count += 1;
         let delta = x - self.mean;
@@ -143,9 +149,16 @@ pub struct QuantileSketch {
 }
 
 impl QuantileSketch {
+    /// Default relative accuracy of the quantiles (0.5 %).
     pub const DEFAULT_ALPHA: f64 = 0.005;
+    /// Default smallest magnitude told apart from zero.
     pub const DEFAULT_MIN_VALUE: f64 = 1e-12;
 
+    /// An empty sketch of relative accuracy `alpha` in (0, 1) that lumps magnitudes below
+    /// `min_value` > 0 with zero.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] naming `alpha` or `min_value`.
     pub fn new(alpha: f64, min_value: f64) -> Result<Self> {
         crate::error::check("alpha", alpha, |a| a > 0.0 && a < 0.5, "in (0, 0.5)")?;
         crate::error::positive("min_value", min_value)?;
@@ -161,6 +174,7 @@ impl QuantileSketch {
         })
     }
 
+    /// The relative accuracy of the quantiles.
     pub fn alpha(&self) -> f64 {
         self.alpha
     }
@@ -177,6 +191,7 @@ impl QuantileSketch {
         2.0 * (key as f64 * self.ln_gamma).exp() / (1.0 + gamma)
     }
 
+    /// Folds one value in (a value at or below the sketch's minimum counts in its zero bucket).
     pub fn add(&mut self, x: f64) {
         if !x.is_finite() {
             self.non_finite += 1;
@@ -191,10 +206,15 @@ impl QuantileSketch {
         }
     }
 
+    /// Values folded so far.
     pub fn count(&self) -> u64 {
         self.positive.total() + self.negative.total() + self.zero
     }
 
+    /// Adds another sketch's counts (exact: integer counts add).
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidInput`] when the sketches differ in accuracy or minimum.
     pub fn merge(&mut self, other: &QuantileSketch) -> Result<()> {
         if other.alpha != self.alpha || other.min_value != self.min_value {
             return Err(BlhError::InvalidInput {
@@ -268,19 +288,28 @@ impl Default for AccumulatorOptions {
 pub struct EnsembleAccumulator {
     /// samples seen, and how many ended with each status code 0..=3
     pub n_samples: u64,
+    /// samples ending with each status code 0..=3
     pub status_counts: [u64; 4],
     /// per output time: moments of x(t) and r(t) over the samples whose record exists
     pub x: Vec<Moments>,
+    /// moments of r(t), per output time
     pub r: Vec<Moments>,
     /// per output time: quantile sketch of x(t) (empty unless `history_bands`)
     pub x_bands: Vec<QuantileSketch>,
     /// [`SCALAR_NAMES`], then the physical coefficients a_mn (row-major) when fitted
     pub scalar_names: Vec<String>,
+    /// moments of each scalar of `scalar_names`
     pub scalars: Vec<Moments>,
+    /// quantile sketch of each scalar of `scalar_names`
     pub scalar_sketches: Vec<QuantileSketch>,
 }
 
 impl EnsembleAccumulator {
+    /// An empty accumulator for records of `n_times` output samples, with the scalars of
+    /// `fit`'s coefficients when the samples are fitted.
+    ///
+    /// # Errors
+    /// Invalid sketch options.
     pub fn new(
         n_times: usize,
         fit: Option<&FitOptions>,
@@ -425,6 +454,7 @@ pub struct TreeReducer {
 }
 
 impl TreeReducer {
+    /// An empty reducer.
     pub fn new() -> Self {
         Self::default()
     }
@@ -480,8 +510,11 @@ impl TreeReducer {
 /// accumulator's scalars (row-major n x n_scalars, NaN where there is no value).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BlockSamples {
+    /// each sample's parameters (m, x_y, k1, k2, c1, c2)
     pub params: Vec<[f64; 6]>,
+    /// each sample's status code
     pub status: Vec<u8>,
+    /// the accumulator's scalars, row-major n x n_scalars
     pub scalars: Vec<f64>,
 }
 
@@ -702,6 +735,7 @@ fn corrupt() -> BlhError {
 }
 
 impl EnsembleAccumulator {
+    /// The accumulator as bytes (versioned, little-endian), to send between processes.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut w = Writer(MAGIC.to_vec());
         w.u64(self.n_samples);
@@ -730,6 +764,10 @@ impl EnsembleAccumulator {
         w.0
     }
 
+    /// The accumulator [`Self::to_bytes`] wrote.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidInput`] for bytes of another version or truncated.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         if bytes.len() < 8 || &bytes[..8] != MAGIC {
             return Err(corrupt());

@@ -100,7 +100,7 @@ impl BoucWen {
         Self::new(p.k1, p.k2 / p.k1, b, b, exponent, p.c1)
     }
 
-    /// The ultimate value of |z|, (1 / (beta + gamma))^(1/n) [m].
+    /// The ultimate value of |z|, (1 / (beta + gamma))^(1/n) \[m\].
     pub fn ultimate_z(&self) -> f64 {
         (1.0 / (self.beta + self.gamma)).powf(1.0 / self.exponent)
     }

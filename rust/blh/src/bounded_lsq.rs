@@ -14,6 +14,7 @@ pub struct NormalEquations {
     pub gram: Vec<f64>,
     /// A^T b
     pub rhs: Vec<f64>,
+    /// number of unknowns
     pub p: usize,
 }
 
@@ -39,6 +40,7 @@ impl NormalEquations {
 /// Outcome of [`solve_lower_bounded`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundedSolution {
+    /// the solution
     pub x: Vec<f64>,
     /// variables strictly above their bound (the free set at the solution)
     pub free: Vec<bool>,

@@ -13,9 +13,13 @@ use crate::parallel::with_threads;
 /// of a random load for model i.
 #[derive(Debug, Clone, Copy)]
 pub enum ModelLoad<'a> {
+    /// one load drives every model
     Shared(&'a dyn Load),
+    /// model i is driven by realization `first + i`
     PerRealization {
+        /// the random load
         load: &'a crate::load::RealizationLoad,
+        /// the realization of model 0
         first: u64,
     },
 }

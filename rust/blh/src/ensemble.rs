@@ -33,8 +33,11 @@ pub enum ParameterSource {
     Explicit(Vec<BlhParams>),
     /// `base` with the listed parameters drawn independently per sample
     Random {
+        /// the parameters that are not random
         base: BlhParams,
+        /// the random parameters and their laws
         random: Vec<(Parameter, Distribution)>,
+        /// the seed of the keyed streams
         seed: u64,
     },
 }
@@ -48,10 +51,15 @@ impl ParameterSource {
         }
     }
 
+    /// Whether an explicit source has no samples.
     pub fn is_empty(&self) -> bool {
         self.len() == Some(0)
     }
 
+    /// Checks the base parameters and the laws.
+    ///
+    /// # Errors
+    /// The first invalid parameter or distribution.
     pub fn validate(&self) -> Result<()> {
         if let Self::Random { random, .. } = self {
             for (i, (p, d)) in random.iter().enumerate() {
@@ -158,6 +166,7 @@ pub mod status {
 /// What went wrong with one sample (the ensemble itself goes on).
 #[derive(Debug, Clone, PartialEq)]
 pub enum SampleStatus {
+    /// the sample ran and, where asked, was fitted
     Ok,
     /// drawing or validating the parameters failed
     Parameters(BlhError),
@@ -168,6 +177,7 @@ pub enum SampleStatus {
 }
 
 impl SampleStatus {
+    /// Whether the sample succeeded.
     pub fn is_ok(&self) -> bool {
         matches!(self, Self::Ok)
     }
@@ -180,6 +190,7 @@ impl SampleStatus {
             Self::Fit(_) => status::FIT,
         }
     }
+    /// The error of a failed sample.
     pub fn error(&self) -> Option<&BlhError> {
         match self {
             Self::Ok => None,
@@ -198,6 +209,28 @@ impl SampleStatus {
 }
 
 /// An ensemble of BLH oscillators under one load, ready to run any sub-range.
+///
+/// # Examples
+/// The paper's case 1 (k1 and k2 random): 200 samples on every core, simulated and
+/// fitted; the same samples, bit for bit, on any number of threads or in any sub-range.
+/// ```
+/// use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
+/// use blh::*;
+/// let load = SweptSine::paper(SweepPhase::Paper);
+/// let base = BlhParams::default();
+/// let source = ParameterSource::Random {
+///     base,
+///     random: paper_case(1, &base, TruncationMethod::InverseCdf)?,
+///     seed: 0,
+/// };
+/// let ens = Ensemble::new(source, &load, TimeGrid::new(5.0, 0.01)?, IntegratorOptions::default())?;
+/// let fit = FitOptions::default();
+/// let all = ens.run(0..200, 0, None, |s| summarize_sample(s, Some(&fit), false))?;
+/// let part = ens.run(50..60, 1, None, |s| summarize_sample(s, Some(&fit), false))?;
+/// assert!(all.iter().all(|s| s.status.is_ok()));
+/// assert_eq!(all[55].summary, part[5].summary);
+/// # Ok::<(), BlhError>(())
+/// ```
 #[derive(Debug)]
 pub struct Ensemble<'a> {
     parameters: ParameterSource,
@@ -211,13 +244,19 @@ pub struct Ensemble<'a> {
 /// Outcome of one sample handed to a sink.
 #[derive(Debug)]
 pub struct SampleRun {
+    /// the sample's index
     pub index: usize,
+    /// its parameters
     pub params: BlhParams,
     /// the record, or why there is none
     pub record: std::result::Result<Record, SampleStatus>,
 }
 
 impl<'a> Ensemble<'a> {
+    /// An ensemble of `source`'s samples under `load` on `grid`.
+    ///
+    /// # Errors
+    /// Invalid parameters, options or load, or a load that does not cover the grid.
     pub fn new(
         parameters: ParameterSource,
         load: &'a dyn Load,
@@ -251,9 +290,11 @@ impl<'a> Ensemble<'a> {
         self
     }
 
+    /// The output grid.
     pub fn grid(&self) -> TimeGrid {
         self.table.grid()
     }
+    /// Where the samples' parameters come from.
     pub fn parameters(&self) -> &ParameterSource {
         &self.parameters
     }
@@ -413,10 +454,15 @@ pub fn lane_groups(range: Range<usize>) -> impl Iterator<Item = Range<usize>> {
 /// Per-sample result of [`summarize_sample`]: parameters, summaries, fit and status.
 #[derive(Debug, Clone)]
 pub struct SampleSummary {
+    /// the sample's index
     pub index: usize,
+    /// its parameters
     pub params: BlhParams,
+    /// the record's summary (None when the simulation failed)
     pub summary: Option<Summary>,
+    /// the surface fit, when asked and successful
     pub fit: Option<SurfaceFit>,
+    /// what happened to the sample
     pub status: SampleStatus,
     /// the full record, when asked for
     pub record: Option<Record>,

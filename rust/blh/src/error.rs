@@ -10,61 +10,113 @@ pub enum BlhError {
     /// A scalar argument outside its allowed range (or not finite).
     #[error("invalid {name} = {value:?}: must be {allowed}")]
     InvalidParameter {
+        /// the argument
         name: &'static str,
+        /// the value given
         value: f64,
+        /// the allowed range, in words
         allowed: &'static str,
     },
     /// An array or structured argument that cannot be used as given.
     #[error("invalid {name}: {reason}")]
-    InvalidInput { name: &'static str, reason: String },
+    InvalidInput {
+        /// the argument
+        name: &'static str,
+        /// what is wrong with it
+        reason: String,
+    },
     /// A sampled load asked for a time outside its record.
     #[error(
         "load does not cover the simulated span: the record spans [{start:?}, {end:?}] s but the simulation needs [0, {needed:?}] s"
     )]
-    LoadCoverage { start: f64, end: f64, needed: f64 },
+    LoadCoverage {
+        /// first time of the record \[s\]
+        start: f64,
+        /// last time of the record \[s\]
+        end: f64,
+        /// the end of the simulated span \[s\]
+        needed: f64,
+    },
     /// The restoring-force design matrix has lower rank than the number of coefficients.
     #[error(
         "rank-deficient design: rank {rank} < {n_coef} coefficients (the record does not excite every basis function; accept a minimum-norm solution with rank_deficient=\"min_norm\", in Rust RankPolicy::MinNorm)"
     )]
-    RankDeficient { rank: usize, n_coef: usize },
+    RankDeficient {
+        /// numerical rank of the design
+        rank: usize,
+        /// number of coefficients
+        n_coef: usize,
+    },
     /// Fewer distinct points than coefficients.
     #[error("too few points for the fit: {n_points} (distinct) points for {n_coef} coefficients (need at least {})", n_coef + 1)]
-    TooFewPoints { n_points: usize, n_coef: usize },
+    TooFewPoints {
+        /// distinct points of the record
+        n_points: usize,
+        /// number of coefficients
+        n_coef: usize,
+    },
     /// A state whose range over the record is zero cannot be normalized.
     #[error(
         "zero range of {name} over the record (from {value:?}): the record does not move in {name} by a normal double, so it cannot be normalized to [-1, 1]"
     )]
-    ZeroRange { name: &'static str, value: f64 },
+    ZeroRange {
+        /// the state ("x" or "v")
+        name: &'static str,
+        /// its constant value
+        value: f64,
+    },
     /// Denormalizing a high-order fit would amplify rounding beyond use.
     #[error(
         "denormalization of orders {order_x} x {order_v} amplifies rounding by {amplification:.3e} (limit {limit:.1e}); use the Chebyshev or normalized form"
     )]
     Denormalization {
+        /// order in x
         order_x: usize,
+        /// order in v
         order_v: usize,
+        /// the rounding amplification of the transform
         amplification: f64,
+        /// the largest accepted amplification
         limit: f64,
     },
     /// The integrator hit its step budget (a guard against runaway work).
     #[error(
         "step limit of {limit} internal steps reached at t = {t} s (raise IntegratorOptions.max_steps, or use fewer substeps)"
     )]
-    StepLimit { limit: usize, t: f64 },
+    StepLimit {
+        /// the step budget
+        limit: usize,
+        /// where it ran out \[s\]
+        t: f64,
+    },
     /// The integrator hit its event budget (a guard against event chatter).
     #[error(
         "event limit of {limit} regime switches reached at t = {t} s (raise IntegratorOptions.max_events)"
     )]
-    EventLimit { limit: usize, t: f64 },
+    EventLimit {
+        /// the event budget
+        limit: usize,
+        /// where it ran out \[s\]
+        t: f64,
+    },
     /// The response left the allowed region or became non-finite.
     #[error("response diverged at t = {t} s: {reason}")]
-    Diverged { t: f64, reason: String },
+    Diverged {
+        /// when \[s\]
+        t: f64,
+        /// what left the allowed region
+        reason: String,
+    },
     /// Rejection sampling would need too many draws.
     #[error(
         "rejection sampling of {name}: acceptance probability {acceptance:.3e} is below {minimum:.1e}; use the inverse-CDF method"
     )]
     AcceptanceTooLow {
+        /// the parameter sampled
         name: &'static str,
+        /// the probability of a draw inside the truncation
         acceptance: f64,
+        /// the smallest accepted probability
         minimum: f64,
     },
     /// A request whose memory would be absurd, refused before allocating; `name` is the
@@ -73,13 +125,17 @@ pub enum BlhError {
         "invalid {name}: {what} would need {amount}, more than the limit of {limit_gib:.1} GiB; {hint}"
     )]
     MemoryLimit {
+        /// the argument that sizes the request
         name: &'static str,
+        /// what would be allocated
         what: &'static str,
         /// bytes, rounded down to u128::MAX
         bytes: u128,
         /// the size in words ("12.5 GiB")
         amount: String,
+        /// the limit \[GiB\]
         limit_gib: f64,
+        /// what the caller can change
         hint: &'static str,
     },
     /// The caller asked to stop.
@@ -123,6 +179,7 @@ impl BlhError {
     }
 }
 
+/// The crate's result type.
 pub type Result<T> = std::result::Result<T, BlhError>;
 
 /// Checks that `value` is finite and satisfies `ok`; otherwise names the parameter and range.

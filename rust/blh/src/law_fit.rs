@@ -134,7 +134,7 @@ fn free_covariance(eq: &NormalEquations, free: &[bool], sigma2: f64) -> Option<V
 /// Options of [`fit_prandtl_ishlinskii`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PiFitOptions {
-    /// the stop thresholds rho_k [m], strictly increasing (see [`threshold_grid`])
+    /// the stop thresholds rho_k \[m\], strictly increasing (see [`threshold_grid`])
     pub thresholds: Vec<f64>,
     /// lower bound of a as a fraction of the record's secant stiffness rms(r) / rms(x): a
     /// strictly positive spring keeps responses bounded under bounded loads
@@ -161,6 +161,7 @@ impl PiFitOptions {
 /// An identified Prandtl-Ishlinskii law and its diagnostics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PiFit {
+    /// the identified law
     pub model: PrandtlIshlinskii,
     /// mean((r - rhat)^2) / var(r)
     pub nmse: f64,
@@ -180,8 +181,8 @@ pub struct PiFit {
     pub converged: bool,
 }
 
-/// Fits `r = a x + sum_k w_k S_{rho_k}[x] + c v` with `w_k >= 0` and `a`, `c` at least their
-/// small positive bounds, to a record from rest sampled at step `dt` [s].
+/// Fits `r = a x + sum_k w_k S_{rho_k}\[x\] + c v` with `w_k >= 0` and `a`, `c` at least their
+/// small positive bounds, to a record from rest sampled at step `dt` \[s\].
 ///
 /// # Errors
 /// Invalid arrays, thresholds or bounds ([`BlhError::InvalidInput`],
@@ -345,6 +346,7 @@ pub struct StopSelection {
     /// the chosen K: the smallest candidate whose median held-out nmse is within 10 % of
     /// the best one (fewer stops for no real loss)
     pub n_stops: usize,
+    /// the candidate stop counts
     pub candidates: Vec<usize>,
     /// median over the records of the held-out nmse, per candidate
     pub holdout_nmse: Vec<f64>,
@@ -427,6 +429,7 @@ pub fn select_n_stops(
 pub struct RidgeSelection {
     /// the candidate with the smallest median held-out nmse (the first, on a tie)
     pub ridge: f64,
+    /// the candidate ridge weights
     pub candidates: Vec<f64>,
     /// median over the records of the held-out nmse, per candidate
     pub holdout_nmse: Vec<f64>,
@@ -499,8 +502,11 @@ impl Default for BlhFitOptions {
 /// An identified BLH element and its diagnostics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BlhFit {
+    /// the identified element (with the record's mass)
     pub params: BlhParams,
+    /// mean((r - rhat)^2) / var(r)
     pub nmse: f64,
+    /// sqrt(nmse)
     pub eps: f64,
     /// standard errors of (x_y, k1, k2, c1, c2), from the Gauss-Newton covariance at the
     /// optimum (x_y's column by central differences); NaN where it does not exist
@@ -592,7 +598,7 @@ fn blh_inner(
     (sol.x, ssr, sol.free, eq)
 }
 
-/// Fits the BLH element `r = k2 x + (k1 - k2) S_{x_y}[x] + c(regime) v` by separable least
+/// Fits the BLH element `r = k2 x + (k1 - k2) S_{x_y}\[x\] + c(regime) v` by separable least
 /// squares: for each x_y the force is linear in (k2, k1 - k2, c1, c2), solved with
 /// `k2 >= 0`, `k1 >= k2`, `c1, c2 >= 0`; x_y is searched on a grid over (0, max |x|] and
 /// refined by Brent's method (the objective has kinks where a sample changes regime).
@@ -777,13 +783,17 @@ impl Default for BoucWenFitOptions {
 /// An identified Bouc-Wen law and its diagnostics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoucWenFit {
+    /// the identified law
     pub model: crate::bouc_wen::BoucWen,
+    /// mean((r - rhat)^2) / var(r)
     pub nmse: f64,
+    /// sqrt(nmse)
     pub eps: f64,
     /// the simplex search met its tolerance within `max_evaluations`
     pub converged: bool,
     /// why not, when it did not converge
     pub message: String,
+    /// evaluations of the objective
     pub evaluations: usize,
 }
 

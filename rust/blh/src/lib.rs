@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! # blh — bilinear hysteretic oscillators, their uncertainty, and their identification
 //!
 //! The core of `blh-rs` (no Python in it): the damped bilinear hysteretic element and
@@ -53,6 +54,21 @@ pub use surface_model::SurfaceModel;
 
 /// Simulates one BLH oscillator from rest under `load` on the grid `[0, duration]`,
 /// output step `dt` (the convenient entry point; ensembles tabulate the load once).
+///
+/// # Errors
+/// Invalid parameters, grid or options, a load that does not cover the grid, or a
+/// failed integration (step or event limit, a non-finite state).
+///
+/// # Examples
+/// The paper's reference oscillator under its swept sine:
+/// ```
+/// use blh::*;
+/// let load = SweptSine::paper(SweepPhase::Paper);
+/// let rec = simulate(&BlhParams::default(), &load, 5.0, 0.01, &IntegratorOptions::default())?;
+/// assert_eq!(rec.x.len(), 501);
+/// assert_eq!(rec.summary.n_yield_events, 10);
+/// # Ok::<(), BlhError>(())
+/// ```
 pub fn simulate(
     params: &BlhParams,
     load: &dyn Load,

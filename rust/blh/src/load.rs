@@ -1,4 +1,4 @@
-//! External loads f(t) [N] (docs/theory/model.md), behind one trait that new loads plug into.
+//! External loads f(t) \[N\] (docs/theory/model.md), behind one trait that new loads plug into.
 
 use crate::error::{BlhError, Result, finite, non_negative, positive};
 use crate::params::K0;
@@ -6,13 +6,30 @@ use std::f64::consts::PI;
 use std::fmt::Debug;
 use std::sync::Arc;
 
-/// A deterministic force history f(t) [N].
+/// A deterministic force history f(t) \[N\].
 ///
 /// The integrator evaluates `force` at arbitrary times inside `[0, duration]`, stops its
 /// steps at every `breakpoints()` time (where f is not smooth, e.g. the knots of a
 /// sampled record) so the integration order is kept, and refuses to run beyond `span()`.
+///
+/// # Examples
+/// ```
+/// use blh::*;
+/// use std::sync::Arc;
+/// let sweep = SweptSine::paper(SweepPhase::Paper); // the paper's swept sine [N]
+/// let harmonic = Harmonic::new(0.5, 2.0 * std::f64::consts::PI, 0.0)?;
+/// // a record, piecewise linear between its samples; its knots are breakpoints
+/// let record = SampledForce::new(vec![0.0, 0.5, 1.0], vec![0.0, 1.0, 0.0])?;
+/// assert_eq!(record.force(0.25), 0.5);
+/// assert_eq!(record.breakpoints(), &[0.0, 0.5, 1.0]);
+/// // a ground acceleration a_g [m/s^2] acting on a 2 kg oscillator: f = -m a_g
+/// let ground = BaseExcitation::new(2.0, Arc::new(harmonic.clone()))?;
+/// assert_eq!(ground.force(0.25), -2.0 * harmonic.force(0.25));
+/// assert!(sweep.force(1.0).abs() <= 0.02 * K0);
+/// # Ok::<(), BlhError>(())
+/// ```
 pub trait Load: Debug + Send + Sync {
-    /// f(t) [N].
+    /// f(t) \[N\].
     fn force(&self, t: f64) -> f64;
     /// Times where f or its derivatives jump, sorted ascending (default: none).
     fn breakpoints(&self) -> &[f64] {
@@ -38,7 +55,7 @@ pub trait Load: Debug + Send + Sync {
     }
 }
 
-/// Largest phase [rad] whose sine keeps precision (the spacing of doubles reaches 1 here).
+/// Largest phase \[rad\] whose sine keeps precision (the spacing of doubles reaches 1 here).
 pub const PHASE_LIMIT: f64 = 4_503_599_627_370_496.0;
 
 /// Phase law of a swept sine.
@@ -61,18 +78,23 @@ impl crate::names::Named for SweepPhase {
 /// applied as written for every t, also past the sweep period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweptSine {
-    /// amplitude f0 [N]
+    /// amplitude f0 \[N\]
     pub amplitude: f64,
     /// starting circular frequency w_lower [rad/s]
     pub omega_start: f64,
     /// circular frequency reached after the sweep period, w_upper [rad/s]
     pub omega_end: f64,
-    /// sweep period T_s [s]
+    /// sweep period T_s \[s\]
     pub sweep_period: f64,
+    /// the phase law
     pub phase: SweepPhase,
 }
 
 impl SweptSine {
+    /// A sweep from `omega_lower` to `omega_upper` over `sweep_time`.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] for a non-finite amplitude or non-positive frequencies or time.
     pub fn new(
         amplitude: f64,
         omega_start: f64,
@@ -106,7 +128,7 @@ impl SweptSine {
         }
     }
 
-    /// phi(t) [rad].
+    /// phi(t) \[rad\].
     #[inline]
     pub fn phase_angle(&self, t: f64) -> f64 {
         let rate = (self.omega_end - self.omega_start) / self.sweep_period;
@@ -142,15 +164,19 @@ impl Load for SweptSine {
 /// Harmonic load f(t) = f0 sin(w t + phase).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Harmonic {
-    /// amplitude f0 [N]
+    /// amplitude f0 \[N\]
     pub amplitude: f64,
     /// circular frequency w [rad/s]
     pub omega: f64,
-    /// phase [rad]
+    /// phase \[rad\]
     pub phase: f64,
 }
 
 impl Harmonic {
+    /// amplitude sin(omega t + phase).
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] for non-finite values.
     pub fn new(amplitude: f64, omega: f64, phase: f64) -> Result<Self> {
         finite("amplitude", amplitude)?;
         non_negative("omega", omega)?;
@@ -179,7 +205,7 @@ pub struct SampledForce {
 }
 
 impl SampledForce {
-    /// `times` [s] strictly increasing and finite, `values` [N] finite, same length >= 2.
+    /// `times` \[s\] strictly increasing and finite, `values` \[N\] finite, same length >= 2.
     pub fn new(times: Vec<f64>, values: Vec<f64>) -> Result<Self> {
         if times.len() != values.len() {
             return Err(BlhError::InvalidInput {
@@ -224,16 +250,18 @@ impl SampledForce {
         Ok(Self { times, values })
     }
 
-    /// A record sampled at a uniform step `dt` [s] starting at t = 0.
+    /// A record sampled at a uniform step `dt` \[s\] starting at t = 0.
     pub fn uniform(dt: f64, values: Vec<f64>) -> Result<Self> {
         positive("dt", dt)?;
         let times = (0..values.len()).map(|i| i as f64 * dt).collect();
         Self::new(times, values)
     }
 
+    /// The record's times \[s\].
     pub fn times(&self) -> &[f64] {
         &self.times
     }
+    /// The record's values.
     pub fn values(&self) -> &[f64] {
         &self.values
     }
@@ -262,14 +290,20 @@ impl Load for SampledForce {
 }
 
 /// Base excitation: the equivalent force f(t) = -m a_g(t) of a ground acceleration
-/// a_g(t) [m/s^2] acting on a mass m [kg] (relative coordinates).
+/// a_g(t) [m/s^2] acting on a mass m \[kg\] (relative coordinates).
 #[derive(Debug, Clone)]
 pub struct BaseExcitation {
+    /// m \[kg\], so that f = -m a_g
     pub mass: f64,
+    /// a_g(t) \[m/s^2\]
     pub ground_acceleration: Arc<dyn Load>,
 }
 
 impl BaseExcitation {
+    /// f = -mass a_g(t).
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] for a mass that is not positive and finite.
     pub fn new(mass: f64, ground_acceleration: Arc<dyn Load>) -> Result<Self> {
         positive("mass", mass)?;
         Ok(Self {
@@ -310,8 +344,11 @@ impl Load for ZeroLoad {
 /// integrator keeps its order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BandLimitedNoise {
+    /// standard deviation \[N\]
     pub std: f64,
+    /// lower band edge \[rad/s\]
     pub omega_low: f64,
+    /// upper band edge \[rad/s\]
     pub omega_high: f64,
     omegas: Vec<f64>,
     phases: Vec<f64>,
@@ -319,6 +356,12 @@ pub struct BandLimitedNoise {
 }
 
 impl BandLimitedNoise {
+    /// The spectral-representation noise with `n_components` bands, realization
+    /// `realization` of the streams keyed by `seed`.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] for negative or non-finite std or frequencies, or an
+    /// empty band.
     pub fn new(
         std: f64,
         omega_low: f64,
@@ -398,16 +441,17 @@ pub struct KanaiTajimi {
     pub omega_g: f64,
     /// filter damping ratio
     pub zeta_g: f64,
-    /// end of the quadratic rise [s]
+    /// end of the quadratic rise \[s\]
     pub t_rise: f64,
-    /// end of the strong phase [s]
+    /// end of the strong phase \[s\]
     pub t_strong: f64,
     /// decay rate of the tail [1/s]
     pub decay: f64,
-    /// record length [s]
+    /// record length \[s\]
     pub duration: f64,
-    /// noise and record step [s]
+    /// noise and record step \[s\]
     pub dt: f64,
+    /// seed of the phases
     pub seed: u64,
 }
 
@@ -505,16 +549,24 @@ impl KanaiTajimi {
 /// sample of an ensemble instead of one for all): realization i drives sample i.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RealizationLoad {
+    /// band-limited noise (see [`BandLimitedNoise`]), realization per sample
     BandLimitedNoise {
+        /// standard deviation \[N\]
         std: f64,
+        /// lower band edge \[rad/s\]
         omega_low: f64,
+        /// upper band edge \[rad/s\]
         omega_high: f64,
+        /// number of bands
         n_components: usize,
+        /// seed of the phases
         seed: u64,
     },
     /// a Kanai-Tajimi ground acceleration, applied as f = -mass a_g when `mass` is given
     KanaiTajimi {
+        /// the motion (its realization is replaced per sample)
         motion: KanaiTajimi,
+        /// m \[kg\] of f = -m a_g (None: the acceleration itself is the load)
         mass: Option<f64>,
     },
 }

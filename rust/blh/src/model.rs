@@ -9,13 +9,13 @@ use std::fmt::Debug;
 /// internal variable and of the dissipated energies.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceRates {
-    /// restoring force r [N]
+    /// restoring force r \[N\]
     pub force: f64,
     /// dz/dt of the internal variable [m/s]
     pub internal_rate: f64,
-    /// viscous dissipation rate c v^2 [W]
+    /// viscous dissipation rate c v^2 \[W\]
     pub viscous_power: f64,
-    /// hysteretic dissipation rate [W]
+    /// hysteretic dissipation rate \[W\]
     pub hysteretic_power: f64,
 }
 
@@ -44,6 +44,7 @@ impl EventKind {
 /// watches [`guard`](Self::guard): when it turns positive the regime has been left, the
 /// integrator locates the crossing inside the step and calls [`switch`](Self::switch).
 pub trait RestoringForce: Debug + Send + Sync {
+    /// The discrete regime (BLH: elastic or yielding in a direction).
     type Regime: Copy + PartialEq + Debug + Send + Sync;
     /// What the law remembers beyond `(z, regime)` between events, changed only by
     /// [`switch`](Self::switch) (the stops of a Prandtl-Ishlinskii law; `()` for BLH).
@@ -74,7 +75,7 @@ pub trait RestoringForce: Debug + Send + Sync {
         mass: f64,
         memory: &mut Self::Memory,
     ) -> (Self::Regime, Option<EventKind>);
-    /// Potential energy stored in the element [J].
+    /// Potential energy stored in the element \[J\].
     fn stored_energy(&self, x: f64, z: f64, memory: &Self::Memory) -> f64;
     /// Integer code of a regime for records (BLH: 0 elastic, +1 / -1 yielding).
     fn regime_code(&self, regime: Self::Regime) -> i8;
@@ -94,8 +95,11 @@ pub trait RestoringForce: Debug + Send + Sync {
 /// A regime in which the law is linear (see [`RestoringForce::linear_regime`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearRegime {
+    /// stiffness on x \[N/m\]
     pub kx: f64,
+    /// stiffness on z \[N/m\]
     pub kz: f64,
+    /// damping \[N s/m\]
     pub c: f64,
     /// dz/dt = zv v
     pub zv: f64,
@@ -106,6 +110,7 @@ pub struct LinearRegime {
 /// Regime of the BLH element.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BlhRegime {
+    /// elastic: z follows x
     Elastic,
     /// yielding with z = sign * x_y, sign = +1 or -1
     Yielding(i8),
@@ -117,14 +122,20 @@ pub enum BlhRegime {
 /// `c = c1` elastic, `c = c2` yielding; yielding when `|z| = x_y` and `v z >= 0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BilinearHysteretic {
+    /// x_y \[m\]
     pub yield_displacement: f64,
+    /// elastic stiffness \[N/m\]
     pub k1: f64,
+    /// post-yield stiffness \[N/m\]
     pub k2: f64,
+    /// elastic damping \[N s/m\]
     pub c1: f64,
+    /// yielding damping \[N s/m\]
     pub c2: f64,
 }
 
 impl BilinearHysteretic {
+    /// The element of a parameter set (its mass belongs to the oscillator).
     pub fn from_params(p: &BlhParams) -> Self {
         Self {
             yield_displacement: p.yield_displacement,
@@ -141,7 +152,7 @@ impl BilinearHysteretic {
     }
 
     /// The force of the element driven along a displacement history from rest, sampled
-    /// at step `dt` [s] with its velocity: z is the stop operator of the history's
+    /// at step `dt` \[s\] with its velocity: z is the stop operator of the history's
     /// Hermite interpolant ([`crate::stop::TurningPath`]), and a sample is yielding (c2)
     /// where |z| = x_y and the motion is outward. A displacement-controlled test of the
     /// element; no oscillator is integrated.

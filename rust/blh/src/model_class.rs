@@ -70,24 +70,30 @@ impl ModelClass {
 /// Options of the fits of the classes with memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LawFitOptions {
+    /// which class to fit
     pub class: ModelClass,
-    /// sampling step of the records [s]
+    /// sampling step of the records \[s\]
     pub dt: f64,
     /// Prandtl-Ishlinskii: thresholds, bounds (thresholds ignored by other classes)
     pub prandtl_ishlinskii: PiFitOptions,
+    /// options of the BLH class
     pub bilinear: BlhFitOptions,
+    /// options of the Bouc-Wen class
     pub bouc_wen: BoucWenFitOptions,
 }
 
 /// The fit of a class with memory to one record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LawFit {
+    /// the class fitted
     pub class: ModelClass,
     /// the class's parameter vector ([`ModelClass::parameter_names`])
     pub parameters: Vec<f64>,
     /// standard errors of the parameters (NaN where the class gives none)
     pub standard_errors: Vec<f64>,
+    /// mean((r - rhat)^2) / var(r)
     pub nmse: f64,
+    /// sqrt(nmse)
     pub eps: f64,
     /// BLH: x_y is only a lower bound (the record never reached yield)
     pub censored: bool,

@@ -8,7 +8,7 @@ pub const K0: f64 = 4.0 * PI * PI;
 
 /// Parameters of one BLH oscillator `m a + r(x, v, z) = f(t)`.
 ///
-/// Units are SI-consistent: m [kg], x_y [m], k1, k2 [N/m], c1, c2 [N s/m].
+/// Units are SI-consistent: m \[kg\], x_y \[m\], k1, k2 [N/m], c1, c2 [N s/m].
 /// `Default` is the paper's nominal system (m = 1, x_y = 0.02, k1 = k0, k2 = 0.1 k0,
 /// c1 = c2 = 0.01).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,15 +46,22 @@ pub const PARAMETER_NAMES: [&str; 6] = ["mass", "yield_displacement", "k1", "k2"
 /// One of the physical parameters, for choosing what an ensemble randomizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Parameter {
+    /// m \[kg\]
     Mass,
+    /// x_y \[m\]
     YieldDisplacement,
+    /// k1 \[N/m\]
     K1,
+    /// k2 \[N/m\]
     K2,
+    /// c1 \[N s/m\]
     C1,
+    /// c2 \[N s/m\]
     C2,
 }
 
 impl Parameter {
+    /// Every parameter, in the order of [`BlhParams::to_array`].
     pub const ALL: [Parameter; 6] = [
         Parameter::Mass,
         Parameter::YieldDisplacement,
@@ -64,6 +71,7 @@ impl Parameter {
         Parameter::C2,
     ];
 
+    /// Position in [`Self::ALL`].
     pub fn index(self) -> usize {
         self as usize
     }
@@ -109,6 +117,7 @@ impl BlhParams {
         ]
     }
 
+    /// From (m, x_y, k1, k2, c1, c2).
     pub fn from_array(a: [f64; 6]) -> Self {
         Self {
             mass: a[0],
@@ -120,17 +129,19 @@ impl BlhParams {
         }
     }
 
+    /// The value of one parameter.
     pub fn get(&self, p: Parameter) -> f64 {
         self.to_array()[p.index()]
     }
 
+    /// Sets one parameter (not validated: see [`Self::validate`]).
     pub fn set(&mut self, p: Parameter, value: f64) {
         let mut a = self.to_array();
         a[p.index()] = value;
         *self = Self::from_array(a);
     }
 
-    /// The first yield force k1 x_y [N].
+    /// The first yield force k1 x_y \[N\].
     pub fn yield_force(&self) -> f64 {
         self.k1 * self.yield_displacement
     }

@@ -1,6 +1,6 @@
 //! The stop-type Prandtl-Ishlinskii law (a parallel Iwan model):
 //!
-//! `r = a x + sum_k w_k S_{rho_k}[x] + c v`,
+//! `r = a x + sum_k w_k S_{rho_k}\[x\] + c v`,
 //!
 //! K stop operators ([`crate::stop`]) of thresholds `0 < rho_1 < ... < rho_K` and weights
 //! `w_k >= 0` beside a linear spring `a` and a dashpot `c`. Every stop dissipates, so with
@@ -21,7 +21,7 @@ use crate::model::{EventKind, ForceRates, RestoringForce};
 pub struct PrandtlIshlinskii {
     /// the linear spring a [N/m]
     pub linear_stiffness: f64,
-    /// the stop thresholds rho_k [m], strictly increasing
+    /// the stop thresholds rho_k \[m\], strictly increasing
     pub thresholds: Vec<f64>,
     /// the stop weights w_k [N/m]
     pub weights: Vec<f64>,

@@ -155,16 +155,31 @@ pub const MIN_ACCEPTANCE: f64 = 1e-6;
 pub enum Distribution {
     /// Gaussian N(mean, std^2) restricted to [lower, upper] (either may be infinite).
     TruncatedNormal {
+        /// mean of the untruncated normal
         mean: f64,
+        /// its standard deviation
         std: f64,
+        /// lower truncation (may be -inf)
         lower: f64,
+        /// upper truncation (may be +inf)
         upper: f64,
+        /// how draws are made
         method: TruncationMethod,
     },
     /// Uniform on [low, high].
-    Uniform { low: f64, high: f64 },
+    Uniform {
+        /// lower end
+        low: f64,
+        /// upper end
+        high: f64,
+    },
     /// Lognormal with the given median and log-standard deviation.
-    LogNormal { median: f64, sigma_log: f64 },
+    LogNormal {
+        /// median (exp of the log-mean)
+        median: f64,
+        /// standard deviation of the log
+        sigma_log: f64,
+    },
 }
 
 impl Distribution {
@@ -187,6 +202,10 @@ impl Distribution {
         Ok(d)
     }
 
+    /// Checks the law's parameters.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         match *self {
             Self::TruncatedNormal {

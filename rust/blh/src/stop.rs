@@ -1,7 +1,7 @@
-//! The stop operator S_rho[x] on a sampled record: an elastic-perfectly-plastic element of
+//! The stop operator S_rho\[x\] on a sampled record: an elastic-perfectly-plastic element of
 //! unit stiffness and yield displacement rho. From rest S = 0; S follows the increments of
 //! x and is clipped to [-rho, rho] (the play operator is x - S). The BLH element's z is
-//! S_{x_y}[x]. See docs/theory/memory.md.
+//! S_{x_y}\[x\]. See docs/theory/memory.md.
 //!
 //! A record holds x and v only at its samples, so the operator is evaluated on the cubic
 //! Hermite interpolant of (x, v) between samples, with every interior turning point

@@ -51,6 +51,7 @@ impl SurfaceModel {
         })
     }
 
+    /// The surface this law evaluates.
     pub fn surface(&self) -> &Surface {
         &self.surface
     }

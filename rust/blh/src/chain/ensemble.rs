@@ -16,6 +16,7 @@ use crate::parallel::with_threads;
 /// Options of [`run_chain_ensemble`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChainEnsembleOptions {
+    /// the integration options of every sample
     pub chain: ChainOptions,
     /// identify each story's surface r_i(d_i, d_i') from the floor accelerations (None:
     /// simulate only)
@@ -27,11 +28,11 @@ pub struct ChainEnsembleOptions {
 /// What one story of one sample did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StorySummary {
-    /// max |d_i| over the record [m]
+    /// max |d_i| over the record \[m\]
     pub peak_drift: f64,
-    /// d_i at the end of the record [m]
+    /// d_i at the end of the record \[m\]
     pub residual_drift: f64,
-    /// hysteretic energy dissipated [J]
+    /// hysteretic energy dissipated \[J\]
     pub hysteretic_energy: f64,
     /// located regime switches
     pub n_events: usize,
@@ -40,9 +41,11 @@ pub struct StorySummary {
 /// One sample of a chain ensemble.
 #[derive(Debug, Clone)]
 pub struct ChainSample {
+    /// the sample's index in the ensemble
     pub index: usize,
     /// the simulation's error, if it failed (then nothing else is set)
     pub error: Option<BlhError>,
+    /// the record, when [`ChainEnsembleOptions::keep_records`] is set
     pub record: Option<ChainRecord>,
     /// one per story
     pub stories: Vec<StorySummary>,

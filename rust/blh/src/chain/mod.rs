@@ -33,16 +33,17 @@ pub const MAX_MODE_STEP: f64 = 0.1;
 /// A chain of floors with their masses and the stories below them.
 #[derive(Debug)]
 pub struct Chain<'m, M: RestoringForce> {
-    /// floor masses m_0 (lowest) .. m_{n-1} [kg]
+    /// floor masses m_0 (lowest) .. m_{n-1} \[kg\]
     pub masses: Vec<f64>,
     /// story i between floor i - 1 (the base for i = 0) and floor i
     pub stories: Vec<&'m M>,
 }
 
-/// What drives a chain: a base acceleration a_g(t) [m/s^2], forces on the floors [N], or
+/// What drives a chain: a base acceleration a_g(t) [m/s^2], forces on the floors \[N\], or
 /// both.
 #[derive(Debug, Clone, Copy)]
 pub struct ChainLoad<'a> {
+    /// a_g(t) \[m/s^2\] (None: a fixed base)
     pub base_acceleration: Option<&'a dyn Load>,
     /// one per floor (None: no force on that floor); empty for none at all
     pub floor_forces: &'a [Option<&'a dyn Load>],
@@ -101,31 +102,40 @@ impl Default for ChainOptions {
 /// One located regime switch of one story.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainEvent {
+    /// when \[s\]
     pub t: f64,
+    /// which story switched
     pub story: usize,
+    /// how it switched
     pub kind: EventKind,
 }
 
 /// A simulated chain on the output grid: floor-major arrays `[floor][time]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChainRecord {
+    /// output times \[s\]
     pub t: Vec<f64>,
-    /// floor displacements relative to the base [m]
+    /// floor displacements relative to the base \[m\]
     pub x: Vec<Vec<f64>>,
+    /// floor velocities relative to the base \[m/s\]
     pub v: Vec<Vec<f64>>,
     /// floor absolute accelerations x_i'' + a_g [m/s^2]
     pub a_abs: Vec<Vec<f64>>,
-    /// story drifts d_i = x_i - x_{i-1} [m] and story forces r_i [N]
+    /// story drifts d_i = x_i - x_{i-1} \[m\] and story forces r_i \[N\]
     pub drift: Vec<Vec<f64>>,
+    /// story forces r_i \[N\]
     pub story_force: Vec<Vec<f64>>,
-    /// cumulative input work, and per story the viscous and hysteretic dissipation [J]
+    /// cumulative input work, and per story the viscous and hysteretic dissipation \[J\]
     pub input_work: Vec<f64>,
+    /// cumulative viscous dissipation per story \[J\]
     pub viscous_energy: Vec<Vec<f64>>,
+    /// cumulative hysteretic dissipation per story \[J\]
     pub hysteretic_energy: Vec<Vec<f64>>,
+    /// every located regime switch, in time order
     pub events: Vec<ChainEvent>,
     /// internal RK4 steps per output interval that were used
     pub substeps: usize,
-    /// input work - (kinetic + stored + dissipated) at the end [J]
+    /// input work - (kinetic + stored + dissipated) at the end \[J\]
     pub energy_residual: f64,
 }
 

@@ -12,7 +12,7 @@ pub(super) struct LoadPoint {
     pub(super) ag: f64,
     /// whether a base acceleration drives the chain (a_g = 0 then adds nothing)
     pub(super) has_ag: bool,
-    /// one force per floor [N], empty when no floor is loaded
+    /// one force per floor \[N\], empty when no floor is loaded
     pub(super) f: Vec<f64>,
 }
 
@@ -93,10 +93,12 @@ impl<'a> ChainLoadTable<'a> {
         })
     }
 
+    /// The output grid.
     pub fn grid(&self) -> TimeGrid {
         self.grid
     }
 
+    /// RK4 steps per output interval.
     pub fn substeps(&self) -> usize {
         self.substeps
     }
@@ -129,7 +131,7 @@ impl<'a> ChainLoadTable<'a> {
         self.fill(out, |l| l.mid[q]);
     }
 
-    /// The loads at any time `t` [s].
+    /// The loads at any time `t` \[s\].
     #[inline]
     pub(super) fn at(&self, t: f64, out: &mut LoadPoint) {
         self.fill(out, |l| l.force(t));

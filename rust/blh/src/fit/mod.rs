@@ -90,13 +90,16 @@ pub struct FitOptions {
     pub order_x: usize,
     /// order J in v (0..=MAX_ORDER)
     pub order_v: usize,
+    /// Chebyshev polynomials (the paper) or plain powers
     pub basis: Basis,
     /// normalization ranges; None: the record's own
     pub ranges: Option<Ranges>,
+    /// what a rank-deficient design gives: an error or the minimum-norm solution
     pub rank_policy: RankPolicy,
     /// relative threshold on |R_kk| / |R_00| (and on singular values for the min-norm
     /// solution); None: n_points x machine epsilon, numpy's polyfit default
     pub rcond: Option<f64>,
+    /// normal equations (with a QR fallback) or QR
     pub solver: Solver,
     /// compute [`SurfaceFit::covariance`] (a p x p inverse; ensembles that keep only the
     /// coefficients turn it off, and the coefficients do not depend on it)
@@ -125,10 +128,15 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
+    /// Number of coefficients, (I + 1)(J + 1).
     pub fn n_coef(&self) -> usize {
         (self.order_x + 1) * (self.order_v + 1)
     }
 
+    /// Checks orders, ranges, rcond and ridge.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] naming the first bad option.
     pub fn validate(&self) -> Result<()> {
         for (name, o) in [("order_x", self.order_x), ("order_v", self.order_v)] {
             if o > MAX_ORDER {
@@ -161,6 +169,7 @@ impl FitOptions {
 /// A fitted restoring-force surface and its diagnostics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfaceFit {
+    /// the fitted surface
     pub surface: Surface,
     /// numerical rank of the design matrix
     pub rank: usize,
@@ -179,13 +188,33 @@ pub struct SurfaceFit {
     pub nmse: f64,
     /// sqrt(nmse), the paper's "normalized error"
     pub eps: f64,
+    /// points of the record
     pub n_points: usize,
     /// true when the min-norm solution of a rank-deficient design was returned
     pub min_norm: bool,
+    /// how it was solved
     pub method: FitMethod,
 }
 
 /// Fits `r(x, v)` (all of length n) with [`FitOptions`].
+///
+/// # Errors
+/// Arrays of different lengths or not finite, invalid options, a state that does not
+/// move (zero range), too few points, or a rank-deficient design under
+/// [`RankPolicy::Error`].
+///
+/// # Examples
+/// The Masri-Caughey surface of the reference record (the paper's Table 2):
+/// ```
+/// use blh::*;
+/// let load = SweptSine::paper(SweepPhase::Paper);
+/// let rec = simulate(&BlhParams::default(), &load, 5.0, 0.01, &IntegratorOptions::default())?;
+/// let fit = fit_surface(&rec.x, &rec.v, &rec.r, &FitOptions::default())?;
+/// assert!((fit.eps - 0.0882).abs() < 1e-4);
+/// // row-major (I + 1) x (J + 1): C10 is element 4 of a 3 x 3 fit
+/// assert!((fit.surface.chebyshev()[4] - 0.7792).abs() < 1e-4);
+/// # Ok::<(), BlhError>(())
+/// ```
 pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Result<SurfaceFit> {
     options.validate()?;
     let n = x.len();

@@ -5,9 +5,13 @@ use crate::error::{BlhError, Result, check};
 /// The affine maps x -> u, v -> w onto [-1, 1].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ranges {
+    /// centre of the x range \[m\]
     pub x_mid: f64,
+    /// half-width of the x range \[m\]
     pub x_half: f64,
+    /// centre of the v range \[m/s\]
     pub v_mid: f64,
+    /// half-width of the v range \[m/s\]
     pub v_half: f64,
 }
 
@@ -60,6 +64,7 @@ impl Ranges {
     }
 
     #[inline]
+    /// (u, w) in \[-1, 1\] of a state inside the ranges.
     pub fn normalize(&self, x: f64, v: f64) -> (f64, f64) {
         (
             (x - self.x_mid) / self.x_half,

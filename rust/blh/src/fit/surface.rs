@@ -33,11 +33,15 @@ impl Named for Form {
 /// normalized states. It converts between the three equivalent forms and evaluates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Surface {
+    /// the basis of the coefficients
     pub basis: Basis,
+    /// order I in x
     pub order_x: usize,
+    /// order J in v
     pub order_v: usize,
     /// coefficients in `basis`, row-major (order_x + 1) x (order_v + 1)
     pub coefficients: Vec<f64>,
+    /// the normalization of the states
     pub ranges: Ranges,
 }
 
@@ -153,6 +157,7 @@ impl Surface {
         })
     }
 
+    /// Number of coefficients, (I + 1)(J + 1).
     pub fn n_coef(&self) -> usize {
         (self.order_x + 1) * (self.order_v + 1)
     }

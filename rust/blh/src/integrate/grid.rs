@@ -13,7 +13,7 @@ impl TimeGrid {
     /// Most output samples one record may have (its 11 arrays take 88 bytes a sample).
     pub const MAX_SAMPLES: usize = 10_000_000;
 
-    /// A grid of step `dt` [s] over `[0, duration]` [s]; the last sample is at
+    /// A grid of step `dt` \[s\] over `[0, duration]` \[s\]; the last sample is at
     /// `floor(duration / dt) dt` (within rounding of `duration` when it divides evenly).
     pub fn new(duration: f64, dt: f64) -> Result<Self> {
         positive("duration", duration)?;
@@ -42,6 +42,7 @@ impl TimeGrid {
         })
     }
 
+    /// The output step \[s\].
     pub fn dt(&self) -> f64 {
         self.dt
     }
@@ -53,11 +54,12 @@ impl TimeGrid {
     pub fn n_times(&self) -> usize {
         self.n_intervals + 1
     }
-    /// Time of the last sample [s].
+    /// Time of the last sample \[s\].
     pub fn end(&self) -> f64 {
         self.time(self.n_intervals)
     }
     #[inline]
+    /// Time of output sample `i` \[s\], i dt (exact at the end of the grid).
     pub fn time(&self, i: usize) -> f64 {
         i as f64 * self.dt
     }
@@ -73,11 +75,11 @@ pub struct IntegratorOptions {
     pub max_steps: Option<usize>,
     /// Bound on regime switches per record (guards against chatter).
     pub max_events: usize,
-    /// The arrays of each [`Record`] (the summary and the events are always complete).
+    /// The arrays of each [`Record`](super::Record) (the summary and the events are always complete).
     pub arrays: RecordArrays,
 }
 
-/// Which arrays a [`Record`] fills.
+/// Which arrays a [`Record`](super::Record) fills.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RecordArrays {
     /// every array (default)
@@ -102,6 +104,10 @@ impl Default for IntegratorOptions {
 }
 
 impl IntegratorOptions {
+    /// Checks the options.
+    ///
+    /// # Errors
+    /// [`BlhError::InvalidParameter`] naming `substeps`, `max_steps` or `max_events`.
     pub fn validate(&self) -> Result<()> {
         if self.substeps == 0 || self.substeps > 1_000_000 {
             return Err(BlhError::InvalidParameter {

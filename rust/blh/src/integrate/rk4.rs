@@ -80,7 +80,9 @@ impl LinearStep {
 /// An oscillator `m a + r = f` with a restoring-force law `M`.
 #[derive(Debug)]
 pub struct Oscillator<'m, M: RestoringForce> {
+    /// m \[kg\]
     pub mass: f64,
+    /// the restoring-force law
     pub model: &'m M,
 }
 

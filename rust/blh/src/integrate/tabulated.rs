@@ -25,6 +25,12 @@ impl<'a> TabulatedLoad<'a> {
     /// Most internal nodes the tabulated load may have (16 bytes a node).
     pub const MAX_NODES: usize = 50_000_000;
 
+    /// Tabulates `load` on the internal nodes of `grid` at `substeps` steps per output
+    /// interval.
+    ///
+    /// # Errors
+    /// A load that does not cover the grid or is not finite, or a table over
+    /// [`Self::MAX_NODES`].
     pub fn new(load: &'a dyn Load, grid: TimeGrid, substeps: usize) -> Result<Self> {
         load.check_covers(grid.end())?;
         let n_nodes = grid
@@ -88,9 +94,11 @@ impl<'a> TabulatedLoad<'a> {
         })
     }
 
+    /// The output grid.
     pub fn grid(&self) -> TimeGrid {
         self.grid
     }
+    /// RK4 steps per output interval.
     pub fn substeps(&self) -> usize {
         self.substeps
     }
