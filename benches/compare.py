@@ -14,29 +14,36 @@ Contenders:
      --ivp-samples samples per case and scaled to N (the per-sample cost is flat);
   2. numba @njit(parallel=True): fixed-step RK4 with the same event location
      (Illinois regula falsi on the step length) over samples, per-sample numpy lstsq;
+  2b. the strong numba contender: the same simulation kernel and the 3 x 3 Chebyshev fit
+     compiled as well (normal equations accumulated point by point, Cholesky solve, all
+     in one @njit(parallel=True) kernel over samples; no per-sample numpy call); its
+     simulation and fit times are reported apart;
   3. numpy, all samples advanced together by RK4 with the switching right-hand side
      (no event location; z clipped to the yield surface), per-sample numpy lstsq.
 
+The flop model is frozen at its count for this workload (FLOP_MODEL, 2.08 GFLOP for 4 x
+2000 samples at 2 substeps), so that the ratio of blh-rs's time to the flop-bound time
+stays comparable across changes.
+
 Run:  OPENBLAS_NUM_THREADS=1 python benches/compare.py [--n 2000] [--ivp-samples 25]
-Writes benches/results/compare.json (and prints the table). Not a test: nothing asserts
-a time.
+Writes docs/results/compare.json (benches/provenance.py) and prints the table. Not a test:
+nothing asserts a time.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import blh_rs
 import numpy as np
 from blh_rs import IntegratorOptions, paper_case, run_ensemble
+from provenance import write_results
 
 DURATION, DT = 5.0, 0.01
 ORDER = (3, 3)
@@ -254,6 +261,126 @@ def run_numba(params, substeps):
 _numba_simulation_seconds: list = []
 
 
+# ---------------------------------------------------------------- contender 2b: numba, fit compiled too
+_numba_fit_kernel = None
+
+
+def numba_fit_kernel():
+    """The 3 x 3 Chebyshev fit of every record in one parallel kernel: each state mapped to
+    [-1, 1] by the record's own range, the 16 basis products by the three-term recurrence,
+    the normal equations accumulated point by point, and a Cholesky solve."""
+    global _numba_fit_kernel
+    if _numba_fit_kernel is not None:
+        return _numba_fit_kernel
+    import numba as nb
+
+    p = (ORDER[0] + 1) * (ORDER[1] + 1)
+    ni, nj = ORDER[0] + 1, ORDER[1] + 1
+
+    @nb.njit(parallel=True)
+    def fit_all(x, v, r, out_c, out_ranges, out_x_rms):
+        n, m = x.shape
+        for s in nb.prange(n):
+            xs, vs, rs = x[s], v[s], r[s]
+            xmin, xmax, vmin, vmax = xs[0], xs[0], vs[0], vs[0]
+            sq = 0.0
+            for k in range(m):
+                xmin = min(xmin, xs[k])
+                xmax = max(xmax, xs[k])
+                vmin = min(vmin, vs[k])
+                vmax = max(vmax, vs[k])
+                sq += xs[k] * xs[k]
+            out_x_rms[s] = math.sqrt(sq / m)
+            xm, xh = 0.5 * (xmax + xmin), 0.5 * (xmax - xmin)
+            vm, vh = 0.5 * (vmax + vmin), 0.5 * (vmax - vmin)
+            g = np.zeros((p, p))
+            b = np.zeros(p)
+            tu = np.empty(ni)
+            tw = np.empty(nj)
+            phi = np.empty(p)
+            for k in range(m):
+                u = (xs[k] - xm) / xh
+                w = (vs[k] - vm) / vh
+                tu[0], tw[0] = 1.0, 1.0
+                tu[1], tw[1] = u, w
+                for i in range(2, ni):
+                    tu[i] = 2.0 * u * tu[i - 1] - tu[i - 2]
+                for j in range(2, nj):
+                    tw[j] = 2.0 * w * tw[j - 1] - tw[j - 2]
+                for i in range(ni):
+                    for j in range(nj):
+                        phi[i * nj + j] = tu[i] * tw[j]
+                for a in range(p):
+                    pa = phi[a]
+                    b[a] += pa * rs[k]
+                    for c in range(a, p):
+                        g[a, c] += pa * phi[c]
+            # Cholesky of the symmetric Gram matrix (upper triangle filled), then two solves
+            lo = np.zeros((p, p))
+            for i in range(p):
+                for j in range(i + 1):
+                    acc = g[j, i]
+                    for q in range(j):
+                        acc -= lo[i, q] * lo[j, q]
+                    lo[i, j] = math.sqrt(acc) if i == j else acc / lo[j, j]
+            y = np.empty(p)
+            for i in range(p):
+                acc = b[i]
+                for q in range(i):
+                    acc -= lo[i, q] * y[q]
+                y[i] = acc / lo[i, i]
+            for i in range(p - 1, -1, -1):
+                acc = y[i]
+                for q in range(i + 1, p):
+                    acc -= lo[q, i] * out_c[s, q]
+                out_c[s, i] = acc / lo[i, i]
+            out_ranges[s, 0], out_ranges[s, 1], out_ranges[s, 2], out_ranges[s, 3] = xm, xh, vm, vh
+
+    _numba_fit_kernel = fit_all
+    return fit_all
+
+
+def a10_batch(c, ranges):
+    """:func:`a10_from_chebyshev` of every sample at once (no per-sample Python call)."""
+    ni, nj = c.shape[1:]
+    tx, tv = (np.array([_pad(np.polynomial.chebyshev.cheb2poly(e), m) for e in np.eye(m)]) for m in (ni, nj))
+    norm = np.einsum("ki,nkl,lj->nij", tx, c, tv)  # a'_ij on u^i w^j, per sample
+    xm, xh, vm, vh = ranges.T
+    k = np.arange(ni)[None, :, None]
+    l = np.arange(nj)[None, None, :]  # noqa: E741 (the paper's index name)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dx = np.where(k >= 1, k / xh[:, None, None] * (-xm / xh)[:, None, None] ** np.maximum(k - 1, 0), 0.0)
+        dv = (-vm / vh)[:, None, None] ** l
+    return np.sum(norm * dx * dv, axis=(1, 2))
+
+
+_numba_strong_seconds: list = []
+
+
+def run_numba_strong(params, substeps):
+    """Simulation kernel, then the compiled fit kernel; returns x_rms and a10 per sample."""
+    sim_kernel, fit_kernel = numba_kernel(), numba_fit_kernel()
+    n_out = round(DURATION / DT) + 1
+    h = DT / substeps
+    nodes = np.arange((n_out - 1) * substeps + 1) * h
+    node_f, mid_f = force(nodes), force(nodes[:-1] + 0.5 * h)
+    n = params.shape[0]
+    x, v, r = np.empty((n, n_out)), np.empty((n, n_out)), np.empty((n, n_out))
+    t0 = time.perf_counter()
+    sim_kernel(np.ascontiguousarray(params), node_f, mid_f, substeps, n_out, x, v, r)
+    t1 = time.perf_counter()
+    p = (ORDER[0] + 1) * (ORDER[1] + 1)
+    c, ranges, x_rms = np.empty((n, p)), np.empty((n, 4)), np.empty(n)
+    fit_kernel(x, v, r, c, ranges, x_rms)
+    c = c.reshape(n, ORDER[0] + 1, ORDER[1] + 1)
+    a10 = a10_batch(c, ranges)
+    stats = (x_rms.mean(), x_rms.std(), c.mean(axis=0), c.std(axis=0), a10.mean(), a10.std())
+    assert all(np.all(np.isfinite(q)) for q in stats)
+    t2 = time.perf_counter()
+    _numba_strong_seconds.append((t1 - t0, t2 - t1))
+    return x_rms, a10
+
+
 # ---------------------------------------------------------------- contender 3: numpy
 def run_numpy(params, substeps):
     m, xy, k1, k2, c1, c2 = (params[:, k].copy() for k in range(6))
@@ -341,6 +468,11 @@ def peak_memory_100k():
     return peak / 1024, idle / 1024
 
 
+#: the frozen flop count of the workload (4 cases x 2000 samples, 2 substeps), from
+#: :func:`flop_estimate` when it was frozen
+FLOP_MODEL = 2.08e9
+
+
 def flop_estimate(n_samples, substeps, n_points=501, p=16):
     """Floating-point operations of the workload, counted from the algorithms: an RK4 step
     of the 6-state system (x, v, z and three energy quadratures) is 4 right-hand sides of
@@ -375,7 +507,6 @@ def main() -> int:
     )
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skip", nargs="*", default=[], choices=["solve_ivp", "numba", "numpy", "memory"])
-    ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "compare.json")
     args = ap.parse_args()
     n = args.n
     n_cores = os.cpu_count()
@@ -439,6 +570,27 @@ def main() -> int:
                 accuracy(x, a, ref_x, ref_a10),
                 f"JIT compile excluded; simulation {sim:.3f} s of it",
             )
+    if "numba" not in args.skip:
+        run_numba_strong(params[0][:2], 2)  # compile outside the timing
+        # the compiled fit against numpy's lstsq on the same records
+        _, a_strong = run_numba_strong(params[0][:50], 2)
+        _, a_lstsq = run_numba(params[0][:50], 2)
+        assert np.max(np.abs(a_strong - a_lstsq) / np.abs(a_lstsq)) < 1e-9
+        _numba_strong_seconds.clear()
+        repeats = max(2, args.repeats // 2)
+        t_best, _, res = best_of(lambda: [run_numba_strong(p, 2) for p in params], repeats)
+        x = np.concatenate([r[0] for r in res])
+        a = np.concatenate([r[1] for r in res])
+        runs = [_numba_strong_seconds[i : i + 4] for i in range(0, len(_numba_strong_seconds), 4)]
+        best_run = min(runs, key=lambda rr: sum(a + b for a, b in rr))
+        sim, fit = sum(a for a, _ in best_run), sum(b for _, b in best_run)
+        add(
+            "numba strong: RK4 + events and the fit compiled, 2 substeps",
+            t_best,
+            accuracy(x, a, ref_x, ref_a10),
+            f"JIT compile excluded; simulation {sim:.3f} s, fit and statistics {fit:.3f} s",
+        )
+        rows[-1]["simulation_seconds"], rows[-1]["fit_seconds"] = sim, fit
     if "numpy" not in args.skip:
         t0 = time.perf_counter()
         res = [run_numpy(p, 2) for p in params]
@@ -464,7 +616,8 @@ def main() -> int:
             f"timed on {m}/case, scaled x{n / m:.0f}",
         )
 
-    flops = flop_estimate(4 * n, 2)
+    # the flop model frozen at its count for 4 x 2000 samples: the ratio stays comparable
+    flops = FLOP_MODEL * (n / 2000)
     peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
     print(
         f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the {peak_gflops:.0f} GFLOP/s AVX2-FMA peak of the cores "
@@ -486,27 +639,31 @@ def main() -> int:
         print(
             f"| {r['name']} | {r['seconds']:.3f} | {r['seconds'] / blh_time:.1f}x | {r['x_rms_max_rel_err']:.1e} | {r['a10_max_rel_err']:.1e} | {r['note']} |"
         )
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(
-        json.dumps(
-            dict(
-                machine=dict(
-                    processor=platform.processor(),
-                    cores=n_cores,
-                    ghz=cpu_ghz(),
-                    python=sys.version.split()[0],
-                    blh_rs=blh_rs.__version__,
-                ),
-                n_per_case=n,
-                rows=rows,
-                flops=flops,
-                peak_gflops=peak_gflops,
-                memory_100k=memory,
+    flop_bound = flops / (peak_gflops * 1e9)
+    for r in rows:
+        r["vs_blh"] = r["seconds"] / blh_time
+    strong = next((r for r in rows if r["name"].startswith("numba strong")), None)
+    path = write_results(
+        "compare",
+        dict(
+            machine=dict(
+                processor=platform.processor(),
+                cores=n_cores,
+                ghz=cpu_ghz(),
+                python=sys.version.split()[0],
             ),
-            indent=2,
-        )
+            n_per_case=n,
+            rows=rows,
+            blh_seconds=blh_time,
+            flops=flops,
+            peak_gflops=peak_gflops,
+            flop_bound_seconds=flop_bound,
+            blh_over_flop_bound=blh_time / flop_bound,
+            strong_numba_over_blh=None if strong is None else strong["seconds"] / blh_time,
+            memory_100k=memory,
+        ),
     )
-    print(f"wrote {args.json}")
+    print(f"wrote {path}")
     return 0
 
 

@@ -237,5 +237,40 @@ fn memory_classes(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, memory_classes);
+/// Shear buildings: 2000 uncertain three-story buildings under a 20 s record-like ground
+/// motion, simulated and every story identified (the chain ensemble), on 2 threads.
+fn chains(c: &mut Criterion) {
+    use blh::chain::{ChainEnsembleOptions, ChainLoad, run_chain_ensemble};
+    use blh_benches::{THREE_STORY_MASSES, record_like_motion, three_story_buildings};
+    let ag = record_like_motion();
+    let stories = three_story_buildings(2000);
+    let options = ChainEnsembleOptions {
+        fit: Some(FitOptions {
+            covariance: false,
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    let grid = TimeGrid::new(20.0, 0.01).unwrap();
+    let mut g = c.benchmark_group("chains");
+    g.sample_size(10);
+    g.bench_function(
+        "2000 three-story buildings x 20 s, simulate + identify, 2 threads",
+        |b| {
+            b.iter(|| {
+                let load = ChainLoad {
+                    base_acceleration: Some(&ag),
+                    floor_forces: &[],
+                };
+                run_chain_ensemble(&THREE_STORY_MASSES, &stories, load, grid, &options, 2, None)
+                    .unwrap()
+                    .1
+                    .len()
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench, memory_classes, chains);
 criterion_main!(benches);

@@ -1,11 +1,10 @@
 """Wall time of `blh-rs paper` with the defaults, with and without figures.
 
 Run: python benches/paper_timing.py [--repeat 3]
-Prints the median of the repeats for each variant and writes benches/results/paper_timing.json.
+Prints the median of the repeats for each variant and writes docs/results/paper_timing.json.
 """
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -13,6 +12,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from provenance import write_results
 
 
 def run(extra, repeat):
@@ -34,19 +35,17 @@ def main():
     args = ap.parse_args()
     res = {}
     for name, extra in (
-        ("defaults (figures)", []),
-        ("--no-figures", ["--no-figures"]),
-        ("--no-figures --no-pce", ["--no-figures", "--no-pce"]),
+        ("defaults", []),
+        ("no_figures", ["--no-figures"]),
+        ("no_figures_no_pce", ["--no-figures", "--no-pce"]),
     ):
         t = run(extra, args.repeat)
-        res[name] = {"median_s": statistics.median(t), "all_s": t}
+        res[name] = {"flags": " ".join(extra), "median_s": statistics.median(t), "all_s": t}
         print(
             f"blh-rs paper {name:<20} median {statistics.median(t):6.2f} s  (runs: {', '.join(f'{x:.2f}' for x in t)})"
         )
     res["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
-    os.makedirs(os.path.join(os.path.dirname(__file__), "results"), exist_ok=True)
-    with open(os.path.join(os.path.dirname(__file__), "results", "paper_timing.json"), "w") as fh:
-        json.dump(res, fh, indent=2)
+    write_results("paper_timing", dict(variants=res))
 
 
 if __name__ == "__main__":

@@ -4,12 +4,10 @@ chaospy's fit_regression on the same data and the same Hermite basis, in one run
 Run: python benches/pce_vs_chaospy.py [--repeat 5]
 Configurations: case 1 (one germ, degree 5) and case 4 (three germs, total degree 4, 35 terms).
 Prints median seconds, the ratio and the max difference of the fitted surfaces; writes
-benches/results/pce_vs_chaospy.json.
+docs/results/pce_vs_chaospy.json.
 """
 
 import argparse
-import json
-import os
 import statistics
 import time
 
@@ -17,6 +15,7 @@ import blh_rs
 import chaospy
 import numpy as np
 from blh_rs import pce
+from provenance import write_results
 
 
 def timed(fn, repeat):
@@ -57,6 +56,9 @@ def main():
             blh_rs_truncated_s=t_trunc,
             chaospy_s=t_theirs,
             speedup=t_theirs / t_ours,
+            blh_rs_ms=1e3 * t_ours,
+            blh_rs_with_loo_ms=1e3 * t_loo,
+            chaospy_ms=1e3 * t_theirs,
             max_abs_difference=float(diff),
             scale=float(np.max(np.abs(x))),
         )
@@ -65,9 +67,7 @@ def main():
             f"{row['config']:<52} blh_rs {1e3 * t_ours:8.1f} ms (with LOO {1e3 * t_loo:6.1f} ms, truncated basis {1e3 * t_trunc:6.1f} ms)  "
             f"chaospy {1e3 * t_theirs:9.1f} ms  ratio {row['speedup']:6.1f}x  max |diff| {diff:.1e} (max|x| {row['scale']:.2e})"
         )
-    os.makedirs(os.path.join(os.path.dirname(__file__), "results"), exist_ok=True)
-    with open(os.path.join(os.path.dirname(__file__), "results", "pce_vs_chaospy.json"), "w") as fh:
-        json.dump(results, fh, indent=2)
+    write_results("pce_vs_chaospy", dict(chaospy=chaospy.__version__, rows=results))
 
 
 if __name__ == "__main__":

@@ -6,37 +6,13 @@ use blh::chain::{
     ChainEnsembleOptions, ChainLoad, ChainOptions, MAX_MODE_STEP, run_chain_ensemble,
 };
 use blh::*;
+use blh_benches::{THREE_STORY_MASSES, record_like_motion, three_story_buildings};
 
 fn main() {
     let n: usize = std::env::var("BLH_SAMPLES").map_or(200, |s| s.parse().unwrap());
     let mode_step = std::env::var("BLH_MODE_STEP").map_or(MAX_MODE_STEP, |s| s.parse().unwrap());
-    let noise = BandLimitedNoise::new(2.0, 0.5, 60.0, 200, 7, 0).unwrap();
-    let times: Vec<f64> = (0..=2001).map(|k| k as f64 * 0.01).collect();
-    let ag = SampledForce::new(
-        times.clone(),
-        times.iter().map(|&t| noise.force(t)).collect(),
-    )
-    .unwrap();
-    // the Python preset `three_story_frame()`: period 0.53 s, yield drift 0.02 m
-    let k = [74.04e6, 59.23e6, 40.72e6];
-    let c = [622.8e3, 498.2e3, 342.5e3];
-    let stories: Vec<Vec<BilinearHysteretic>> = (0..n)
-        .map(|s| {
-            (0..3)
-                .map(|i| {
-                    let f = 1.0 + 0.1 * ((s * 3 + i) as f64 * 0.618).sin();
-                    BilinearHysteretic::from_params(&BlhParams {
-                        mass: 1.0,
-                        yield_displacement: 0.02 * f,
-                        k1: k[i] * f,
-                        k2: 0.05 * k[i] * f,
-                        c1: c[i],
-                        c2: c[i],
-                    })
-                })
-                .collect()
-        })
-        .collect();
+    let ag = record_like_motion();
+    let stories = three_story_buildings(n);
     let options = ChainEnsembleOptions {
         chain: ChainOptions {
             max_mode_step: mode_step,
@@ -50,7 +26,7 @@ fn main() {
     };
     let t0 = std::time::Instant::now();
     let (substeps, out) = run_chain_ensemble(
-        &[1.0e5, 1.0e5, 0.8e5],
+        &THREE_STORY_MASSES,
         &stories,
         ChainLoad {
             base_acceleration: Some(&ag),

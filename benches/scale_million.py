@@ -2,7 +2,8 @@
 locally and on a 2-worker LocalCluster: wall time, peak memory, and equality of the bits.
 
 Run:  python benches/scale_million.py [--n 1000000] [--block-size 10000]
-Peak memory is VmHWM of this process (the client) and of each worker process.
+Peak memory is VmHWM of this process (the client) and of each worker process. Writes
+docs/results/scale_million.json.
 """
 
 import argparse
@@ -10,6 +11,7 @@ import os
 import time
 
 import blh_rs
+from provenance import write_results
 
 
 def vm_hwm_mb(pid="self"):
@@ -30,7 +32,9 @@ def main():
         f"local, {os.cpu_count()} threads: n = {local.n_samples}, {t_local:.1f} s, peak RSS {vm_hwm_mb():.0f} MB; "
         f"a10 mean {local.scalar('a10')['mean']:.4f} std {local.scalar('a10')['std']:.4f}; x_rms median {local.scalar('x_rms')['q0.5']:.5f}"
     )
+    out = dict(n=args.n, block_size=args.block_size, local=dict(seconds=t_local, peak_mb=vm_hwm_mb()))
     if args.skip_cluster:
+        write_results("scale_million", out)
         return
     from dask.distributed import Client, LocalCluster
 
@@ -49,6 +53,8 @@ def main():
         f"2-worker LocalCluster: {t_dist:.1f} s, worker peak RSS {', '.join(f'{v:.0f}' for v in worker_hwm.values())} MB; "
         f"bit-identical to local: {dist.equal_bits(local)}"
     )
+    out["cluster"] = dict(seconds=t_dist, worker_peak_mb=sorted(worker_hwm.values()), equal_bits=dist.equal_bits(local))
+    write_results("scale_million", out)
 
 
 if __name__ == "__main__":
