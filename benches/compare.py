@@ -244,7 +244,8 @@ def numba_kernel():
     return simulate_all
 
 
-def run_numba(params, substeps):
+def simulate_numba(params, substeps):
+    """The numba simulation kernel on every sample: records x, v, r (n, T) and its time."""
     kernel = numba_kernel()
     n_out = round(DURATION / DT) + 1
     h = DT / substeps
@@ -254,7 +255,12 @@ def run_numba(params, substeps):
     x, v, r = np.empty((n, n_out)), np.empty((n, n_out)), np.empty((n, n_out))
     t0 = time.perf_counter()
     kernel(np.ascontiguousarray(params), node_f, mid_f, substeps, n_out, x, v, r)
-    _numba_simulation_seconds.append(time.perf_counter() - t0)
+    return x, v, r, time.perf_counter() - t0
+
+
+def run_numba(params, substeps):
+    x, v, r, seconds = simulate_numba(params, substeps)
+    _numba_simulation_seconds.append(seconds)
     return identify_all(x, v, r)
 
 
@@ -359,15 +365,9 @@ _numba_strong_seconds: list = []
 
 def run_numba_strong(params, substeps):
     """Simulation kernel, then the compiled fit kernel; returns x_rms and a10 per sample."""
-    sim_kernel, fit_kernel = numba_kernel(), numba_fit_kernel()
-    n_out = round(DURATION / DT) + 1
-    h = DT / substeps
-    nodes = np.arange((n_out - 1) * substeps + 1) * h
-    node_f, mid_f = force(nodes), force(nodes[:-1] + 0.5 * h)
+    fit_kernel = numba_fit_kernel()
+    x, v, r, sim_seconds = simulate_numba(params, substeps)
     n = params.shape[0]
-    x, v, r = np.empty((n, n_out)), np.empty((n, n_out)), np.empty((n, n_out))
-    t0 = time.perf_counter()
-    sim_kernel(np.ascontiguousarray(params), node_f, mid_f, substeps, n_out, x, v, r)
     t1 = time.perf_counter()
     p = (ORDER[0] + 1) * (ORDER[1] + 1)
     c, ranges, x_rms = np.empty((n, p)), np.empty((n, 4)), np.empty(n)
@@ -377,7 +377,7 @@ def run_numba_strong(params, substeps):
     stats = (x_rms.mean(), x_rms.std(), c.mean(axis=0), c.std(axis=0), a10.mean(), a10.std())
     assert all(np.all(np.isfinite(q)) for q in stats)
     t2 = time.perf_counter()
-    _numba_strong_seconds.append((t1 - t0, t2 - t1))
+    _numba_strong_seconds.append((sim_seconds, t2 - t1))
     return x_rms, a10
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "FORMS",
     "GIT_COMMIT",
     "K0",
+    "MAX_MODE_STEP",
     "MAX_ORDER",
     "MEMORY_LIMIT_BYTES",
     "MODEL_CLASSES",
@@ -71,6 +72,7 @@ __version__: str
 RNG_ALGORITHM: str
 GIT_COMMIT: str
 MAX_ORDER: int
+MAX_MODE_STEP: float
 K0: float
 MEMORY_LIMIT_BYTES: int
 SUMMARY_NAMES: list[str]

@@ -85,6 +85,11 @@ class ChainRecord(SingleResult):
     status: int = 0
     message: str = "ok"
 
+    @property
+    def drift_velocity(self) -> np.ndarray:
+        """Story drift velocities d_i' = v_i - v_{i-1} [m/s], (n, T)."""
+        return np.diff(self.v, axis=0, prepend=0.0)
+
 
 def _floor_forces(chain: Chain, floor_forces) -> list:
     """One load or None per floor, checked."""
@@ -135,7 +140,7 @@ def simulate_chain(
     duration: float | None = None,
     dt: float = 0.01,
     min_substeps: int = 2,
-    max_mode_step: float = 0.1,
+    max_mode_step: float = _core.MAX_MODE_STEP,
     max_events: int = 1_000_000,
 ) -> ChainRecord:
     """Simulate a chain from rest under a base acceleration a_g(t) [m/s^2] (a ground
@@ -207,7 +212,7 @@ def identify_chain(record: ChainRecord, masses, *, floor_forces=None, model: str
 
     r = story_forces(record, masses, floor_forces)
     dt = float(record.t[1] - record.t[0])
-    dv = np.diff(np.vstack([np.zeros((1, record.v.shape[1])), record.v]), axis=0)
+    dv = record.drift_velocity
     extra = {} if model == "chebyshev" else {"dt": dt}
     return [identify(record.drift[i], dv[i], r[i], model=model, **extra, **options) for i in range(r.shape[0])]
 
@@ -234,7 +239,7 @@ def element_fits(record: ChainRecord, chain: Chain, **options) -> list:
     if not isinstance(chain, Chain):
         raise InvalidArgumentError(f"invalid chain: must be a Chain, got {type(chain).__name__}", parameter="chain")
     dt = float(record.t[1] - record.t[0])
-    dv = np.diff(np.vstack([np.zeros((1, record.v.shape[1])), record.v]), axis=0)
+    dv = record.drift_velocity
     return [element_fit(story, record.drift[i], dv[i], dt, **options) for i, story in enumerate(chain.stories)]
 
 
@@ -375,7 +380,7 @@ def run_chain_ensemble(
     order=(3, 3),
     sink: str = "records",
     min_substeps: int = 2,
-    max_mode_step: float = 0.1,
+    max_mode_step: float = _core.MAX_MODE_STEP,
     chunk_size: int = 256,
     n_threads: int = 0,
     progress=None,
@@ -446,8 +451,7 @@ def run_chain_ensemble(
             raise InvalidArgumentError(
                 f"invalid params: shape {params.shape}, need (n, {ns}, 6) story rows", parameter="params"
             )
-        for row in params.reshape(-1, 6):
-            BLHParams(*row)  # each row checked and named on error
+        # each row is validated by the core, which names the parameter out of range
         n = params.shape[0]
     samples = np.arange(start, start + n)
     if params is None:

@@ -361,15 +361,13 @@ def run_mdof(args) -> int:
     with _atomic_out(args) as tmp:
         if not args.quiet:
             print(f"blh-rs mdof: {ns} stories, {args.n} buildings", file=sys.stderr)
+        # the uncertain buildings, the same under both motions
+        buildings = dict(random=random, n=args.n, seed=args.seed, correlation=rho, dt=args.dt)
         ens = ch.run_chain_ensemble(
             frame,
             motion,
-            random=random,
-            n=args.n,
-            seed=args.seed,
-            correlation=rho,
+            **buildings,
             duration=duration,
-            dt=args.dt,
             identify=True,
             chunk_size=32,
             progress=progress,
@@ -430,17 +428,7 @@ def run_mdof(args) -> int:
         both = np.all([f.ok for f in identified], axis=0)
         rows = np.stack([f.parameters for f in identified], axis=1)[both]  # (n_ok, ns, 5): x_y, k1, k2, c1, c2
         pred_params = np.concatenate([np.ones(rows.shape[:2] + (1,)), rows], axis=2)
-        true2 = ch.run_chain_ensemble(
-            frame,
-            second,
-            random=random,
-            n=args.n,
-            seed=args.seed,
-            correlation=rho,
-            duration=duration2,
-            dt=args.dt,
-            sink="summaries",
-        )
+        true2 = ch.run_chain_ensemble(frame, second, **buildings, duration=duration2, sink="summaries")
         pred2 = ch.run_chain_ensemble(
             frame, second, params=pred_params, duration=duration2, dt=args.dt, sink="summaries"
         )

@@ -20,6 +20,45 @@ use crate::detach::run_detached;
 use crate::ensemble::per_sample_fit;
 use crate::errors::PyBlhError;
 
+/// A chain's loads as the bindings receive them, owned here and lent to the core.
+struct Loads {
+    ground: Option<Arc<dyn Load>>,
+    floors: Vec<Option<Arc<dyn Load>>>,
+}
+
+impl Loads {
+    fn new(
+        base_acceleration: Option<Wrap<Arc<dyn Load>>>,
+        floor_forces: Vec<Option<Wrap<Arc<dyn Load>>>>,
+    ) -> Self {
+        Self {
+            ground: base_acceleration.map(|w| w.0),
+            floors: floor_forces.into_iter().map(|f| f.map(|w| w.0)).collect(),
+        }
+    }
+
+    /// The floor forces as references, for [`Self::lend`].
+    fn floors(&self) -> Vec<Option<&dyn Load>> {
+        self.floors.iter().map(|f| f.as_deref()).collect()
+    }
+
+    fn lend<'a>(&'a self, floors: &'a [Option<&'a dyn Load>]) -> ChainLoad<'a> {
+        ChainLoad {
+            base_acceleration: self.ground.as_deref(),
+            floor_forces: floors,
+        }
+    }
+}
+
+fn chain_options(min_substeps: usize, max_mode_step: f64, max_events: usize) -> ChainOptions {
+    ChainOptions {
+        min_substeps,
+        max_mode_step,
+        max_events,
+        max_steps: None,
+    }
+}
+
 /// Simulates a chain of BLH stories (story i below floor i) from rest; returns t (T,),
 /// x, v, a_abs, drift, story_force, viscous_energy, hysteretic_energy (n, T), input_work
 /// (T,), the events (t, story, kind code), the substeps used and the energy residual.
@@ -46,28 +85,15 @@ pub fn simulate_chain<'py>(
         .map(|s| BilinearHysteretic::from_params(&s.0))
         .collect();
     let grid = TimeGrid::new(duration, dt).map_err(PyBlhError)?;
-    let ground = base_acceleration.map(|w| w.0);
-    let forces: Vec<Option<Arc<dyn Load>>> =
-        floor_forces.into_iter().map(|f| f.map(|w| w.0)).collect();
+    let loads = Loads::new(base_acceleration, floor_forces);
+    let options = chain_options(min_substeps, max_mode_step, max_events);
     let rec = run_detached(py, || {
         let chain = Chain {
             masses: masses.clone(),
             stories: laws.iter().collect(),
         };
-        let refs: Vec<Option<&dyn Load>> = forces.iter().map(|f| f.as_deref()).collect();
-        chain.simulate(
-            ChainLoad {
-                base_acceleration: ground.as_deref(),
-                floor_forces: &refs,
-            },
-            grid,
-            &ChainOptions {
-                min_substeps,
-                max_mode_step,
-                max_events,
-                max_steps: None,
-            },
-        )
+        let floors = loads.floors();
+        chain.simulate(loads.lend(&floors), grid, &options)
     })?;
     let d = PyDict::new(py);
     let (n, m) = (rec.x.len(), rec.t.len());
@@ -153,28 +179,18 @@ pub fn run_chain_ensemble<'py>(
         }
         laws.push(sample);
     }
-    let ground = base_acceleration.map(|w| w.0);
-    let forces: Vec<Option<Arc<dyn Load>>> =
-        floor_forces.into_iter().map(|f| f.map(|w| w.0)).collect();
+    let loads = Loads::new(base_acceleration, floor_forces);
+    let chain = chain_options(min_substeps, max_mode_step, max_events);
+    // one substep count for the whole ensemble, so chunks run as the whole would
+    let substeps_all = ensemble_substeps(&masses, &laws, dt, &chain).map_err(PyBlhError)?;
     let options = ChainEnsembleOptions {
         chain: ChainOptions {
-            min_substeps,
-            max_mode_step,
-            max_events,
-            max_steps: None,
+            min_substeps: substeps_all,
+            ..chain
         },
         fit: per_sample_fit(fit),
         // records stay for one chunk: the drift moments read them
         keep_records: true,
-    };
-    // one substep count for the whole ensemble, so chunks run as the whole would
-    let substeps_all = ensemble_substeps(&masses, &laws, dt, &options.chain).map_err(PyBlhError)?;
-    let options = ChainEnsembleOptions {
-        chain: ChainOptions {
-            min_substeps: substeps_all,
-            ..options.chain
-        },
-        ..options
     };
     let p = options.fit.as_ref().map_or(0, FitOptions::n_coef);
     let mut substeps = 0;
@@ -191,14 +207,11 @@ pub fn run_chain_ensemble<'py>(
     while a < n || (n == 0 && a == 0) {
         let b = (a + chunk).min(n);
         let (s, part) = run_detached(py, || {
-            let refs: Vec<Option<&dyn Load>> = forces.iter().map(|f| f.as_deref()).collect();
+            let floors = loads.floors();
             run_chain_ensemble_core(
                 &masses,
                 &laws[a..b],
-                ChainLoad {
-                    base_acceleration: ground.as_deref(),
-                    floor_forces: &refs,
-                },
+                loads.lend(&floors),
                 grid,
                 &options,
                 n_threads,
@@ -232,15 +245,7 @@ pub fn run_chain_ensemble<'py>(
             }
             if let Some(rec) = sample.record.as_ref().filter(|_| keep_records) {
                 for i in 0..ns {
-                    let dv: Vec<f64> = if i == 0 {
-                        rec.v[0].clone()
-                    } else {
-                        rec.v[i]
-                            .iter()
-                            .zip(&rec.v[i - 1])
-                            .map(|(x, y)| x - y)
-                            .collect()
-                    };
+                    let dv = rec.drift_velocity(i);
                     records[0].extend_from_slice(&rec.drift[i]);
                     records[1].extend(dv);
                     records[2].extend_from_slice(&rec.story_force[i]);

@@ -144,6 +144,24 @@ pub(crate) fn rows<'a>(
     Ok(slice.chunks(m).collect())
 }
 
+/// (x, v, r) records borrowed from the rows of (n, T) arrays.
+type Records<'a> = Vec<(&'a [f64], &'a [f64], &'a [f64])>;
+
+/// The rows of (n, T) arrays x, v, r as (x, v, r) records.
+fn records<'a>(
+    x: &'a PyReadonlyArray2<'_, f64>,
+    v: &'a PyReadonlyArray2<'_, f64>,
+    r: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<Records<'a>> {
+    let (xs, vs, rs) = (rows(x, "x")?, rows(v, "v")?, rows(r, "r")?);
+    Ok(xs
+        .into_iter()
+        .zip(vs)
+        .zip(rs)
+        .map(|((a, b), c)| (a, b, c))
+        .collect())
+}
+
 /// Fits a class with memory to every row of (n, T) arrays in parallel (GIL released);
 /// returns stacked parameters (NaN rows for failed fits), diagnostics and a status per row.
 #[pyfunction]
@@ -258,13 +276,7 @@ pub fn select_n_stops<'py>(
     candidates: Vec<usize>,
     holdout_fraction: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
-    let records: Vec<(&[f64], &[f64], &[f64])> = xs
-        .iter()
-        .zip(&vs)
-        .zip(&rs)
-        .map(|((a, b), c)| (*a, *b, *c))
-        .collect();
+    let records = records(&x, &v, &r)?;
     let sel = run_detached(py, || {
         blh::law_fit::select_n_stops(&records, dt, extent, &candidates, holdout_fraction)
     })?;
@@ -288,13 +300,7 @@ pub fn select_stop_ridge<'py>(
     candidates: Vec<f64>,
     holdout_fraction: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
-    let records: Vec<(&[f64], &[f64], &[f64])> = xs
-        .iter()
-        .zip(&vs)
-        .zip(&rs)
-        .map(|((a, b), c)| (*a, *b, *c))
-        .collect();
+    let records = records(&x, &v, &r)?;
     let core = options.core()?;
     let sel = run_detached(py, || {
         blh::law_fit::select_stop_ridge(

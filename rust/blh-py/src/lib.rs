@@ -36,6 +36,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RNG_ALGORITHM", blh::sampling::RNG_ALGORITHM)?;
     m.add("GIT_COMMIT", env!("BLH_GIT_COMMIT"))?;
     m.add("MAX_ORDER", blh::fit::MAX_ORDER)?;
+    m.add("MAX_MODE_STEP", blh::chain::MAX_MODE_STEP)?;
     m.add("K0", blh::K0)?;
     m.add(
         "MEMORY_LIMIT_BYTES",

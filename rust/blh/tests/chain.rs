@@ -411,15 +411,7 @@ fn chain_ensembles_are_reproducible_and_identify_each_story() {
             for (a, b) in r[i].iter().zip(&rec.story_force[i]) {
                 assert!((a - b).abs() <= 1e-9 * peak);
             }
-            let dv: Vec<f64> = if i == 0 {
-                rec.v[0].clone()
-            } else {
-                rec.v[i]
-                    .iter()
-                    .zip(&rec.v[i - 1])
-                    .map(|(a, b)| a - b)
-                    .collect()
-            };
+            let dv = rec.drift_velocity(i);
             let direct = fit_surface(&rec.drift[i], &dv, &r[i], &FitOptions::default()).unwrap();
             let fit = sample.fits[i].as_ref().unwrap();
             assert_eq!(

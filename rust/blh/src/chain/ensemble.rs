@@ -182,15 +182,7 @@ pub fn run_chain_ensemble<M: RestoringForce + Sync>(
             let r = story_forces(masses, &rec.a_abs, &forces_on_grid);
             sample.fits = (0..n)
                 .map(|i| {
-                    let dv: Vec<f64> = if i == 0 {
-                        rec.v[0].clone()
-                    } else {
-                        rec.v[i]
-                            .iter()
-                            .zip(&rec.v[i - 1])
-                            .map(|(a, b)| a - b)
-                            .collect()
-                    };
+                    let dv = rec.drift_velocity(i);
                     fit_surface(&rec.drift[i], &dv, &r[i], fit)
                 })
                 .collect();

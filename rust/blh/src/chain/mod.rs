@@ -139,6 +139,24 @@ pub struct ChainRecord {
     pub energy_residual: f64,
 }
 
+impl ChainRecord {
+    /// Story i's drift velocity d_i' = v_i - v_{i-1} \[m/s\] on the output times (the
+    /// base does not move relative to itself, so story 0's is v_0).
+    ///
+    /// # Panics
+    /// If `i` is not a story of the record.
+    pub fn drift_velocity(&self, i: usize) -> Vec<f64> {
+        if i == 0 {
+            return self.v[0].clone();
+        }
+        self.v[i]
+            .iter()
+            .zip(&self.v[i - 1])
+            .map(|(a, b)| a - b)
+            .collect()
+    }
+}
+
 impl<M: RestoringForce> Chain<'_, M> {
     /// Validates the chain: as many stories as floors, positive finite masses.
     ///

@@ -10,7 +10,7 @@
 use super::table::{ChainLoadTable, LoadPoint};
 use super::{Chain, ChainEvent, ChainOptions, ChainRecord};
 use crate::error::{BlhError, Result};
-use crate::integrate::substep_time;
+use crate::integrate::{Crossing, stop_point, substep_time};
 use crate::model::RestoringForce;
 
 /// The stage buffers of one RK4 step.
@@ -39,6 +39,14 @@ impl Stages {
             r: vec![0.0; n + 1],
             inv_masses: masses.iter().map(|m| 1.0 / m).collect(),
         }
+    }
+}
+
+/// An RK4 stage's state y + a k into `out` (the oscillator's `axpy`, on slices).
+#[inline(always)]
+fn stage_state(out: &mut [f64], y: &[f64], a: f64, k: &[f64]) {
+    for ((o, yi), ki) in out.iter_mut().zip(y).zip(k) {
+        *o = yi + a * ki;
     }
 }
 
@@ -203,18 +211,11 @@ impl<M: RestoringForce> Chain<'_, M> {
             &mut stage[..len],
         );
         self.derivative_sized(n, y, regimes, l0, inv_masses, r, k1);
-        let half = 0.5 * h;
-        for ((st, yi), ki) in stage.iter_mut().zip(y).zip(k1.iter()) {
-            *st = yi + half * ki;
-        }
+        stage_state(stage, y, 0.5 * h, k1);
         self.derivative_sized(n, stage, regimes, lm, inv_masses, r, k2);
-        for ((st, yi), ki) in stage.iter_mut().zip(y).zip(k2.iter()) {
-            *st = yi + half * ki;
-        }
+        stage_state(stage, y, 0.5 * h, k2);
         self.derivative_sized(n, stage, regimes, lm, inv_masses, r, k3);
-        for ((st, yi), ki) in stage.iter_mut().zip(y).zip(k3.iter()) {
-            *st = yi + h * ki;
-        }
+        stage_state(stage, y, h, k3);
         self.derivative_sized(n, stage, regimes, l1, inv_masses, r, k4);
         let h6 = h / 6.0;
         for i in 0..len {
@@ -317,10 +318,10 @@ impl<M: RestoringForce> Chain<'_, M> {
                 (i_out, j_sub) = (i_out + 1, 0);
             }
             let t_target = substep_time(&grid, s, i_out, j_sub);
-            table.at_node(k, &mut p.now);
+            // p.now holds node k's loads: the previous interval ended on it
             let mut on_node = true;
             loop {
-                let (t_stop, no_breakpoint) = crate::integrate::stop_point(
+                let (t_stop, no_breakpoint) = stop_point(
                     &table.breakpoints,
                     &mut next_bp,
                     t,
@@ -421,50 +422,28 @@ impl<M: RestoringForce> Chain<'_, M> {
         y_m: &mut Vec<f64>,
         y_hi: &mut Vec<f64>,
     ) -> f64 {
-        let g_start = self.joint_guard(y, regimes, crossed);
-        let (mut lo, mut g_lo) = (0.0, g_start.min(0.0));
-        if g_lo == 0.0 && g_start > 0.0 {
+        let Some(mut crossing) = Crossing::new(
+            self.joint_guard(y, regimes, crossed),
+            self.joint_guard(trial, regimes, crossed),
+            t,
+            h,
+        ) else {
             y_hi.copy_from_slice(y);
             p.hi.clone_from(&p.now);
             return 0.0;
-        }
-        let (mut hi, mut g_hi) = (h, self.joint_guard(trial, regimes, crossed));
+        };
         y_hi.copy_from_slice(trial);
         p.hi.clone_from(&p.end);
-        let tol = 4.0 * f64::EPSILON * (t.abs() + h);
-        let mut side = 0i8;
-        for _ in 0..200 {
-            if hi - lo <= tol {
-                break;
-            }
-            let mut m = hi - g_hi * (hi - lo) / (g_hi - g_lo);
-            if !(m > lo && m < hi) {
-                m = 0.5 * (lo + hi);
-            }
+        while let Some(m) = crossing.next_trial() {
             table.at(t + m, &mut p.probe_end);
             table.at(t + 0.5 * m, &mut p.probe_mid);
             self.rk4(y, regimes, m, &p.now, &p.probe_mid, &p.probe_end, st, y_m);
-            let g_m = self.joint_guard(y_m, regimes, crossed);
-            if g_m >= 0.0 {
-                (hi, g_hi) = (m, g_m);
+            if crossing.update(m, self.joint_guard(y_m, regimes, crossed)) {
                 std::mem::swap(y_hi, y_m);
                 std::mem::swap(&mut p.hi, &mut p.probe_end);
-                if side == 1 {
-                    g_lo *= 0.5;
-                }
-                side = 1;
-                if g_m == 0.0 {
-                    break;
-                }
-            } else {
-                (lo, g_lo) = (m, g_m);
-                if side == -1 {
-                    g_hi *= 0.5;
-                }
-                side = -1;
             }
         }
-        hi
+        crossing.step()
     }
 
     /// Switches every story whose guard is no longer negative at the located event.

@@ -9,12 +9,14 @@
 //! `substeps` internal steps, and steps also stop at the load's breakpoints.
 //! Energies are integrated as extra quadrature states with the motion.
 
+mod crossing;
 mod grid;
 mod lanes;
 mod record;
 mod rk4;
 mod tabulated;
 
+pub(crate) use crossing::Crossing;
 pub use grid::{IntegratorOptions, RecordArrays, TimeGrid};
 pub use lanes::{LANES, simulate_group};
 pub use record::{Event, Record, Summary, rms};

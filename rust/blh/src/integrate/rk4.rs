@@ -4,7 +4,7 @@
 use super::grid::RecordArrays;
 use super::record::{Event, Record, Summary, rms};
 use super::tabulated::{TabulatedLoad, stop_point};
-use super::{NSTATE, State};
+use super::{Crossing, NSTATE, State};
 use crate::error::{BlhError, Result};
 use crate::model::{EventKind, LinearRegime, RestoringForce};
 
@@ -176,42 +176,20 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         trial: State,
         f_end: f64,
     ) -> (f64, State, f64) {
-        let (mut lo, mut g_lo) = (0.0, self.guard(y, regime).min(0.0));
-        let (mut hi, mut g_hi, mut y_hi, mut f_hi) = (h, self.guard(&trial, regime), trial, f_end);
-        if g_lo == 0.0 && self.guard(y, regime) > 0.0 {
+        let Some(mut crossing) =
+            Crossing::new(self.guard(y, regime), self.guard(&trial, regime), t, h)
+        else {
             return (0.0, *y, f0);
-        }
-        let tol = 4.0 * f64::EPSILON * (t.abs() + h);
-        let mut side = 0i8;
-        for _ in 0..200 {
-            if hi - lo <= tol {
-                break;
-            }
-            let mut m = hi - g_hi * (hi - lo) / (g_hi - g_lo);
-            if !(m > lo && m < hi) {
-                m = 0.5 * (lo + hi);
-            }
+        };
+        let (mut y_hi, mut f_hi) = (trial, f_end);
+        while let Some(m) = crossing.next_trial() {
             let f_m = load.force(t + m);
             let y_m = self.rk4(y, regime, m, f0, load.force(t + 0.5 * m), f_m);
-            let g_m = self.guard(&y_m, regime);
-            if g_m >= 0.0 {
-                (hi, g_hi, y_hi, f_hi) = (m, g_m, y_m, f_m);
-                if side == 1 {
-                    g_lo *= 0.5;
-                }
-                side = 1;
-                if g_m == 0.0 {
-                    break;
-                }
-            } else {
-                (lo, g_lo) = (m, g_m);
-                if side == -1 {
-                    g_hi *= 0.5;
-                }
-                side = -1;
+            if crossing.update(m, self.guard(&y_m, regime)) {
+                (y_hi, f_hi) = (y_m, f_m);
             }
         }
-        (hi, y_hi, f_hi)
+        (crossing.step(), y_hi, f_hi)
     }
 
     pub(super) fn summarize(
