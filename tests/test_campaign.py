@@ -37,18 +37,23 @@ def truth():
     return blh_rs.run_ensemble(blh_rs.paper_case(CASE), n=2000, seed=10**6)
 
 
-def test_bca_intervals_for_the_mean_cover_the_truth_at_their_nominal_rate():
+def bca_coverage(n_campaigns: int = 200) -> dict:
+    """How often the 90 % BCa intervals of M specimens' mean and standard deviation of C_10
+    cover the 2000-sample truth, over n_campaigns simulated campaigns."""
     true = truth().chebyshev[truth().ok]
     targets = {"mean": true[:, 1, 0].mean(), "std": true[:, 1, 0].std(ddof=1)}
     hits = {"mean": 0, "std": 0}
-    R = 200
-    for r in range(R):
+    for r in range(n_campaigns):
         c = measured_campaign(r).chebyshev[:, 1, 0]
         for name, stat in (("mean", np.mean), ("std", campaign._std)):
             lo, hi = campaign.bootstrap_interval(c[np.isfinite(c)], stat, confidence=0.9, seed=r)
             hits[name] += lo <= targets[name] <= hi
-    rates = {k: v / R for k, v in hits.items()}
-    print("BCa 90 % coverage over", R, "campaigns of", M, "specimens:", rates)
+    return {"campaigns": n_campaigns, "specimens": M, **{k: v / n_campaigns for k, v in hits.items()}}
+
+
+def test_bca_intervals_for_the_mean_cover_the_truth_at_their_nominal_rate():
+    rates = bca_coverage()
+    print("BCa 90 % coverage:", rates)
     assert abs(rates["mean"] - 0.9) <= 0.05, rates
 
 
@@ -68,19 +73,31 @@ def test_the_kl_model_keeps_the_energy_asked_with_uncorrelated_variables():
         campaign.fit_specimen_model(fits, energy=1.5)
 
 
-def test_a_campaign_predicts_bounds_under_a_new_load_with_stated_intervals():
+def campaign_prediction() -> dict:
+    """One campaign of 20 specimens predicting 2000 responses under the linear-chirp sweep,
+    against the 2000 true BLH oscillators (and the statistics with their intervals)."""
     fits = measured_campaign(1)
     stats = campaign.campaign_statistics(fits, n_resamples=2000)
-    est, lo, hi = stats["C10"]["mean"]
-    assert lo <= est <= hi and set(stats["C10"]) == {"mean", "std", "q05", "q95"}
     model = campaign.fit_specimen_model(fits)
     load = blh_rs.SweptSine(amplitude=0.02 * blh_rs.K0, phase="chirp")
     pred = campaign.predict_campaign(model, load, n=2000, duration=5.0)
     true = blh_rs.run_ensemble(blh_rs.paper_case(CASE), load, n=2000, seed=10**6, sink="records", duration=5.0)
     c = blh_rs.compare(true.records["x"], pred.x)
-    print("campaign of 20 -> coverage of the truth's 5-95 % band:", round(c.coverage, 3), c.message)
-    # measured: coverage 0.81 (0.87 over the survivors), 7 % of the resampled surfaces diverge
-    assert c.coverage > 0.7 and c.divergent_fraction < 0.12
+    return dict(
+        coverage=c.coverage,
+        coverage_survivors=c.coverage_survivors,
+        divergent_fraction=c.divergent_fraction,
+        message=c.message,
+        statistics=stats,
+    )
+
+
+def test_a_campaign_predicts_bounds_under_a_new_load_with_stated_intervals():
+    p = campaign_prediction()
+    est, lo, hi = p["statistics"]["C10"]["mean"]
+    assert lo <= est <= hi and set(p["statistics"]["C10"]) == {"mean", "std", "q05", "q95"}
+    print("campaign of 20 -> coverage of the truth's 5-95 % band:", round(p["coverage"], 3), p["message"])
+    assert p["coverage"] > 0.7 and p["divergent_fraction"] < 0.12, p
 
 
 def test_the_noise_study_separates_noise_from_parameter_spread():

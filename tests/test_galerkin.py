@@ -19,7 +19,10 @@ def _linear_exact(m, c, k, f0, w, t):
     return a * np.sin(w * t) + b * np.cos(w * t) + np.exp(-z * wn * t) * (c1 * np.cos(wd * t) + c2 * np.sin(wd * t))
 
 
-def test_linear_oscillator_with_random_stiffness_converges_to_the_exact_moments():
+def random_stiffness_errors(degrees=(1, 2, 3, 4, 5, 6)) -> dict:
+    """Galerkin against the exact moments of a linear oscillator with random stiffness (CV
+    0.1, three natural periods, harmonic load): the largest errors of the mean and of sigma,
+    relative to their peaks, by degree."""
     k0, cv, c, f0, w = blh_rs.K0, 0.1, 0.3, 1.0, 1.3 * 2 * np.pi
     he = pce.OrthogonalFamily.hermite()
     # a_10(xi) = k0 (1 + cv xi), a_01 = c: an exact degree-1 expansion of the coefficients
@@ -28,16 +31,23 @@ def test_linear_oscillator_with_random_stiffness_converges_to_the_exact_moments(
     coef[0, 2], coef[1, 2], coef[0, 1] = k0, cv * k0, c  # columns m * 2 + n for orders (1, 1)
     model = pce.PolynomialChaos(coef_basis, coef, "exact", 0)
     load = blh_rs.Harmonic(f0, w)
-    t = np.arange(0, 301) * 0.01  # three natural periods
+    t = np.arange(0, 301) * 0.01
     xg, wg = he.gauss(21)
     exact = np.array([_linear_exact(1.0, c, k0 * (1 + cv * x), f0, w, t) for x in xg])
     mean = wg @ exact
     std = np.sqrt(wg @ (exact - mean) ** 2)
-    errors = []
-    for degree in (1, 2, 3, 4, 5, 6):
+    out = {"degrees": list(degrees), "mean_error": [], "std_error": []}
+    for degree in degrees:
         g = galerkin.galerkin(model, (1, 1), load, degree=degree, duration=3.0, dt=0.01)
-        errors.append(np.max(np.abs(g.std - std)) / np.max(std))
-        assert np.max(np.abs(g.mean - mean)) / np.max(np.abs(mean)) < 0.05
+        out["mean_error"].append(float(np.max(np.abs(g.mean - mean)) / np.max(np.abs(mean))))
+        out["std_error"].append(float(np.max(np.abs(g.std - std)) / np.max(std)))
+    return out
+
+
+def test_linear_oscillator_with_random_stiffness_converges_to_the_exact_moments():
+    e = random_stiffness_errors()
+    assert max(e["mean_error"]) < 0.05, e
+    errors = e["std_error"]
     assert all(b < a for a, b in itertools.pairwise(errors)), errors
     assert errors[-1] < 2e-4, errors
 

@@ -11,6 +11,8 @@ import pytest
 from blh_rs import BLHParams, Measurement
 
 DATA = __import__("pathlib").Path(__file__).parent / "data"
+#: a broad-band force amplitude (x k1) whose tests yield
+YIELDING_AMPLITUDE = 0.003
 AT2 = DATA.parent.parent / "python" / "blh_rs" / "data" / "RSN953_NORTHR_MUL009.AT2"
 
 
@@ -81,61 +83,109 @@ def test_csv_round_trip_and_conditioning_reproduce_the_clean_fit(tmp_path):
     assert abs(fit.eps - clean.eps) < 1e-3
 
 
-def test_drift_removal_recovers_x_from_a_with_offset_and_noise():
+def drift_removal_errors() -> dict:
+    """The largest error of x relative to its peak, by method, on a synthetic record (x of
+    peak 1 cm at 0.8 Hz over 20 s at 200 Hz) with an accelerometer offset of 2 % of the peak
+    acceleration (it would drift x by 0.5 a0 T^2, 40 x its peak), then with white noise of
+    1 % of the peak as well (benches/tested_figures.py records these)."""
     t = np.arange(0, 20, 0.005)
     x = 0.01 * np.sin(2 * np.pi * 0.8 * t) * np.sin(np.pi * t / 20) ** 2
     a = np.gradient(np.gradient(x, t), t)
-    offset = 0.02 * np.abs(a).max()  # would drift x by 0.5 a0 T^2, 40 x its peak
+    offset = 0.02 * np.abs(a).max()
     noise = 0.01 * np.abs(a).max() * np.random.default_rng(1).standard_normal(t.size)
-
-    def err(acc, **kw):
+    out = {}
+    for name, acc in (("offset", a + offset), ("offset_and_noise", a + offset + noise)):
         m = Measurement.from_channels(t=t, acceleration=(acc, "m/s^2"), base_acceleration=(0 * t, "m/s^2"))
-        c = blh_rs.condition(m, **kw)
-        return c, np.max(np.abs(c.x - x)) / np.max(np.abs(x))
+        conditioned = {
+            "baseline": blh_rs.condition(m, method="baseline"),
+            "highpass": blh_rs.condition(m, method="highpass", highpass_hz=0.2),
+            "frequency": blh_rs.condition(m, method="frequency", highpass_hz=0.2),
+        }
+        out[name] = {k: float(np.max(np.abs(c.x - x)) / np.max(np.abs(x))) for k, c in conditioned.items()}
+    out["baseline_record"] = conditioned["baseline"]
+    return out
 
-    # measured errors (stated in docs/theory/measured.md): the baseline is exact for an
-    # offset but integrates white noise into a random walk; filtering handles the noise
-    c, e = err(a + offset, method="baseline")
-    assert e < 2e-3, e
+
+def test_drift_removal_recovers_x_from_a_with_offset_and_noise():
+    e = drift_removal_errors()
+    # the baseline is exact for an offset but integrates white noise into a random walk;
+    # filtering handles the noise
+    assert e["offset"]["baseline"] < 2e-3, e
+    assert e["offset_and_noise"]["highpass"] < 0.04, e
+    assert e["offset_and_noise"]["frequency"] < 0.02, e
+    assert e["offset_and_noise"]["baseline"] > 10 * e["offset_and_noise"]["highpass"], e
+    c = e["baseline_record"]
     assert c.per_unit_mass and "r / m" in c.message
     assert c.options == {"method": "baseline", "baseline_degree": 1, "baseline_tail": 0.25}
-    _, e = err(a + offset + noise, method="highpass", highpass_hz=0.2)
-    assert e < 0.04, e
-    _, e = err(a + offset + noise, method="frequency", highpass_hz=0.2)
-    assert e < 0.02, e
 
 
-def test_a_permanent_offset_survives_baseline_removal_and_its_bias_is_stated():
-    # a yielding oscillator that keeps a residual displacement after a strong pulse
+def residual_offset_kept() -> dict:
+    """A yielding oscillator keeps a residual displacement after a strong pulse: the share of
+    it that the baseline correction and a 0.1 Hz high-pass keep at the end of the record."""
     p = BLHParams(yield_displacement=0.005)
     load = blh_rs.SampledForce([0, 1, 1.5, 2, 12], [0, 0, 1.5, 0, 0])
     rec = blh_rs.simulate(p, load, duration=12.0, dt=0.005, options=blh_rs.IntegratorOptions(substeps=4))
-    residual = rec.x[-1]
-    assert abs(residual) > 0.5 * p.yield_displacement
     m = Measurement.from_channels(t=rec.t, acceleration=(rec.a, "m/s^2"), force=(rec.f, "N"), mass=1.0)
     base = blh_rs.condition(m, method="baseline")
     hp = blh_rs.condition(m, method="highpass", highpass_hz=0.1)
-    # measured: the baseline keeps 80 % or more of the offset; the high-pass deletes most of it
-    assert abs(base.x[-1] - residual) < 0.2 * abs(residual)
-    assert abs(hp.x[-1]) < 0.5 * abs(residual)
-    assert "displacement_removed_at_end" in base.drift
+    residual = float(rec.x[-1])
+    return dict(
+        residual=residual,
+        yield_displacement=p.yield_displacement,
+        baseline_kept=float(base.x[-1] / residual),
+        highpass_kept=float(hp.x[-1] / residual),
+        drift=base.drift,
+    )
 
 
-def test_the_mass_of_a_broad_band_force_test_is_estimated_within_its_standard_error():
+def test_a_permanent_offset_survives_baseline_removal_and_its_bias_is_stated():
+    r = residual_offset_kept()
+    assert abs(r["residual"]) > 0.5 * r["yield_displacement"]
+    # the baseline keeps 80 % or more of the offset; the high-pass deletes most of it
+    assert abs(r["baseline_kept"] - 1) < 0.2, r
+    assert abs(r["highpass_kept"]) < 0.5, r
+    assert "displacement_removed_at_end" in r["drift"]
+
+
+def mass_estimates(n_tests: int = 8, amplitude: float = 0.001) -> dict:
+    """The mass of n_tests broad-band force tests (1-30 Hz, amplitude x k1), each with 40 dB
+    noise on every channel, estimated with a Chebyshev surface: the estimates, their
+    standard errors and the largest |x| / x_y reached."""
     p = BLHParams(mass=2.0, k1=2 * blh_rs.K0, k2=0.2 * blh_rs.K0)
-    ests = []
-    for seed in range(8):
-        # elastic amplitude (x well below x_y): a surface without memory represents r exactly
-        load = blh_rs.BandLimitedNoise(0.001 * p.k1, 1.0, 30.0, seed=seed)
+    masses, se, reach = [], [], []
+    for seed in range(n_tests):
+        load = blh_rs.BandLimitedNoise(amplitude * p.k1, 1.0, 30.0, seed=seed)
         rec, m = _force_test(load, duration=20.0, params=p)
         m = blh_rs.add_noise(m, snr_db=40, seed=seed)
         m = Measurement(m.t, m.acceleration, "force", force=m.force, displacement=rec.x, units=m.units)
-        ests.append(blh_rs.estimate_mass(m, method="displacement"))
-    masses = np.array([e.mass for e in ests])
-    se = np.array([e.standard_error for e in ests])
-    assert np.all(se <= 0.02 * masses)
+        est = blh_rs.estimate_mass(m, method="displacement")
+        masses.append(est.mass)
+        se.append(est.standard_error)
+        reach.append(np.max(np.abs(rec.x)) / p.yield_displacement)
+    masses, se = np.array(masses), np.array(se)
+    return dict(
+        true_mass=p.mass,
+        masses=masses.tolist(),
+        standard_errors=se.tolist(),
+        bias=float(masses.mean() / p.mass - 1),
+        bias_in_standard_errors=float(abs(masses.mean() - p.mass) / se.mean()),
+        max_relative_standard_error=float(np.max(se / masses)),
+        max_reach=float(max(reach)),
+    )
+
+
+def test_the_mass_of_a_broad_band_force_test_is_estimated_within_its_standard_error():
+    # elastic amplitude (x well below x_y): a surface without memory represents r exactly
+    e = mass_estimates()
+    assert e["max_reach"] < 1 and e["max_relative_standard_error"] <= 0.02, e
     # the bias (the mean over 8 tests, each at 40 dB on every channel) within 3 SE
-    assert abs(masses.mean() - p.mass) <= 3 * se.mean(), (masses, se)
+    assert e["bias_in_standard_errors"] <= 3, e
+
+
+def test_a_test_that_yields_biases_the_mass_estimate():
+    """A surface has no memory: the estimate of a test past the yield displacement is biased."""
+    e = mass_estimates(n_tests=4, amplitude=YIELDING_AMPLITUDE)
+    assert e["max_reach"] > 1 and e["bias_in_standard_errors"] > 3, e
 
 
 def test_noise_is_reproducible_per_channel_at_the_asked_ratio():

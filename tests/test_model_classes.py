@@ -46,13 +46,48 @@ def test_prandtl_ishlinskii_16_stops_on_the_reference_record(reference):
     assert eps[2] < eps[1] < 0.088
 
 
-def test_bouc_wen_truth_identified_by_the_bouc_wen_class():
+def ultimate_z(parameters) -> float:
+    """The Bouc-Wen z's bound (1 / (beta + gamma))^(1/n) of [k, alpha, beta, gamma, n, c]."""
+    return (1.0 / (parameters[2] + parameters[3])) ** (1.0 / parameters[4])
+
+
+def bouc_wen_recovery() -> dict:
+    """The Bouc-Wen class identified on the BLH-equivalent Bouc-Wen truth under the paper's
+    sweep: its nmse and the relative errors of k, alpha, n and the ultimate z."""
     rec = bouc_wen_record()
-    assert rec.ok.all()
     fit = identify(rec.x[0], rec.v[0], rec.r[0], model="bouc_wen", dt=0.01)
-    assert fit.ok, fit.message
-    assert fit.nmse <= 1e-6
-    np.testing.assert_allclose(fit.parameters[[0, 1, 4]], np.array(BW_NOMINAL)[[0, 1, 4]], rtol=1e-4)
+    got, want = fit.parameters, np.array(BW_NOMINAL)
+    errors = {name: abs(got[i] / want[i] - 1) for name, i in (("k", 0), ("alpha", 1), ("n", 4))}
+    errors["ultimate_z"] = abs(ultimate_z(got) / ultimate_z(want) - 1)
+    errors = {k: float(v) for k, v in errors.items()}
+    return dict(
+        ok=fit.ok, message=fit.message, nmse=fit.nmse, relative_errors=errors, max_relative_error=max(errors.values())
+    )
+
+
+def test_bouc_wen_truth_identified_by_the_bouc_wen_class():
+    assert bouc_wen_record().ok.all()
+    r = bouc_wen_recovery()
+    assert r["ok"], r["message"]
+    assert r["nmse"] <= 1e-6
+    assert max(r["relative_errors"].values()) <= 1e-4, r
+
+
+def stop_grid_placement(reference) -> dict:
+    """Prandtl-Ishlinskii with 16 stops on the reference record: eps with the thresholds on
+    the grid k X / K (X = max |x|) and on its cell midpoints (k - 1/2) X / K."""
+    big_x = np.max(np.abs(reference.x))
+    eps = {}
+    for name, rho in (("grid", np.arange(1, 17) / 16), ("midpoints", (np.arange(1, 17) - 0.5) / 16)):
+        fit = identify(reference.x, reference.v, reference.r, model="pi", dt=0.01, thresholds=big_x * rho)
+        eps[name] = float(fit.eps)
+    return eps
+
+
+def test_the_pi_fit_of_a_bilinear_truth_depends_on_where_the_thresholds_fall(reference):
+    eps = stop_grid_placement(reference)
+    # the reference x_y = 0.02 lies near a grid threshold, far from the midpoints
+    assert eps["grid"] < 0.5 * eps["midpoints"] < 0.088, eps
 
 
 def test_bouc_wen_integration_against_solve_ivp():

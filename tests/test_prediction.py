@@ -29,13 +29,19 @@ def _surface(coefficients, basis="power"):
     )
 
 
-def test_identified_models_reproduce_their_samples_under_the_identification_load():
-    res = blh_rs.run_ensemble(blh_rs.paper_case(1), n=200, seed=1, sink="records")
+def self_prediction_errors(n: int = 200) -> dict:
+    """n identified case-1 models driven by their own identification load: each one's relative
+    L2 error of x(t) against its sample, in units of its eps."""
+    res = blh_rs.run_ensemble(blh_rs.paper_case(1), n=n, seed=1, sink="records")
     pred = simulate_identified(res, blh_rs.SweptSine.paper(), divergence_limit=np.inf)
     x = res.records["x"]
-    rel = np.linalg.norm(pred.x - x, axis=1) / np.linalg.norm(x, axis=1)
-    good = np.isfinite(rel) & (rel <= 3 * res.eps)
-    assert good.mean() >= 0.9, (good.mean(), np.nanmedian(rel / res.eps))
+    ratio = np.linalg.norm(pred.x - x, axis=1) / np.linalg.norm(x, axis=1) / res.eps
+    return dict(n=n, within_3_eps=float(np.mean(np.isfinite(ratio) & (ratio <= 3))), median=float(np.nanmedian(ratio)))
+
+
+def test_identified_models_reproduce_their_samples_under_the_identification_load():
+    e = self_prediction_errors()
+    assert e["within_3_eps"] >= 0.9, e
 
 
 def test_a_duffing_oscillator_is_identified_and_reproduced_to_1e_6():

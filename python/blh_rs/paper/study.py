@@ -321,6 +321,19 @@ def _blocks_on_client(client, blocks: list, spec: dict, n: int, progress) -> lis
     return results
 
 
+def sensitivity_table(load, order) -> list[dict]:
+    """The nominal oscillator identified at each output step of ``SENSITIVITY_DT`` and record
+    length of ``SENSITIVITY_DURATION`` (the paper gives neither): dt, duration, n_points, eps
+    and the Chebyshev coefficients of each."""
+    rows = []
+    for d in SENSITIVITY_DURATION:
+        for step in SENSITIVITY_DT:
+            r = simulate(BLHParams(), load, duration=d, dt=step)
+            f = identify(r.x, r.v, r.r, order=order)
+            rows.append(dict(dt=step, duration=d, n_points=len(r.t), eps=f.eps, chebyshev=f.chebyshev))
+    return rows
+
+
 def _pce_section(
     cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
 ) -> dict:
@@ -577,11 +590,7 @@ def paper(
     sens = []
     if sensitivity:
         t0 = time.perf_counter()
-        for d in SENSITIVITY_DURATION:
-            for step in SENSITIVITY_DT:
-                r = simulate(BLHParams(), load, duration=d, dt=step)
-                f = identify(r.x, r.v, r.r, order=order)
-                sens.append(dict(dt=step, duration=d, n_points=len(r.t), eps=f.eps, chebyshev=f.chebyshev))
+        sens = sensitivity_table(load, order)
         timings["sensitivity"] = time.perf_counter() - t0
 
     class_results = None
