@@ -30,6 +30,7 @@ factorization serves every column.
 from __future__ import annotations
 
 import functools
+import collections
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -146,7 +147,7 @@ def _check_orthogonal(family: OrthogonalFamily, degree: int) -> None:
 def _orthogonality_error(name, alpha, beta, lower, upper, degree) -> float:
     fam = OrthogonalFamily(name, np.frombuffer(alpha), np.frombuffer(beta), lower, upper)
     a, b = max(lower, -_UPPER_CUTOFF - 4.0), min(upper, _UPPER_CUTOFF + 4.0)
-    t, w = np.polynomial.legendre.leggauss(2000)
+    t, w = _legendre_rule(2000)
     x = 0.5 * (b - a) * t + 0.5 * (b + a)
     w = 0.5 * (b - a) * w * np.exp(-0.5 * x * x)
     w = w / w.sum()
@@ -480,22 +481,52 @@ def regress(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None, loo: bo
 MAX_DESIGN_CONDITION = 1e4
 
 
-def _regress(xi, values, basis, germ_, loo):
+#: The last few regression designs (condition, Q, R) by basis and germ points: a study
+#: regresses several targets, and several degrees, on the same samples.
+_DESIGNS: collections.OrderedDict = collections.OrderedDict()
+_DESIGNS_KEPT = 8
+
+
+def _design(xi: np.ndarray, basis: ChaosBasis) -> tuple[float, np.ndarray, np.ndarray]:
+    """The normalized design's condition and the economic QR of Psi(xi), reused for the same
+    basis and the same germ points (so the same bits as computing them again)."""
+    key = (
+        int(basis.degree),
+        bool(basis.orthonormal),
+        basis.indices.tobytes(),
+        tuple((f.name, f.alpha.tobytes(), f.beta.tobytes(), f.lower, f.upper) for f in basis.families),
+        xi.shape,
+        np.ascontiguousarray(xi).tobytes(),
+    )
+    if (hit := _DESIGNS.get(key)) is not None:
+        _DESIGNS.move_to_end(key)
+        return hit
     psi = basis.evaluate(xi)
     n, p = psi.shape
     if n <= p:
         raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
-    # the samples must resolve the basis: with too few for the degree the fit interpolates
-    # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
     scale = np.sqrt(basis.norms())
     cond = float(np.linalg.cond((psi.T @ psi) / n / np.outer(scale, scale)))
+    q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
+    for a in (q, r):
+        a.setflags(write=False)
+    _DESIGNS[key] = (cond, q, r)
+    while len(_DESIGNS) > _DESIGNS_KEPT:
+        _DESIGNS.popitem(last=False)
+    return cond, q, r
+
+
+def _regress(xi, values, basis, germ_, loo):
+    # the samples must resolve the basis: with too few for the degree the fit interpolates
+    # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
+    cond, q, r = _design(xi, basis)
+    n, p = q.shape
     if not cond <= MAX_DESIGN_CONDITION:
         raise InvalidArgumentError(
             f"invalid degree = {basis.degree}: {n} samples do not resolve the {p}-term basis (normalized design "
             f"condition {cond:.1e} > {MAX_DESIGN_CONDITION:.0e}); lower the degree or use more samples",
             parameter="degree",
         )
-    q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
     d = np.abs(np.diag(r))
     if np.min(d) <= n * np.finfo(float).eps * np.max(d):
         raise InvalidArgumentError(
