@@ -119,7 +119,7 @@ def test_interrupted_run_leaves_no_output(tmp_path, monkeypatch):
 
     from blh_rs.paper import figures
 
-    monkeypatch.setattr(figures, "paper_figures", boom)
+    monkeypatch.setattr(figures, "render_paper_figures", boom)
     with pytest.raises(RuntimeError, match="stage failed"):
         cli.main(["paper", "--n", "20", "--cases", "1", "--out", str(out), "--quiet", "--no-sensitivity"])
     assert not out.exists()
@@ -286,3 +286,17 @@ def test_the_noise_study_is_a_section_of_the_paper_report(tmp_path):
     assert cli.main([*argv, "--noise-study", "--quiet", "--out", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "## Identification from noisy measurements" in text and "ridge (CV)" in text
+
+
+def test_figures_drawn_in_several_processes_are_the_same_bytes(small_study, report_dir):
+    from blh_rs.paper import figures
+
+    one = figures.render_paper_figures(small_study, processes=1)
+    three = figures.render_paper_figures(small_study, processes=3)
+    assert list(one) == list(three) == figures._paper_stems(small_study)
+    assert one == three
+    # and the report's files are those bytes (the CLI drew them with one process per core)
+    for stem, png in one.items():
+        assert (report_dir / "figures" / f"{stem}.png").read_bytes() == png
+    with pytest.raises(blh_rs.InvalidArgumentError, match="figure_processes"):
+        blh_rs.write_report(small_study, "/nonexistent", figure_processes=0)

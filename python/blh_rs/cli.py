@@ -127,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads",
         type=_nonneg_int("--threads", 4096),
         default=0,
-        help="worker threads (0: all cores); results do not depend on it",
+        help="worker threads, and processes drawing the figures (0: all cores); results do not depend on it",
     )
     p.add_argument(
         "--scheduler",
@@ -756,7 +756,9 @@ def run_paper(args) -> int:
         )
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
-        written = report.write_report(st, tmp, figures=not args.no_figures, progress=say)
+        written = report.write_report(
+            st, tmp, figures=not args.no_figures, progress=say, figure_processes=args.threads or None
+        )
         st.timings["report"] = time.perf_counter() - t0
         _commit(tmp, args.out)
     except BaseException:

@@ -23,6 +23,7 @@ __all__ = [
     "parameter_samples",
     "pce_error_vs_degree",
     "pce_pdfs",
+    "render_paper_figures",
     "restoring_force_surface",
     "rms_contribution_histograms",
     "sobol_indices",
@@ -337,30 +338,155 @@ def sobol_indices(pce_results, *, ax=None):
     return ax.figure
 
 
+#: The figures of the paper study by file stem, each drawn from (arrays, reference fit,
+#: PCE results); the PCE figures need the PCE section, and fig16 its case 4.
+PAPER_FIGURES = {
+    "fig02_excitation_response": lambda a, fit, pce: excitation_and_response(a),
+    "fig03_parameter_samples": lambda a, fit, pce: parameter_samples(a),
+    "fig04_xrms_probability": lambda a, fit, pce: xrms_probability(a),
+    "fig05_xrms_pdf": lambda a, fit, pce: xrms_pdf(a),
+    "fig06_mean_std_r": lambda a, fit, pce: mean_std_histories(a, "r"),
+    "fig07_mean_std_x": lambda a, fit, pce: mean_std_histories(a, "x"),
+    "fig08_bands_x": lambda a, fit, pce: mean_sigma_bands(a, "x"),
+    "fig09_identified_vs_exact": lambda a, fit, pce: identified_vs_exact(a, fit),
+    "fig10_eps_pdf": lambda a, fit, pce: eps_pdf(a),
+    "fig11_coefficient_histograms": lambda a, fit, pce: coefficient_histograms(a),
+    "fig12_rms_contributions": lambda a, fit, pce: rms_contribution_histograms(a),
+    "fig13_restoring_force_surface": lambda a, fit, pce: restoring_force_surface(a, fit),
+    "fig14_pce_pdfs": lambda a, fit, pce: pce_pdfs(a, pce),
+    "fig15_pce_error_vs_degree": lambda a, fit, pce: pce_error_vs_degree(a, pce),
+    "fig16_sobol_case4": lambda a, fit, pce: sobol_indices(pce),
+}
+
+
+def _paper_stems(study) -> list[str]:
+    stems = list(PAPER_FIGURES)
+    if not study.pce:
+        return [s for s in stems if not s.startswith(("fig14", "fig15", "fig16"))]
+    if not study.pce["sobol"]:
+        stems.remove("fig16_sobol_case4")
+    return stems
+
+
 def paper_figures(study) -> dict:
-    """Every figure of the study by file stem."""
-    a = study.arrays()
-    fit = study.reference_fit
-    figs = {
-        "fig02_excitation_response": excitation_and_response(a),
-        "fig03_parameter_samples": parameter_samples(a),
-        "fig04_xrms_probability": xrms_probability(a),
-        "fig05_xrms_pdf": xrms_pdf(a),
-        "fig06_mean_std_r": mean_std_histories(a, "r"),
-        "fig07_mean_std_x": mean_std_histories(a, "x"),
-        "fig08_bands_x": mean_sigma_bands(a, "x"),
-        "fig09_identified_vs_exact": identified_vs_exact(a, fit),
-        "fig10_eps_pdf": eps_pdf(a),
-        "fig11_coefficient_histograms": coefficient_histograms(a),
-        "fig12_rms_contributions": rms_contribution_histograms(a),
-        "fig13_restoring_force_surface": restoring_force_surface(a, fit),
-    }
-    if study.pce:
-        figs["fig14_pce_pdfs"] = pce_pdfs(a, study.pce)
-        figs["fig15_pce_error_vs_degree"] = pce_error_vs_degree(a, study.pce)
-        if study.pce["sobol"]:
-            figs["fig16_sobol_case4"] = sobol_indices(study.pce)
-    return figs
+    """Every figure of the study by file stem (matplotlib figures)."""
+    data = (study.arrays(), study.reference_fit, study.pce)
+    return {stem: PAPER_FIGURES[stem](*data) for stem in _paper_stems(study)}
+
+
+#: PNG resolution of the report's figures
+FIGURE_DPI = 110
+
+#: Rough seconds each figure takes to draw and encode (2-core machine, 2000 samples per
+#: case), for sharing the figures out among processes; the output does not depend on it.
+FIGURE_COST = {
+    "fig02_excitation_response": 0.4,
+    "fig03_parameter_samples": 1.0,
+    "fig04_xrms_probability": 0.4,
+    "fig05_xrms_pdf": 0.1,
+    "fig06_mean_std_r": 0.15,
+    "fig07_mean_std_x": 0.15,
+    "fig08_bands_x": 0.3,
+    "fig09_identified_vs_exact": 0.15,
+    "fig10_eps_pdf": 0.1,
+    "fig11_coefficient_histograms": 0.7,
+    "fig12_rms_contributions": 1.0,
+    "fig13_restoring_force_surface": 0.25,
+    "fig14_pce_pdfs": 0.8,
+    "fig15_pce_error_vs_degree": 0.25,
+    "fig16_sobol_case4": 0.1,
+}
+
+#: What a worker process costs before its first figure (interpreter, numpy, matplotlib)
+WORKER_START_COST = 0.8
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+    _plt().close(fig)
+    return buf.getvalue()
+
+
+def _render(data, stems) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    return {stem: _png(PAPER_FIGURES[stem](*data)) for stem in stems}
+
+
+def _share_out(stems: list[str], processes: int) -> list[list[str]]:
+    """Stems in ``processes`` groups, the costliest first to the least loaded (group 0 is
+    this process, which has no start-up cost)."""
+    load = [0.0] + [WORKER_START_COST] * (processes - 1)
+    groups: list[list[str]] = [[] for _ in range(processes)]
+    for stem in sorted(stems, key=lambda s: -FIGURE_COST.get(s, 0.5)):
+        k = min(range(processes), key=load.__getitem__)
+        groups[k].append(stem)
+        load[k] += FIGURE_COST.get(stem, 0.5)
+    return groups
+
+
+def render_paper_figures(study, *, processes: int = 1) -> dict:
+    """The study's figures as PNG bytes by file stem, in report order.
+
+    With ``processes`` > 1 this process draws a share and ``processes - 1`` fresh
+    interpreters (``python -m blh_rs.paper.figures``, the data pickled to their standard
+    input) draw the rest. Drawing is deterministic, so the bytes are the same for any
+    number of processes.
+    """
+    import pickle
+    import subprocess
+    import sys
+    import threading
+
+    stems = _paper_stems(study)
+    data = (study.arrays(), study.reference_fit, study.pce)
+    groups = [g for g in _share_out(stems, max(1, min(int(processes), len(stems)))) if g]
+    workers = []
+    try:
+        for group in groups[1:]:
+            w = subprocess.Popen(
+                [sys.executable, "-m", __name__],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+            )
+            workers.append(w)
+            # written from a thread: a pipe holds 64 KiB, the data are a few MB
+            payload = pickle.dumps((data, group), protocol=pickle.HIGHEST_PROTOCOL)
+            threading.Thread(target=_feed, args=(w, payload), daemon=True).start()
+        out = _render(data, groups[0])
+        for w in workers:
+            png, err = w.stdout.read(), w.stderr.read()
+            if w.wait() != 0:
+                raise RuntimeError(f"a figure process failed: {err.decode(errors='replace')[-2000:]}")
+            out.update(pickle.loads(png))
+    finally:
+        for w in workers:
+            if w.poll() is None:
+                w.kill()
+                w.wait()
+    return {stem: out[stem] for stem in stems}
+
+
+def _feed(worker, payload: bytes) -> None:
+    try:
+        worker.stdin.write(payload)
+        worker.stdin.close()
+    except (BrokenPipeError, ValueError):  # the worker died; its exit status says why
+        pass
+
+
+def _figure_worker() -> None:
+    """A figure process: (data, stems) pickled on stdin, {stem: PNG bytes} pickled to stdout."""
+    import pickle
+    import sys
+
+    data, stems = pickle.load(sys.stdin.buffer)
+    pickle.dump(_render(data, stems), sys.stdout.buffer, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def prediction_bands(prediction, *, fig=None):
@@ -426,3 +552,7 @@ def prediction_coverage(prediction, *, ax=None):
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return ax.figure
+
+
+if __name__ == "__main__":
+    _figure_worker()

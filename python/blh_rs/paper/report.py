@@ -6,12 +6,12 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import io
 import os
 from collections.abc import Callable
 
 import numpy as np
 
+from .._arrays import as_count
 from ..exceptions import ArgumentTypeError
 
 __all__ = ["write_report"]
@@ -70,15 +70,16 @@ class _Doc:
 
     def save_figure(self, fig, figdir: str, stem: str, caption: str) -> str:
         """Write a matplotlib figure as figures/<stem>.png, embed it, close it; returns the path."""
-        import matplotlib.pyplot as plt
+        from .figures import _png
 
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
+        return self.save_png(_png(fig), figdir, stem, caption)
+
+    def save_png(self, png: bytes, figdir: str, stem: str, caption: str) -> str:
+        """Write PNG bytes as figures/<stem>.png and embed them; returns the path."""
         fpath = os.path.join(figdir, stem + ".png")
         with open(fpath, "wb") as fh:
-            fh.write(buf.getvalue())
-        self.figure(f"figures/{stem}.png", buf.getvalue(), caption)
+            fh.write(png)
+        self.figure(f"figures/{stem}.png", png, caption)
         return fpath
 
     def write(self, path: str, title: str) -> list[str]:
@@ -125,10 +126,18 @@ FIGURE_CAPTIONS = {
 }
 
 
-def write_report(study, path, *, figures: bool = True, progress: Callable[[str], None] | None = None) -> list[str]:
+def write_report(
+    study,
+    path,
+    *,
+    figures: bool = True,
+    progress: Callable[[str], None] | None = None,
+    figure_processes: int | None = None,
+) -> list[str]:
     """Write the report of a :class:`~blh_rs.PaperStudy` into the directory ``path`` (must
     exist): report.md, report.html, tables/*.csv, study.npz and, if asked, figures/*.png.
-    Returns the paths written."""
+    ``figure_processes`` renders the figures in that many processes (None: one per core);
+    the files are the same for any number. Returns the paths written."""
     from .study import PaperStudy
 
     if not isinstance(study, PaperStudy):
@@ -136,6 +145,11 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
             f"invalid study = {study!r:.60}: must be a PaperStudy (from blh_rs.study.paper), got {type(study).__name__}",
             parameter="study",
         )
+    figure_processes = (
+        os.cpu_count() or 1
+        if figure_processes is None
+        else as_count("figure_processes", figure_processes, minimum=1, maximum=4096)
+    )
     written = []
     tables = os.path.join(path, "tables")
     os.makedirs(tables, exist_ok=True)
@@ -385,8 +399,8 @@ def write_report(study, path, *, figures: bool = True, progress: Callable[[str],
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
         say("figures")
-        for stem, fig in plots.paper_figures(study).items():
-            written.append(doc.save_figure(fig, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
+        for stem, png in plots.render_paper_figures(study, processes=figure_processes).items():
+            written.append(doc.save_png(png, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
 
     doc.h(2, "Timings")
     doc.table(["stage", "seconds"], [[k, v] for k, v in study.timings.items()])

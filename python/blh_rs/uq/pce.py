@@ -29,8 +29,8 @@ factorization serves every column.
 
 from __future__ import annotations
 
-import functools
 import collections
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
