@@ -1,10 +1,16 @@
 //! Profiling driver for callgrind: one thread, 400 samples (env BLH_SAMPLES) of case 4 through the
-//! ensemble path (`BLH_PROFILE=sim` skips the fits).
+//! ensemble path (`BLH_PROFILE=sim` skips the fits; `BLH_CONDITION=exact` computes the
+//! exact condition numbers instead of the ensembles' estimate).
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
     let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(|| FitOptions {
         covariance: false,
+        condition_number: if std::env::var("BLH_CONDITION").as_deref() == Ok("exact") {
+            ConditionNumber::Exact
+        } else {
+            ConditionNumber::Estimate
+        },
         ..Default::default()
     });
     let load = SweptSine::paper(SweepPhase::Paper);

@@ -162,3 +162,22 @@ def test_solver_is_reported_and_both_agree_with_numpy(reference_record):
         a = np.polynomial.polynomial.polyvander2d(u, w, order) if basis == "power" else C.chebvander2d(u, w, order)
         ref = np.linalg.lstsq(a, rec.r, rcond=None)[0]
         np.testing.assert_allclose(a @ fit.coefficients.ravel(), a @ ref, rtol=0, atol=1e-9 * np.abs(rec.r).max())
+
+
+@pytest.mark.parametrize("case", [1, 2, 3, 4])
+def test_an_ensemble_estimates_the_condition_that_one_fit_computes_exactly(case):
+    """Ensembles estimate each sample's condition number from the Cholesky factor: on every
+    sample it lies between the exact value of identify() and sqrt(p) times it, and the
+    coefficients are the same bits (both took the normal equations)."""
+    res = blh_rs.run_ensemble(blh_rs.paper_case(case), n=300, seed=case, sink="records")
+    p = res.chebyshev.shape[1] * res.chebyshev.shape[2]
+    ratios = []
+    for i in np.flatnonzero(res.ok):
+        one = identify(res.records["x"][i], res.records["v"][i], res.records["r"][i])
+        assert one.method == "normal_equations" and one.singular_values.size == p
+        np.testing.assert_array_equal(res.chebyshev[i], one.chebyshev)
+        ratios.append(res.condition[i] / one.condition)
+        assert one.condition == pytest.approx(one.singular_values[0] / one.singular_values[-1], rel=1e-12)
+    ratios = np.array(ratios)
+    assert ratios.size > 250
+    assert np.all(ratios >= 1 - 1e-9) and np.all(ratios <= np.sqrt(p) * (1 + 1e-9)), (ratios.min(), ratios.max())

@@ -165,8 +165,11 @@ class EnsembleResult(ItemResults):
     ``params`` (n, 6) in ``PARAMETER_NAMES`` order; ``status`` (n,) codes of
     ``STATUS_NAMES`` with ``messages``; ``summaries`` name -> (n,); the fit forms
     ``chebyshev``, ``normalized``, ``physical`` (n, I+1, J+1) and ``ranges`` (n, 4) as
-    (x_mid, x_half, v_mid, v_half); ``nmse``, ``eps``, ``rank``, ``condition`` (n,); with
-    ``sink="records"`` the time histories (n, T). Values of samples whose status is not
+    (x_mid, x_half, v_mid, v_half); ``nmse``, ``eps``, ``rank``, ``condition`` (n,; the
+    design's condition number estimated from the Cholesky factor, as a rule between the
+    exact value and sqrt(p) times it, or exact where the fit took QR;
+    docs/theory/identification.md);
+    with ``sink="records"`` the time histories (n, T). Values of samples whose status is not
     ok are NaN, never silently dropped: use ``ok``.
     """
 

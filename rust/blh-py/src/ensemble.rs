@@ -58,10 +58,12 @@ pub fn sample_parameters<'py>(
     Ok((flat_array(py, n, 6, flat), codes, msgs))
 }
 
-/// The per-sample fit of an ensemble: its outputs keep no covariance, so none is computed.
+/// The per-sample fit of an ensemble: its outputs keep no covariance and no singular
+/// values, so none is computed and the condition number is estimated.
 pub(crate) fn per_sample_fit(fit: Option<Wrap<FitOptions>>) -> Option<FitOptions> {
     fit.map(|f| FitOptions {
         covariance: false,
+        condition_number: blh::ConditionNumber::Estimate,
         ..f.0
     })
 }

@@ -35,7 +35,8 @@ pub use chain::{Chain, ChainLoad, ChainOptions, ChainRecord};
 pub use drive::{ModelLoad, simulate_models, simulate_models_into};
 pub use error::{BlhError, Result};
 pub use fit::{
-    Basis, FitMethod, FitOptions, Form, Ranges, RankPolicy, Solver, SurfaceFit, fit_surface,
+    Basis, ConditionNumber, FitMethod, FitOptions, Form, Ranges, RankPolicy, Solver, SurfaceFit,
+    fit_surface,
 };
 pub use integrate::{
     Event, IntegratorOptions, LANES, Oscillator, Record, RecordArrays, Summary, TabulatedLoad,

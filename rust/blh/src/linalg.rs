@@ -238,6 +238,66 @@ impl Cholesky {
         y
     }
 
+    /// An estimate of `||a^-1||_1` in O(p^2) per iteration, the Hager-Higham estimator of
+    /// LAPACK's `dlacn2` (as `dpocon` uses it) for a symmetric `a`, with `d^-1 a^-1 d^-1`
+    /// in place of `a^-1` when `inv_scale` = `d^-1` is given (the unscaled matrix of an
+    /// equilibrated factor). A lower bound of the norm, almost always equal to it; at
+    /// most five solves and a final check.
+    pub fn inverse_norm1_estimate(&self, inv_scale: Option<&[f64]>) -> f64 {
+        let p = self.p;
+        let apply = |x: &[f64]| -> Vec<f64> {
+            match inv_scale {
+                None => self.solve(x),
+                Some(s) => {
+                    let b: Vec<f64> = x.iter().zip(s).map(|(xi, si)| xi * si).collect();
+                    self.solve(&b)
+                        .iter()
+                        .zip(s)
+                        .map(|(yi, si)| yi * si)
+                        .collect()
+                }
+            }
+        };
+        let norm1 = |y: &[f64]| y.iter().map(|v| v.abs()).sum::<f64>();
+        let sign = |v: f64| if v >= 0.0 { 1.0 } else { -1.0 };
+        let mut x = vec![1.0 / p as f64; p];
+        let mut y = apply(&x);
+        let mut est = norm1(&y);
+        if p == 1 {
+            return est;
+        }
+        let mut xi: Vec<f64> = y.iter().map(|&v| sign(v)).collect();
+        for _ in 0..5 {
+            // a subgradient step; the symmetric matrix is its own transpose
+            let z = apply(&xi);
+            let j = (0..p)
+                .max_by(|&a, &b| z[a].abs().total_cmp(&z[b].abs()))
+                .expect("p > 1");
+            if z[j].abs() <= dot(&z, &x) {
+                break; // x is a local maximum of ||B x||_1 on the unit ball
+            }
+            x.fill(0.0);
+            x[j] = 1.0;
+            y = apply(&x);
+            let new_est = norm1(&y);
+            let new_xi: Vec<f64> = y.iter().map(|&v| sign(v)).collect();
+            if new_xi == xi || new_est <= est {
+                est = est.max(new_est);
+                break;
+            }
+            est = new_est;
+            xi = new_xi;
+        }
+        // Higham's safeguard: an alternating vector that defeats the iteration's rare traps
+        let alt: Vec<f64> = (0..p)
+            .map(|i| {
+                let m = 1.0 + i as f64 / (p - 1) as f64;
+                if i % 2 == 0 { m } else { -m }
+            })
+            .collect();
+        est.max(2.0 * norm1(&apply(&alt)) / (3.0 * p as f64))
+    }
+
     /// `a^-1` (row-major p x p) as `L^-T L^-1`.
     pub fn inverse(&self) -> Vec<f64> {
         let p = self.p;
@@ -404,6 +464,63 @@ pub fn combine_columns(b: &[f64], nc: usize, c: &[f64], ni: usize, n: usize, out
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The 1-norm estimate never exceeds the exact ||a^-1||_1 (it is the norm of a^-1 x
+    /// for a vector of unit 1-norm), reaches it on most of these matrices, scaled or not,
+    /// and is never below a third of it (Higham's experience with the estimator; rounding
+    /// sends it to 0.58 of the norm on the scaled Lehmer matrix of order 5).
+    #[test]
+    fn inverse_norm_estimate_is_a_tight_lower_bound() {
+        let (mut cases, mut exact_hits) = (0, 0);
+        for p in [1usize, 2, 5, 16, 25] {
+            for kind in 0..3 {
+                // SPD: the Lehmer matrix min / max, a diagonally dominant one, and B^T B
+                let b = |r: usize, c: usize| {
+                    (r as f64 * 1.3 + c as f64 * 0.7).sin() + if r == c { 1.5 } else { 0.0 }
+                };
+                let a: Vec<f64> = (0..p * p)
+                    .map(|k| {
+                        let (i, j) = (k / p, k % p);
+                        match kind {
+                            0 => (i.min(j) + 1) as f64 / (i.max(j) + 1) as f64,
+                            1 if i == j => (p + i) as f64,
+                            1 => ((7 * (i + j)) % 5) as f64 / 3.0 - 2.0 / 3.0,
+                            _ => (0..p).map(|r| b(r, i) * b(r, j)).sum(),
+                        }
+                    })
+                    .collect();
+                let Some(chol) = Cholesky::new(&a, p) else {
+                    panic!("p {p} kind {kind}: not positive definite");
+                };
+                let scale: Vec<f64> = (0..p).map(|i| 1.0 + i as f64).collect();
+                for s in [None, Some(scale.as_slice())] {
+                    let inv = chol.inverse();
+                    let exact = (0..p)
+                        .map(|c| {
+                            (0..p)
+                                .map(|r| {
+                                    let w = s.map_or(1.0, |s| s[r] * s[c]);
+                                    (inv[r * p + c] * w).abs()
+                                })
+                                .sum::<f64>()
+                        })
+                        .fold(0.0, f64::max);
+                    let est = chol.inverse_norm1_estimate(s);
+                    assert!(
+                        est <= exact * (1.0 + 1e-12),
+                        "p {p} kind {kind}: {est} > {exact}"
+                    );
+                    assert!(est >= exact / 3.0, "p {p} kind {kind}: {est} < {exact} / 3");
+                    cases += 1;
+                    exact_hits += usize::from(est >= exact * (1.0 - 1e-9));
+                }
+            }
+        }
+        assert!(
+            exact_hits * 10 >= cases * 8,
+            "{exact_hits} of {cases} exact"
+        );
+    }
 
     #[test]
     fn column_kernels_agree_with_plain_sums() {

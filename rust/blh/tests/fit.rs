@@ -476,3 +476,86 @@ fn ridge_shrinks_the_fit_monotonically() {
         Err(BlhError::InvalidInput { name: "ridge", .. })
     ));
 }
+
+/// The estimated condition number (the ensembles' default) bounds the exact one from
+/// above within sqrt(p); a fit that stays on the normal equations has the same
+/// coefficients bit for bit, and one whose estimate crosses the bound moves to QR, whose
+/// condition is exact.
+#[test]
+fn estimated_condition_brackets_the_exact_one() {
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let base = BlhParams::default();
+    let mut moved_to_qr = 0;
+    let mut fits = 0;
+    for (k, (xy, k1)) in [
+        (0.02, 1.0),
+        (0.005, 0.3),
+        (0.05, 2.0),
+        (0.002, 1.0),
+        (0.01, 0.15),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = BlhParams {
+            yield_displacement: xy,
+            k1: k1 * K0,
+            ..base
+        };
+        let rec = simulate(&p, &load, 5.0, 0.01, &Default::default()).unwrap();
+        for (ox, ov) in [(3, 3), (1, 2), (4, 4), (0, 3), (2, 0), (5, 5)] {
+            for basis in [Basis::Chebyshev, Basis::Power] {
+                let exact = FitOptions {
+                    order_x: ox,
+                    order_v: ov,
+                    basis,
+                    ..Default::default()
+                };
+                let est = FitOptions {
+                    condition_number: ConditionNumber::Estimate,
+                    ..exact
+                };
+                let (a, b) = (
+                    fit_surface(&rec.x, &rec.v, &rec.r, &exact).unwrap(),
+                    fit_surface(&rec.x, &rec.v, &rec.r, &est).unwrap(),
+                );
+                fits += 1;
+                let n_coef = ((ox + 1) * (ov + 1)) as f64;
+                let what = format!("record {k}, {basis:?} {ox}x{ov}");
+                if b.method == FitMethod::NormalEquations {
+                    assert!(b.singular_values.is_empty(), "{what}");
+                    assert!(
+                        b.condition >= a.condition * (1.0 - 1e-9)
+                            && b.condition <= n_coef.sqrt() * a.condition * (1.0 + 1e-9),
+                        "{what}: estimate {} against exact {}",
+                        b.condition,
+                        a.condition
+                    );
+                    assert_eq!(a.method, FitMethod::NormalEquations, "{what}");
+                    assert_eq!(a.surface, b.surface, "{what}");
+                    assert_eq!((a.nmse, a.rank), (b.nmse, b.rank), "{what}");
+                } else {
+                    // QR computes the exact value (from R, where the exact path may have
+                    // used the Gram eigenvalues: the same to rounding)
+                    assert!(
+                        (b.condition - a.condition).abs() <= 1e-9 * a.condition,
+                        "{what}: {} against {}",
+                        b.condition,
+                        a.condition
+                    );
+                    assert_eq!(b.singular_values.len(), (ox + 1) * (ov + 1), "{what}");
+                    if a.method == FitMethod::NormalEquations {
+                        moved_to_qr += 1;
+                        assert!(a.condition <= blh::fit::NORMAL_EQUATIONS_MAX_CONDITION);
+                        assert!(
+                            n_coef.sqrt() * a.condition > blh::fit::NORMAL_EQUATIONS_MAX_CONDITION,
+                            "{what}: only a design within sqrt(p) of the bound may move"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(fits, 60);
+    eprintln!("{moved_to_qr} of {fits} designs moved from the normal equations to QR");
+}

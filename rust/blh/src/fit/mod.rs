@@ -57,6 +57,20 @@ pub enum Solver {
     Qr,
 }
 
+/// How a fit finds the condition number of its design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConditionNumber {
+    /// sigma_max / sigma_min from the singular values, which the fit reports (default)
+    #[default]
+    Exact,
+    /// on the normal-equations path, sqrt(||G||_1 est||G^-1||_1) of the Gram matrix G =
+    /// A^T A from its Cholesky factor in O(p^2) (LAPACK's `dpocon`), with no singular values
+    /// reported: between the exact value and sqrt(p) times it when the 1-norm estimator is
+    /// exact, as it almost always is (when it falls short, rarely by more than a factor 3,
+    /// the estimate can be up to sqrt(3) below). Designs solved by QR get the exact value.
+    Estimate,
+}
+
 /// The algorithm that produced a fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FitMethod {
@@ -109,6 +123,9 @@ pub struct FitOptions {
     /// the normal equations, and its covariance is the sandwich
     /// sigma^2 (G + ridge I)^-1 G (G + ridge I)^-1
     pub ridge: f64,
+    /// the condition number exactly (with the singular values) or estimated; ensembles
+    /// that keep only the condition estimate it
+    pub condition_number: ConditionNumber,
 }
 
 impl Default for FitOptions {
@@ -123,6 +140,7 @@ impl Default for FitOptions {
             solver: Solver::Auto,
             covariance: true,
             ridge: 0.0,
+            condition_number: ConditionNumber::Exact,
         }
     }
 }
@@ -176,7 +194,8 @@ pub struct SurfaceFit {
     /// 2-norm condition number of the design matrix (of its retained part for a
     /// min-norm solution)
     pub condition: f64,
-    /// singular values of the design matrix, descending
+    /// singular values of the design matrix, descending; empty when the condition was
+    /// estimated ([`ConditionNumber::Estimate`])
     pub singular_values: Vec<f64>,
     /// coefficient covariance sigma^2 (A^T A)^-1 (pseudo-inverse for min-norm),
     /// row-major n_coef x n_coef, with sigma^2 the residual variance below; empty
@@ -291,6 +310,7 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
         scale,
         ssr,
         singular_values,
+        condition,
         method,
     } = solved;
     let min_norm = method == FitMethod::MinNormSvd;
@@ -325,7 +345,6 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
             reason: "the fit is not representable in double precision (values too extreme for this record)".into(),
         });
     }
-    let condition = singular_values[0] / singular_values[rank - 1];
     Ok(SurfaceFit {
         surface: Surface {
             basis: options.basis,

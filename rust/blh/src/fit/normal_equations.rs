@@ -14,8 +14,11 @@ pub(super) struct Solved {
     pub(super) scale: Vec<f64>,
     /// sum of squared residuals
     pub(super) ssr: f64,
-    /// singular values of the unscaled design A, descending
+    /// singular values of the unscaled design A, descending (empty when the condition
+    /// was estimated)
     pub(super) singular_values: Vec<f64>,
+    /// 2-norm condition number of A (of its retained part), or its estimate
+    pub(super) condition: f64,
     pub(super) method: FitMethod,
 }
 
@@ -128,21 +131,20 @@ pub(super) fn normal_equations_in(
     if !scale.iter().all(|s| *s > 0.0 && s.is_finite()) {
         return Ok(None);
     }
-    let eig = crate::linalg::symmetric_eigenvalues(&mut gram.clone(), p);
-    let singular_values: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
-    let condition = singular_values[0] / singular_values[p - 1];
-    // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
-    let ridge = options.ridge;
-    if ridge == 0.0
-        && !(condition <= NORMAL_EQUATIONS_MAX_CONDITION
-            && (p as f64).sqrt() * condition * rcond < 1.0)
-    {
-        return Ok(None);
-    }
     let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
     let gram_scaled: Vec<f64> = (0..p * p)
         .map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p])
         .collect();
+    let ridge = options.ridge;
+    let estimate = options.condition_number == ConditionNumber::Estimate && ridge == 0.0;
+    let (singular_values, condition) = if estimate {
+        (Vec::new(), f64::NAN) // from the factor, below
+    } else {
+        let eig = crate::linalg::symmetric_eigenvalues(&mut gram.clone(), p);
+        let sv: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
+        let condition = sv[0] / sv[p - 1];
+        (sv, condition)
+    };
     let mut regularized = gram_scaled.clone();
     for k in 0..p {
         regularized[k * p + k] += ridge;
@@ -150,6 +152,22 @@ pub(super) fn normal_equations_in(
     let Some(factor) = crate::linalg::Cholesky::new(&regularized, p) else {
         return Ok(None);
     };
+    let condition = if estimate {
+        // ||G||_1 of the unscaled Gram G = D G_s D, and ||G^-1||_1 through the factor of G_s
+        let norm1 = (0..p)
+            .map(|c| (0..p).map(|k| gram[k * p + c].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        (norm1 * factor.inverse_norm1_estimate(Some(&inv_scale))).sqrt()
+    } else {
+        condition
+    };
+    // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
+    if ridge == 0.0
+        && !(condition <= NORMAL_EQUATIONS_MAX_CONDITION
+            && (p as f64).sqrt() * condition * rcond < 1.0)
+    {
+        return Ok(None);
+    }
     let rhs_scaled: Vec<f64> = rhs.iter().zip(&inv_scale).map(|(b, s)| b * s).collect();
     let solution = factor.solve(&rhs_scaled);
     let inverse_gram = options.covariance.then(|| {
@@ -188,6 +206,7 @@ pub(super) fn normal_equations_in(
         scale,
         ssr,
         singular_values,
+        condition,
         method: FitMethod::NormalEquations,
     }))
 }

@@ -87,6 +87,7 @@ pub(super) fn solve_design_qr(
         inverse_gram: options.covariance.then_some(inverse_gram),
         scale,
         ssr,
+        condition: singular_values[0] / singular_values[rank - 1],
         singular_values,
         method,
     })
