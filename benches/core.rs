@@ -22,10 +22,16 @@ fn bench(c: &mut Criterion) {
         arrays: RecordArrays::FitInputs,
         ..opts
     };
-    // as the study's ensembles: no per-sample covariance
+    // as the study's ensembles: no per-sample covariance, the condition estimated
     let fit = FitOptions {
         covariance: false,
+        condition_number: ConditionNumber::Estimate,
         ..Default::default()
+    };
+    // as identify_batch: one exact fit per record, without the covariance
+    let exact_fit = FitOptions {
+        condition_number: ConditionNumber::Exact,
+        ..fit
     };
     let p = BlhParams::default();
     c.bench_function("simulate reference case (501 samples)", |b| {
@@ -35,9 +41,12 @@ fn bench(c: &mut Criterion) {
     c.bench_function("fit 501 points, orders 3x3", |b| {
         b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &fit).unwrap())
     });
+    c.bench_function("fit 501 points, orders 3x3, exact condition", |b| {
+        b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &exact_fit).unwrap())
+    });
     let with_covariance = FitOptions {
         covariance: true,
-        ..fit
+        ..exact_fit
     };
     c.bench_function("fit 501 points, orders 3x3, with covariance", |b| {
         b.iter(|| fit_surface(black_box(&rec.x), &rec.v, &rec.r, &with_covariance).unwrap())
@@ -116,7 +125,7 @@ fn bench(c: &mut Criterion) {
                 use rayon::prelude::*;
                 records
                     .par_iter()
-                    .map(|r| fit_surface(&r.x, &r.v, &r.r, &fit).unwrap().eps)
+                    .map(|r| fit_surface(&r.x, &r.v, &r.r, &exact_fit).unwrap().eps)
                     .collect::<Vec<_>>()
             })
             .unwrap()
