@@ -191,3 +191,11 @@ def test_failed_samples_are_left_out_of_the_regression():
         pce.project(xi, bad, basis).coefficients,
         pce.project(np.delete(xi, [5, 77]), np.delete(y, [5, 77], axis=0), basis).coefficients,
     )
+
+
+def test_the_kernel_density_estimate_is_scipys_to_rounding():
+    rng = np.random.default_rng(3)
+    for samples in (rng.standard_normal(5000), rng.gamma(2.0, size=20_000) ** 2, np.array([0.0, 1.0, 3.0])):
+        grid = np.linspace(samples.min() - 1, samples.max() + 1, 77)
+        ours = pce.gaussian_kde(samples, grid)
+        np.testing.assert_allclose(ours, stats.gaussian_kde(samples)(grid), rtol=1e-12, atol=1e-14 * ours.max())

@@ -721,7 +721,13 @@ def run_paper(args) -> int:
     tmp = _prepare_out(args.out, args.force)
     bars = {}
     t_start = time.perf_counter()
+    workers = None
     try:
+        if not args.no_figures:
+            from .paper.figures import FigureWorkers
+
+            # the figure processes start now, so that their imports overlap the study
+            workers = FigureWorkers((args.threads or os.cpu_count() or 1) - 1)
         if args.quiet:
             progress = None
         else:
@@ -756,9 +762,7 @@ def run_paper(args) -> int:
         )
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
-        written = report.write_report(
-            st, tmp, figures=not args.no_figures, progress=say, figure_processes=args.threads or None
-        )
+        written = report.write_report(st, tmp, figures=not args.no_figures, progress=say, figure_workers=workers)
         st.timings["report"] = time.perf_counter() - t0
         _commit(tmp, args.out)
     except BaseException:
@@ -767,6 +771,8 @@ def run_paper(args) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
+        if workers is not None:
+            workers.close()
         if client is not None:
             client.close()
     if not args.quiet:

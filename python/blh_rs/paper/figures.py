@@ -13,6 +13,7 @@ from ..params import PARAMETER_NAMES
 from ..uq import stats
 
 __all__ = [
+    "FigureWorkers",
     "coefficient_histograms",
     "eps_pdf",
     "excitation_and_response",
@@ -429,61 +430,105 @@ def _share_out(stems: list[str], processes: int) -> list[list[str]]:
     return groups
 
 
-def render_paper_figures(study, *, processes: int = 1) -> dict:
-    """The study's figures as PNG bytes by file stem, in report order.
+class FigureWorkers:
+    """Fresh interpreters that draw figures (``python -m blh_rs.paper.figures``), started
+    ahead so that their start-up (numpy, matplotlib: most of a second) overlaps other work;
+    each draws one share for :func:`render_paper_figures`. A context manager: leaving it
+    ends the ones still running."""
 
-    With ``processes`` > 1 this process draws a share and ``processes - 1`` fresh
-    interpreters (``python -m blh_rs.paper.figures``, the data pickled to their standard
-    input) draw the rest. Drawing is deterministic, so the bytes are the same for any
-    number of processes.
-    """
-    import pickle
-    import subprocess
-    import sys
-    import threading
+    def __init__(self, count: int):
+        import subprocess
+        import sys
 
-    stems = _paper_stems(study)
-    data = (study.arrays(), study.reference_fit, study.pce)
-    groups = [g for g in _share_out(stems, max(1, min(int(processes), len(stems)))) if g]
-    workers = []
-    try:
-        for group in groups[1:]:
-            w = subprocess.Popen(
+        self._procs = [
+            subprocess.Popen(
                 [sys.executable, "-m", __name__],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
             )
-            workers.append(w)
-            # written from a thread: a pipe holds 64 KiB, the data are a few MB
-            payload = pickle.dumps((data, group), protocol=pickle.HIGHEST_PROTOCOL)
-            threading.Thread(target=_feed, args=(w, payload), daemon=True).start()
-        out = _render(data, groups[0])
-        for w in workers:
-            png, err = w.stdout.read(), w.stderr.read()
-            if w.wait() != 0:
-                raise RuntimeError(f"a figure process failed: {err.decode(errors='replace')[-2000:]}")
-            out.update(pickle.loads(png))
-    finally:
-        for w in workers:
+            for _ in range(max(0, int(count)))
+        ]
+
+    def __len__(self) -> int:
+        return len(self._procs)
+
+    def draw(self, data, groups: list[list[str]]) -> list:
+        """Sends each worker its data and group (one each, len(groups) <= len(self)) and
+        returns a function that waits for their {stem: PNG bytes}."""
+        import pickle
+        import threading
+
+        payload = [pickle.dumps((data, g), protocol=pickle.HIGHEST_PROTOCOL) for g in groups]
+        replies: list = [None] * len(groups)
+
+        def talk(i: int) -> None:
+            # communicate() feeds stdin and drains both pipes together: no pipe fills up
+            replies[i] = self._procs[i].communicate(payload[i])
+
+        threads = [threading.Thread(target=talk, args=(i,), daemon=True) for i in range(len(groups))]
+        for t in threads:
+            t.start()
+
+        def wait() -> dict:
+            out = {}
+            for i, t in enumerate(threads):
+                t.join()
+                png, err = replies[i]
+                if self._procs[i].returncode != 0:
+                    raise RuntimeError(f"a figure process failed: {err.decode(errors='replace')[-2000:]}")
+                out.update(pickle.loads(png))
+            return out
+
+        return wait
+
+    def close(self) -> None:
+        for w in self._procs:
             if w.poll() is None:
                 w.kill()
                 w.wait()
-    return {stem: out[stem] for stem in stems}
+
+    def __enter__(self) -> FigureWorkers:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-def _feed(worker, payload: bytes) -> None:
+def render_paper_figures(study, *, processes: int = 1, workers: FigureWorkers | None = None) -> dict:
+    """The study's figures as PNG bytes by file stem, in report order.
+
+    With ``processes`` > 1 this process draws a share and ``processes - 1`` fresh
+    interpreters (:class:`FigureWorkers`, the data pickled to their standard input) draw
+    the rest; ``workers`` passes ones started earlier instead (their number then sets
+    ``processes``). Drawing is deterministic, so the bytes are the same for any number of
+    processes.
+    """
+    stems = _paper_stems(study)
+    data = (study.arrays(), study.reference_fit, study.pce)
+    own = workers is None
+    if own:
+        workers = FigureWorkers(min(max(1, int(processes)), len(stems)) - 1)
     try:
-        worker.stdin.write(payload)
-        worker.stdin.close()
-    except (BrokenPipeError, ValueError):  # the worker died; its exit status says why
-        pass
+        groups = [g for g in _share_out(stems, len(workers) + 1) if g]
+        wait = workers.draw(data, groups[1:])
+        out = _render(data, groups[0])
+        out.update(wait())
+    finally:
+        if own:
+            workers.close()
+    return {stem: out[stem] for stem in stems}
 
 
 def _figure_worker() -> None:
     """A figure process: (data, stems) pickled on stdin, {stem: PNG bytes} pickled to stdout."""
     import pickle
     import sys
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot
 
     data, stems = pickle.load(sys.stdin.buffer)
     pickle.dump(_render(data, stems), sys.stdout.buffer, protocol=pickle.HIGHEST_PROTOCOL)

@@ -133,11 +133,13 @@ def write_report(
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
     figure_processes: int | None = None,
+    figure_workers=None,
 ) -> list[str]:
     """Write the report of a :class:`~blh_rs.PaperStudy` into the directory ``path`` (must
     exist): report.md, report.html, tables/*.csv, study.npz and, if asked, figures/*.png.
-    ``figure_processes`` renders the figures in that many processes (None: one per core);
-    the files are the same for any number. Returns the paths written."""
+    ``figure_processes`` renders the figures in that many processes (None: one per core),
+    or ``figure_workers`` (:class:`~blh_rs.paper.figures.FigureWorkers` started earlier)
+    and this process; the files are the same for any number. Returns the paths written."""
     from .study import PaperStudy
 
     if not isinstance(study, PaperStudy):
@@ -399,7 +401,8 @@ def write_report(
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
         say("figures")
-        for stem, png in plots.render_paper_figures(study, processes=figure_processes).items():
+        pngs = plots.render_paper_figures(study, processes=figure_processes, workers=figure_workers)
+        for stem, png in pngs.items():
             written.append(doc.save_png(png, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
 
     doc.h(2, "Timings")

@@ -9,9 +9,12 @@ time-history statistics and a JSON provenance record; :func:`load_study` reads i
 from __future__ import annotations
 
 import datetime as _dt
+import importlib
 import json
 import os
 import platform
+import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -342,6 +345,7 @@ def _pce_section(
     from ..uq import pce
 
     out = {"degree": degree, "nisp_nodes": nisp_nodes, "pdf": {}, "loo": {}, "nisp": [], "sobol": {}, "projection": []}
+    kde_jobs = []
     for k, c in cases.items():
         case = paper_case(k)
         ens = c.ensemble
@@ -350,12 +354,8 @@ def _pce_section(
             v = pce.target_values(ens, q)[ens.ok]
             lo, hi = np.percentile(v, [0.5, 99.5])
             grid = np.linspace(lo, hi, 200)
-            out["pdf"][(k, q)] = {
-                "grid": grid,
-                "pdf": p.pdf(grid, n=20_000, seed=k),
-                "mean": float(p.mean),
-                "std": float(p.std),
-            }
+            out["pdf"][(k, q)] = {"grid": grid, "pdf": None, "mean": float(p.mean), "std": float(p.std)}
+            kde_jobs.append(((k, q), p.sample(20_000, seed=k), grid))
         for q in ("a10", "x_rms"):
             out["loo"][(k, q)] = np.array([_loo_error(case, ens, q, d) for d in PCE_DEGREES])
         if k in (1, 2, 3):
@@ -402,6 +402,13 @@ def _pce_section(
                         regression_c2=float(reg.coefficients[2]),
                     )
                 )
+    # the implied PDFs (the section's largest cost) on threads: each is its own estimate
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=n_threads or os.cpu_count() or 1) as pool:
+        pdfs = list(pool.map(lambda job: pce.gaussian_kde(job[1], job[2]), kde_jobs))
+    for (key, _, _), pdf in zip(kde_jobs, pdfs):
+        out["pdf"][key]["pdf"] = pdf
     return out
 
 
@@ -553,6 +560,10 @@ def paper(
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)
     load = SweptSine.paper(sweep_phase)
+    if pce and "scipy.stats" not in sys.modules:
+        # the PCE section draws its germs with scipy.stats, about 0.4 s to import: import
+        # it while the ensembles run (they release the GIL)
+        threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
     timings = {}
     t0 = time.perf_counter()
     ref = simulate(BLHParams(), load, duration=duration, dt=dt)

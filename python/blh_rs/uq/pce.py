@@ -363,9 +363,22 @@ class PolynomialChaos:
 
     def pdf(self, grid, *, n: int = 100_000, seed: int = 0) -> np.ndarray:
         """The PDF implied by the expansion on ``grid`` (Gaussian KDE of n samples)."""
-        from scipy.stats import gaussian_kde
+        return gaussian_kde(self.sample(n, seed=seed), np.asarray(grid, dtype=float))
 
-        return gaussian_kde(self.sample(n, seed=seed))(np.asarray(grid, dtype=float))
+
+def gaussian_kde(samples, grid) -> np.ndarray:
+    """The Gaussian kernel density estimate of 1-D ``samples`` on ``grid``, with Scott's
+    bandwidth std(samples, ddof=1) n^(-1/5): scipy.stats.gaussian_kde(samples)(grid) to
+    rounding (the sums run in another order, about 1e-14 relative), in numpy operations
+    that release the GIL, so that several estimates can run on threads."""
+    samples = np.asarray(samples, dtype=float).ravel()
+    grid = np.asarray(grid, dtype=float).ravel()
+    h = samples.std(ddof=1) * samples.size**-0.2
+    out = np.empty(grid.size)
+    for lo in range(0, grid.size, 32):  # 32 grid points x n samples at a time
+        z = (grid[lo : lo + 32, None] - samples[None, :]) / h
+        out[lo : lo + 32] = np.exp(-0.5 * z * z).sum(axis=1)
+    return out / (samples.size * h * math.sqrt(2.0 * math.pi))
 
 
 @dataclass(frozen=True)
