@@ -446,11 +446,18 @@ impl EnsembleAccumulator {
 /// offered in any order; they are reduced in index order, like a binary counter (two
 /// subtrees of equal size merge as soon as both exist), and [`finish`](Self::finish)
 /// folds what remains from the right. The tree depends only on the number of blocks.
+///
+/// Only the moments need the tree (their sums round); the quantile sketches add integer
+/// counts, exact in any order, so they are taken out of each block as it arrives and
+/// merged at once into one set. The waiting subtrees then hold no sketches: the sketches
+/// of x(t) are most of an accumulator's memory.
 #[derive(Debug, Default)]
 pub struct TreeReducer {
     stack: Vec<(u32, EnsembleAccumulator)>,
     pending: std::collections::BTreeMap<usize, EnsembleAccumulator>,
     next: usize,
+    /// the merged x(t) and scalar sketches of every block offered so far
+    sketches: Option<(Vec<QuantileSketch>, Vec<QuantileSketch>)>,
 }
 
 impl TreeReducer {
@@ -466,6 +473,29 @@ impl TreeReducer {
                 name: "index",
                 reason: format!("block {index} was offered twice"),
             });
+        }
+        let mut block = block;
+        let bands = std::mem::take(&mut block.x_bands);
+        let scalar_sketches = std::mem::take(&mut block.scalar_sketches);
+        match self.sketches.as_mut() {
+            None => self.sketches = Some((bands, scalar_sketches)),
+            Some((all_bands, all_scalars)) => {
+                if bands.len() != all_bands.len() || scalar_sketches.len() != all_scalars.len() {
+                    return Err(BlhError::InvalidInput {
+                        name: "accumulator",
+                        reason: "accumulators of different ensembles (grid, fit or options) \
+                                 cannot be merged"
+                            .into(),
+                    });
+                }
+                for (a, b) in all_bands
+                    .iter_mut()
+                    .zip(&bands)
+                    .chain(all_scalars.iter_mut().zip(&scalar_sketches))
+                {
+                    a.merge(b)?;
+                }
+            }
         }
         self.pending.insert(index, block);
         while let Some(block) = self.pending.remove(&self.next) {
@@ -502,6 +532,7 @@ impl TreeReducer {
             left.merge(&acc)?;
             acc = left;
         }
+        (acc.x_bands, acc.scalar_sketches) = self.sketches.take().expect("a block was offered");
         Ok(Some(acc))
     }
 }

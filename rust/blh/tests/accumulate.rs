@@ -139,6 +139,20 @@ fn accumulation_is_bit_identical_for_threads_and_block_order() {
     }
     let shuffled = reducer.finish().unwrap().unwrap();
     assert_eq!(reference, shuffled);
+    // the reducer merges the sketches as blocks arrive, the moments in the tree: the same
+    // bits as merging whole accumulators in the tree ((0 1) (2 3)) (4 5)
+    let merged = |mut a: EnsembleAccumulator, b: &EnsembleAccumulator| {
+        a.merge(b).unwrap();
+        a
+    };
+    let tree = merged(
+        merged(
+            merged(blocks[0].clone(), &blocks[1]),
+            &merged(blocks[2].clone(), &blocks[3]),
+        ),
+        &merged(blocks[4].clone(), &blocks[5]),
+    );
+    assert_eq!(tree, shuffled);
     let round_trip = EnsembleAccumulator::from_bytes(&reference.to_bytes()).unwrap();
     assert_eq!(reference, round_trip);
     assert!(EnsembleAccumulator::from_bytes(&reference.to_bytes()[..100]).is_err());
