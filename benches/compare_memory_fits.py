@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import blh_rs
 import numpy as np
+from compare import best_of
 from numba import njit, prange
 from provenance import write_results
 
@@ -148,15 +148,6 @@ def pi_fit_batch(xs, vs, rs, dt, thresholds):
         params[rec] = theta
         nmse[rec] = np.sum(res * res) / np.sum((r - np.mean(r)) ** 2)
     return params, nmse
-
-
-def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), float(np.median(times)), out
 
 
 def main() -> int:
