@@ -159,6 +159,7 @@ def _iter_blocks(args: dict, blocks, keep_samples: bool):
     for k, a, b in blocks:
         acc, samples = _core.accumulate_block(**args, start=a, stop=b, keep_samples=keep_samples)
         yield k, a, acc, samples
+        del acc, samples  # not held while the next block runs: a block is megabytes
 
 
 def _run_blocks(args: dict, blocks: list, keep_samples: bool) -> list:
@@ -287,6 +288,7 @@ def accumulate_ensemble(
     if client is None:
         for block in _iter_blocks(args, blocks, keep):
             on_block(*block)
+            del block
     else:
         from .cluster import run_tasks
 

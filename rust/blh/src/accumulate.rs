@@ -768,7 +768,22 @@ fn corrupt() -> BlhError {
 impl EnsembleAccumulator {
     /// The accumulator as bytes (versioned, little-endian), to send between processes.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(MAGIC.to_vec());
+        // sized once: the bands make it megabytes, and growing by doubling would hold
+        // up to twice that while copying
+        let sketch_len =
+            |s: &QuantileSketch| 8 * (8 + s.positive.counts.len() + s.negative.counts.len());
+        let len = MAGIC.len()
+            + 8 * 8 // n_samples, 4 status counts and three lengths
+            + 40 * (self.x.len() + self.r.len())
+            + self.x_bands.iter().map(sketch_len).sum::<usize>()
+            + self
+                .scalar_names
+                .iter()
+                .zip(&self.scalar_sketches)
+                .map(|(name, s)| 8 + name.len() + 40 + sketch_len(s))
+                .sum::<usize>();
+        let mut w = Writer(Vec::with_capacity(len));
+        w.0.extend_from_slice(MAGIC);
         w.u64(self.n_samples);
         for c in self.status_counts {
             w.u64(c);
@@ -792,6 +807,7 @@ impl EnsembleAccumulator {
             w.moments(m);
             w.sketch(s);
         }
+        debug_assert_eq!(w.0.len(), len, "the size computed up front");
         w.0
     }
 
