@@ -575,7 +575,8 @@ pub fn accumulate_block(
         .step_by(SUB_BLOCK)
         .map(|a| a..(a + SUB_BLOCK).min(range.end))
         .collect();
-    let wave = 2 * crate::parallel::resolve_threads(n_threads);
+    // one sub-block a thread at a time: each holds its own x(t) sketches until merged
+    let wave = crate::parallel::resolve_threads(n_threads);
     let mut reducer = TreeReducer::new();
     let mut out = keep_samples.then(BlockSamples::default);
     crate::parallel::with_threads(n_threads, || -> Result<()> {
