@@ -556,7 +556,8 @@ pub const SUB_BLOCK: usize = 512;
 /// Accumulates samples `range` of `ensemble` as one block on `n_threads` threads (0: all
 /// cores). The block is cut into fixed sub-blocks of [`SUB_BLOCK`] samples that run and
 /// accumulate in parallel and merge in a fixed tree, so the result depends on the block
-/// alone, never on the threads. Memory: a few sub-blocks' accumulators per thread.
+/// alone, never on the threads. Memory: one sub-block's accumulator per thread, the
+/// merged sketches, and the moments waiting in the tree.
 pub fn accumulate_block(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
