@@ -181,3 +181,21 @@ def test_an_ensemble_estimates_the_condition_that_one_fit_computes_exactly(case)
     ratios = np.array(ratios)
     assert ratios.size > 250
     assert np.all(ratios >= 1 - 1e-9) and np.all(ratios <= np.sqrt(p) * (1 + 1e-9)), (ratios.min(), ratios.max())
+
+
+def test_the_core_refuses_records_of_different_shapes_for_every_class():
+    """The native batch fits check the shapes themselves (the Python functions do too):
+    rows of different lengths are refused, never truncated to the shortest."""
+    from blh_rs import _core
+    from blh_rs.identification import LawFitOptions
+
+    res = blh_rs.run_ensemble(blh_rs.paper_case(1), n=3, seed=0, sink="records", fit=False)
+    x, v, r = (np.ascontiguousarray(res.records[q]) for q in ("x", "v", "r"))
+    options = LawFitOptions(model="prandtl_ishlinskii", dt=0.01, thresholds=(0.01, 0.02))
+    for bad, name in (((x, v[:, :-1].copy(), r), "v"), ((x, v, r[:2].copy()), "r")):
+        with pytest.raises(blh_rs.InvalidArgumentError, match=f"invalid {name}.*differs from the shape"):
+            _core.fit_law_batch(*bad, options, 1)
+    # and the hold-out selections, which read the same records
+    for bad, name in (((x, v[:, :-1].copy(), r), "v"), ((x, v, r[:2].copy()), "r")):
+        with pytest.raises(blh_rs.InvalidArgumentError, match=f"invalid {name}.*differs from the shape"):
+            _core.select_n_stops(*bad, 0.01, float(np.abs(x).max()), [4, 8], 0.25)

@@ -31,6 +31,28 @@ pub(crate) fn invalid(name: &'static str, reason: impl Into<String>) -> PyErr {
     .into()
 }
 
+/// The (n, T) record arrays `v` and `r` have the shape of `x`, or an error naming the
+/// first that does not.
+pub(crate) fn check_record_shapes(
+    x: &PyReadonlyArray2<'_, f64>,
+    v: &PyReadonlyArray2<'_, f64>,
+    r: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<()> {
+    for (name, a) in [("v", v), ("r", r)] {
+        if a.shape() != x.shape() {
+            return Err(invalid(
+                name,
+                format!(
+                    "shape {:?} differs from the shape {:?} of x",
+                    a.shape(),
+                    x.shape()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type()
         .name()

@@ -3,11 +3,11 @@
 
 use blh::fit::{Form, Surface, evaluate};
 use blh::{BlhError, FitOptions};
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::boundary::{Name, Wrap, invalid, vec1};
+use crate::boundary::{Name, Wrap, check_record_shapes, vec1};
 use crate::columns::{FitColumns, fit_row, set_statuses};
 use crate::detach::run_detached;
 use crate::errors::PyBlhError;
@@ -71,19 +71,7 @@ pub fn fit_batch<'py>(
         covariance: false,
         ..options.0
     };
-    let shape = x.shape().to_vec();
-    for (name, a) in [("v", &v), ("r", &r)] {
-        if a.shape() != shape.as_slice() {
-            return Err(invalid(
-                name,
-                format!(
-                    "shape {:?} differs from the shape {:?} of x",
-                    a.shape(),
-                    shape
-                ),
-            ));
-        }
-    }
+    check_record_shapes(&x, &v, &r)?;
     let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
         a.as_array()
             .rows()

@@ -10,7 +10,7 @@ use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMetho
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::boundary::{Name, vec1};
+use crate::boundary::{Name, check_record_shapes, vec1};
 use crate::columns::flat_array;
 use crate::detach::run_detached;
 use crate::errors::PyBlhError;
@@ -147,12 +147,13 @@ pub(crate) fn rows<'a>(
 /// (x, v, r) records borrowed from the rows of (n, T) arrays.
 type Records<'a> = Vec<(&'a [f64], &'a [f64], &'a [f64])>;
 
-/// The rows of (n, T) arrays x, v, r as (x, v, r) records.
+/// The rows of (n, T) arrays x, v, r (of one shape) as (x, v, r) records.
 fn records<'a>(
     x: &'a PyReadonlyArray2<'_, f64>,
     v: &'a PyReadonlyArray2<'_, f64>,
     r: &'a PyReadonlyArray2<'_, f64>,
 ) -> PyResult<Records<'a>> {
+    check_record_shapes(x, v, r)?;
     let (xs, vs, rs) = (rows(x, "x")?, rows(v, "v")?, rows(r, "r")?);
     Ok(xs
         .into_iter()
@@ -176,6 +177,7 @@ pub fn fit_law_batch<'py>(
     let opts = options.core()?;
     let n_stops = opts.prandtl_ishlinskii.thresholds.len();
     let p = opts.class.parameter_names(n_stops).len();
+    check_record_shapes(&x, &v, &r)?;
     let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
     let fits = run_detached(py, || {
         model_class::fit_law_batch(&xs, &vs, &rs, &opts, n_threads)
