@@ -7,6 +7,8 @@ notebooks. Rows are cases where the paper's layout has them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..params import PARAMETER_NAMES
@@ -453,7 +455,7 @@ class FigureWorkers:
     def __len__(self) -> int:
         return len(self._procs)
 
-    def draw(self, data, groups: list[list[str]]) -> list:
+    def draw(self, data, groups: list[list[str]]) -> Callable[[], dict]:
         """Sends each worker its data and group (one each, len(groups) <= len(self)) and
         returns a function that waits for their {stem: PNG bytes}."""
         import pickle

@@ -29,7 +29,6 @@ factorization serves every column.
 
 from __future__ import annotations
 
-import collections
 import functools
 import itertools
 import math
@@ -494,45 +493,49 @@ def regress(xi, values, basis: ChaosBasis, *, germ_: Germ | None = None, loo: bo
 MAX_DESIGN_CONDITION = 1e4
 
 
-#: The last few regression designs (condition, Q, R) by basis and germ points: a study
-#: regresses several targets, and several degrees, on the same samples.
-_DESIGNS: collections.OrderedDict = collections.OrderedDict()
-_DESIGNS_KEPT = 8
+class _Design:
+    """Germ points and a basis, equal (and hashed) by their bytes: the key of
+    :func:`_factored_design`."""
+
+    def __init__(self, xi: np.ndarray, basis: ChaosBasis):
+        self.xi, self.basis = xi, basis
+        self.key = (
+            int(basis.degree),
+            bool(basis.orthonormal),
+            basis.indices.tobytes(),
+            tuple((f.name, f.alpha.tobytes(), f.beta.tobytes(), f.lower, f.upper) for f in basis.families),
+            xi.shape,
+            np.ascontiguousarray(xi).tobytes(),
+        )
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, _Design) and self.key == other.key
 
 
-def _design(xi: np.ndarray, basis: ChaosBasis) -> tuple[float, np.ndarray, np.ndarray]:
-    """The normalized design's condition and the economic QR of Psi(xi), reused for the same
-    basis and the same germ points (so the same bits as computing them again)."""
-    key = (
-        int(basis.degree),
-        bool(basis.orthonormal),
-        basis.indices.tobytes(),
-        tuple((f.name, f.alpha.tobytes(), f.beta.tobytes(), f.lower, f.upper) for f in basis.families),
-        xi.shape,
-        np.ascontiguousarray(xi).tobytes(),
-    )
-    if (hit := _DESIGNS.get(key)) is not None:
-        _DESIGNS.move_to_end(key)
-        return hit
-    psi = basis.evaluate(xi)
+@functools.lru_cache(maxsize=8)
+def _factored_design(design: _Design) -> tuple[float, np.ndarray, np.ndarray]:
+    """The normalized design's condition and the economic QR of Psi(xi), kept for the last
+    few designs: a study regresses several targets, and several degrees, on the same
+    samples (the same bits as computing them again)."""
+    psi = design.basis.evaluate(design.xi)
     n, p = psi.shape
     if n <= p:
         raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
-    scale = np.sqrt(basis.norms())
+    scale = np.sqrt(design.basis.norms())
     cond = float(np.linalg.cond((psi.T @ psi) / n / np.outer(scale, scale)))
     q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
-    for a in (q, r):
-        a.setflags(write=False)
-    _DESIGNS[key] = (cond, q, r)
-    while len(_DESIGNS) > _DESIGNS_KEPT:
-        _DESIGNS.popitem(last=False)
+    for arr in (q, r):
+        arr.setflags(write=False)
     return cond, q, r
 
 
 def _regress(xi, values, basis, germ_, loo):
     # the samples must resolve the basis: with too few for the degree the fit interpolates
     # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
-    cond, q, r = _design(xi, basis)
+    cond, q, r = _factored_design(_Design(xi, basis))
     n, p = q.shape
     if not cond <= MAX_DESIGN_CONDITION:
         raise InvalidArgumentError(

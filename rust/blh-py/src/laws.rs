@@ -147,14 +147,23 @@ pub(crate) fn rows<'a>(
 /// (x, v, r) records borrowed from the rows of (n, T) arrays.
 type Records<'a> = Vec<(&'a [f64], &'a [f64], &'a [f64])>;
 
+/// The rows of (n, T) arrays x, v, r, which must have one shape.
+fn record_rows<'a>(
+    x: &'a PyReadonlyArray2<'_, f64>,
+    v: &'a PyReadonlyArray2<'_, f64>,
+    r: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<[Vec<&'a [f64]>; 3]> {
+    check_record_shapes(x, v, r)?;
+    Ok([rows(x, "x")?, rows(v, "v")?, rows(r, "r")?])
+}
+
 /// The rows of (n, T) arrays x, v, r (of one shape) as (x, v, r) records.
 fn records<'a>(
     x: &'a PyReadonlyArray2<'_, f64>,
     v: &'a PyReadonlyArray2<'_, f64>,
     r: &'a PyReadonlyArray2<'_, f64>,
 ) -> PyResult<Records<'a>> {
-    check_record_shapes(x, v, r)?;
-    let (xs, vs, rs) = (rows(x, "x")?, rows(v, "v")?, rows(r, "r")?);
+    let [xs, vs, rs] = record_rows(x, v, r)?;
     Ok(xs
         .into_iter()
         .zip(vs)
@@ -177,8 +186,7 @@ pub fn fit_law_batch<'py>(
     let opts = options.core()?;
     let n_stops = opts.prandtl_ishlinskii.thresholds.len();
     let p = opts.class.parameter_names(n_stops).len();
-    check_record_shapes(&x, &v, &r)?;
-    let (xs, vs, rs) = (rows(&x, "x")?, rows(&v, "v")?, rows(&r, "r")?);
+    let [xs, vs, rs] = record_rows(&x, &v, &r)?;
     let fits = run_detached(py, || {
         model_class::fit_law_batch(&xs, &vs, &rs, &opts, n_threads)
     })?;

@@ -410,12 +410,7 @@ impl EnsembleAccumulator {
             || other.scalar_names != self.scalar_names
             || other.x_bands.len() != self.x_bands.len()
         {
-            return Err(BlhError::InvalidInput {
-                name: "accumulator",
-                reason:
-                    "accumulators of different ensembles (grid, fit or options) cannot be merged"
-                        .into(),
-            });
+            return Err(incompatible());
         }
         self.n_samples += other.n_samples;
         for (a, b) in self.status_counts.iter_mut().zip(other.status_counts) {
@@ -430,16 +425,38 @@ impl EnsembleAccumulator {
         {
             a.merge(b);
         }
-        for (a, b) in self
-            .x_bands
-            .iter_mut()
-            .zip(&other.x_bands)
-            .chain(self.scalar_sketches.iter_mut().zip(&other.scalar_sketches))
-        {
-            a.merge(b)?;
-        }
-        Ok(())
+        merge_sketches(
+            (&mut self.x_bands, &mut self.scalar_sketches),
+            (&other.x_bands, &other.scalar_sketches),
+        )
     }
+}
+
+fn incompatible() -> BlhError {
+    BlhError::InvalidInput {
+        name: "accumulator",
+        reason: "accumulators of different ensembles (grid, fit or options) cannot be merged"
+            .into(),
+    }
+}
+
+/// Adds the x(t) and scalar sketches `from` to `into` (integer counts: exact, in any order).
+fn merge_sketches(
+    into: (&mut [QuantileSketch], &mut [QuantileSketch]),
+    from: (&[QuantileSketch], &[QuantileSketch]),
+) -> Result<()> {
+    if into.0.len() != from.0.len() || into.1.len() != from.1.len() {
+        return Err(incompatible());
+    }
+    for (a, b) in into
+        .0
+        .iter_mut()
+        .zip(from.0)
+        .chain(into.1.iter_mut().zip(from.1))
+    {
+        a.merge(b)?;
+    }
+    Ok(())
 }
 
 /// Merges block accumulators in a fixed pairwise tree over block indices: blocks may be
@@ -467,34 +484,19 @@ impl TreeReducer {
     }
 
     /// Offers block `index` (0-based, each index once).
-    pub fn push(&mut self, index: usize, block: EnsembleAccumulator) -> Result<()> {
+    pub fn push(&mut self, index: usize, mut block: EnsembleAccumulator) -> Result<()> {
         if index < self.next || self.pending.contains_key(&index) {
             return Err(BlhError::InvalidInput {
                 name: "index",
                 reason: format!("block {index} was offered twice"),
             });
         }
-        let mut block = block;
         let bands = std::mem::take(&mut block.x_bands);
-        let scalar_sketches = std::mem::take(&mut block.scalar_sketches);
+        let scalars = std::mem::take(&mut block.scalar_sketches);
         match self.sketches.as_mut() {
-            None => self.sketches = Some((bands, scalar_sketches)),
+            None => self.sketches = Some((bands, scalars)),
             Some((all_bands, all_scalars)) => {
-                if bands.len() != all_bands.len() || scalar_sketches.len() != all_scalars.len() {
-                    return Err(BlhError::InvalidInput {
-                        name: "accumulator",
-                        reason: "accumulators of different ensembles (grid, fit or options) \
-                                 cannot be merged"
-                            .into(),
-                    });
-                }
-                for (a, b) in all_bands
-                    .iter_mut()
-                    .zip(&bands)
-                    .chain(all_scalars.iter_mut().zip(&scalar_sketches))
-                {
-                    a.merge(b)?;
-                }
+                merge_sketches((all_bands, all_scalars), (&bands, &scalars))?
             }
         }
         self.pending.insert(index, block);

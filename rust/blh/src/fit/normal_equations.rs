@@ -137,13 +137,11 @@ pub(super) fn normal_equations_in(
         .collect();
     let ridge = options.ridge;
     let estimate = options.condition_number == ConditionNumber::Estimate && ridge == 0.0;
-    let (singular_values, condition) = if estimate {
-        (Vec::new(), f64::NAN) // from the factor, below
+    let singular_values: Vec<f64> = if estimate {
+        Vec::new()
     } else {
         let eig = crate::linalg::symmetric_eigenvalues(&mut gram.clone(), p);
-        let sv: Vec<f64> = eig.iter().map(|l| l.max(0.0).sqrt()).collect();
-        let condition = sv[0] / sv[p - 1];
-        (sv, condition)
+        eig.iter().map(|l| l.max(0.0).sqrt()).collect()
     };
     let mut regularized = gram_scaled.clone();
     for k in 0..p {
@@ -159,7 +157,7 @@ pub(super) fn normal_equations_in(
             .fold(0.0, f64::max);
         (norm1 * factor.inverse_norm1_estimate(Some(&inv_scale))).sqrt()
     } else {
-        condition
+        singular_values[0] / singular_values[p - 1]
     };
     // Van der Sluis: cond(A_s) <= sqrt(p) cond(A), so QR would also find full rank
     if ridge == 0.0
