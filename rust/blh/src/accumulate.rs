@@ -111,6 +111,18 @@ impl DenseStore {
         self.counts[(key - self.offset) as usize] += count;
     }
 
+    /// One count at each key: the store grows once, to the bounds it would reach one key
+    /// at a time.
+    fn add_keys(&mut self, keys: &[i64]) {
+        let (Some(&lo), Some(&hi)) = (keys.iter().min(), keys.iter().max()) else {
+            return;
+        };
+        self.cover(lo, hi + 1);
+        for &k in keys {
+            self.counts[(k - self.offset) as usize] += 1;
+        }
+    }
+
     fn merge(&mut self, other: &DenseStore) {
         if other.counts.is_empty() {
             return;
@@ -181,7 +193,15 @@ impl QuantileSketch {
 
     #[inline]
     fn key(&self, magnitude: f64) -> i64 {
-        (magnitude.ln() / self.ln_gamma).ceil() as i64
+        // ceil by hand: without SSE4.1 `f64::ceil` is a libm call; |y| < 2^53 here
+        // (magnitude is finite and >= min_value > 0), where both agree exactly
+        let y = magnitude.ln() / self.ln_gamma;
+        let t = y as i64;
+        if (t as f64) < y {
+            t.saturating_add(1)
+        } else {
+            t
+        }
     }
 
     /// Representative value of a key: within alpha of every value binned there.
@@ -203,6 +223,36 @@ impl QuantileSketch {
         } else {
             let k = self.key(-x);
             self.negative.add(k, 1);
+        }
+    }
+
+    /// Folds values in, exactly as [`Self::add`] on each (counts are integers, so the
+    /// order leaves no trace); the stores grow once per chunk of values, not once per key.
+    pub fn add_all(&mut self, values: impl IntoIterator<Item = f64>) {
+        const CHUNK: usize = 64;
+        let mut values = values.into_iter();
+        let (mut positive, mut negative) = ([0i64; CHUNK], [0i64; CHUNK]);
+        loop {
+            let (mut n_pos, mut n_neg, mut taken) = (0, 0, 0);
+            for x in values.by_ref().take(CHUNK) {
+                taken += 1;
+                if !x.is_finite() {
+                    self.non_finite += 1;
+                } else if x.abs() < self.min_value {
+                    self.zero += 1;
+                } else if x > 0.0 {
+                    positive[n_pos] = self.key(x);
+                    n_pos += 1;
+                } else {
+                    negative[n_neg] = self.key(-x);
+                    n_neg += 1;
+                }
+            }
+            self.positive.add_keys(&positive[..n_pos]);
+            self.negative.add_keys(&negative[..n_neg]);
+            if taken < CHUNK {
+                return;
+            }
         }
     }
 
@@ -282,6 +332,9 @@ impl Default for AccumulatorOptions {
         }
     }
 }
+
+/// A sample's histories x(t) \[m\] and r(t) \[N\] on the output grid.
+pub type Histories<'a> = (&'a [f64], &'a [f64]);
 
 /// Mergeable statistics of an ensemble (or of one block of it).
 #[derive(Debug, Clone, PartialEq)]
@@ -366,29 +419,48 @@ impl EnsembleAccumulator {
 
     /// Adds one sample; its histories x(t), r(t) (when it has a record) feed the
     /// per-time statistics. Returns the sample's scalars as added.
-    pub fn add(
+    pub fn add(&mut self, s: &SampleSummary, history: Option<Histories<'_>>) -> Option<Vec<f64>> {
+        self.add_batch(&[(s, history)]).pop().flatten()
+    }
+
+    /// Adds samples in order, exactly as [`Self::add`] on each in turn; returns their
+    /// scalars. The x(t) sketches take the batch one output time at a time, so each
+    /// sketch's counts stay in cache while its values go in (their counts are integers,
+    /// so the order of insertion leaves no trace).
+    pub fn add_batch(
         &mut self,
-        s: &SampleSummary,
-        history: Option<(&[f64], &[f64])>,
-    ) -> Option<Vec<f64>> {
+        batch: &[(&SampleSummary, Option<Histories<'_>>)],
+    ) -> Vec<Option<Vec<f64>>> {
+        let (nx, nr) = (self.x.len(), self.r.len());
+        let histories: Vec<&[f64]> = batch
+            .iter()
+            .filter_map(|(_, h)| h.filter(|(x, r)| x.len() == nx && r.len() == nr))
+            .map(|(x, r)| {
+                for ((mx, mr), (&x, &r)) in self
+                    .x
+                    .iter_mut()
+                    .zip(self.r.iter_mut())
+                    .zip(x.iter().zip(r))
+                {
+                    mx.add(x);
+                    mr.add(r);
+                }
+                x
+            })
+            .collect();
+        let mut column = Vec::with_capacity(histories.len());
+        for (i, sk) in self.x_bands.iter_mut().enumerate() {
+            column.clear();
+            column.extend(histories.iter().map(|x| x[i]));
+            sk.add_all(column.iter().copied());
+        }
+        batch.iter().map(|(s, _)| self.add_scalars(s)).collect()
+    }
+
+    /// The sample's count, status and scalars (everything but its histories).
+    fn add_scalars(&mut self, s: &SampleSummary) -> Option<Vec<f64>> {
         self.n_samples += 1;
         self.status_counts[usize::from(s.status.code())] += 1;
-        if let Some((xs, rs)) =
-            history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len())
-        {
-            for ((mx, mr), (&x, &r)) in self
-                .x
-                .iter_mut()
-                .zip(self.r.iter_mut())
-                .zip(xs.iter().zip(rs))
-            {
-                mx.add(x);
-                mr.add(r);
-            }
-            for (sk, &x) in self.x_bands.iter_mut().zip(xs) {
-                sk.add(x);
-            }
-        }
         let values = self.sample_scalars(s)?;
         for ((m, sk), &v) in self
             .scalars
@@ -605,6 +677,10 @@ pub fn accumulate_block(
     Ok((reducer.finish()?.unwrap_or(empty), out))
 }
 
+/// Samples whose histories enter the x(t) sketches together (see
+/// [`EnsembleAccumulator::add_batch`]): their records take about 0.5 MB.
+const HISTORY_BATCH: usize = 64;
+
 /// One sub-block, sample by sample in index order on the calling thread.
 fn accumulate_sub_block(
     ensemble: &Ensemble<'_>,
@@ -617,7 +693,9 @@ fn accumulate_sub_block(
     use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut acc = empty.clone();
     let mut out = keep_samples.then(BlockSamples::default);
-    for group in crate::ensemble::lane_groups(range) {
+    let mut pending: Vec<SampleSummary> = Vec::with_capacity(HISTORY_BATCH + crate::LANES);
+    let mut groups = crate::ensemble::lane_groups(range).peekable();
+    while let Some(group) = groups.next() {
         if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
             return Err(BlhError::Cancelled);
         }
@@ -629,13 +707,22 @@ fn accumulate_sub_block(
                 .collect()
         }))
         .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&*p)))?;
-        for mut s in summaries {
-            let history = s.record.take().map(|rec| (rec.x, rec.r));
-            let scalars = acc.add(
-                &s,
-                history.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice())),
-            );
-            if let Some(out) = out.as_mut() {
+        pending.extend(summaries);
+        if pending.len() < HISTORY_BATCH && groups.peek().is_some() {
+            continue;
+        }
+        let histories: Vec<Option<(Vec<f64>, Vec<f64>)>> = pending
+            .iter_mut()
+            .map(|s| s.record.take().map(|rec| (rec.x, rec.r)))
+            .collect();
+        let batch: Vec<_> = pending
+            .iter()
+            .zip(&histories)
+            .map(|(s, h)| (s, h.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice()))))
+            .collect();
+        let scalars = acc.add_batch(&batch);
+        if let Some(out) = out.as_mut() {
+            for (s, scalars) in pending.iter().zip(scalars) {
                 out.params.push(s.params.to_array());
                 out.status.push(s.status.code());
                 match scalars {
@@ -646,6 +733,7 @@ fn accumulate_sub_block(
                 }
             }
         }
+        pending.clear();
     }
     Ok((acc, out))
 }

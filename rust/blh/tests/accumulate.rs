@@ -94,6 +94,65 @@ fn sketch_merge_is_exact_and_order_free() {
     );
 }
 
+/// The batch insertion builds the very sketch (stores, offsets, counts) that one value
+/// at a time builds, across chunk boundaries and with every kind of value.
+#[test]
+fn sketch_batch_insertion_equals_one_at_a_time() {
+    let mut u = lcg(11);
+    let mut xs: Vec<f64> = (0..1000)
+        .map(|_| (u() - 0.4) * 10f64.powf(8.0 * u() - 6.0))
+        .collect();
+    xs.extend([
+        f64::NAN,
+        f64::INFINITY,
+        -f64::INFINITY,
+        0.0,
+        -0.0,
+        1e-13,
+        -1e-13,
+        1.0,
+    ]);
+    for len in [0, 1, 63, 64, 65, 200, xs.len()] {
+        let mut one = QuantileSketch::new(0.01, 1e-12).unwrap();
+        xs[..len].iter().for_each(|&x| one.add(x));
+        let mut batch = QuantileSketch::new(0.01, 1e-12).unwrap();
+        batch.add_all(xs[..len].iter().copied());
+        assert_eq!(one, batch, "{len} values");
+        assert_eq!(one.count() + one.non_finite, len as u64);
+    }
+}
+
+/// The key is ceil(ln|x| / ln gamma): a lone value's quantile is its key's representative,
+/// at exact powers of gamma (where the ceiling is an integer already) and beside them.
+#[test]
+fn sketch_keys_are_the_ceiling_of_log_gamma() {
+    for alpha in [0.005f64, 0.01, 0.2] {
+        let ln_gamma = ((1.0 + alpha) / (1.0 - alpha)).ln();
+        let gamma = ln_gamma.exp();
+        for k in [-2000i32, -300, -1, 0, 1, 2, 7, 400] {
+            let center = (k as f64 * ln_gamma).exp();
+            for x in [
+                center,
+                center * (1.0 + 1e-15),
+                center * (1.0 - 1e-15),
+                center * 1.001,
+            ] {
+                let key = (x.ln() / ln_gamma).ceil();
+                let expected = 2.0 * (key * ln_gamma).exp() / (1.0 + gamma);
+                for sign in [1.0, -1.0] {
+                    let mut sk = QuantileSketch::new(alpha, 1e-300).unwrap();
+                    sk.add(sign * x);
+                    assert_eq!(
+                        sk.quantile(0.5).unwrap(),
+                        sign * expected,
+                        "alpha {alpha}, x {x}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 fn ensemble(load: &SweptSine) -> Ensemble<'_> {
     let base = BlhParams::default();
     let source = ParameterSource::Random {
