@@ -300,3 +300,20 @@ def test_figures_drawn_in_several_processes_are_the_same_bytes(small_study, repo
         assert (report_dir / "figures" / f"{stem}.png").read_bytes() == png
     with pytest.raises(blh_rs.InvalidArgumentError, match="figure_processes"):
         blh_rs.write_report(small_study, "/nonexistent", figure_processes=0)
+
+
+def test_case_stage_includes_its_simulation(monkeypatch):
+    """A case's stage time counts its ensembles, which run as the study draws each block."""
+    import time
+
+    from blh_rs.paper import study as paper_study
+
+    real = paper_study.run_ensemble
+
+    def slow(*args, **kwargs):
+        time.sleep(0.3)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(paper_study, "run_ensemble", slow)
+    s = study.paper(n=20, cases=(1, 2), block_size=10, sensitivity=False, pce=False)
+    assert s.timings["case 1"] >= 0.6 and s.timings["case 2"] >= 0.6

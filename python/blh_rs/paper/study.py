@@ -585,9 +585,12 @@ def paper(
     # merged in (case, index) order whatever ran them, so the study is the same bits
     acc, parts, t0 = None, [], time.perf_counter()
     classes = _ModelClasses(dt, class_stops, class_samples_bouc_wen, n_threads) if model_classes else None
-    for (k, a, b), ens in zip(blocks, block_results):
+    block_results = iter(block_results)
+    for k, a, b in blocks:
         if a == 0:
             acc, parts, t0 = _HistoryAccumulator(percentile_samples), [], time.perf_counter()
+        # drawn here, after t0: a local block runs as it is drawn, and is part of its case's stage
+        ens = next(block_results)
         acc.add(ens.records, ens.ok)
         if classes is not None:
             before = classes.seconds
