@@ -16,8 +16,11 @@ Contenders:
      (Illinois regula falsi on the step length) over samples, per-sample numpy lstsq;
   2b. the strong numba contender: the same simulation kernel and the 3 x 3 Chebyshev fit
      compiled as well (normal equations accumulated point by point, Cholesky solve, all
-     in one @njit(parallel=True) kernel over samples; no per-sample numpy call); its
-     simulation and fit times are reported apart;
+     in one @njit(parallel=True) kernel over samples; no per-sample numpy call), both
+     kernels compiled with fastmath=True (contraction to FMA, reassociation and
+     vectorized reductions: 0.26 s against 0.33 s without, at the same accuracy, one run
+     2026-12-15), so its bits depend on the processor; its simulation and fit times are
+     reported apart;
   3. numpy, all samples advanced together by RK4 with the switching right-hand side
      (no event location; z clipped to the yield surface), per-sample numpy lstsq.
 
@@ -128,22 +131,22 @@ def run_solve_ivp(params):
 
 
 # ---------------------------------------------------------------- contender 2: numba
-_numba_kernel = None
+_numba_kernels: dict = {}
 
 
-def numba_kernel():
-    global _numba_kernel
-    if _numba_kernel is not None:
-        return _numba_kernel
+def numba_kernel(fastmath: bool = False):
+    """The simulation kernel, compiled once per ``fastmath`` flag."""
+    if fastmath in _numba_kernels:
+        return _numba_kernels[fastmath]
     import numba as nb
 
-    @nb.njit(inline="always")
+    @nb.njit(inline="always", fastmath=fastmath)
     def deriv(x, v, z, regime, f, m, k2, dk, c1, c2):
         if regime == 0:
             return v, (f - (k2 * x + dk * z + c1 * v)) / m, v
         return v, (f - (k2 * x + dk * z + c2 * v)) / m, 0.0
 
-    @nb.njit(inline="always")
+    @nb.njit(inline="always", fastmath=fastmath)
     def rk4(x, v, z, regime, h, f0, fm, f1, m, k2, dk, c1, c2):
         a1, b1, e1 = deriv(x, v, z, regime, f0, m, k2, dk, c1, c2)
         a2, b2, e2 = deriv(x + 0.5 * h * a1, v + 0.5 * h * b1, z + 0.5 * h * e1, regime, fm, m, k2, dk, c1, c2)
@@ -156,17 +159,17 @@ def numba_kernel():
             z + h6 * (e1 + 2.0 * (e2 + e3) + e4),
         )
 
-    @nb.njit(inline="always")
+    @nb.njit(inline="always", fastmath=fastmath)
     def guard(v, z, regime, xy):
         if regime == 0:
             return abs(z) - xy
         return -regime * v
 
-    @nb.njit(inline="always")
+    @nb.njit(inline="always", fastmath=fastmath)
     def load(t):
         return F0 * math.sin((W_L + (W_U - W_L) * t / T_S) * t)
 
-    @nb.njit(parallel=True)
+    @nb.njit(parallel=True, fastmath=fastmath)
     def simulate_all(params, node_f, mid_f, substeps, n_out, out_x, out_v, out_r):
         h = DT / substeps
         n_steps = (n_out - 1) * substeps
@@ -240,13 +243,13 @@ def numba_kernel():
                     out_v[s, i] = v
                     out_r[s, i] = k2 * x + dk * z + c * v
 
-    _numba_kernel = simulate_all
+    _numba_kernels[fastmath] = simulate_all
     return simulate_all
 
 
-def simulate_numba(params, substeps):
+def simulate_numba(params, substeps, fastmath=False):
     """The numba simulation kernel on every sample: records x, v, r (n, T) and its time."""
-    kernel = numba_kernel()
+    kernel = numba_kernel(fastmath)
     n_out = round(DURATION / DT) + 1
     h = DT / substeps
     nodes = np.arange((n_out - 1) * substeps + 1) * h
@@ -268,22 +271,21 @@ _numba_simulation_seconds: list = []
 
 
 # ---------------------------------------------------------------- contender 2b: numba, fit compiled too
-_numba_fit_kernel = None
+_numba_fit_kernels: dict = {}
 
 
-def numba_fit_kernel():
+def numba_fit_kernel(fastmath: bool = False):
     """The 3 x 3 Chebyshev fit of every record in one parallel kernel: each state mapped to
     [-1, 1] by the record's own range, the 16 basis products by the three-term recurrence,
     the normal equations accumulated point by point, and a Cholesky solve."""
-    global _numba_fit_kernel
-    if _numba_fit_kernel is not None:
-        return _numba_fit_kernel
+    if fastmath in _numba_fit_kernels:
+        return _numba_fit_kernels[fastmath]
     import numba as nb
 
     p = (ORDER[0] + 1) * (ORDER[1] + 1)
     ni, nj = ORDER[0] + 1, ORDER[1] + 1
 
-    @nb.njit(parallel=True)
+    @nb.njit(parallel=True, fastmath=fastmath)
     def fit_all(x, v, r, out_c, out_ranges, out_x_rms):
         n, m = x.shape
         for s in nb.prange(n):
@@ -342,7 +344,7 @@ def numba_fit_kernel():
                 out_c[s, i] = acc / lo[i, i]
             out_ranges[s, 0], out_ranges[s, 1], out_ranges[s, 2], out_ranges[s, 3] = xm, xh, vm, vh
 
-    _numba_fit_kernel = fit_all
+    _numba_fit_kernels[fastmath] = fit_all
     return fit_all
 
 
@@ -365,8 +367,8 @@ _numba_strong_seconds: list = []
 
 def run_numba_strong(params, substeps):
     """Simulation kernel, then the compiled fit kernel; returns x_rms and a10 per sample."""
-    fit_kernel = numba_fit_kernel()
-    x, v, r, sim_seconds = simulate_numba(params, substeps)
+    fit_kernel = numba_fit_kernel(fastmath=True)
+    x, v, r, sim_seconds = simulate_numba(params, substeps, fastmath=True)
     n = params.shape[0]
     t1 = time.perf_counter()
     p = (ORDER[0] + 1) * (ORDER[1] + 1)
@@ -585,7 +587,7 @@ def main() -> int:
         best_run = min(runs, key=lambda rr: sum(a + b for a, b in rr))
         sim, fit = sum(a for a, _ in best_run), sum(b for _, b in best_run)
         add(
-            "numba strong: RK4 + events and the fit compiled, 2 substeps",
+            "numba strong: RK4 + events and the fit compiled, fastmath, 2 substeps",
             t_best,
             accuracy(x, a, ref_x, ref_a10),
             f"JIT compile excluded; simulation {sim:.3f} s, fit and statistics {fit:.3f} s",

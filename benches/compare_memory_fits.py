@@ -8,7 +8,7 @@ values (docs/theory/memory.md). blh-rs: ``identify_batch(..., model="pi")`` on 2
 The numba contender compiles all of it in one ``@njit(parallel=True)`` kernel over the
 records: the stops on the cubic Hermite interpolant with its turning points located, the
 normal equations, and a Lawson-Hanson active set on the equilibrated normal equations (no
-per-record numpy call). The two are checked to agree on the fit's nmse, and on the
+per-record numpy call), compiled with fastmath=True as a user after speed would. The two are checked to agree on the fit's nmse, and on the
 parameters of the records whose stops all saturate (elsewhere a stop's weight and a are
 not identifiable apart, and the two solvers may split them differently).
 
@@ -34,7 +34,7 @@ N_STOPS = 16
 MIN_FRACTION = 1e-4
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _turning_values(x0, v0, x1, v1, dt, out):
     """The interior turning points of the cubic Hermite interpolant on (0, dt) into out;
     returns how many (0, 1 or 2), in time order."""
@@ -69,7 +69,7 @@ def _turning_values(x0, v0, x1, v1, dt, out):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _nnls_gram(g, c, max_iter):
     """min 1/2 y'Gy - c'y subject to y >= 0 (Lawson-Hanson on the normal equations)."""
     p = c.shape[0]
@@ -104,7 +104,7 @@ def _nnls_gram(g, c, max_iter):
     return y
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=True)
 def pi_fit_batch(xs, vs, rs, dt, thresholds):
     """Parameters (a, w_1..w_K, c) and nmse of every record."""
     n_rec, n = xs.shape
