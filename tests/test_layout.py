@@ -127,3 +127,13 @@ def test_the_protocol_on_real_results():
     assert pred.ok.all() and pred.status_summary() == {"ok": 8}
     bad = blh_rs.compare(pred.x, np.full_like(pred.x, np.nan))
     assert not bad.ok and bad.status_summary() == {"simulation": 1} and "diverged" in bad.messages[0]
+
+
+def test_importing_the_package_does_not_load_scipy():
+    """scipy (0.2 s of imports) loads on first use, so ``import blh_rs`` and the CLI start fast."""
+    import subprocess
+    import sys
+
+    code = "import sys, blh_rs; print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'matplotlib'}))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -561,8 +561,8 @@ def paper(
     dt = as_finite_float("dt", dt)
     load = SweptSine.paper(sweep_phase)
     if pce and "scipy.stats" not in sys.modules:
-        # the PCE section draws its germs with scipy.stats, about 0.4 s to import: import
-        # it while the ensembles run (they release the GIL)
+        # the PCE section needs scipy.stats, .linalg and .special, about 0.5 s to import:
+        # import them while the ensembles run (they release the GIL)
         threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
     timings = {}
     t0 = time.perf_counter()

@@ -35,8 +35,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg as _la
-from scipy import special as _sp
 
 from .._arrays import as_count
 from ..distributions import TruncatedNormal
@@ -119,7 +117,9 @@ class OrthogonalFamily:
         """The n-point Gauss rule of the measure (Golub-Welsch): nodes, weights (sum 1)."""
         if not 1 <= n <= self.max_degree + 1:
             raise InvalidArgumentError(f"invalid n = {n}: number of Gauss nodes must be in [1, {self.max_degree + 1}]")
-        nodes, vecs = _la.eigh_tridiagonal(self.alpha[:n], np.sqrt(self.beta[1:n]))
+        from scipy.linalg import eigh_tridiagonal  # scipy on first use: `import blh_rs` stays light
+
+        nodes, vecs = eigh_tridiagonal(self.alpha[:n], np.sqrt(self.beta[1:n]))
         return nodes, vecs[0] ** 2
 
 
@@ -173,7 +173,9 @@ def _truncated_normal_family(lower: float, upper: float, max_degree: int) -> Ort
 
 @functools.lru_cache(maxsize=4)
 def _legendre_rule(n: int):
-    return _sp.roots_legendre(n)
+    from scipy.special import roots_legendre
+
+    return roots_legendre(n)
 
 
 def _stieltjes(x, w, n):
@@ -520,19 +522,23 @@ def _factored_design(design: _Design) -> tuple[float, np.ndarray, np.ndarray]:
     """The normalized design's condition and the economic QR of Psi(xi), kept for the last
     few designs: a study regresses several targets, and several degrees, on the same
     samples (the same bits as computing them again)."""
+    from scipy.linalg import qr
+
     psi = design.basis.evaluate(design.xi)
     n, p = psi.shape
     if n <= p:
         raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
     scale = np.sqrt(design.basis.norms())
     cond = float(np.linalg.cond((psi.T @ psi) / n / np.outer(scale, scale)))
-    q, r = _la.qr(psi, mode="economic", overwrite_a=True, check_finite=False)
+    q, r = qr(psi, mode="economic", overwrite_a=True, check_finite=False)
     for arr in (q, r):
         arr.setflags(write=False)
     return cond, q, r
 
 
 def _regress(xi, values, basis, germ_, loo):
+    from scipy.linalg import solve_triangular
+
     # the samples must resolve the basis: with too few for the degree the fit interpolates
     # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
     cond, q, r = _factored_design(_Design(xi, basis))
@@ -549,7 +555,7 @@ def _regress(xi, values, basis, germ_, loo):
             f"invalid basis: the {p}-term design is rank deficient for these samples; lower the degree"
         )
     qty = q.T @ values
-    coef = _la.solve_triangular(r, qty, check_finite=False)
+    coef = solve_triangular(r, qty, check_finite=False)
     loo_error = None
     if loo:
         resid = q @ qty
