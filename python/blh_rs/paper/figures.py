@@ -439,15 +439,20 @@ class FigureWorkers:
     ends the ones still running."""
 
     def __init__(self, count: int):
+        import os
         import subprocess
         import sys
 
+        # one BLAS thread: drawing needs no more, and OpenBLAS's idle threads spin for a
+        # while after start-up, on the cores the study is using
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
         self._procs = [
             subprocess.Popen(
                 [sys.executable, "-m", __name__],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
+                env=env,
             )
             for _ in range(max(0, int(count)))
         ]
