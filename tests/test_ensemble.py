@@ -113,3 +113,17 @@ def test_a_panic_in_a_worker_is_an_internal_error_and_the_interpreter_goes_on():
     with pytest.raises(blh_rs.InternalError, match="sample 3"):
         run_ensemble(paper_case(1), n=8, n_threads=2, _test_panic_at=3)
     assert run_ensemble(paper_case(1), n=4).ok.all()
+
+
+def test_fit_input_records_are_the_same_histories():
+    """record_arrays="fit_inputs" keeps x, v, r: the same bits as the full records, the same fits."""
+    load = blh_rs.SweptSine.paper("paper")
+    full = blh_rs.run_ensemble(blh_rs.paper_case(4), load, n=12, sink="records")
+    light = blh_rs.run_ensemble(blh_rs.paper_case(4), load, n=12, sink="records", record_arrays="fit_inputs")
+    assert sorted(light.records) == ["r", "v", "x"]
+    for k in ("x", "v", "r"):
+        np.testing.assert_array_equal(light.records[k], full.records[k])
+    np.testing.assert_array_equal(light.physical, full.physical)
+    np.testing.assert_array_equal(light.eps, full.eps)
+    with pytest.raises(blh_rs.InvalidArgumentError, match="record_arrays"):
+        blh_rs.run_ensemble(blh_rs.paper_case(4), load, n=2, sink="records", record_arrays="x")

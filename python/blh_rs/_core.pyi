@@ -262,6 +262,7 @@ def run_ensemble(
     progress: Callable[[int, int], Any] | None = None,
     test_panic_at: int | None = None,
     load_per_sample: bool = False,
+    record_arrays: str | None = None,
 ) -> _Ensemble: ...
 def accumulate_block(
     *,

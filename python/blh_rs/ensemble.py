@@ -417,6 +417,7 @@ def run_ensemble(
     duration: float | None = None,
     dt: float = 0.01,
     sink: str = "summaries",
+    record_arrays: str = "all",
     fit: bool = True,
     order=(3, 3),
     basis: str = "chebyshev",
@@ -453,6 +454,10 @@ def run_ensemble(
         Record length and output step [s].
     sink : {"summaries", "records"}
         Per-sample summaries (and fits) only, or also the full time histories.
+    record_arrays : {"all", "fit_inputs"}
+        With ``sink="records"``: every history (x [m], v [m/s], a [m/s^2], r [N], z [m]
+        and the regime), or x, v and r only, what the fit reads; the simulation then
+        writes no other array, and takes less memory and time.
     fit : bool
         Identify each sample's restoring-force surface (``order``, ``basis``, ``ranges``,
         ``rank_deficient``, ``rcond`` as in :func:`identify`).
@@ -539,6 +544,7 @@ def run_ensemble(
             progress=progress,
             test_panic_at=_test_panic_at,
             load_per_sample=realizations == "per_sample",
+            record_arrays=record_arrays,
         )
     shape = (n, ox + 1, ov + 1) if fit else None
     fit_fields = {}
@@ -557,7 +563,8 @@ def run_ensemble(
         )
     records = None
     if sink == "records":
-        records = {k: d[k] for k in ("x", "v", "a", "r", "z", "regime")}
+        kept = ("x", "v", "a", "r", "z", "regime") if record_arrays == "all" else ("x", "v", "r")
+        records = {k: d[k] for k in kept if k in d}
     law_fits = None
     if model != "chebyshev":
         from .identification import identify_batch

@@ -295,6 +295,7 @@ def _paper_block(
         duration=spec["duration"],
         dt=spec["dt"],
         sink="records",
+        record_arrays="fit_inputs",
         order=spec["order"],
         n_threads=n_threads,
         chunk_size=chunk_size,

@@ -3,6 +3,7 @@
 //! a batch fit, and the status and message of every item).
 
 use blh::ensemble::SampleStatus;
+use blh::{Record, RecordArrays};
 use numpy::IntoPyArray;
 use numpy::ndarray::Array2;
 use pyo3::prelude::*;
@@ -218,15 +219,42 @@ pub(crate) struct Columns {
     summaries: Vec<Vec<f64>>,
     /// when fitted
     fits: Option<FitColumns>,
-    /// x, v, a, r, z (n x m each) when records are kept
+    /// the arrays of [`record_columns`] (n x m each) when records are kept
     records: Vec<Vec<f64>>,
+    /// with every array only
     regime: Vec<i8>,
     m: usize,
+    arrays: RecordArrays,
+}
+
+/// The float arrays of the records kept under each choice, in the order they are
+/// returned (the `regime` array, i8, comes with `All` besides them).
+pub(crate) fn record_columns(arrays: RecordArrays) -> &'static [&'static str] {
+    match arrays {
+        RecordArrays::All => &["x", "v", "a", "r", "z"],
+        RecordArrays::FitInputs => &["x", "v", "r"],
+    }
+}
+
+/// A record's arrays in [`record_columns`] order.
+fn record_values(rec: &Record, arrays: RecordArrays) -> Vec<&Vec<f64>> {
+    match arrays {
+        RecordArrays::All => vec![&rec.x, &rec.v, &rec.a, &rec.r, &rec.z],
+        RecordArrays::FitInputs => vec![&rec.x, &rec.v, &rec.r],
+    }
 }
 
 impl Columns {
-    pub(crate) fn new(n: usize, p: usize, record_len: Option<usize>) -> Self {
-        let m = record_len.unwrap_or(0);
+    /// Columns for n samples of p coefficients, with records of `m` samples of the
+    /// given arrays when `records` is `Some((m, arrays))`.
+    pub(crate) fn new(n: usize, p: usize, records: Option<(usize, RecordArrays)>) -> Self {
+        let (m, arrays) = records.unwrap_or((0, RecordArrays::FitInputs));
+        let with_regime = m > 0 && arrays == RecordArrays::All;
+        let n_columns = if m > 0 {
+            record_columns(arrays).len()
+        } else {
+            0
+        };
         Self {
             params: Vec::with_capacity(6 * n),
             status: Vec::with_capacity(n),
@@ -235,11 +263,10 @@ impl Columns {
                 .map(|_| Vec::with_capacity(n))
                 .collect(),
             fits: (p > 0).then(|| FitColumns::new(n, p)),
-            records: (0..if m > 0 { 5 } else { 0 })
-                .map(|_| Vec::with_capacity(n * m))
-                .collect(),
-            regime: Vec::with_capacity(n * m),
+            records: (0..n_columns).map(|_| Vec::with_capacity(n * m)).collect(),
+            regime: Vec::with_capacity(if with_regime { n * m } else { 0 }),
             m,
+            arrays,
         }
     }
 
@@ -256,20 +283,22 @@ impl Columns {
         if self.m > 0 {
             match &row.record {
                 Some(rec) => {
-                    for (column, values) in self
-                        .records
-                        .iter_mut()
-                        .zip([&rec.x, &rec.v, &rec.a, &rec.r, &rec.z])
+                    for (column, values) in
+                        self.records.iter_mut().zip(record_values(rec, self.arrays))
                     {
                         column.extend(values);
                     }
-                    self.regime.extend(&rec.regime);
+                    if self.arrays == RecordArrays::All {
+                        self.regime.extend(&rec.regime);
+                    }
                 }
                 None => {
                     for column in &mut self.records {
                         column.extend(std::iter::repeat_n(f64::NAN, self.m));
                     }
-                    self.regime.extend(std::iter::repeat_n(0i8, self.m));
+                    if self.arrays == RecordArrays::All {
+                        self.regime.extend(std::iter::repeat_n(0i8, self.m));
+                    }
                 }
             }
         }
@@ -289,6 +318,7 @@ impl Columns {
             fits,
             records,
             regime,
+            arrays,
             ..
         } = self;
         d.set_item("params", flat_array(py, n, 6, params))?;
@@ -301,15 +331,17 @@ impl Columns {
             fits.set_items(py, d)?;
         }
         if keep_records {
-            for (name, column) in ["x", "v", "a", "r", "z"].iter().zip(records) {
+            for (name, column) in record_columns(arrays).iter().zip(records) {
                 d.set_item(*name, flat_array(py, n, m, column))?;
             }
-            d.set_item(
-                "regime",
-                Array2::from_shape_vec((n, m), regime)
-                    .expect("shape")
-                    .into_pyarray(py),
-            )?;
+            if arrays == RecordArrays::All {
+                d.set_item(
+                    "regime",
+                    Array2::from_shape_vec((n, m), regime)
+                        .expect("shape")
+                        .into_pyarray(py),
+                )?;
+            }
         }
         Ok(())
     }

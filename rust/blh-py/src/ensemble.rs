@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
 
-use crate::boundary::{Wrap, invalid, realization_load};
-use crate::columns::{Columns, flat_array, make_row};
+use crate::boundary::{Name, Wrap, invalid, realization_load};
+use crate::columns::{Columns, flat_array, make_row, record_columns};
 use crate::detach::run_detached;
 use crate::errors::PyBlhError;
 
@@ -80,7 +80,7 @@ pub(crate) fn check_start_stop(start: usize, stop: usize) -> PyResult<()> {
 
 /// Runs samples [start, stop) of an ensemble; returns a dict of per-sample arrays.
 #[pyfunction]
-#[pyo3(signature = (*, source, load, duration, dt, options, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None, load_per_sample=false))]
+#[pyo3(signature = (*, source, load, duration, dt, options, start, stop, fit, keep_records, n_threads, chunk_size, progress=None, test_panic_at=None, load_per_sample=false, record_arrays=None))]
 #[allow(clippy::too_many_arguments, reason = "one per Python keyword")]
 pub fn run_ensemble<'py>(
     py: Python<'py>,
@@ -98,6 +98,7 @@ pub fn run_ensemble<'py>(
     progress: Option<Bound<'py, PyAny>>,
     test_panic_at: Option<usize>,
     load_per_sample: bool,
+    record_arrays: Option<Name<blh::RecordArrays>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let per_sample = if load_per_sample {
         Some(realization_load(&load)?)
@@ -119,21 +120,21 @@ pub fn run_ensemble<'py>(
         "run fewer samples at a time, or stream them with accumulate_ensemble",
     )
     .map_err(PyBlhError)?;
-    if keep_records {
-        check_memory(
-            "the records (n x samples x 6 arrays)",
-            n,
-            8 * 6 * grid.n_times(),
-            "keep summaries only (sink=\"summaries\"), or run fewer samples at a time",
-        )
-        .map_err(PyBlhError)?;
-    }
     // records that are not returned need only what the fit and the summaries read
     let arrays = if keep_records {
-        blh::RecordArrays::All
+        record_arrays.map_or(blh::RecordArrays::All, |a| a.0)
     } else {
         blh::RecordArrays::FitInputs
     };
+    if keep_records {
+        check_memory(
+            "the records (n x samples x their arrays)",
+            n,
+            8 * record_columns(arrays).len() * grid.n_times(),
+            "keep summaries only (sink=\"summaries\"), record_arrays=\"fit_inputs\", or run fewer samples at a time",
+        )
+        .map_err(PyBlhError)?;
+    }
     let mut ens = Ensemble::new(
         source.0,
         &*load,
@@ -152,7 +153,7 @@ pub fn run_ensemble<'py>(
     let m = grid.n_times();
     // each chunk's rows go straight into the output columns, so the peak memory is the
     // columns plus one chunk (not n Rows with their fits and record headers)
-    let mut cols = Columns::new(n, p, keep_records.then_some(m));
+    let mut cols = Columns::new(n, p, keep_records.then_some((m, arrays)));
     let mut a = start;
     while a < stop {
         let b = (a + chunk).min(stop);

@@ -1,5 +1,5 @@
 //! The names by which options are given (basis, form, rank policy, sweep phase,
-//! truncation method, model class, parameter): one table per enum, parsed in one place, so
+//! truncation method, model class, parameter, record arrays): one table per enum, parsed in one place, so
 //! every front end (bindings, command line, model files) accepts and reports the same words.
 
 use crate::error::{BlhError, Result};

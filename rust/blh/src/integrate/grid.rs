@@ -90,6 +90,12 @@ pub enum RecordArrays {
     FitInputs,
 }
 
+impl crate::names::Named for RecordArrays {
+    const ARGUMENT: &'static str = "record_arrays";
+    const NAMES: &'static [(&'static str, Self)] =
+        &[("all", Self::All), ("fit_inputs", Self::FitInputs)];
+}
+
 impl Default for IntegratorOptions {
     /// `substeps = 2` (h = 5 ms at dt = 10 ms) keeps the reference case converged to 7e-9 relative
     /// (1e-7 with one substep; see `examples/convergence.rs`), with margin for stiffer samples.
