@@ -376,9 +376,12 @@ def gaussian_kde(samples, grid) -> np.ndarray:
     grid = np.asarray(grid, dtype=float).ravel()
     h = samples.std(ddof=1) * samples.size**-0.2
     out = np.empty(grid.size)
-    for lo in range(0, grid.size, 32):  # 32 grid points x n samples at a time
-        z = (grid[lo : lo + 32, None] - samples[None, :]) / h
-        out[lo : lo + 32] = np.exp(-0.5 * z * z).sum(axis=1)
+    # a few grid points x n samples at a time: the temporaries (64k values) stay in cache,
+    # and each row's sum is the same whatever the number of rows
+    rows = max(1, 65536 // max(1, samples.size))
+    for lo in range(0, grid.size, rows):
+        z = (grid[lo : lo + rows, None] - samples[None, :]) / h
+        out[lo : lo + rows] = np.exp(-0.5 * z * z).sum(axis=1)
     return out / (samples.size * h * math.sqrt(2.0 * math.pi))
 
 
