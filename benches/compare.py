@@ -18,8 +18,8 @@ Contenders:
      compiled as well (normal equations accumulated point by point, Cholesky solve, all
      in one @njit(parallel=True) kernel over samples; no per-sample numpy call), both
      kernels compiled with fastmath=True (contraction to FMA, reassociation and
-     vectorized reductions: 0.26 s against 0.33 s without, at the same accuracy, one run
-     2026-12-15), so its bits depend on the processor; its simulation and fit times are
+     vectorized reductions), so its bits depend on the processor, and again without
+     fastmath (strict IEEE, as blh-rs) for comparison; its simulation and fit times are
      reported apart;
   3. numpy, all samples advanced together by RK4 with the switching right-hand side
      (no event location; z clipped to the yield surface), per-sample numpy lstsq.
@@ -365,10 +365,10 @@ def a10_batch(c, ranges):
 _numba_strong_seconds: list = []
 
 
-def run_numba_strong(params, substeps):
+def run_numba_strong(params, substeps, fastmath=True):
     """Simulation kernel, then the compiled fit kernel; returns x_rms and a10 per sample."""
-    fit_kernel = numba_fit_kernel(fastmath=True)
-    x, v, r, sim_seconds = simulate_numba(params, substeps, fastmath=True)
+    fit_kernel = numba_fit_kernel(fastmath)
+    x, v, r, sim_seconds = simulate_numba(params, substeps, fastmath)
     n = params.shape[0]
     t1 = time.perf_counter()
     p = (ORDER[0] + 1) * (ORDER[1] + 1)
@@ -572,22 +572,24 @@ def main() -> int:
                 accuracy(x, a, ref_x, ref_a10),
                 f"JIT compile excluded; simulation {sim:.3f} s of it",
             )
-    if "numba" not in args.skip:
-        run_numba_strong(params[0][:2], 2)  # compile outside the timing
+    # the strong contender as a user after speed compiles it (fastmath), then strict IEEE
+    for fastmath in (True, False) if "numba" not in args.skip else ():
+        run_numba_strong(params[0][:2], 2, fastmath)  # compile outside the timing
         # the compiled fit against numpy's lstsq on the same records
-        _, a_strong = run_numba_strong(params[0][:50], 2)
+        _, a_strong = run_numba_strong(params[0][:50], 2, fastmath)
         _, a_lstsq = run_numba(params[0][:50], 2)
         assert np.max(np.abs(a_strong - a_lstsq) / np.abs(a_lstsq)) < 1e-9
         _numba_strong_seconds.clear()
         repeats = max(2, args.repeats // 2)
-        t_best, _, res = best_of(lambda: [run_numba_strong(p, 2) for p in params], repeats)
+        t_best, _, res = best_of(lambda fm=fastmath: [run_numba_strong(p, 2, fm) for p in params], repeats)
         x = np.concatenate([r[0] for r in res])
         a = np.concatenate([r[1] for r in res])
         runs = [_numba_strong_seconds[i : i + 4] for i in range(0, len(_numba_strong_seconds), 4)]
         best_run = min(runs, key=lambda rr: sum(a + b for a, b in rr))
         sim, fit = sum(a for a, _ in best_run), sum(b for _, b in best_run)
         add(
-            "numba strong: RK4 + events and the fit compiled, fastmath, 2 substeps",
+            "numba strong: RK4 + events and the fit compiled, "
+            + ("fastmath, 2 substeps" if fastmath else "strict IEEE (no fastmath), 2 substeps"),
             t_best,
             accuracy(x, a, ref_x, ref_a10),
             f"JIT compile excluded; simulation {sim:.3f} s, fit and statistics {fit:.3f} s",

@@ -1,12 +1,15 @@
 """Wall time of `blh-rs paper` with the defaults, with and without figures.
 
 Run: python benches/paper_timing.py [--repeat 3]
-Prints the median of the repeats for each variant and writes docs/results/paper_timing.json.
+Prints the median of the repeats for each variant, with its CPU time (user + system, the
+figure processes included) and so the least wall time its work could take on this many
+cores, and writes docs/results/paper_timing.json.
 """
 
 import argparse
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -16,17 +19,25 @@ import time
 from provenance import write_results
 
 
+def child_cpu_seconds():
+    """User + system time of the finished child processes (and of their waited-for children,
+    the figure workers)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def run(extra, repeat):
-    times = []
+    times, cpu = [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), child_cpu_seconds()
             subprocess.run(
                 [sys.executable, "-m", "blh_rs.cli", "paper", "--quiet", "--out", os.path.join(d, "out"), *extra],
                 check=True,
             )
             times.append(time.perf_counter() - t0)
-    return times
+            cpu.append(child_cpu_seconds() - c0)
+    return times, cpu
 
 
 def main():
@@ -39,10 +50,18 @@ def main():
         ("no_figures", ["--no-figures"]),
         ("no_figures_no_pce", ["--no-figures", "--no-pce"]),
     ):
-        t = run(extra, args.repeat)
-        res[name] = {"flags": " ".join(extra), "median_s": statistics.median(t), "all_s": t}
+        t, cpu = run(extra, args.repeat)
+        # with every core busy the whole run, the wall time could not be below cpu / cores
+        res[name] = {
+            "flags": " ".join(extra),
+            "median_s": statistics.median(t),
+            "all_s": t,
+            "median_cpu_s": statistics.median(cpu),
+            "cpu_bound_s": statistics.median(cpu) / os.cpu_count(),
+        }
         print(
-            f"blh-rs paper {name:<20} median {statistics.median(t):6.2f} s  (runs: {', '.join(f'{x:.2f}' for x in t)})"
+            f"blh-rs paper {name:<20} median {statistics.median(t):6.2f} s  (runs: {', '.join(f'{x:.2f}' for x in t)}); "
+            f"CPU {statistics.median(cpu):.2f} s, so at least {statistics.median(cpu) / os.cpu_count():.2f} s on {os.cpu_count()} cores"
         )
     res["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
     write_results("paper_timing", dict(variants=res))

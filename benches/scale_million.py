@@ -1,5 +1,6 @@
 """A 10^6-sample accumulator-only ensemble of the reference case (paper case 4, with fits),
-locally and on a 2-worker LocalCluster: wall time, peak memory, and equality of the bits.
+locally (with and without the x(t) quantile sketches) and on a 2-worker LocalCluster: wall
+time, peak memory, and equality of the bits.
 
 Run:  python benches/scale_million.py [--n 1000000] [--block-size 10000]
 Peak memory is VmHWM of this process (the client) and of each worker process. Writes
@@ -33,6 +34,10 @@ def main():
         f"a10 mean {local.scalar('a10')['mean']:.4f} std {local.scalar('a10')['std']:.4f}; x_rms median {local.scalar('x_rms')['q0.5']:.5f}"
     )
     out = dict(n=args.n, block_size=args.block_size, local=dict(seconds=t_local, peak_mb=vm_hwm_mb()))
+    t0 = time.perf_counter()
+    blh_rs.accumulate_ensemble(blh_rs.paper_case(4), n=args.n, block_size=args.block_size, history_bands=False)
+    out["local_no_bands"] = dict(seconds=time.perf_counter() - t0)
+    print(f"local, history_bands=False: {out['local_no_bands']['seconds']:.1f} s")
     if args.skip_cluster:
         write_results("scale_million", out)
         return
