@@ -119,7 +119,8 @@ def test_interrupted_run_leaves_no_output(tmp_path, monkeypatch):
 
     from blh_rs.paper import figures
 
-    monkeypatch.setattr(figures, "render_paper_figures", boom)
+    # the command line starts the figures early (its workers draw while the files are written)
+    monkeypatch.setattr(figures, "start_paper_figures", boom)
     with pytest.raises(RuntimeError, match="stage failed"):
         cli.main(["paper", "--n", "20", "--cases", "1", "--out", str(out), "--quiet", "--no-sensitivity"])
     assert not out.exists()

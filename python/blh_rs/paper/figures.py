@@ -502,6 +502,24 @@ class FigureWorkers:
         self.close()
 
 
+def start_paper_figures(study, workers: FigureWorkers) -> Callable[[], dict]:
+    """Sends ``workers`` (:class:`FigureWorkers`, at least one) their shares of the study's
+    figures now, and returns a function that draws this process's share and then collects
+    theirs: {stem: PNG bytes} in report order. Work done between the two calls overlaps the
+    workers' drawing; the bytes are the same for any number of workers."""
+    stems = _paper_stems(study)
+    data = (study.arrays(), study.reference_fit, study.pce)
+    groups = [g for g in _share_out(stems, len(workers) + 1) if g]
+    wait = workers.draw(data, groups[1:])
+
+    def collect() -> dict:
+        out = _render(data, groups[0])
+        out.update(wait())
+        return {stem: out[stem] for stem in stems}
+
+    return collect
+
+
 def render_paper_figures(study, *, processes: int = 1, workers: FigureWorkers | None = None) -> dict:
     """The study's figures as PNG bytes by file stem, in report order.
 
@@ -511,20 +529,14 @@ def render_paper_figures(study, *, processes: int = 1, workers: FigureWorkers | 
     ``processes``). Drawing is deterministic, so the bytes are the same for any number of
     processes.
     """
-    stems = _paper_stems(study)
-    data = (study.arrays(), study.reference_fit, study.pce)
     own = workers is None
     if own:
-        workers = FigureWorkers(min(max(1, int(processes)), len(stems)) - 1)
+        workers = FigureWorkers(min(max(1, int(processes)), len(_paper_stems(study))) - 1)
     try:
-        groups = [g for g in _share_out(stems, len(workers) + 1) if g]
-        wait = workers.draw(data, groups[1:])
-        out = _render(data, groups[0])
-        out.update(wait())
+        return start_paper_figures(study, workers)()
     finally:
         if own:
             workers.close()
-    return {stem: out[stem] for stem in stems}
 
 
 def _figure_worker() -> None:

@@ -152,6 +152,12 @@ def write_report(
         if figure_processes is None
         else as_count("figure_processes", figure_processes, minimum=1, maximum=4096)
     )
+    collect_figures = None
+    if figures and figure_workers is not None and len(figure_workers):
+        from . import figures as plots
+
+        # the workers draw while the tables, the study file and the text are written
+        collect_figures = plots.start_paper_figures(study, figure_workers)
     written = []
     tables = os.path.join(path, "tables")
     os.makedirs(tables, exist_ok=True)
@@ -401,7 +407,10 @@ def write_report(
         os.makedirs(figdir, exist_ok=True)
         doc.h(2, "Figures")
         say("figures")
-        pngs = plots.render_paper_figures(study, processes=figure_processes, workers=figure_workers)
+        if collect_figures is not None:
+            pngs = collect_figures()
+        else:
+            pngs = plots.render_paper_figures(study, processes=figure_processes, workers=figure_workers)
         for stem, png in pngs.items():
             written.append(doc.save_png(png, figdir, stem, FIGURE_CAPTIONS.get(stem, stem)))
 
