@@ -274,8 +274,7 @@ fn pi_design(data: &Data<'_>, options: &PiFitOptions) -> Result<(Vec<f64>, Vec<f
         unsaturated[j] = !saturated;
     }
     columns[(k + 1) * n..].copy_from_slice(v);
-    let rms = |a: &[f64]| (a.iter().map(|t| t * t).sum::<f64>() / a.len() as f64).sqrt();
-    let (rx, rv, rr) = (rms(x), rms(v), rms(r));
+    let [rx, rv, rr] = crate::integrate::rms_of([x, v, r]);
     let mut lower = vec![0.0; p];
     lower[0] = if rx > 0.0 {
         options.min_stiffness_fraction * rr / rx

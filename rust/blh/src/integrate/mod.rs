@@ -19,7 +19,7 @@ mod tabulated;
 pub(crate) use crossing::Crossing;
 pub use grid::{IntegratorOptions, RecordArrays, TimeGrid};
 pub use lanes::{LANES, simulate_group};
-pub use record::{Event, Record, Summary, rms};
+pub use record::{Event, Record, Summary, rms, rms_of};
 pub use rk4::Oscillator;
 pub use tabulated::TabulatedLoad;
 pub(crate) use tabulated::{stop_point, substep_time};

@@ -97,3 +97,41 @@ pub fn rms(values: &[f64]) -> f64 {
     }
     (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt()
 }
+
+/// [`rms`] of several histories of one length in one pass: each sum runs in [`rms`]'s
+/// order (the same bits), and the sums, each a chain of dependent additions, run side by
+/// side. Histories of different lengths are taken one at a time.
+pub fn rms_of<const N: usize>(histories: [&[f64]; N]) -> [f64; N] {
+    let n = histories.first().map_or(0, |h| h.len());
+    if n == 0 || histories.iter().any(|h| h.len() != n) {
+        return histories.map(rms);
+    }
+    let mut sums = [0.0; N];
+    for k in 0..n {
+        for (s, h) in sums.iter_mut().zip(&histories) {
+            *s += h[k] * h[k];
+        }
+    }
+    sums.map(|s| (s / n as f64).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One pass over several histories gives each one's own RMS, bit for bit.
+    #[test]
+    fn rms_of_equals_rms_of_each() {
+        let a: Vec<f64> = (0..501).map(|i| (i as f64 * 0.37).sin() * 1e-3).collect();
+        let b: Vec<f64> = (0..501).map(|i| (i as f64 * 0.11).cos() + 2.0).collect();
+        let c: Vec<f64> = (0..501).map(|i| 1e6 / (1.0 + i as f64)).collect();
+        let got = rms_of([&a, &b, &c]);
+        assert_eq!(
+            got.map(f64::to_bits),
+            [rms(&a), rms(&b), rms(&c)].map(f64::to_bits)
+        );
+        // unequal lengths and empty histories are taken one at a time
+        assert_eq!(rms_of([&a[..7], &b]), [rms(&a[..7]), rms(&b)]);
+        assert_eq!(rms_of::<2>([&[], &[]]), [0.0, 0.0]);
+    }
+}

@@ -2,7 +2,7 @@
 //! maps for the regimes that have one.
 
 use super::grid::RecordArrays;
-use super::record::{Event, Record, Summary, rms};
+use super::record::{Event, Record, Summary, rms_of};
 use super::tabulated::{TabulatedLoad, stop_point};
 use super::{Crossing, NSTATE, State};
 use crate::error::{BlhError, Result};
@@ -205,10 +205,11 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             .iter()
             .chain(rec.events.iter().map(|e| &e.x))
             .fold(0.0f64, |m, x| m.max(x.abs()));
+        let [x_rms, v_rms, r_rms] = rms_of([&rec.x, &rec.v, &rec.r]);
         Summary {
-            x_rms: rms(&rec.x),
-            v_rms: rms(&rec.v),
-            r_rms: rms(&rec.r),
+            x_rms,
+            v_rms,
+            r_rms,
             peak_x,
             n_yield_events: n_yield,
             n_events: rec.events.len(),
