@@ -227,21 +227,27 @@ pub(crate) struct Columns {
     arrays: RecordArrays,
 }
 
+/// A record array: its name and where a [`Record`] keeps it.
+type RecordColumn = (&'static str, fn(&Record) -> &Vec<f64>);
+
 /// The float arrays of the records kept under each choice, in the order they are
 /// returned (the `regime` array, i8, comes with `All` besides them).
-pub(crate) fn record_columns(arrays: RecordArrays) -> &'static [&'static str] {
+fn record_columns(arrays: RecordArrays) -> &'static [RecordColumn] {
     match arrays {
-        RecordArrays::All => &["x", "v", "a", "r", "z"],
-        RecordArrays::FitInputs => &["x", "v", "r"],
+        RecordArrays::All => &[
+            ("x", |r| &r.x),
+            ("v", |r| &r.v),
+            ("a", |r| &r.a),
+            ("r", |r| &r.r),
+            ("z", |r| &r.z),
+        ],
+        RecordArrays::FitInputs => &[("x", |r| &r.x), ("v", |r| &r.v), ("r", |r| &r.r)],
     }
 }
 
-/// A record's arrays in [`record_columns`] order.
-fn record_values(rec: &Record, arrays: RecordArrays) -> Vec<&Vec<f64>> {
-    match arrays {
-        RecordArrays::All => vec![&rec.x, &rec.v, &rec.a, &rec.r, &rec.z],
-        RecordArrays::FitInputs => vec![&rec.x, &rec.v, &rec.r],
-    }
+/// How many float arrays a record keeps under `arrays` (for memory checks).
+pub(crate) fn record_array_count(arrays: RecordArrays) -> usize {
+    record_columns(arrays).len()
 }
 
 impl Columns {
@@ -283,10 +289,10 @@ impl Columns {
         if self.m > 0 {
             match &row.record {
                 Some(rec) => {
-                    for (column, values) in
-                        self.records.iter_mut().zip(record_values(rec, self.arrays))
+                    for (column, (_, values)) in
+                        self.records.iter_mut().zip(record_columns(self.arrays))
                     {
-                        column.extend(values);
+                        column.extend(values(rec));
                     }
                     if self.arrays == RecordArrays::All {
                         self.regime.extend(&rec.regime);
@@ -331,7 +337,7 @@ impl Columns {
             fits.set_items(py, d)?;
         }
         if keep_records {
-            for (name, column) in record_columns(arrays).iter().zip(records) {
+            for ((name, _), column) in record_columns(arrays).iter().zip(records) {
                 d.set_item(*name, flat_array(py, n, m, column))?;
             }
             if arrays == RecordArrays::All {

@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use std::sync::Arc;
 
 use crate::boundary::{Name, Wrap, invalid, realization_load};
-use crate::columns::{Columns, flat_array, make_row, record_columns};
+use crate::columns::{Columns, flat_array, make_row, record_array_count};
 use crate::detach::run_detached;
 use crate::errors::PyBlhError;
 
@@ -130,7 +130,7 @@ pub fn run_ensemble<'py>(
         check_memory(
             "the records (n x samples x their arrays)",
             n,
-            8 * record_columns(arrays).len() * grid.n_times(),
+            8 * record_array_count(arrays) * grid.n_times(),
             "keep summaries only (sink=\"summaries\"), record_arrays=\"fit_inputs\", or run fewer samples at a time",
         )
         .map_err(PyBlhError)?;

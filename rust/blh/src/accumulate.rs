@@ -193,8 +193,9 @@ impl QuantileSketch {
 
     #[inline]
     fn key(&self, magnitude: f64) -> i64 {
-        // ceil by hand: without SSE4.1 `f64::ceil` is a libm call; |y| < 2^53 here
-        // (magnitude is finite and >= min_value > 0), where both agree exactly
+        // ceil by hand (without SSE4.1 `f64::ceil` is a libm call); it agrees with
+        // `y.ceil() as i64` for every y: past 2^53 doubles are integers already, and both
+        // saturate past the range of i64
         let y = magnitude.ln() / self.ln_gamma;
         let t = y as i64;
         if (t as f64) < y {
@@ -432,22 +433,23 @@ impl EnsembleAccumulator {
         batch: &[(&SampleSummary, Option<Histories<'_>>)],
     ) -> Vec<Option<Vec<f64>>> {
         let (nx, nr) = (self.x.len(), self.r.len());
-        let histories: Vec<&[f64]> = batch
+        let mut histories: Vec<&[f64]> = Vec::with_capacity(batch.len());
+        for &(xs, rs) in batch
             .iter()
-            .filter_map(|(_, h)| h.filter(|(x, r)| x.len() == nx && r.len() == nr))
-            .map(|(x, r)| {
-                for ((mx, mr), (&x, &r)) in self
-                    .x
-                    .iter_mut()
-                    .zip(self.r.iter_mut())
-                    .zip(x.iter().zip(r))
-                {
-                    mx.add(x);
-                    mr.add(r);
-                }
-                x
-            })
-            .collect();
+            .filter_map(|(_, h)| h.as_ref())
+            .filter(|(x, r)| x.len() == nx && r.len() == nr)
+        {
+            for ((mx, mr), (&x, &r)) in self
+                .x
+                .iter_mut()
+                .zip(self.r.iter_mut())
+                .zip(xs.iter().zip(rs))
+            {
+                mx.add(x);
+                mr.add(r);
+            }
+            histories.push(xs);
+        }
         let mut column = Vec::with_capacity(histories.len());
         for (i, sk) in self.x_bands.iter_mut().enumerate() {
             column.clear();
