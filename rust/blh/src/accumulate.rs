@@ -652,30 +652,36 @@ pub fn accumulate_block(
         .step_by(SUB_BLOCK)
         .map(|a| a..(a + SUB_BLOCK).min(range.end))
         .collect();
-    // one sub-block a thread at a time: each holds its own x(t) sketches until merged
-    let wave = crate::parallel::resolve_threads(n_threads);
-    let mut reducer = TreeReducer::new();
-    let mut out = keep_samples.then(BlockSamples::default);
-    crate::parallel::with_threads(n_threads, || -> Result<()> {
-        for (w, group) in subs.chunks(wave).enumerate() {
-            let parts: Vec<Result<(EnsembleAccumulator, Option<BlockSamples>)>> = group
-                .par_iter()
-                .map(|sub| {
-                    accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)
-                })
-                .collect();
-            for (j, part) in parts.into_iter().enumerate() {
-                let (acc, samples) = part?;
-                reducer.push(w * wave + j, acc)?;
-                if let (Some(out), Some(s)) = (out.as_mut(), samples) {
-                    out.params.extend(s.params);
-                    out.status.extend(s.status);
-                    out.scalars.extend(s.scalars);
-                }
-            }
-        }
-        Ok(())
+    // each thread takes the next sub-block as it frees up and hands its accumulator to the
+    // reducer, which merges the sketches at once (so a thread holds one sub-block's x(t)
+    // sketches at a time) and the moments in the fixed tree, whatever the order of arrival
+    let reducer = std::sync::Mutex::new(TreeReducer::new());
+    let samples = crate::parallel::with_threads(n_threads, || {
+        subs.par_iter()
+            .enumerate()
+            .map(|(i, sub)| {
+                let (acc, samples) =
+                    accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)?;
+                reducer
+                    .lock()
+                    .map_err(|_| BlhError::Internal("the block reducer was poisoned".into()))?
+                    .push(i, acc)?;
+                Ok(samples)
+            })
+            .collect::<Result<Vec<Option<BlockSamples>>>>()
     })??;
+    let out = keep_samples.then(|| {
+        let mut out = BlockSamples::default();
+        for s in samples.into_iter().flatten() {
+            out.params.extend(s.params);
+            out.status.extend(s.status);
+            out.scalars.extend(s.scalars);
+        }
+        out
+    });
+    let reducer = reducer
+        .into_inner()
+        .map_err(|_| BlhError::Internal("the block reducer was poisoned".into()))?;
     Ok((reducer.finish()?.unwrap_or(empty), out))
 }
 
