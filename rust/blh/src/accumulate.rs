@@ -212,18 +212,27 @@ impl QuantileSketch {
         2.0 * (key as f64 * self.ln_gamma).exp() / (1.0 + gamma)
     }
 
-    /// Folds one value in (a value at or below the sketch's minimum counts in its zero bucket).
-    pub fn add(&mut self, x: f64) {
+    /// Counts a non-finite or near-zero value in its own bin; any other value's sign
+    /// (true: positive) and key, for the caller to count in that store.
+    #[inline]
+    fn bin(&mut self, x: f64) -> Option<(bool, i64)> {
         if !x.is_finite() {
             self.non_finite += 1;
+            None
         } else if x.abs() < self.min_value {
             self.zero += 1;
-        } else if x > 0.0 {
-            let k = self.key(x);
-            self.positive.add(k, 1);
+            None
         } else {
-            let k = self.key(-x);
-            self.negative.add(k, 1);
+            Some((x > 0.0, self.key(x.abs())))
+        }
+    }
+
+    /// Folds one value in (a value at or below the sketch's minimum counts in its zero bucket).
+    pub fn add(&mut self, x: f64) {
+        match self.bin(x) {
+            Some((true, k)) => self.positive.add(k, 1),
+            Some((false, k)) => self.negative.add(k, 1),
+            None => {}
         }
     }
 
@@ -237,16 +246,16 @@ impl QuantileSketch {
             let (mut n_pos, mut n_neg, mut taken) = (0, 0, 0);
             for x in values.by_ref().take(CHUNK) {
                 taken += 1;
-                if !x.is_finite() {
-                    self.non_finite += 1;
-                } else if x.abs() < self.min_value {
-                    self.zero += 1;
-                } else if x > 0.0 {
-                    positive[n_pos] = self.key(x);
-                    n_pos += 1;
-                } else {
-                    negative[n_neg] = self.key(-x);
-                    n_neg += 1;
+                match self.bin(x) {
+                    Some((true, k)) => {
+                        positive[n_pos] = k;
+                        n_pos += 1;
+                    }
+                    Some((false, k)) => {
+                        negative[n_neg] = k;
+                        n_neg += 1;
+                    }
+                    None => {}
                 }
             }
             self.positive.add_keys(&positive[..n_pos]);
@@ -656,16 +665,14 @@ pub fn accumulate_block(
     // reducer, which merges the sketches at once (so a thread holds one sub-block's x(t)
     // sketches at a time) and the moments in the fixed tree, whatever the order of arrival
     let reducer = std::sync::Mutex::new(TreeReducer::new());
+    let poisoned = || BlhError::Internal("the block reducer was poisoned".into());
     let samples = crate::parallel::with_threads(n_threads, || {
         subs.par_iter()
             .enumerate()
             .map(|(i, sub)| {
                 let (acc, samples) =
                     accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)?;
-                reducer
-                    .lock()
-                    .map_err(|_| BlhError::Internal("the block reducer was poisoned".into()))?
-                    .push(i, acc)?;
+                reducer.lock().map_err(|_| poisoned())?.push(i, acc)?;
                 Ok(samples)
             })
             .collect::<Result<Vec<Option<BlockSamples>>>>()
@@ -679,9 +686,7 @@ pub fn accumulate_block(
         }
         out
     });
-    let reducer = reducer
-        .into_inner()
-        .map_err(|_| BlhError::Internal("the block reducer was poisoned".into()))?;
+    let reducer = reducer.into_inner().map_err(|_| poisoned())?;
     Ok((reducer.finish()?.unwrap_or(empty), out))
 }
 

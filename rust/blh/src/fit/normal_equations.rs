@@ -107,10 +107,10 @@ pub(super) fn normal_equations_in(
             }
         }
     }
-    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r:
-    // one product, in the project's fixed-order kernel (no FMA: the same bits everywhere)
-    // (only B_0..B_I(u) meet the r columns: each sum's bits do not depend on which
-    // others the kernel forms alongside it)
+    // moments M[a][b] = sum B_a(u) B_b(w) and the right-hand side sum B_i(u) B_j(w) r
+    // (only B_0..B_I(u) meet the r columns): two products in the project's fixed-order
+    // kernel (no FMA: the same bits everywhere; each sum's bits do not depend on which
+    // others the kernel forms beside it)
     let table = crate::linalg::column_products(cols_u, mx, &cols_w[..n * mv], mv, n);
     let moments = |a: usize, b: usize| table[a * mv + b];
     let rhs = crate::linalg::column_products(&cols_u[..n * ix], ix, &cols_w[n * mv..], iv, n);
