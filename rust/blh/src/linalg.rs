@@ -377,86 +377,165 @@ pub fn column_products(a: &[f64], na: usize, b: &[f64], nb: usize, n: usize) -> 
         "columns of length n"
     );
     let mut out = vec![0.0; na * nb];
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() {
+        tile::<Avx2>(a, na, b, nb, n, &mut out);
+        return out;
+    }
+    tile::<Portable>(a, na, b, nb, n, &mut out);
+    out
+}
+
+/// The P x Q outputs of [`column_products`] at rows i.., columns j.. (`nb` columns in
+/// all), each lane summing its rows in order, then [`combine`]d.
+trait ProductsBlock {
+    fn block<const P: usize, const Q: usize>(
+        a: &[f64],
+        b: &[f64],
+        n: usize,
+        at: (usize, usize),
+        nb: usize,
+        out: &mut [f64],
+    );
+}
+
+/// [`column_products`] in blocks of 2 x 4 outputs: eight independent sums hide the add
+/// latency, and each load serves several products (the sums' order, and so their bits,
+/// do not depend on the blocking).
+fn tile<K: ProductsBlock>(a: &[f64], na: usize, b: &[f64], nb: usize, n: usize, out: &mut [f64]) {
     let mut i = 0;
-    // blocks of 2 x 4 outputs: eight independent sums hide the add latency, and each load
-    // serves several products (the sums' order, and so their bits, do not depend on the
-    // blocking)
     while i < na {
         let rows = if na - i >= 2 { 2 } else { 1 };
         let mut j = 0;
         while j < nb {
             let cols = (nb - j).min(4);
+            let at = (i, j);
             match (rows, cols) {
-                (2, 4) => products_block::<2, 4>(a, b, n, i, j, nb, &mut out),
-                (2, 3) => products_block::<2, 3>(a, b, n, i, j, nb, &mut out),
-                (2, 2) => products_block::<2, 2>(a, b, n, i, j, nb, &mut out),
-                (2, _) => products_block::<2, 1>(a, b, n, i, j, nb, &mut out),
-                (_, 4) => products_block::<1, 4>(a, b, n, i, j, nb, &mut out),
-                (_, 3) => products_block::<1, 3>(a, b, n, i, j, nb, &mut out),
-                (_, 2) => products_block::<1, 2>(a, b, n, i, j, nb, &mut out),
-                _ => products_block::<1, 1>(a, b, n, i, j, nb, &mut out),
+                (2, 4) => K::block::<2, 4>(a, b, n, at, nb, out),
+                (2, 3) => K::block::<2, 3>(a, b, n, at, nb, out),
+                (2, 2) => K::block::<2, 2>(a, b, n, at, nb, out),
+                (2, _) => K::block::<2, 1>(a, b, n, at, nb, out),
+                (_, 4) => K::block::<1, 4>(a, b, n, at, nb, out),
+                (_, 3) => K::block::<1, 3>(a, b, n, at, nb, out),
+                (_, 2) => K::block::<1, 2>(a, b, n, at, nb, out),
+                _ => K::block::<1, 1>(a, b, n, at, nb, out),
             }
             j += cols;
         }
         i += rows;
     }
-    out
 }
 
-/// The P x Q outputs of [`column_products`] at rows i.., columns j...
-#[inline(always)]
-#[allow(
-    clippy::too_many_arguments,
-    reason = "the block's place in the product"
-)]
-fn products_block<const P: usize, const Q: usize>(
-    a: &[f64],
-    b: &[f64],
-    n: usize,
-    i: usize,
-    j: usize,
-    nb: usize,
-    out: &mut [f64],
-) {
-    let ac: [&[f64]; P] = std::array::from_fn(|p| &a[(i + p) * n..(i + p + 1) * n]);
-    let bc: [&[f64]; Q] = std::array::from_fn(|q| &b[(j + q) * n..(j + q + 1) * n]);
-    let body = n - n % LANES;
-    let mut acc = [[[0.0; LANES]; Q]; P];
-    for k in (0..body).step_by(LANES) {
-        let x: [[f64; LANES]; P] =
-            std::array::from_fn(|p| ac[p][k..k + LANES].try_into().expect("lanes"));
-        let y: [[f64; LANES]; Q] =
-            std::array::from_fn(|q| bc[q][k..k + LANES].try_into().expect("lanes"));
-        for p in 0..P {
-            for q in 0..Q {
-                for l in 0..LANES {
-                    acc[p][q][l] += x[p][l] * y[q][l];
+/// The block in plain arrays, which the compiler vectorizes as it sees fit.
+struct Portable;
+
+impl ProductsBlock for Portable {
+    #[inline(always)]
+    fn block<const P: usize, const Q: usize>(
+        a: &[f64],
+        b: &[f64],
+        n: usize,
+        (i, j): (usize, usize),
+        nb: usize,
+        out: &mut [f64],
+    ) {
+        let ac: [&[f64]; P] = std::array::from_fn(|p| &a[(i + p) * n..(i + p + 1) * n]);
+        let bc: [&[f64]; Q] = std::array::from_fn(|q| &b[(j + q) * n..(j + q + 1) * n]);
+        let body = n - n % LANES;
+        let mut acc = [[[0.0; LANES]; Q]; P];
+        for k in (0..body).step_by(LANES) {
+            let x: [[f64; LANES]; P] =
+                std::array::from_fn(|p| ac[p][k..k + LANES].try_into().expect("lanes"));
+            let y: [[f64; LANES]; Q] =
+                std::array::from_fn(|q| bc[q][k..k + LANES].try_into().expect("lanes"));
+            for p in 0..P {
+                for q in 0..Q {
+                    for l in 0..LANES {
+                        acc[p][q][l] += x[p][l] * y[q][l];
+                    }
                 }
             }
         }
-    }
-    for p in 0..P {
-        for q in 0..Q {
-            let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
-            out[(i + p) * nb + j + q] = combine(acc[p][q], tail);
+        for p in 0..P {
+            for q in 0..Q {
+                let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
+                out[(i + p) * nb + j + q] = combine(acc[p][q], tail);
+            }
         }
     }
 }
 
-/// `out[k + n * i] = sum_j b_j[k] c[i * nc + j]` for i < ni: the columns of `B C^T` with
-/// B (n x nc) column-major and C (ni x nc) row-major, each element summed over j in order,
-/// without fused multiply-adds (see [`column_products`]).
-#[inline(always)]
-pub fn combine_columns(b: &[f64], nc: usize, c: &[f64], ni: usize, n: usize, out: &mut [f64]) {
-    assert!(b.len() >= n * nc && c.len() >= ni * nc && out.len() >= n * ni);
-    for i in 0..ni {
-        let o = &mut out[i * n..(i + 1) * n];
-        o.fill(0.0);
-        for j in 0..nc {
-            let w = c[i * nc + j];
-            for (ok, bk) in o.iter_mut().zip(&b[j * n..(j + 1) * n]) {
-                *ok += bk * w;
+/// The block in AVX2 registers, one lane of a register per lane of [`Portable`]: the
+/// same multiplies and adds in the same order. (Left to itself, the compiler vectorized
+/// the 2 x 3 block across outputs, with a shuffle for every product.)
+#[cfg(target_arch = "x86_64")]
+struct Avx2;
+
+#[cfg(target_arch = "x86_64")]
+impl ProductsBlock for Avx2 {
+    #[inline(always)]
+    fn block<const P: usize, const Q: usize>(
+        a: &[f64],
+        b: &[f64],
+        n: usize,
+        at: (usize, usize),
+        nb: usize,
+        out: &mut [f64],
+    ) {
+        debug_assert!(crate::simd::has_avx2());
+        // SAFETY: `column_products` takes this kernel only where the processor has AVX2.
+        unsafe { products_block_avx2::<P, Q>(a, b, n, at, nb, out) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn products_block_avx2<const P: usize, const Q: usize>(
+    a: &[f64],
+    b: &[f64],
+    n: usize,
+    (i, j): (usize, usize),
+    nb: usize,
+    out: &mut [f64],
+) {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+    };
+    let mut ac: [&[f64]; P] = [&[]; P];
+    for (p, col) in ac.iter_mut().enumerate() {
+        *col = &a[(i + p) * n..(i + p + 1) * n];
+    }
+    let mut bc: [&[f64]; Q] = [&[]; Q];
+    for (q, col) in bc.iter_mut().enumerate() {
+        *col = &b[(j + q) * n..(j + q + 1) * n];
+    }
+    let body = n - n % LANES;
+    let mut acc = [[_mm256_setzero_pd(); Q]; P];
+    let (mut x, mut y) = ([_mm256_setzero_pd(); P], [_mm256_setzero_pd(); Q]);
+    let mut k = 0;
+    while k < body {
+        for p in 0..P {
+            // SAFETY: k + LANES <= body <= n, the length of every column
+            x[p] = unsafe { _mm256_loadu_pd(ac[p].as_ptr().add(k)) };
+        }
+        for q in 0..Q {
+            // SAFETY: as above
+            y[q] = unsafe { _mm256_loadu_pd(bc[q].as_ptr().add(k)) };
+        }
+        for p in 0..P {
+            for q in 0..Q {
+                acc[p][q] = _mm256_add_pd(acc[p][q], _mm256_mul_pd(x[p], y[q]));
             }
+        }
+        k += LANES;
+    }
+    for p in 0..P {
+        for q in 0..Q {
+            let mut lanes = [0.0; LANES];
+            // SAFETY: `lanes` holds LANES values
+            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc[p][q]) };
+            let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
+            out[(i + p) * nb + j + q] = combine(lanes, tail);
         }
     }
 }
@@ -540,15 +619,6 @@ mod tests {
                         (got[i * nb + j] - want).abs() <= 1e-15 * scale.max(1.0),
                         "{n} {i} {j}"
                     );
-                }
-            }
-            let c: Vec<f64> = (0..na * nb).map(|k| (k as f64).sin()).collect();
-            let mut out = vec![f64::NAN; n * na];
-            combine_columns(&b, nb, &c, na, n, &mut out);
-            for i in 0..na {
-                for k in 0..n {
-                    let want: f64 = (0..nb).map(|j| b[j * n + k] * c[i * nb + j]).sum();
-                    assert!((out[i * n + k] - want).abs() <= 1e-14 * want.abs().max(1.0));
                 }
             }
         }

@@ -35,7 +35,7 @@ pub(super) fn solve_normal_equations(
     let (ix, iv) = (options.order_x + 1, options.order_v + 1);
     let (mx, mv) = (2 * ix - 1, 2 * iv - 1);
     let n = x.len();
-    with_scratch(n * (mx + mv + iv + 1 + ix), |scratch| {
+    with_scratch(n * (mx + mv + iv), |scratch| {
         #[cfg(target_arch = "x86_64")]
         {
             // the basis columns and the small loops vectorize twice as wide; no FMA, so
@@ -62,8 +62,7 @@ pub(super) fn solve_normal_equations(
 }
 
 /// [`solve_normal_equations`] on a scratch buffer: the columns B_0..B_{2I}(u) and
-/// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major), then the fitted values and one
-/// n x (I + 1) product.
+/// B_0..B_{2J}(w), then B_0..B_J(w) r (column-major).
 #[inline(always)]
 pub(super) fn normal_equations_in(
     scratch: &mut [f64],
@@ -80,7 +79,7 @@ pub(super) fn normal_equations_in(
     let basis = options.basis;
     let n = x.len();
     let (cols_u, rest) = scratch.split_at_mut(n * mx);
-    let (cols_w, rhat) = rest.split_at_mut(n * (mv + iv));
+    let cols_w = rest;
     for ((cu, cw), (&xi, &vi)) in cols_u[..n]
         .iter_mut()
         .zip(&mut cols_w[..n])
@@ -133,9 +132,12 @@ pub(super) fn normal_equations_in(
         return Ok(None);
     }
     let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
-    let gram_scaled: Vec<f64> = (0..p * p)
-        .map(|k| gram[k] * inv_scale[k / p] * inv_scale[k % p])
-        .collect();
+    let mut gram_scaled = gram.clone();
+    for (row, s_row) in gram_scaled.chunks_exact_mut(p).zip(&inv_scale) {
+        for (g, s_col) in row.iter_mut().zip(&inv_scale) {
+            *g = *g * s_row * s_col;
+        }
+    }
     let ridge = options.ridge;
     let estimate = options.condition_number == ConditionNumber::Estimate && ridge == 0.0;
     let singular_values: Vec<f64> = if estimate {
@@ -182,22 +184,9 @@ pub(super) fn normal_equations_in(
         };
         mul(&mul(&inv, &gram_scaled), &inv)
     });
-    // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit):
-    // rhat = sum_i B_i(u) T_i with T = B_w C^T, one small product
+    // residuals explicitly (r^T r - 2 y^T b + y^T G y would cancel for a good fit)
     let coef: Vec<f64> = (0..p).map(|c| solution[c] / scale[c]).collect();
-    let (rhat, t) = rhat.split_at_mut(n);
-    crate::linalg::combine_columns(&cols_w[..n * iv], iv, &coef, ix, n, t);
-    rhat.fill(0.0);
-    for i in 0..ix {
-        for ((o, a), b) in rhat
-            .iter_mut()
-            .zip(&cols_u[i * n..(i + 1) * n])
-            .zip(&t[i * n..(i + 1) * n])
-        {
-            *o += a * b;
-        }
-    }
-    let ssr = rhat.iter().zip(r).map(|(a, b)| (b - a) * (b - a)).sum();
+    let ssr = residual_sum_of_squares(cols_u, &cols_w[..n * iv], &coef, (ix, iv), r, n);
     Ok(Some(Solved {
         solution,
         rank: p,
@@ -208,6 +197,68 @@ pub(super) fn normal_equations_in(
         condition,
         method: FitMethod::NormalEquations,
     }))
+}
+
+/// `sum_k (r_k - rhat_k)^2` for the fitted values `rhat_k = sum_i B_i(u_k) T_ik`,
+/// `T_ik = sum_j B_j(w_k) c_ij` (row-major `c`, `ix x iv`), each sum in index order from
+/// zero: in one pass over the rows, four at a time, with T and rhat in registers.
+fn residual_sum_of_squares(
+    cols_u: &[f64],
+    cols_w: &[f64],
+    coef: &[f64],
+    (ix, iv): (usize, usize),
+    r: &[f64],
+    n: usize,
+) -> f64 {
+    assert!(cols_u.len() >= n * ix && cols_w.len() >= n * iv && coef.len() >= ix * iv);
+    let mut ssr = 0.0;
+    let body = n - n % 4;
+    for row in (0..body).step_by(4) {
+        ssr = squared_residuals::<4>(cols_u, cols_w, coef, (ix, iv), r, n, row, ssr);
+    }
+    for row in body..n {
+        ssr = squared_residuals::<1>(cols_u, cols_w, coef, (ix, iv), r, n, row, ssr);
+    }
+    ssr
+}
+
+/// [`residual_sum_of_squares`] of rows `row..row + W`, added in order to `ssr`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments, reason = "one block of the pass above")]
+fn squared_residuals<const W: usize>(
+    cols_u: &[f64],
+    cols_w: &[f64],
+    coef: &[f64],
+    (ix, iv): (usize, usize),
+    r: &[f64],
+    n: usize,
+    row: usize,
+    mut ssr: f64,
+) -> f64 {
+    let block = |cols: &[f64], c: usize| -> [f64; W] {
+        cols[c * n + row..c * n + row + W]
+            .try_into()
+            .expect("W rows")
+    };
+    let mut rhat = [0.0; W];
+    for i in 0..ix {
+        let mut t = [0.0; W];
+        for j in 0..iv {
+            let (b, w) = (block(cols_w, j), coef[i * iv + j]);
+            for l in 0..W {
+                t[l] += b[l] * w;
+            }
+        }
+        let u = block(cols_u, i);
+        for l in 0..W {
+            rhat[l] += u[l] * t[l];
+        }
+    }
+    for l in 0..W {
+        let d = r[row + l] - rhat[l];
+        ssr += d * d;
+    }
+    ssr
 }
 
 thread_local! {
@@ -230,4 +281,42 @@ pub(super) fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R 
         }
         Err(_) => f(&mut vec![0.0; len]),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The one-pass residual sum against the surface evaluated point by point, for row
+    /// counts with and without a remainder of four.
+    #[test]
+    fn residual_sum_matches_the_surface_point_by_point() {
+        for (n, ix, iv) in [(1usize, 1usize, 1usize), (7, 2, 3), (501, 4, 4), (64, 6, 2)] {
+            let u: Vec<f64> = (0..n)
+                .map(|k| ((k * 37) % 101) as f64 / 50.5 - 1.0)
+                .collect();
+            let w: Vec<f64> = (0..n)
+                .map(|k| ((k * 53) % 97) as f64 / 48.5 - 1.0)
+                .collect();
+            let r: Vec<f64> = (0..n).map(|k| (k as f64 * 0.37).sin()).collect();
+            let coef: Vec<f64> = (0..ix * iv).map(|c| (c as f64 * 1.7).cos()).collect();
+            let columns = |t: &[f64], m: usize| -> Vec<f64> {
+                let mut out = vec![0.0; n * m];
+                out[..n].copy_from_slice(t);
+                Basis::Chebyshev.columns(&mut out, n, m);
+                out
+            };
+            let (cu, cw) = (columns(&u, ix), columns(&w, iv));
+            let got = residual_sum_of_squares(&cu, &cw, &coef, (ix, iv), &r, n);
+            let (order_x, order_v) = (ix - 1, iv - 1);
+            let want: f64 = (0..n)
+                .map(|k| {
+                    let rhat =
+                        basis::evaluate(Basis::Chebyshev, &coef, order_x, order_v, u[k], w[k]);
+                    (r[k] - rhat).powi(2)
+                })
+                .sum();
+            assert!((got - want).abs() <= 1e-13 * want, "n {n}: {got} vs {want}");
+        }
+    }
 }
