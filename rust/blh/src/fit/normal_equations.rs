@@ -115,10 +115,11 @@ pub(super) fn normal_equations_in(
     let rhs = crate::linalg::column_products(&cols_u[..n * ix], ix, &cols_w[n * mv..], iv, n);
     // Gram matrix of the unscaled design from the product rule
     let mut gram = vec![0.0; p * p];
-    for c1 in 0..p {
-        let (i, j) = (c1 / iv, c1 % iv);
-        for c2 in c1..p {
-            let (k, l) = (c2 / iv, c2 % iv);
+    // c1 = (i, j) and c2 = (k, l) >= c1 in row-major order (no division by iv in the loop)
+    for (i, j) in (0..ix).flat_map(|i| (0..iv).map(move |j| (i, j))) {
+        let c1 = i * iv + j;
+        for (k, l) in (i..ix).flat_map(|k| (if k == i { j } else { 0 }..iv).map(move |l| (k, l))) {
+            let c2 = k * iv + l;
             let [(a0, wa0), (a1, wa1)] = basis.product(i, k);
             let [(b0, wb0), (b1, wb1)] = basis.product(j, l);
             let g = wa0 * (wb0 * moments(a0, b0) + wb1 * moments(a0, b1))
@@ -202,6 +203,7 @@ pub(super) fn normal_equations_in(
 /// `sum_k (r_k - rhat_k)^2` for the fitted values `rhat_k = sum_i B_i(u_k) T_ik`,
 /// `T_ik = sum_j B_j(w_k) c_ij` (row-major `c`, `ix x iv`), each sum in index order from
 /// zero: in one pass over the rows, four at a time, with T and rhat in registers.
+#[inline(always)] // in the AVX2 build of its caller
 fn residual_sum_of_squares(
     cols_u: &[f64],
     cols_w: &[f64],
@@ -211,10 +213,37 @@ fn residual_sum_of_squares(
     n: usize,
 ) -> f64 {
     assert!(cols_u.len() >= n * ix && cols_w.len() >= n * iv && coef.len() >= ix * iv);
+    assert!(r.len() >= n && ix <= MAX_ORDER + 1 && iv <= MAX_ORDER + 1);
     let mut ssr = 0.0;
     let body = n - n % 4;
-    for row in (0..body).step_by(4) {
-        ssr = squared_residuals::<4>(cols_u, cols_w, coef, (ix, iv), r, n, row, ssr);
+    #[cfg(target_arch = "x86_64")]
+    let vectorized = crate::simd::has_avx2();
+    #[cfg(not(target_arch = "x86_64"))]
+    let vectorized = false;
+    if vectorized {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: the processor has AVX2, and the asserts above bound every read
+            // B_j(w) of a block in registers: one build per number of v columns
+            let blocks = match iv {
+                1 => squared_residuals_avx2::<1>,
+                2 => squared_residuals_avx2::<2>,
+                3 => squared_residuals_avx2::<3>,
+                4 => squared_residuals_avx2::<4>,
+                5 => squared_residuals_avx2::<5>,
+                6 => squared_residuals_avx2::<6>,
+                7 => squared_residuals_avx2::<7>,
+                8 => squared_residuals_avx2::<8>,
+                9 => squared_residuals_avx2::<9>,
+                10 => squared_residuals_avx2::<10>,
+                _ => squared_residuals_avx2::<{ MAX_ORDER + 1 }>,
+            };
+            ssr = unsafe { blocks(cols_u, cols_w, coef, ix, r, n) };
+        }
+    } else {
+        for row in (0..body).step_by(4) {
+            ssr = squared_residuals::<4>(cols_u, cols_w, coef, (ix, iv), r, n, row, ssr);
+        }
     }
     for row in body..n {
         ssr = squared_residuals::<1>(cols_u, cols_w, coef, (ix, iv), r, n, row, ssr);
@@ -240,11 +269,14 @@ fn squared_residuals<const W: usize>(
             .try_into()
             .expect("W rows")
     };
+    let mut bw = [[0.0; W]; MAX_ORDER + 1];
+    for (j, b) in bw[..iv].iter_mut().enumerate() {
+        *b = block(cols_w, j);
+    }
     let mut rhat = [0.0; W];
-    for i in 0..ix {
+    for (i, c) in coef.chunks_exact(iv).take(ix).enumerate() {
         let mut t = [0.0; W];
-        for j in 0..iv {
-            let (b, w) = (block(cols_w, j), coef[i * iv + j]);
+        for (b, w) in bw[..iv].iter().zip(c) {
             for l in 0..W {
                 t[l] += b[l] * w;
             }
@@ -254,9 +286,59 @@ fn squared_residuals<const W: usize>(
             rhat[l] += u[l] * t[l];
         }
     }
-    for l in 0..W {
-        let d = r[row + l] - rhat[l];
+    for (rl, fitted) in r[row..row + W].iter().zip(rhat) {
+        let d = rl - fitted;
         ssr += d * d;
+    }
+    ssr
+}
+
+/// The four-row blocks of [`residual_sum_of_squares`] in AVX2 registers, one register
+/// lane per row: the operations of [`squared_residuals`] in the same order.
+///
+/// # Safety
+/// The processor has AVX2; `cols_u` holds `ix` and `cols_w` `IV` columns of `n` rows,
+/// `r` at least `n` values, and `coef` `ix * IV`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn squared_residuals_avx2<const IV: usize>(
+    cols_u: &[f64],
+    cols_w: &[f64],
+    coef: &[f64],
+    ix: usize,
+    r: &[f64],
+    n: usize,
+) -> f64 {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let (u, w, r) = (cols_u.as_ptr(), cols_w.as_ptr(), r.as_ptr());
+    let mut ssr = 0.0;
+    let mut bw = [_mm256_setzero_pd(); IV];
+    for row in (0..n - n % 4).step_by(4) {
+        for (j, b) in bw.iter_mut().enumerate() {
+            // SAFETY: row + 4 <= n, within column j < IV
+            *b = unsafe { _mm256_loadu_pd(w.add(j * n + row)) };
+        }
+        let mut rhat = _mm256_setzero_pd();
+        for (i, c) in coef.chunks_exact(IV).take(ix).enumerate() {
+            let mut t = _mm256_setzero_pd();
+            for (b, cij) in bw.iter().zip(c) {
+                t = _mm256_add_pd(t, _mm256_mul_pd(*b, _mm256_set1_pd(*cij)));
+            }
+            // SAFETY: as above, column i < ix
+            let ui = unsafe { _mm256_loadu_pd(u.add(i * n + row)) };
+            rhat = _mm256_add_pd(rhat, _mm256_mul_pd(ui, t));
+        }
+        // SAFETY: row + 4 <= n <= r.len()
+        let d = _mm256_sub_pd(unsafe { _mm256_loadu_pd(r.add(row)) }, rhat);
+        let mut squares = [0.0; 4];
+        // SAFETY: `squares` holds four values
+        unsafe { _mm256_storeu_pd(squares.as_mut_ptr(), _mm256_mul_pd(d, d)) };
+        for q in squares {
+            ssr += q;
+        }
     }
     ssr
 }
