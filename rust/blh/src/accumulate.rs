@@ -662,16 +662,30 @@ pub fn accumulate_block(
         .map(|a| a..(a + SUB_BLOCK).min(range.end))
         .collect();
     // each thread takes the next sub-block as it frees up and hands its accumulator to the
-    // reducer, which merges the sketches at once (so a thread holds one sub-block's x(t)
-    // sketches at a time) and the moments in the fixed tree, whatever the order of arrival
+    // reducer, which merges the moments in the fixed tree, whatever the order of arrival.
+    // The x(t) sketches count into one set per thread, taken from a pool for each
+    // sub-block and merged at the end: they add integer counts, exact in any grouping, and
+    // a set spans thousands of keys per store (|x| from min_value up), so a fresh set per
+    // sub-block spent its time zeroing and merging stores
     let reducer = std::sync::Mutex::new(TreeReducer::new());
+    let band_sets: std::sync::Mutex<Vec<Vec<QuantileSketch>>> = std::sync::Mutex::new(Vec::new());
     let poisoned = || BlhError::Internal("the block reducer was poisoned".into());
     let samples = crate::parallel::with_threads(n_threads, || {
         subs.par_iter()
             .enumerate()
             .map(|(i, sub)| {
-                let (acc, samples) =
-                    accumulate_sub_block(ensemble, sub.clone(), fit, &empty, cancel, keep_samples)?;
+                let pooled = band_sets.lock().map_err(|_| poisoned())?.pop();
+                let mut bands = pooled.unwrap_or_else(|| empty.x_bands.clone());
+                let (acc, samples) = accumulate_sub_block(
+                    ensemble,
+                    sub.clone(),
+                    fit,
+                    &empty,
+                    &mut bands,
+                    cancel,
+                    keep_samples,
+                )?;
+                band_sets.lock().map_err(|_| poisoned())?.push(bands);
                 reducer.lock().map_err(|_| poisoned())?.push(i, acc)?;
                 Ok(samples)
             })
@@ -687,24 +701,45 @@ pub fn accumulate_block(
         out
     });
     let reducer = reducer.into_inner().map_err(|_| poisoned())?;
-    Ok((reducer.finish()?.unwrap_or(empty), out))
+    let mut acc = reducer.finish()?.unwrap_or(empty);
+    for set in band_sets.into_inner().map_err(|_| poisoned())? {
+        merge_sketches((&mut acc.x_bands, &mut []), (&set, &[]))?;
+    }
+    Ok((acc, out))
 }
 
 /// Samples whose histories enter the x(t) sketches together (see
 /// [`EnsembleAccumulator::add_batch`]): their records take about 0.5 MB.
 const HISTORY_BATCH: usize = 64;
 
-/// One sub-block, sample by sample in index order on the calling thread.
+/// One sub-block, sample by sample in index order on the calling thread; its x(t)
+/// sketches count into `bands` (the accumulator returned has empty ones).
 fn accumulate_sub_block(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
     fit: Option<&FitOptions>,
     empty: &EnsembleAccumulator,
+    bands: &mut Vec<QuantileSketch>,
     cancel: Option<&AtomicBool>,
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
-    use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut acc = empty.clone();
+    std::mem::swap(&mut acc.x_bands, bands);
+    let out = fill_sub_block(&mut acc, ensemble, range, fit, cancel, keep_samples);
+    std::mem::swap(&mut acc.x_bands, bands);
+    Ok((acc, out?))
+}
+
+/// The samples of [`accumulate_sub_block`] into `acc`.
+fn fill_sub_block(
+    acc: &mut EnsembleAccumulator,
+    ensemble: &Ensemble<'_>,
+    range: Range<usize>,
+    fit: Option<&FitOptions>,
+    cancel: Option<&AtomicBool>,
+    keep_samples: bool,
+) -> Result<Option<BlockSamples>> {
+    use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut out = keep_samples.then(BlockSamples::default);
     let mut pending: Vec<SampleSummary> = Vec::with_capacity(HISTORY_BATCH + crate::LANES);
     let mut groups = crate::ensemble::lane_groups(range).peekable();
@@ -748,7 +783,7 @@ fn accumulate_sub_block(
         }
         pending.clear();
     }
-    Ok((acc, out))
+    Ok(out)
 }
 
 /// Accumulates samples `range` in fixed blocks of `block_size` (block k covers
