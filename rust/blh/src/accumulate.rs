@@ -836,6 +836,14 @@ impl Writer {
             self.f64(v);
         }
     }
+    /// A run of counts (a store spans thousands): one bounds check, then a plain copy loop.
+    fn counts(&mut self, counts: &[u64]) {
+        let start = self.0.len();
+        self.0.resize(start + 8 * counts.len(), 0);
+        for (out, c) in self.0[start..].chunks_exact_mut(8).zip(counts) {
+            out.copy_from_slice(&c.to_le_bytes());
+        }
+    }
     fn sketch(&mut self, s: &QuantileSketch) {
         self.f64(s.alpha);
         self.f64(s.min_value);
@@ -844,9 +852,7 @@ impl Writer {
         for store in [&s.positive, &s.negative] {
             self.u64(store.offset as u64);
             self.u64(store.counts.len() as u64);
-            for &c in &store.counts {
-                self.u64(c);
-            }
+            self.counts(&store.counts);
         }
     }
 }
@@ -886,7 +892,12 @@ impl Reader<'_> {
         for i in 0..2 {
             let offset = self.u64()? as i64;
             let n = self.len(self.0.len() / 8)?;
-            let counts = (0..n).map(|_| self.u64()).collect::<Result<Vec<_>>>()?;
+            let (bytes, rest) = self.0.split_at(8 * n);
+            self.0 = rest;
+            let counts: Vec<u64> = bytes
+                .chunks_exact(8)
+                .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+                .collect();
             let store = DenseStore { offset, counts };
             if i == 0 {
                 s.positive = store
