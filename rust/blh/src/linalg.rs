@@ -624,6 +624,25 @@ mod tests {
         }
     }
 
+    /// The AVX2 products kernel and the portable one give the same bits for every block
+    /// shape the tiling uses and row counts with remainders.
+    #[test]
+    fn column_products_are_the_same_in_both_kernels() {
+        for (na, nb) in [(1usize, 1usize), (2, 3), (3, 5), (7, 7), (4, 4), (11, 21)] {
+            for n in [3usize, 4, 65, 501] {
+                let a: Vec<f64> = (0..n * na).map(|k| (k as f64 * 0.77).sin()).collect();
+                let b: Vec<f64> = (0..n * nb).map(|k| (k as f64 * 0.31).cos()).collect();
+                let run = |baseline: bool| {
+                    crate::simd::force_baseline(baseline);
+                    let out = column_products(&a, na, &b, nb, n);
+                    crate::simd::force_baseline(false);
+                    out.iter().map(|x| x.to_bits()).collect::<Vec<u64>>()
+                };
+                assert_eq!(run(false), run(true), "na {na} nb {nb} n {n}");
+            }
+        }
+    }
+
     fn random_symmetric(p: usize, seed: u64) -> Vec<f64> {
         let mut s = seed;
         let mut next = || {

@@ -213,7 +213,7 @@ fn residual_sum_of_squares(
     n: usize,
 ) -> f64 {
     assert!(cols_u.len() >= n * ix && cols_w.len() >= n * iv && coef.len() >= ix * iv);
-    assert!(r.len() >= n && ix <= MAX_ORDER + 1 && iv <= MAX_ORDER + 1);
+    assert!(r.len() >= n && ix <= MAX_ORDER + 1 && (1..=MAX_ORDER + 1).contains(&iv));
     let mut ssr = 0.0;
     let body = n - n % 4;
     #[cfg(target_arch = "x86_64")]
@@ -223,8 +223,9 @@ fn residual_sum_of_squares(
     if vectorized {
         #[cfg(target_arch = "x86_64")]
         {
-            // SAFETY: the processor has AVX2, and the asserts above bound every read
-            // B_j(w) of a block in registers: one build per number of v columns
+            // B_j(w) of a block in registers: one build per number of v columns (the last
+            // arm is iv = 11, by the assert above)
+            const _: () = assert!(MAX_ORDER == 10, "one arm per number of v columns");
             let blocks = match iv {
                 1 => squared_residuals_avx2::<1>,
                 2 => squared_residuals_avx2::<2>,
@@ -238,6 +239,7 @@ fn residual_sum_of_squares(
                 10 => squared_residuals_avx2::<10>,
                 _ => squared_residuals_avx2::<{ MAX_ORDER + 1 }>,
             };
+            // SAFETY: the processor has AVX2, and the asserts above bound every read
             ssr = unsafe { blocks(cols_u, cols_w, coef, ix, r, n) };
         }
     } else {
@@ -399,6 +401,31 @@ mod tests {
                 })
                 .sum();
             assert!((got - want).abs() <= 1e-13 * want, "n {n}: {got} vs {want}");
+        }
+    }
+
+    /// The AVX2 build of the residual pass and the portable one give the same bits for
+    /// every number of v columns (one AVX2 build each) and row counts with remainders.
+    #[test]
+    fn residual_sum_is_the_same_in_both_kernels() {
+        for iv in 1..=MAX_ORDER + 1 {
+            for (ix, n) in [(1usize, 5usize), (4, 64), (MAX_ORDER + 1, 501)] {
+                let cu: Vec<f64> = (0..n * ix).map(|k| (k as f64 * 0.61).sin()).collect();
+                let cw: Vec<f64> = (0..n * iv).map(|k| (k as f64 * 0.23).cos()).collect();
+                let r: Vec<f64> = (0..n).map(|k| (k as f64 * 0.37).sin() * 3.0).collect();
+                let coef: Vec<f64> = (0..ix * iv).map(|c| (c as f64 * 1.7).cos()).collect();
+                let run = |baseline: bool| {
+                    crate::simd::force_baseline(baseline);
+                    let ssr = residual_sum_of_squares(&cu, &cw, &coef, (ix, iv), &r, n);
+                    crate::simd::force_baseline(false);
+                    ssr
+                };
+                assert_eq!(
+                    run(false).to_bits(),
+                    run(true).to_bits(),
+                    "ix {ix} iv {iv} n {n}"
+                );
+            }
         }
     }
 }
