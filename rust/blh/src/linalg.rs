@@ -439,8 +439,7 @@ impl ProductsBlock for Portable {
         nb: usize,
         out: &mut [f64],
     ) {
-        let ac: [&[f64]; P] = std::array::from_fn(|p| &a[(i + p) * n..(i + p + 1) * n]);
-        let bc: [&[f64]; Q] = std::array::from_fn(|q| &b[(j + q) * n..(j + q + 1) * n]);
+        let (ac, bc) = block_columns::<P, Q>(a, b, n, (i, j));
         let body = n - n % LANES;
         let mut acc = [[[0.0; LANES]; Q]; P];
         for k in (0..body).step_by(LANES) {
@@ -456,11 +455,46 @@ impl ProductsBlock for Portable {
                 }
             }
         }
-        for p in 0..P {
-            for q in 0..Q {
-                let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
-                out[(i + p) * nb + j + q] = combine(acc[p][q], tail);
-            }
+        finish_block(&ac, &bc, &acc, body, (i, j), nb, out);
+    }
+}
+
+/// The columns a_i.., b_j.. of a block (each of length n).
+#[inline(always)]
+fn block_columns<'a, const P: usize, const Q: usize>(
+    a: &'a [f64],
+    b: &'a [f64],
+    n: usize,
+    (i, j): (usize, usize),
+) -> ([&'a [f64]; P], [&'a [f64]; Q]) {
+    let mut ac: [&[f64]; P] = [&[]; P];
+    for (p, col) in ac.iter_mut().enumerate() {
+        *col = &a[(i + p) * n..(i + p + 1) * n];
+    }
+    let mut bc: [&[f64]; Q] = [&[]; Q];
+    for (q, col) in bc.iter_mut().enumerate() {
+        *col = &b[(j + q) * n..(j + q + 1) * n];
+    }
+    (ac, bc)
+}
+
+/// The block's outputs: each output's lane sums over rows `..body`, the rows `body..`
+/// added in order, [`combine`]d.
+#[inline(always)]
+fn finish_block<const P: usize, const Q: usize>(
+    ac: &[&[f64]; P],
+    bc: &[&[f64]; Q],
+    lanes: &[[[f64; LANES]; Q]; P],
+    body: usize,
+    (i, j): (usize, usize),
+    nb: usize,
+    out: &mut [f64],
+) {
+    for p in 0..P {
+        for q in 0..Q {
+            let n = ac[p].len();
+            let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
+            out[(i + p) * nb + j + q] = combine(lanes[p][q], tail);
         }
     }
 }
@@ -501,14 +535,7 @@ fn products_block_avx2<const P: usize, const Q: usize>(
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
     };
-    let mut ac: [&[f64]; P] = [&[]; P];
-    for (p, col) in ac.iter_mut().enumerate() {
-        *col = &a[(i + p) * n..(i + p + 1) * n];
-    }
-    let mut bc: [&[f64]; Q] = [&[]; Q];
-    for (q, col) in bc.iter_mut().enumerate() {
-        *col = &b[(j + q) * n..(j + q + 1) * n];
-    }
+    let (ac, bc) = block_columns::<P, Q>(a, b, n, (i, j));
     let body = n - n % LANES;
     let mut acc = [[_mm256_setzero_pd(); Q]; P];
     let (mut x, mut y) = ([_mm256_setzero_pd(); P], [_mm256_setzero_pd(); Q]);
@@ -529,15 +556,14 @@ fn products_block_avx2<const P: usize, const Q: usize>(
         }
         k += LANES;
     }
-    for p in 0..P {
-        for q in 0..Q {
-            let mut lanes = [0.0; LANES];
-            // SAFETY: `lanes` holds LANES values
-            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc[p][q]) };
-            let tail = (body..n).fold(0.0, |s, k| s + ac[p][k] * bc[q][k]);
-            out[(i + p) * nb + j + q] = combine(lanes, tail);
+    let mut lanes = [[[0.0; LANES]; Q]; P];
+    for (row, acc_row) in lanes.iter_mut().zip(&acc) {
+        for (sums, register) in row.iter_mut().zip(acc_row) {
+            // SAFETY: `sums` holds LANES values
+            unsafe { _mm256_storeu_pd(sums.as_mut_ptr(), *register) };
         }
     }
+    finish_block(&ac, &bc, &lanes, body, (i, j), nb, out);
 }
 
 #[cfg(test)]
