@@ -516,7 +516,8 @@ impl ProductsBlock for Avx2 {
         nb: usize,
         out: &mut [f64],
     ) {
-        debug_assert!(crate::simd::has_avx2());
+        // the processor's feature, not `has_avx2`, which `force_baseline` also turns off
+        debug_assert!(std::arch::is_x86_feature_detected!("avx2"));
         // SAFETY: `column_products` takes this kernel only where the processor has AVX2.
         unsafe { products_block_avx2::<P, Q>(a, b, n, at, nb, out) }
     }
@@ -659,6 +660,7 @@ mod tests {
                 let a: Vec<f64> = (0..n * na).map(|k| (k as f64 * 0.77).sin()).collect();
                 let b: Vec<f64> = (0..n * nb).map(|k| (k as f64 * 0.31).cos()).collect();
                 let run = |baseline: bool| {
+                    let _one_at_a_time = crate::simd::tests::TOGGLE.lock();
                     crate::simd::force_baseline(baseline);
                     let out = column_products(&a, na, &b, nb, n);
                     crate::simd::force_baseline(false);

@@ -25,3 +25,10 @@ pub fn has_avx2() -> bool {
 pub fn force_baseline(on: bool) {
     BASELINE_ONLY.store(on, Ordering::Relaxed);
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    /// Held by the unit tests that switch [`super::force_baseline`], so that one test's
+    /// switch does not land inside another's run.
+    pub(crate) static TOGGLE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+}

@@ -415,6 +415,7 @@ mod tests {
                 let r: Vec<f64> = (0..n).map(|k| (k as f64 * 0.37).sin() * 3.0).collect();
                 let coef: Vec<f64> = (0..ix * iv).map(|c| (c as f64 * 1.7).cos()).collect();
                 let run = |baseline: bool| {
+                    let _one_at_a_time = crate::simd::tests::TOGGLE.lock();
                     crate::simd::force_baseline(baseline);
                     let ssr = residual_sum_of_squares(&cu, &cw, &coef, (ix, iv), &r, n);
                     crate::simd::force_baseline(false);
