@@ -303,6 +303,27 @@ def test_figures_drawn_in_several_processes_are_the_same_bytes(small_study, repo
         blh_rs.write_report(small_study, "/nonexistent", figure_processes=0)
 
 
+def test_a_filled_histogram_draws_the_pixels_of_matplotlibs_bar_histogram():
+    """The figures draw their histograms as one outline per panel, for speed; the PNG is
+    the one that ax.hist's patch per bin gives."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    from blh_rs.paper import figures
+
+    v = np.random.default_rng(3).gamma(2.0, size=500)
+    pngs = []
+    for draw in (
+        lambda ax: ax.hist(v, bins=40, range=(0.1, 6.0), density=True, color="C1", alpha=0.7),
+        lambda ax: figures._filled_histogram(ax, v, bins=40, range=(0.1, 6.0), color="C1", alpha=0.7),
+    ):
+        fig, ax = plt.subplots(figsize=(3, 2), layout="constrained")
+        draw(ax)
+        pngs.append(figures._png(fig))
+    assert pngs[0] == pngs[1]
+
+
 def test_case_stage_includes_its_simulation(monkeypatch):
     """A case's stage time counts its ensembles, which run as the study draws each block."""
     import time

@@ -63,6 +63,13 @@ def _fig(fig, nrows, ncols, size, **kw):
     return fig, axes
 
 
+def _filled_histogram(ax, values, *, bins: int, range=None, **style):
+    """A density histogram drawn as one filled outline. ax.hist draws one patch per bin,
+    and adding and drawing those patches was most of the time of the histogram grids."""
+    density, edges = np.histogram(values, bins=bins, range=range, density=True)
+    return ax.stairs(density, edges, fill=True, **style)
+
+
 def _cases(a) -> list[int]:
     return sorted(int(k[4:].split("/")[0]) for k in a if k.startswith("case") and k.endswith("/params"))
 
@@ -221,7 +228,7 @@ def _hist_grid(a, columns: dict, fig, size_per=(2.9, 2.1)):
         allv = np.concatenate(list(values.values()))
         lo, hi = np.percentile(allv, [0.5, 99.5])
         for r, k in enumerate(cases):
-            ax[r, c].hist(values[k], bins=40, range=(lo, hi), density=True, color=CASE_COLORS[k], alpha=0.7)
+            _filled_histogram(ax[r, c], values[k], bins=40, range=(lo, hi), color=CASE_COLORS[k], alpha=0.7)
             ax[r, c].set_yticks([])
             if r == 0:
                 ax[r, c].set_title(LABELS.get(name, name), fontsize=10)
@@ -284,15 +291,8 @@ def pce_pdfs(a, pce_results, *, fig=None):
             i, j = int(q[1]), int(q[2])
             v = a[f"case{k}/physical"][:, i, j][_ok(a, k)]
             x = ax[r, c]
-            x.hist(
-                v,
-                bins=50,
-                range=(d["grid"][0], d["grid"][-1]),
-                density=True,
-                color=CASE_COLORS[k],
-                alpha=0.45,
-                label="Monte Carlo",
-            )
+            span = (d["grid"][0], d["grid"][-1])
+            _filled_histogram(x, v, bins=50, range=span, color=CASE_COLORS[k], alpha=0.45, label="Monte Carlo")
             x.plot(d["grid"], d["pdf"], "k-", lw=1.3, label=f"PCE, degree {pce_results['degree']}")
             x.set_yticks([])
             if r == 0:
@@ -380,28 +380,30 @@ def paper_figures(study) -> dict:
 #: PNG resolution of the report's figures
 FIGURE_DPI = 110
 
-#: Rough seconds each figure takes to draw and encode (2-core machine, 2000 samples per
-#: case), for sharing the figures out among processes; the output does not depend on it.
+#: Seconds each figure takes to draw and encode (2000 samples per case, one warm process on
+#: a 2.0 GHz Zen 1 core), for sharing the figures out among processes: only their ratios
+#: matter, and the output does not depend on them.
 FIGURE_COST = {
-    "fig02_excitation_response": 0.4,
-    "fig03_parameter_samples": 1.0,
-    "fig04_xrms_probability": 0.4,
-    "fig05_xrms_pdf": 0.1,
-    "fig06_mean_std_r": 0.15,
-    "fig07_mean_std_x": 0.15,
-    "fig08_bands_x": 0.3,
-    "fig09_identified_vs_exact": 0.15,
-    "fig10_eps_pdf": 0.1,
-    "fig11_coefficient_histograms": 0.7,
-    "fig12_rms_contributions": 1.0,
-    "fig13_restoring_force_surface": 0.25,
-    "fig14_pce_pdfs": 0.8,
-    "fig15_pce_error_vs_degree": 0.25,
-    "fig16_sobol_case4": 0.1,
+    "fig02_excitation_response": 0.85,
+    "fig03_parameter_samples": 1.9,
+    "fig04_xrms_probability": 0.75,
+    "fig05_xrms_pdf": 0.3,
+    "fig06_mean_std_r": 0.4,
+    "fig07_mean_std_x": 0.4,
+    "fig08_bands_x": 0.75,
+    "fig09_identified_vs_exact": 0.5,
+    "fig10_eps_pdf": 0.35,
+    "fig11_coefficient_histograms": 1.1,
+    "fig12_rms_contributions": 1.75,
+    "fig13_restoring_force_surface": 0.8,
+    "fig14_pce_pdfs": 1.2,
+    "fig15_pce_error_vs_degree": 0.8,
+    "fig16_sobol_case4": 0.5,
 }
 
-#: What a worker process costs before its first figure (interpreter, numpy, matplotlib)
-WORKER_START_COST = 0.8
+#: What a worker process costs before its first figure (interpreter, numpy, matplotlib),
+#: on the same core
+WORKER_START_COST = 1.1
 
 
 def _png(fig) -> bytes:

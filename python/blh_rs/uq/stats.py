@@ -1,4 +1,4 @@
-"""Ensemble statistics (docs/theory/sampling.md), on numpy and scipy.stats.
+"""Ensemble statistics (docs/theory/sampling.md), on numpy.
 
 Every function takes the per-sample arrays and a boolean ``ok`` mask; samples that are
 not ok are excluded and counted (the ``n_excluded`` fields), never dropped silently.
@@ -108,22 +108,44 @@ def percentile_bands(histories, q=(5, 50, 95), ok=None) -> np.ndarray:
 def gaussian_histogram(values, bins=30, ok=None, range=None):
     """Density histogram with the moment-matched Gaussian: (density, edges, pdf at centres)."""
     x, _ = _select(values, ok)
+    _require_samples(x, 2)
     density, edges = np.histogram(x, bins=bins, range=range, density=True)
-    from scipy import stats as _st  # imported here: it costs ~1 s at start-up
-
     centres = 0.5 * (edges[1:] + edges[:-1])
-    pdf = _st.norm.pdf(centres, loc=x.mean(), scale=x.std(ddof=1))
+    scale = x.std(ddof=1)
+    z = (centres - x.mean()) / scale
+    pdf = np.exp(-(z**2) / 2.0) / np.sqrt(2.0 * np.pi) / scale
     return density, edges, pdf
 
 
 def normal_probability(values, ok=None):
-    """Normal probability plot data (scipy.stats.probplot): (theoretical quantiles,
-    ordered values, (slope, intercept, r))."""
-    from scipy import stats as _st
+    """Normal probability plot data: (theoretical quantiles, ordered values, (slope,
+    intercept, r)), the data of scipy.stats.probplot.
+
+    The theoretical quantiles are the standard normal quantiles of Filliben's estimate of
+    the medians of the uniform order statistics; the line is the least-squares fit of the
+    ordered values on them, with r its correlation coefficient (NaN when all values are
+    equal). Only scipy.special is needed: a figure process that imported scipy.stats
+    would spend most of a second on it.
+    """
+    from scipy.special import ndtri
 
     x, _ = _select(values, ok)
-    (osm, osr), fit = _st.probplot(x, dist="norm")
-    return osm, osr, fit
+    n = _require_samples(x, 2)
+    medians = np.empty(n)
+    medians[-1] = 0.5 ** (1.0 / n)
+    medians[0] = 1.0 - medians[-1]
+    medians[1:-1] = (np.arange(2, n) - 0.3175) / (n + 0.365)
+    osm, osr = ndtri(medians), np.sort(x)
+    sxx, sxy, _, syy = np.cov(osm, osr, bias=True).flat
+    slope = sxy / sxx
+    r = float(np.clip(sxy / np.sqrt(sxx * syy), -1.0, 1.0)) if syy > 0 else float("nan")
+    return osm, osr, (float(slope), float(osr.mean() - slope * osm.mean()), r)
+
+
+def _require_samples(x: np.ndarray, minimum: int) -> int:
+    if x.shape[0] < minimum:
+        raise InvalidArgumentError(f"invalid values: need at least {minimum} usable samples, got {x.shape[0]}")
+    return x.shape[0]
 
 
 def rms_contributions(result) -> dict[str, np.ndarray]:
