@@ -39,3 +39,30 @@ def test_gaussian_histogram_is_numpys_histogram_with_scipys_normal_pdf():
     assert np.array_equal(pdf, scipy_stats.norm.pdf(centres, loc=x.mean(), scale=x.std(ddof=1)))
     with pytest.raises(InvalidArgumentError, match="at least 2 usable samples, got 1"):
         stats.gaussian_histogram(x[:1])
+
+
+@pytest.mark.parametrize("shape", [(1, 4), (2, 3), (7, 5), (2000, 501), (1999, 70)])
+@pytest.mark.parametrize("q", [(5, 50, 95), (0, 100), (12.5, 33.3, 99.9), 50, [37.0]])
+def test_percentile_bands_are_numpys_percentiles(shape, q):
+    rng = np.random.default_rng(shape[0] * 7 + shape[1])
+    for histories in (rng.standard_normal(shape), np.round(rng.standard_normal(shape), 1) + 0.25):
+        ours, ref = stats.percentile_bands(histories, q), np.percentile(histories, q, axis=0)
+        # numpy's linear method in numpy's operations: the same bits (the ties in the second
+        # array included; it holds no signed zeros, whose sign either selection may pick)
+        assert ours.shape == ref.shape and np.array_equal(ours.view(np.int64), ref.view(np.int64))
+        assert np.array_equal(stats.percentile_bands(histories, q, n_threads=1), ours)
+
+
+def test_percentile_bands_exclude_samples_not_ok_and_name_bad_arguments():
+    h = np.arange(12.0).reshape(4, 3)
+    h[1, 2] = np.nan
+    ok = np.array([True, True, True, False])
+    # rows 0 and 2 remain (row 1 is not finite, row 3 not ok)
+    assert np.array_equal(stats.percentile_bands(h, (0, 50, 100), ok), [[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    for q in (101, -1, (5, np.nan), [[5, 50]]):
+        with pytest.raises(InvalidArgumentError, match="invalid q"):
+            stats.percentile_bands(h, q)
+    with pytest.raises(InvalidArgumentError, match="invalid histories"):
+        stats.percentile_bands(h, 50, np.zeros(4, bool))
+    with pytest.raises(InvalidArgumentError, match="n_threads"):
+        stats.percentile_bands(h, 50, n_threads=-1)

@@ -44,6 +44,7 @@ __all__ = [
     "accumulate_block",
     "accumulator_result",
     "bouc_wen_equivalent",
+    "column_percentiles",
     "distribution_moments",
     "element_force",
     "evaluate_load",
@@ -288,6 +289,8 @@ class BlockReducer:
     def push(self, index: int, block: bytes) -> None: ...
     def n_pending(self) -> int: ...
     def finish(self) -> bytes | None: ...
+
+def column_percentiles(histories: _F64, percents: list[float], *, n_threads: int) -> _F64: ...
 
 @final
 class HistoryMoments:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _core
+from .._arrays import as_count
 from ..exceptions import InvalidArgumentError
 
 __all__ = [
@@ -99,10 +101,23 @@ def time_history_moments(histories, ok=None) -> HistoryMoments:
     return HistoryMoments(h.mean(axis=0), h.std(axis=0, ddof=1), h.shape[0], n_ex)
 
 
-def percentile_bands(histories, q=(5, 50, 95), ok=None) -> np.ndarray:
-    """Percentiles over samples at each time: shape (len(q), T)."""
+def percentile_bands(histories, q=(5, 50, 95), ok=None, *, n_threads: int = 0) -> np.ndarray:
+    """Percentiles over samples at each time of an (n, T) array of time histories: shape
+    (len(q), T), or (T,) for a scalar ``q`` [%].
+
+    ``numpy.percentile(histories, q, axis=0)`` bit for bit (its default linear method),
+    computed in the Rust core on ``n_threads`` threads (0: all cores), selecting only the
+    order statistics each time needs.
+    """
     h, _ = _select(histories, ok)
-    return np.percentile(h, q, axis=0)
+    if h.ndim != 2 or h.shape[0] == 0:
+        raise InvalidArgumentError(f"invalid histories: need an (n, T) array with n >= 1 usable rows, got {h.shape}")
+    percents = np.asarray(q, dtype=float)
+    if percents.ndim > 1 or not np.all((percents >= 0.0) & (percents <= 100.0)):
+        raise InvalidArgumentError(f"invalid q = {q!r}: must be a percent or a sequence of percents in [0, 100]")
+    n_threads = as_count("n_threads", n_threads, maximum=4096)
+    bands = _core.column_percentiles(h, [float(p) for p in percents.ravel()], n_threads=n_threads)
+    return bands[0] if percents.ndim == 0 else bands
 
 
 def gaussian_histogram(values, bins=30, ok=None, range=None):

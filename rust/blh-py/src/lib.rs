@@ -83,6 +83,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(accumulate::accumulator_result, m)?)?;
     m.add_class::<accumulate::BlockReducer>()?;
     m.add_class::<accumulate::HistoryMoments>()?;
+    m.add_function(wrap_pyfunction!(accumulate::column_percentiles, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(chain::simulate_chain, m)?)?;
     m.add_function(wrap_pyfunction!(chain::run_chain_ensemble, m)?)?;

@@ -22,6 +22,7 @@ pub mod load;
 pub mod model;
 pub mod model_class;
 pub mod names;
+pub mod order_statistics;
 pub mod parallel;
 pub mod params;
 pub mod prandtl_ishlinskii;
