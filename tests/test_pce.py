@@ -199,3 +199,17 @@ def test_the_kernel_density_estimate_is_scipys_to_rounding():
         grid = np.linspace(samples.min() - 1, samples.max() + 1, 77)
         ours = pce.gaussian_kde(samples, grid)
         np.testing.assert_allclose(ours, stats.gaussian_kde(samples)(grid), rtol=1e-12, atol=1e-14 * ours.max())
+
+
+def test_the_kernel_density_estimate_is_the_same_for_any_thread_count_and_refuses_no_spread():
+    samples = np.random.default_rng(4).standard_normal(3001)
+    grid = np.linspace(-4, 4, 33)
+    one = pce.gaussian_kde(samples, grid, n_threads=1)
+    assert np.array_equal(one, pce.gaussian_kde(samples, grid, n_threads=2))
+    # the estimate integrates to one (the kernel's tails past the grid are below 1e-4)
+    assert abs(np.trapezoid(pce.gaussian_kde(samples, np.linspace(-8, 8, 4001)), dx=16 / 4000) - 1.0) < 1e-6
+    for bad, match in ((samples[:1], "at least 2 values"), (np.full(9, 2.0), "standard deviation")):
+        with pytest.raises(blh_rs.InvalidArgumentError, match=match):
+            pce.gaussian_kde(bad, grid)
+    with pytest.raises(blh_rs.InvalidArgumentError, match="grid"):
+        pce.gaussian_kde(samples, [0.0, np.inf])

@@ -53,6 +53,7 @@ __all__ = [
     "fit_law",
     "fit_law_batch",
     "fit_surface",
+    "gaussian_kde",
     "parameter_names",
     "run_chain_ensemble",
     "run_ensemble",
@@ -291,6 +292,7 @@ class BlockReducer:
     def finish(self) -> bytes | None: ...
 
 def column_percentiles(histories: _F64, percents: list[float], *, n_threads: int) -> _F64: ...
+def gaussian_kde(samples: _F64, grid: _F64, *, bandwidth: float, n_threads: int) -> _F64: ...
 
 @final
 class HistoryMoments:

@@ -346,7 +346,6 @@ def _pce_section(
     from ..uq import pce
 
     out = {"degree": degree, "nisp_nodes": nisp_nodes, "pdf": {}, "loo": {}, "nisp": [], "sobol": {}, "projection": []}
-    kde_jobs = []
     for k, c in cases.items():
         case = paper_case(k)
         ens = c.ensemble
@@ -355,8 +354,8 @@ def _pce_section(
             v = pce.target_values(ens, q)[ens.ok]
             lo, hi = np.percentile(v, [0.5, 99.5])
             grid = np.linspace(lo, hi, 200)
-            out["pdf"][(k, q)] = {"grid": grid, "pdf": None, "mean": float(p.mean), "std": float(p.std)}
-            kde_jobs.append(((k, q), p.sample(20_000, seed=k), grid))
+            pdf = pce.gaussian_kde(p.sample(20_000, seed=k), grid, n_threads=n_threads)
+            out["pdf"][(k, q)] = {"grid": grid, "pdf": pdf, "mean": float(p.mean), "std": float(p.std)}
         for q in ("a10", "x_rms"):
             out["loo"][(k, q)] = np.array([_loo_error(case, ens, q, d) for d in PCE_DEGREES])
         if k in (1, 2, 3):
@@ -403,13 +402,6 @@ def _pce_section(
                         regression_c2=float(reg.coefficients[2]),
                     )
                 )
-    # the implied PDFs (the section's largest cost) on threads: each is its own estimate
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(max_workers=n_threads or os.cpu_count() or 1) as pool:
-        pdfs = list(pool.map(lambda job: pce.gaussian_kde(job[1], job[2]), kde_jobs))
-    for (key, _, _), pdf in zip(kde_jobs, pdfs):
-        out["pdf"][key]["pdf"] = pdf
     return out
 
 

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _core
 from .._arrays import as_count
 from ..distributions import TruncatedNormal
 from ..ensemble import EnsembleCase, EnsembleResult, run_ensemble
@@ -367,22 +368,22 @@ class PolynomialChaos:
         return gaussian_kde(self.sample(n, seed=seed), np.asarray(grid, dtype=float))
 
 
-def gaussian_kde(samples, grid) -> np.ndarray:
+def gaussian_kde(samples, grid, *, n_threads: int = 0) -> np.ndarray:
     """The Gaussian kernel density estimate of 1-D ``samples`` on ``grid``, with Scott's
     bandwidth std(samples, ddof=1) n^(-1/5): scipy.stats.gaussian_kde(samples)(grid) to
-    rounding (the sums run in another order, about 1e-14 relative), in numpy operations
-    that release the GIL, so that several estimates can run on threads."""
+    rounding (about 1e-15 relative: the kernel's exponential is the Rust core's own,
+    within 1 ulp, the same bits on every machine, and the sums run in another order),
+    computed on ``n_threads`` threads (0: all cores)."""
     samples = np.asarray(samples, dtype=float).ravel()
     grid = np.asarray(grid, dtype=float).ravel()
+    if samples.size < 2:
+        raise InvalidArgumentError(f"invalid samples: need at least 2 values, got {samples.size}")
     h = samples.std(ddof=1) * samples.size**-0.2
-    out = np.empty(grid.size)
-    # a few grid points x n samples at a time: the temporaries (64k values) stay in cache,
-    # and each row's sum is the same whatever the number of rows
-    rows = max(1, 65536 // max(1, samples.size))
-    for lo in range(0, grid.size, rows):
-        z = (grid[lo : lo + rows, None] - samples[None, :]) / h
-        out[lo : lo + rows] = np.exp(-0.5 * z * z).sum(axis=1)
-    return out / (samples.size * h * math.sqrt(2.0 * math.pi))
+    if not h > 0.0:
+        raise InvalidArgumentError(f"invalid samples: their standard deviation is {h}, so there is no bandwidth")
+    return _core.gaussian_kde(
+        samples, grid, bandwidth=float(h), n_threads=as_count("n_threads", n_threads, maximum=4096)
+    )
 
 
 @dataclass(frozen=True)

@@ -255,26 +255,3 @@ impl HistoryMoments {
             .into_pyarray(py)
     }
 }
-
-/// Percentiles over the samples (rows) of `histories` (n, T) at each time:
-/// (len(percents), T), `numpy.percentile(histories, percents, axis=0)` bit for bit
-/// (`blh::order_statistics`).
-#[pyfunction]
-#[pyo3(signature = (histories, percents, *, n_threads))]
-pub fn column_percentiles<'py>(
-    py: Python<'py>,
-    histories: numpy::PyReadonlyArray2<'py, f64>,
-    percents: Vec<f64>,
-    n_threads: usize,
-) -> PyResult<Bound<'py, PyAny>> {
-    let h = histories.as_array();
-    let n_times = h.shape()[1];
-    // copied in row order, so that the core reads a plain slice detached
-    let values: Vec<f64> = h
-        .as_slice()
-        .map_or_else(|| h.iter().copied().collect(), <[f64]>::to_vec);
-    let bands = run_detached(py, || {
-        blh::order_statistics::column_percentiles(&values, n_times, &percents, n_threads)
-    })?;
-    Ok(flat_array(py, percents.len(), n_times, bands))
-}

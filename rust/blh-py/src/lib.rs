@@ -14,6 +14,7 @@ mod fit;
 mod laws;
 mod predict;
 mod simulate;
+mod statistics;
 
 use blh::Named;
 use pyo3::prelude::*;
@@ -83,7 +84,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(accumulate::accumulator_result, m)?)?;
     m.add_class::<accumulate::BlockReducer>()?;
     m.add_class::<accumulate::HistoryMoments>()?;
-    m.add_function(wrap_pyfunction!(accumulate::column_percentiles, m)?)?;
+    m.add_function(wrap_pyfunction!(statistics::column_percentiles, m)?)?;
+    m.add_function(wrap_pyfunction!(statistics::gaussian_kde, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(chain::simulate_chain, m)?)?;
     m.add_function(wrap_pyfunction!(chain::run_chain_ensemble, m)?)?;

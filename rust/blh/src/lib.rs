@@ -11,6 +11,7 @@ pub mod accumulate;
 pub mod bouc_wen;
 pub mod bounded_lsq;
 pub mod chain;
+pub mod density;
 pub mod drive;
 pub mod ensemble;
 pub mod error;
