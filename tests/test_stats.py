@@ -66,3 +66,17 @@ def test_percentile_bands_exclude_samples_not_ok_and_name_bad_arguments():
         stats.percentile_bands(h, 50, np.zeros(4, bool))
     with pytest.raises(InvalidArgumentError, match="n_threads"):
         stats.percentile_bands(h, 50, n_threads=-1)
+
+
+def test_the_study_runs_its_blas_on_one_thread_and_restores_the_count():
+    from blh_rs._blas import single_blas_thread
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return sorted({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+
+    inside = single_blas_thread(load_scipy=True)(blas_threads)
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert blas_threads() == [2]
+        assert inside() == [1]
+        assert blas_threads() == [2]

@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import _core
 from .._arrays import as_count, as_finite_float, as_seed, checked
+from .._blas import single_blas_thread
 from ..ensemble import EnsembleResult, paper_case, run_ensemble
 from ..exceptions import InvalidArgumentError, StudyFileError
 from ..identification import RestoringForceFit, _order_pair, identify
@@ -338,6 +339,7 @@ def sensitivity_table(load, order) -> list[dict]:
     return rows
 
 
+@single_blas_thread(load_scipy=True)
 def _pce_section(
     cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
 ) -> dict:
@@ -469,6 +471,7 @@ class _ModelClasses:
 
 
 @checked
+@single_blas_thread
 def paper(
     *,
     n: int = 2000,
