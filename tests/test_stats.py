@@ -51,6 +51,8 @@ def test_percentile_bands_are_numpys_percentiles(shape, q):
         # array included; it holds no signed zeros, whose sign either selection may pick)
         assert ours.shape == ref.shape and np.array_equal(ours.view(np.int64), ref.view(np.int64))
         assert np.array_equal(stats.percentile_bands(histories, q, n_threads=1), ours)
+        # a column-major array, read through its strides
+        assert np.array_equal(stats.percentile_bands(np.asfortranarray(histories), q), ours)
 
 
 def test_percentile_bands_exclude_samples_not_ok_and_name_bad_arguments():

@@ -35,7 +35,9 @@ def _select(values, ok=None) -> tuple[np.ndarray, int]:
     if mask.shape[0] != values.shape[0]:
         raise InvalidArgumentError(f"invalid ok: length {mask.shape[0]} differs from the {values.shape[0]} samples")
     mask = mask & np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1)
-    return values[mask], int(values.shape[0] - mask.sum())
+    n_excluded = int(values.shape[0] - mask.sum())
+    # every sample usable (the common case): the values themselves, not a copy
+    return (values if n_excluded == 0 else values[mask]), n_excluded
 
 
 @dataclass(frozen=True)
