@@ -296,9 +296,18 @@ def test_figures_drawn_in_several_processes_are_the_same_bytes(small_study, repo
     three = figures.render_paper_figures(small_study, processes=3)
     assert list(one) == list(three) == figures._paper_stems(small_study)
     assert one == three
-    # and the report's files are those bytes (the CLI drew them with one process per core)
+    # and the report's files are those bytes (the CLI drew them with one process per core,
+    # the workers starting on the cases' figures before the chaos section ran)
     for stem, png in one.items():
         assert (report_dir / "figures" / f"{stem}.png").read_bytes() == png
+    # the same start by hand: the study of the cases, handed over before the chaos section
+    seen = []
+    finished = study.paper(n=200, seed=5, sensitivity=True, monte_carlo_done=seen.append)
+    assert len(seen) == 1 and seen[0].pce is None and sorted(seen[0].cases) == [1, 2, 3, 4]
+    assert finished.pce is not None and seen[0].options == finished.options
+    with figures.FigureWorkers(1) as workers:
+        collect = figures.start_paper_figures(seen[0], workers, pce_to_come=True, workers_ready=True)
+        assert collect(finished) == one
     with pytest.raises(blh_rs.InvalidArgumentError, match="figure_processes"):
         blh_rs.write_report(small_study, "/nonexistent", figure_processes=0)
 

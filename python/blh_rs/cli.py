@@ -744,6 +744,16 @@ def run_paper(args) -> int:
                     bar.close()
 
             print("blh-rs paper: simulating and identifying", file=sys.stderr)
+        started_figures = None
+
+        def draw_cases_figures(partial) -> None:
+            # the workers draw the cases' figures while the chaos section and the report run
+            nonlocal started_figures
+            from .paper.figures import start_paper_figures
+
+            # the workers were started with the study, seconds ago: they are ready
+            started_figures = start_paper_figures(partial, workers, pce_to_come=not args.no_pce, workers_ready=True)
+
         st = study_mod.paper(
             n=args.n,
             seed=args.seed,
@@ -759,10 +769,13 @@ def run_paper(args) -> int:
             noise_study=args.noise_study,
             progress=progress,
             client=client,
+            monte_carlo_done=draw_cases_figures if workers is not None and len(workers) else None,
         )
         say = None if args.quiet else (lambda s: print(f"writing {s}", file=sys.stderr))
         t0 = time.perf_counter()
-        written = report.write_report(st, tmp, figures=not args.no_figures, progress=say, figure_workers=workers)
+        written = report.write_report(
+            st, tmp, figures=not args.no_figures, progress=say, figure_workers=workers, started_figures=started_figures
+        )
         st.timings["report"] = time.perf_counter() - t0
         _commit(tmp, args.out)
     except BaseException:

@@ -362,11 +362,21 @@ PAPER_FIGURES = {
 }
 
 
-def _paper_stems(study) -> list[str]:
+#: The figures of the polynomial-chaos section
+PCE_FIGURES = ("fig14_pce_pdfs", "fig15_pce_error_vs_degree", "fig16_sobol_case4")
+
+
+def _paper_stems(study, *, pce_to_come: bool = False) -> list[str]:
+    """The study's figures in report order; with ``pce_to_come`` those the study will have
+    once its polynomial-chaos section (Sobol indices for case 4 only) has run."""
     stems = list(PAPER_FIGURES)
-    if not study.pce:
-        return [s for s in stems if not s.startswith(("fig14", "fig15", "fig16"))]
-    if not study.pce["sobol"]:
+    if pce_to_come:
+        has_sobol = 4 in study.cases
+    elif not study.pce:
+        return [s for s in stems if s not in PCE_FIGURES]
+    else:
+        has_sobol = bool(study.pce["sobol"])
+    if not has_sobol:
         stems.remove("fig16_sobol_case4")
     return stems
 
@@ -422,12 +432,20 @@ def _render(data, stems) -> dict:
     return {stem: _png(PAPER_FIGURES[stem](*data)) for stem in stems}
 
 
-def _share_out(stems: list[str], processes: int) -> list[list[str]]:
-    """Stems in ``processes`` groups, the costliest first to the least loaded (group 0 is
-    this process, which has no start-up cost)."""
-    load = [0.0] + [WORKER_START_COST] * (processes - 1)
-    groups: list[list[str]] = [[] for _ in range(processes)]
-    for stem in sorted(stems, key=lambda s: -FIGURE_COST.get(s, 0.5)):
+def _share_out(
+    stems: list[str],
+    processes: int,
+    *,
+    own: tuple = (),
+    own_start: float = 0.0,
+    worker_start: float = WORKER_START_COST,
+) -> list[list[str]]:
+    """Stems in ``processes`` groups, the costliest first to the least loaded. Group 0 is
+    this process, which has ``own_start`` seconds of other work first and draws the ``own``
+    stems whatever the loads; the others are workers ``worker_start`` seconds from ready."""
+    load = [own_start + sum(FIGURE_COST.get(s, 0.5) for s in own)] + [worker_start] * (processes - 1)
+    groups: list[list[str]] = [[s for s in stems if s in own]] + [[] for _ in range(processes - 1)]
+    for stem in sorted((s for s in stems if s not in own), key=lambda s: -FIGURE_COST.get(s, 0.5)):
         k = min(range(processes), key=load.__getitem__)
         groups[k].append(stem)
         load[k] += FIGURE_COST.get(stem, 0.5)
@@ -504,20 +522,41 @@ class FigureWorkers:
         self.close()
 
 
-def start_paper_figures(study, workers: FigureWorkers) -> Callable[[], dict]:
-    """Sends ``workers`` (:class:`FigureWorkers`, at least one) their shares of the study's
-    figures now, and returns a function that draws this process's share and then collects
-    theirs: {stem: PNG bytes} in report order. Work done between the two calls overlaps the
-    workers' drawing; the bytes are the same for any number of workers."""
-    stems = _paper_stems(study)
-    data = (study.arrays(), study.reference_fit, study.pce)
-    groups = [g for g in _share_out(stems, len(workers) + 1) if g]
-    wait = workers.draw(data, groups[1:])
+#: Seconds (same core as FIGURE_COST) this process spends after the Monte Carlo cases
+#: before it draws: the polynomial-chaos section and the report's files
+PCE_AND_REPORT_COST = 1.3
 
-    def collect() -> dict:
-        out = _render(data, groups[0])
+
+def start_paper_figures(
+    study, workers: FigureWorkers, *, pce_to_come: bool = False, workers_ready: bool = False
+) -> Callable[..., dict]:
+    """Sends ``workers`` (:class:`FigureWorkers`, at least one) their shares of the study's
+    figures now, and returns ``collect(study=None)``, which draws this process's share and
+    then collects theirs: {stem: PNG bytes} in report order. Work done between the two
+    calls overlaps the workers' drawing; the bytes are the same for any number of workers.
+
+    With ``pce_to_come`` the study is the one of the Monte Carlo cases that
+    :func:`~blh_rs.paper.study.paper` hands its ``monte_carlo_done`` callback, before its
+    polynomial-chaos section: the workers get figures of the cases only, and
+    ``collect(finished_study)`` draws the rest, the chaos figures among them, from the
+    finished study. ``workers_ready`` says that the workers have done their start-up
+    (they were started long enough ago), which shares more figures out to them.
+    """
+    stems = _paper_stems(study, pce_to_come=pce_to_come)
+    own, own_start = (PCE_FIGURES, PCE_AND_REPORT_COST) if pce_to_come else ((), 0.0)
+    worker_start = 0.0 if workers_ready else WORKER_START_COST
+    groups = _share_out(stems, len(workers) + 1, own=own, own_start=own_start, worker_start=worker_start)
+    sent = [g for g in groups[1:] if g]
+    wait = workers.draw((study.arrays(), study.reference_fit, study.pce), sent)
+    sent_stems = {s for g in sent for s in g}
+
+    def collect(finished=None) -> dict:
+        final = study if finished is None else finished
+        final_stems = _paper_stems(final)
+        mine = [s for s in final_stems if s not in sent_stems]
+        out = _render((final.arrays(), final.reference_fit, final.pce), mine)
         out.update(wait())
-        return {stem: out[stem] for stem in stems}
+        return {stem: out[stem] for stem in final_stems}
 
     return collect
 

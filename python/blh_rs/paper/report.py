@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import functools
 import html
 import os
 from collections.abc import Callable
@@ -134,12 +135,16 @@ def write_report(
     progress: Callable[[str], None] | None = None,
     figure_processes: int | None = None,
     figure_workers=None,
+    started_figures: Callable[..., dict] | None = None,
 ) -> list[str]:
     """Write the report of a :class:`~blh_rs.PaperStudy` into the directory ``path`` (must
     exist): report.md, report.html, tables/*.csv, study.npz and, if asked, figures/*.png.
     ``figure_processes`` renders the figures in that many processes (None: one per core),
     or ``figure_workers`` (:class:`~blh_rs.paper.figures.FigureWorkers` started earlier)
-    and this process; the files are the same for any number. Returns the paths written."""
+    and this process; the files are the same for any number. ``started_figures`` is the
+    ``collect`` of :func:`~blh_rs.paper.figures.start_paper_figures` called earlier (on the
+    study of the Monte Carlo cases): it draws the rest from this study. Returns the paths
+    written."""
     from .study import PaperStudy
 
     if not isinstance(study, PaperStudy):
@@ -153,7 +158,9 @@ def write_report(
         else as_count("figure_processes", figure_processes, minimum=1, maximum=4096)
     )
     collect_figures = None
-    if figures and figure_workers is not None and len(figure_workers):
+    if figures and started_figures is not None:
+        collect_figures = functools.partial(started_figures, study)
+    elif figures and figure_workers is not None and len(figure_workers):
         from . import figures as plots
 
         # the workers draw while the tables, the study file and the text are written

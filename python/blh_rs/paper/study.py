@@ -493,6 +493,7 @@ def paper(
     noise_study: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     client=None,
+    monte_carlo_done: Callable[[PaperStudy], None] | None = None,
 ) -> PaperStudy:
     """Run the paper study: the reference case and the Monte Carlo cases of docs/theory/sampling.md.
 
@@ -535,6 +536,11 @@ def paper(
     client : dask.distributed.Client, optional
         Run the Monte Carlo blocks on a Dask cluster (one thread per task); the study is
         bit-identical to the local one.
+    monte_carlo_done : callable(PaperStudy), optional
+        Called once the reference case, the Monte Carlo cases and the sensitivity table are
+        done, with the study so far (no model classes, polynomial chaos or noise study yet,
+        no provenance): ``blh-rs paper`` starts drawing the cases' figures then, while the
+        rest runs.
     """
     # the study keeps every sample's parameters, summaries and fit forms (about 600 B)
     # for each case: refuse what cannot fit before running anything
@@ -560,6 +566,23 @@ def paper(
         # the PCE section needs scipy.stats, .linalg and .special, about 0.5 s to import:
         # import them while the ensembles run (they release the GIL)
         threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
+    options = dict(
+        n=n,
+        seed=seed,
+        cases=list(cases),
+        duration=duration,
+        dt=dt,
+        order=list(order),
+        sweep_phase=sweep_phase,
+        n_threads=n_threads,
+        method=method,
+        cv=0.5,
+        lower_fraction=0.01,
+        percentile_samples=percentile_samples,
+        block_size=block_size,
+        substeps=IntegratorOptions().substeps,
+        load=repr(load),
+    )
     timings = {}
     t0 = time.perf_counter()
     ref = simulate(BLHParams(), load, duration=duration, dt=dt)
@@ -602,6 +625,8 @@ def paper(
         t0 = time.perf_counter()
         sens = sensitivity_table(load, order)
         timings["sensitivity"] = time.perf_counter() - t0
+    if monte_carlo_done is not None:
+        monte_carlo_done(PaperStudy(dict(options), ref, ref_fit, dict(results), sens, dict(timings)))
 
     class_results = None
     if classes is not None:
@@ -615,23 +640,6 @@ def paper(
         pce_results = _pce_section(results, load=load, duration=duration, dt=dt, order=order, n_threads=n_threads)
         timings["polynomial chaos"] = time.perf_counter() - t0
 
-    options = dict(
-        n=n,
-        seed=seed,
-        cases=list(cases),
-        duration=duration,
-        dt=dt,
-        order=list(order),
-        sweep_phase=sweep_phase,
-        n_threads=n_threads,
-        method=method,
-        cv=0.5,
-        lower_fraction=0.01,
-        percentile_samples=percentile_samples,
-        block_size=block_size,
-        substeps=IntegratorOptions().substeps,
-        load=repr(load),
-    )
     provenance = dict(
         package="blh-rs",
         version=_core.__version__,
