@@ -107,7 +107,8 @@ def percentile_bands(histories, q=(5, 50, 95), ok=None, *, n_threads: int = 0) -
     """Percentiles over samples at each time of an (n, T) array of time histories: shape
     (len(q), T), or (T,) for a scalar ``q`` [%].
 
-    ``numpy.percentile(histories, q, axis=0)`` bit for bit (its default linear method),
+    ``numpy.percentile(histories, q, axis=0)`` bit for bit (its default linear method;
+    a zero may carry the other sign where a time holds both signed zeros),
     computed in the Rust core on ``n_threads`` threads (0: all cores), selecting only the
     order statistics each time needs.
     """

@@ -57,8 +57,9 @@ impl Position {
 /// The percentiles over the rows of the row-major `(n_rows, n_cols)` array `values`, for
 /// each column and each of `percents`: the `(percents.len(), n_cols)` result, row-major.
 ///
-/// Bit-identical to `numpy.percentile(values, percents, axis=0)` for finite values, for
-/// any `n_threads` (0: all cores): each column is computed alone.
+/// Bit-identical to `numpy.percentile(values, percents, axis=0)` for finite values (but
+/// for the sign of a zero where a column holds both signed zeros, which either selection
+/// may place), for any `n_threads` (0: all cores): each column is computed alone.
 ///
 /// # Errors
 /// `n_cols` of 0 or a length that is not a whole number of rows (at least one), a percent
