@@ -208,6 +208,33 @@ pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
     y
 }
 
+/// Whether every lane is alive and in a linear regime, and its trial step stays in that
+/// regime, is finite (by its component sum), keeps the law valid and is within the step
+/// limit: the tests of the per-lane loop of [`simulate_lanes`], all passing.
+#[inline(always)]
+fn quiet_step<M: RestoringForce, const L: usize>(
+    samples: &[Option<Sample<'_, M>>; L],
+    trials: &Lanes<L>,
+    sums: &[f64; L],
+    limits: &Limits,
+) -> bool {
+    let mut quiet = true;
+    for (l, slot) in samples.iter().enumerate() {
+        let Some(sample) = slot else { return false };
+        let (x, v, z) = (trials[0][l], trials[1][l], trials[2][l]);
+        quiet &= sample.linear.is_some()
+            & (sample.n_steps < limits.max_steps)
+            & sums[l].is_finite()
+            & !(sample.osc.model.guard(x, v, z, sample.regime) > 0.0);
+    }
+    quiet
+        && samples
+            .iter()
+            .flatten()
+            .enumerate()
+            .all(|(l, s)| s.osc.model.divergence(trials[0][l], trials[1][l]).is_none())
+}
+
 /// The integrator proper: L samples node by node. A sample in a linear regime takes its
 /// regular step in the shared vectorized map; any other step (a regime switch inside the
 /// step, a breakpoint, a nonlinear law) is finished for that sample alone.
@@ -278,6 +305,24 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
                 + trials[3][l]
                 + trials[4][l]
                 + trials[5][l];
+        }
+        // The common step: every lane linear and regular, none leaving its regime, all
+        // finite and within their limits. The lanes then need no more than their step
+        // count and, on output nodes, their record; any other step takes the loop below,
+        // which repeats these tests lane by lane and acts on them.
+        if regular && quiet_step(&samples, &trials, &sums, &limits) {
+            for sample in samples.iter_mut().flatten() {
+                sample.n_steps += 1;
+            }
+            if j_sub == 0 {
+                let time = grid.time(i_out);
+                for (l, sample) in samples.iter_mut().flatten().enumerate() {
+                    sample.write_sample(i_out, time, &lane(&trials, l), f_end);
+                }
+            }
+            ys = trials;
+            t = t_target;
+            continue;
         }
         let mut next = trials;
         for (l, slot) in samples.iter_mut().enumerate() {
