@@ -170,10 +170,14 @@ class PaperStudy:
         return out
 
     def save_study_file(self, path) -> None:
-        """Write ``study.npz``: all arrays plus the provenance as JSON."""
+        """Write ``study.npz``: all arrays plus the provenance as JSON.
+
+        The arrays are stored, not deflated: nearly all of the bytes are float64 draws
+        and coefficients, which deflate by only a sixth, and deflating them took a tenth
+        of ``blh-rs paper --no-figures``."""
         arrays = self.arrays()
         arrays["provenance"] = np.array(json.dumps(self.provenance, default=str))
-        np.savez_compressed(path, **arrays)
+        np.savez(path, **arrays)
 
 
 def table1_from_arrays(arrays: dict, options: dict) -> list[dict]:
