@@ -49,6 +49,24 @@ def test_hermite_is_only_nearly_orthogonal_under_truncation():
     assert abs(g[0, 1]) > 1e-3  # E[He_1] = mean of the truncated germ != 0
 
 
+@pytest.mark.parametrize("n", [400, 2000])
+def test_shipped_legendre_rules_are_scipys_and_exact(n):
+    """The Gauss-Legendre rules the package ships (the discretization of the truncated
+    normal and the orthogonality check) against scipy's, and their exactness for every
+    Legendre polynomial of degree < 2n: the integral over [-1, 1] of P_k is 2 delta_k0."""
+    from blh_rs.uq.pce import _legendre_rule
+    from scipy.special import eval_legendre, roots_legendre
+
+    t, w = _legendre_rule(n)
+    t_ref, w_ref = roots_legendre(n)
+    eps = np.finfo(float).eps
+    assert t.shape == w.shape == (n,) and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(t, t_ref, rtol=0, atol=2 * eps)
+    np.testing.assert_allclose(w, w_ref, rtol=8 * eps, atol=0)
+    for k in (0, 1, 2, 3, 10, 99, n - 1, n, 2 * n - 2, 2 * n - 1):
+        assert np.sum(w * eval_legendre(k, t)) == pytest.approx(2.0 if k == 0 else 0.0, abs=1e-12)
+
+
 def test_gauss_rule_integrates_to_degree_2n_minus_1():
     fam = pce.OrthogonalFamily.truncated_normal(A)
     x, w = fam.gauss(6)

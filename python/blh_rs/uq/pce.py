@@ -172,8 +172,20 @@ def _truncated_normal_family(lower: float, upper: float, max_degree: int) -> Ort
     return OrthogonalFamily("truncated_normal", alpha, beta, lower, upper)
 
 
+#: Gauss-Legendre rules shipped with the package (nodes_n, weights_n): the ones this
+#: module uses, as scipy.special.roots_legendre (scipy 1.17.1) gives them, which takes
+#: 0.2 s for these two. tests/test_pce.py checks them against scipy and their exactness.
+LEGENDRE_RULES_FILE = "data/gauss_legendre.npz"
+
+
 @functools.lru_cache(maxsize=4)
 def _legendre_rule(n: int):
+    """The n-point Gauss-Legendre rule on [-1, 1]: nodes and weights, ascending."""
+    from importlib import resources
+
+    with resources.files("blh_rs").joinpath(LEGENDRE_RULES_FILE).open("rb") as f, np.load(f) as rules:
+        if f"nodes_{n}" in rules:
+            return rules[f"nodes_{n}"], rules[f"weights_{n}"]
     from scipy.special import roots_legendre
 
     return roots_legendre(n)
