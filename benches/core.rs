@@ -115,6 +115,32 @@ fn bench(c: &mut Criterion) {
             .unwrap()
         })
     });
+    // every width on any processor (simulate_group takes this processor's, group_width())
+    fn grouped<const L: usize>(
+        oscillators: &[Oscillator<'_, BilinearHysteretic>],
+        table: &TabulatedLoad<'_>,
+        options: &IntegratorOptions,
+    ) -> f64 {
+        blh::parallel::with_threads(2, || {
+            use rayon::prelude::*;
+            oscillators
+                .par_chunks(LANES)
+                .map(|c| {
+                    simulate_group_of::<_, L>(c, table, options)
+                        .into_iter()
+                        .map(|r| r.unwrap().summary.x_rms)
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+        })
+        .unwrap()
+    }
+    g.bench_function("2000 simulations, 2 threads, in groups of 2", |b| {
+        b.iter(|| grouped::<2>(&oscillators, &table, &lean))
+    });
+    g.bench_function("2000 simulations, 2 threads, in groups of 4", |b| {
+        b.iter(|| grouped::<4>(&oscillators, &table, &lean))
+    });
     let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()
         .run(0..2000, 0, None, |s| s.record.unwrap())

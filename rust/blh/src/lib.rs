@@ -42,7 +42,7 @@ pub use fit::{
 };
 pub use integrate::{
     Event, IntegratorOptions, LANES, Oscillator, Record, RecordArrays, Summary, TabulatedLoad,
-    TimeGrid, simulate_group,
+    TimeGrid, group_width, simulate_group, simulate_group_of,
 };
 pub use load::{
     BandLimitedNoise, BaseExcitation, Harmonic, Load, RealizationLoad, SampledForce, SweepPhase,

@@ -401,7 +401,8 @@ fn kanai_tajimi_record_has_the_requested_peak_and_envelope() {
 
 /// Samples advanced side by side in lanes give each sample's lone record bit for bit,
 /// whatever their neighbours do: events at different times, a breakpointed load, lanes
-/// that fail (step limit, bad mass) mid-group, and a group size that leaves a remainder.
+/// that fail (step limit, bad mass) mid-group, and group sizes (2, 3, 4 and this
+/// processor's) that leave remainders.
 #[test]
 fn lanes_reproduce_lone_simulations_bit_for_bit() {
     let base = BlhParams::default();
@@ -447,57 +448,65 @@ fn lanes_reproduce_lone_simulations_bit_for_bit() {
             },
         ] {
             let table = TabulatedLoad::new(load, grid, options.substeps).unwrap();
-            let grouped = simulate_group(&oscillators, &table, &options);
-            assert_eq!(grouped.len(), oscillators.len());
-            let mut n_events = 0;
-            for (osc, g) in oscillators.iter().zip(&grouped) {
-                let alone = osc.simulate(&table, &options);
-                match (g, &alone) {
-                    (Ok(g), Ok(a)) => {
-                        n_events += a.events.len();
-                        // PartialEq on f64 would let -0.0 == 0.0 pass: compare the bits
-                        let bits = |r: &Record| {
-                            [
-                                &r.x,
-                                &r.v,
-                                &r.r,
-                                &r.a,
-                                &r.z,
-                                &r.input_work,
-                                &r.viscous_energy,
-                                &r.hysteretic_energy,
-                            ]
-                            .map(|c| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
-                        };
-                        assert_eq!(bits(g), bits(a));
-                        assert_eq!(
-                            (&g.events, &g.regime, g.summary),
-                            (&a.events, &a.regime, a.summary)
-                        );
+            // this processor's width, and every width explicitly
+            let groupings = [
+                simulate_group(&oscillators, &table, &options),
+                simulate_group_of::<_, 2>(&oscillators, &table, &options),
+                simulate_group_of::<_, 3>(&oscillators, &table, &options),
+                simulate_group_of::<_, 4>(&oscillators, &table, &options),
+            ];
+            for grouped in &groupings {
+                assert_eq!(grouped.len(), oscillators.len());
+                let mut n_events = 0;
+                for (osc, g) in oscillators.iter().zip(grouped) {
+                    let alone = osc.simulate(&table, &options);
+                    match (g, &alone) {
+                        (Ok(g), Ok(a)) => {
+                            n_events += a.events.len();
+                            // PartialEq on f64 would let -0.0 == 0.0 pass: compare the bits
+                            let bits = |r: &Record| {
+                                [
+                                    &r.x,
+                                    &r.v,
+                                    &r.r,
+                                    &r.a,
+                                    &r.z,
+                                    &r.input_work,
+                                    &r.viscous_energy,
+                                    &r.hysteretic_energy,
+                                ]
+                                .map(|c| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+                            };
+                            assert_eq!(bits(g), bits(a));
+                            assert_eq!(
+                                (&g.events, &g.regime, g.summary),
+                                (&a.events, &a.regime, a.summary)
+                            );
+                        }
+                        (Err(g), Err(a)) => assert_eq!(g, a),
+                        _ => panic!("grouped {g:?} vs alone {alone:?}"),
                     }
-                    (Err(g), Err(a)) => assert_eq!(g, a),
-                    _ => panic!("grouped {g:?} vs alone {alone:?}"),
                 }
+                assert!(
+                    n_events > 50,
+                    "the samples must switch regimes ({n_events} events, {:?})",
+                    grouped
+                        .iter()
+                        .map(|r| r
+                            .as_ref()
+                            .map(|r| r.events.len())
+                            .map_err(|e| e.to_string()))
+                        .collect::<Vec<_>>()
+                );
+                let failed = |e: fn(&BlhError) -> bool| {
+                    grouped.iter().filter(|r| r.as_ref().is_err_and(e)).count()
+                };
+                assert_eq!(
+                    failed(|e| matches!(e, BlhError::InvalidParameter { name: "mass", .. })),
+                    1
+                );
+                mid_run += failed(|e| matches!(e, BlhError::EventLimit { .. }));
             }
-            assert!(
-                n_events > 50,
-                "the samples must switch regimes ({n_events} events, {:?})",
-                grouped
-                    .iter()
-                    .map(|r| r
-                        .as_ref()
-                        .map(|r| r.events.len())
-                        .map_err(|e| e.to_string()))
-                    .collect::<Vec<_>>()
-            );
-            let failed = |e: fn(&BlhError) -> bool| {
-                grouped.iter().filter(|r| r.as_ref().is_err_and(e)).count()
-            };
-            assert_eq!(
-                failed(|e| matches!(e, BlhError::InvalidParameter { name: "mass", .. })),
-                1
-            );
-            mid_run += failed(|e| matches!(e, BlhError::EventLimit { .. }));
         }
     }
     assert!(mid_run >= 2, "lanes must fail mid-run ({mid_run})");

@@ -9,9 +9,22 @@ use super::{NSTATE, State};
 use crate::error::{Result, positive};
 use crate::model::RestoringForce;
 
-/// Samples advanced side by side by [`simulate_group`]: one AVX2 register of f64 (8
+/// The most samples [`simulate_group`] advances side by side: one AVX2 register of f64 (8
 /// lanes run the reference ensemble no faster, and leave larger remainders to run alone).
+/// The ensembles hand out samples in runs of this many, a multiple of every width used.
 pub const LANES: usize = 4;
+
+/// How many samples [`simulate_group`] advances side by side on this processor:
+/// [`LANES`], or 2 where AVX2 runs on 128-bit units ([`crate::simd::has_split_avx2`]):
+/// on such a processor (AMD EPYC, Zen) the reference ensemble simulated about 6 % faster
+/// in pairs (`cargo bench -- "groups of"`). The width changes the speed, never the records.
+pub fn group_width() -> usize {
+    if crate::simd::has_split_avx2() {
+        2
+    } else {
+        LANES
+    }
+}
 
 /// The states of L samples, component-major (`y[i][l]`: component i of lane l).
 pub(super) type Lanes<const L: usize> = [[f64; L]; NSTATE];
@@ -140,18 +153,31 @@ impl<M: RestoringForce> Oscillator<'_, M> {
 }
 
 /// Simulates each oscillator from rest over the tabulated load's grid; the same records,
-/// bit for bit, as [`Oscillator::simulate`] on each, but [`LANES`] samples at a time
-/// share their regular steps (the BLH reference ensemble simulates about 1.2x faster
+/// bit for bit, as [`Oscillator::simulate`] on each, but [`group_width`] samples at a
+/// time share their regular steps (the BLH reference ensemble simulates about 1.2x faster
 /// than one sample at a time: `cargo bench -- LANES`).
 pub fn simulate_group<M: RestoringForce>(
     oscillators: &[Oscillator<'_, M>],
     load: &TabulatedLoad<'_>,
     options: &IntegratorOptions,
 ) -> Vec<Result<Record>> {
+    match group_width() {
+        2 => simulate_group_of::<M, 2>(oscillators, load, options),
+        _ => simulate_group_of::<M, LANES>(oscillators, load, options),
+    }
+}
+
+/// [`simulate_group`] with `L` samples side by side on any processor (every `L` gives
+/// the same records).
+pub fn simulate_group_of<M: RestoringForce, const L: usize>(
+    oscillators: &[Oscillator<'_, M>],
+    load: &TabulatedLoad<'_>,
+    options: &IntegratorOptions,
+) -> Vec<Result<Record>> {
     let mut out = Vec::with_capacity(oscillators.len());
-    let mut groups = oscillators.chunks_exact(LANES);
+    let mut groups = oscillators.chunks_exact(L);
     for group in &mut groups {
-        let group: &[Oscillator<'_, M>; LANES] = group.try_into().expect("chunks_exact");
+        let group: &[Oscillator<'_, M>; L] = group.try_into().expect("chunks_exact");
         out.extend(simulate_lanes_dispatch(group, load, options));
     }
     for osc in groups.remainder() {

@@ -18,7 +18,7 @@ mod tabulated;
 
 pub(crate) use crossing::Crossing;
 pub use grid::{IntegratorOptions, RecordArrays, TimeGrid};
-pub use lanes::{LANES, simulate_group};
+pub use lanes::{LANES, group_width, simulate_group, simulate_group_of};
 pub use record::{Event, Record, Summary, rms, rms_of};
 pub use rk4::Oscillator;
 pub use tabulated::TabulatedLoad;
