@@ -67,6 +67,37 @@ def test_shipped_legendre_rules_are_scipys_and_exact(n):
         assert np.sum(w * eval_legendre(k, t)) == pytest.approx(2.0 if k == 0 else 0.0, abs=1e-12)
 
 
+@pytest.mark.parametrize(
+    "lo, hi",
+    [
+        (-1.98, np.inf),
+        (-np.inf, np.inf),
+        (-np.inf, 0.7),
+        (0.5, 3.0),
+        (-3.0, -0.5),
+        (-2.0, 2.0),
+        (8.0, np.inf),
+        (-40.0, -38.0),
+    ],
+)
+def test_truncated_normal_draws_are_scipys(lo, hi):
+    """The germ's sampler without scipy.stats: the same draws, bit for bit, as
+    scipy.stats.truncnorm.rvs from the same generator, in the body and the far tails."""
+    ours = pce.truncated_normal_ppf(np.random.default_rng(5).uniform(size=4000), lo, hi)
+    theirs = stats.truncnorm.rvs(lo, hi, size=4000, random_state=np.random.default_rng(5))
+    assert ours.tobytes() == theirs.tobytes()
+    assert np.all((ours >= lo) & (ours <= hi))
+
+
+def test_germ_draws_are_scipys():
+    g = pce.germ(blh_rs.paper_case(4))
+    rng = np.random.default_rng(3)
+    theirs = np.column_stack(
+        [stats.truncnorm.rvs(lo, hi, size=500, random_state=rng) for lo, hi in zip(g.lower, g.upper)]
+    )
+    assert g.sample(500, seed=3).tobytes() == theirs.tobytes()
+
+
 def test_gauss_rule_integrates_to_degree_2n_minus_1():
     fam = pce.OrthogonalFamily.truncated_normal(A)
     x, w = fam.gauss(6)

@@ -286,6 +286,11 @@ class _HistoryAccumulator:
         return out
 
 
+def _import_modules(*names: str) -> None:
+    for name in names:
+        importlib.import_module(name)
+
+
 def _paper_block(
     k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chunk_size: int = 256, progress=None
 ) -> EnsembleResult:
@@ -566,10 +571,10 @@ def paper(
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)
     load = SweptSine.paper(sweep_phase)
-    if pce and "scipy.stats" not in sys.modules:
-        # the PCE section needs scipy.stats, .linalg and .special, about 0.5 s to import:
-        # import them while the ensembles run (they release the GIL)
-        threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
+    if pce and "scipy.linalg" not in sys.modules:
+        # the PCE section needs scipy.linalg and scipy.special (not scipy.stats), about
+        # 0.4 s to import: import them while the ensembles run (they release the GIL)
+        threading.Thread(target=_import_modules, args=("scipy.linalg", "scipy.special"), daemon=True).start()
     options = dict(
         n=n,
         seed=seed,

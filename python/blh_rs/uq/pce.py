@@ -435,13 +435,53 @@ class Germ:
 
     def sample(self, n: int, *, seed: int = 0) -> np.ndarray:
         """n draws of the germ from its (truncated) measure (numpy Generator, for
-        resampling an expansion; the Monte Carlo ensembles use the Rust streams)."""
-        from scipy.stats import truncnorm
-
+        resampling an expansion; the Monte Carlo ensembles use the Rust streams): the
+        draws of ``scipy.stats.truncnorm.rvs(lo, hi, size=n, random_state=rng)``, column
+        by column, bit for bit (tested)."""
         rng = np.random.default_rng(seed)
         return np.column_stack(
-            [truncnorm.rvs(lo, hi, size=n, random_state=rng) for lo, hi in zip(self.lower, self.upper)]
+            [truncated_normal_ppf(rng.uniform(size=n), lo, hi) for lo, hi in zip(self.lower, self.upper)]
         )
+
+
+def truncated_normal_ppf(q, a: float, b: float) -> np.ndarray:
+    """The quantiles q of the standard normal truncated to [a, b], in log space so that
+    far tails keep their accuracy: Phi(x) = Phi(a) + q (Phi(b) - Phi(a)) solved for x from
+    the left tail when a < 0, else from the right. The operations, and so the bits, of
+    ``scipy.stats.truncnorm.ppf`` (tested), on scipy.special alone: scipy.stats takes
+    about 0.9 s more to import."""
+    from scipy import special
+
+    q, a, b = np.broadcast_arrays(np.asarray(q, dtype=float), float(a), float(b))
+
+    def log_diff(log_p, log_q):
+        return special.logsumexp([log_p, log_q + np.pi * 1j], axis=0)
+
+    def log_mass(a, b):
+        # log(Phi(b) - Phi(a)), from the left tail; 1 - the two tails when a < 0 < b
+        out = np.full_like(a, np.nan, dtype=np.complex128)
+        left, right = b <= 0, a > 0
+        central = ~(left | right)
+        if left.any():
+            out[left] = log_diff(special.log_ndtr(b[left]), special.log_ndtr(a[left]))
+        if right.any():
+            out[right] = log_diff(special.log_ndtr(-a[right]), special.log_ndtr(-b[right]))
+        if central.any():
+            out[central] = special.log1p(-special.ndtr(a[central]) - special.ndtr(-b[central]))
+        return np.real(out)
+
+    out = np.empty_like(q)
+    left = a < 0
+    right = ~left
+    if left.any():
+        ql, al, bl = q[left], a[left], b[left]
+        log_phi = special.logsumexp([special.log_ndtr(al), np.log(ql) + log_mass(al, bl)], axis=0)
+        out[left] = special.ndtri_exp(log_phi)
+    if right.any():
+        qr, ar, br = q[right], a[right], b[right]
+        log_phi = special.logsumexp([special.log_ndtr(-br), np.log1p(-qr) + log_mass(ar, br)], axis=0)
+        out[right] = -special.ndtri_exp(log_phi)
+    return out
 
 
 def germ(case: EnsembleCase) -> Germ:
