@@ -98,54 +98,76 @@ pub fn gaussian_kde(
         }
     }
     let scale = 1.0 / (samples.len() as f64 * bandwidth * (2.0 * std::f64::consts::PI).sqrt());
+    let mut density = vec![0.0; grid.len()];
     with_threads(n_threads, || {
-        grid.par_iter()
-            .map(|&g| kernel_sum(samples, g, bandwidth) * scale)
-            .collect()
-    })
+        density
+            .par_chunks_mut(GRID_POINTS)
+            .zip(grid.par_chunks(GRID_POINTS))
+            .for_each(|(out, points)| {
+                let mut g = [0.0; GRID_POINTS];
+                g[..points.len()].copy_from_slice(points);
+                let sums = kernel_sums(samples, &g, bandwidth);
+                for (d, s) in out.iter_mut().zip(sums) {
+                    *d = s * scale;
+                }
+            })
+    })?;
+    Ok(density)
 }
 
-/// `sum_j exp(-((g - s_j) / h)^2 / 2)`, in [`SUM_LANES`] interleaved sums added pairwise.
-fn kernel_sum(samples: &[f64], g: f64, h: f64) -> f64 {
+/// Grid points summed in one pass over the samples: their exponentials are independent,
+/// so they overlap in the pipeline (one point's polynomial is a chain of 26 operations).
+const GRID_POINTS: usize = 4;
+
+/// `sum_j exp(-((g - s_j) / h)^2 / 2)` for each of the points `g`, each in [`SUM_LANES`]
+/// interleaved sums added pairwise (the same order for every point whatever its
+/// neighbours).
+fn kernel_sums(samples: &[f64], g: &[f64; GRID_POINTS], h: f64) -> [f64; GRID_POINTS] {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2")]
-        fn kernel_sum_avx2(samples: &[f64], g: f64, h: f64) -> f64 {
-            kernel_sum_lanes(samples, g, h)
+        fn kernel_sums_avx2(samples: &[f64], g: &[f64; GRID_POINTS], h: f64) -> [f64; GRID_POINTS] {
+            kernel_sums_lanes(samples, g, h)
         }
         if crate::simd::has_avx2() {
             // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { kernel_sum_avx2(samples, g, h) };
+            return unsafe { kernel_sums_avx2(samples, g, h) };
         }
     }
-    kernel_sum_lanes(samples, g, h)
+    kernel_sums_lanes(samples, g, h)
 }
 
 #[inline(always)]
-fn kernel_sum_lanes(samples: &[f64], g: f64, h: f64) -> f64 {
-    let kernel = |s: f64| {
+fn kernel_sums_lanes(samples: &[f64], g: &[f64; GRID_POINTS], h: f64) -> [f64; GRID_POINTS] {
+    let kernel = |g: f64, s: f64| {
         let z = (g - s) / h;
         exp_nonpositive(-0.5 * (z * z))
     };
-    let mut sums = [0.0; SUM_LANES];
+    let mut sums = [[0.0; SUM_LANES]; GRID_POINTS];
     let chunks = samples.chunks_exact(SUM_LANES);
     let tail = chunks.remainder();
     for chunk in chunks {
-        for (sum, &s) in sums.iter_mut().zip(chunk) {
-            *sum += kernel(s);
+        for (sums, &g) in sums.iter_mut().zip(g) {
+            for (sum, &s) in sums.iter_mut().zip(chunk) {
+                *sum += kernel(g, s);
+            }
         }
     }
-    for (sum, &s) in sums.iter_mut().zip(tail) {
-        *sum += kernel(s);
-    }
-    let mut width = SUM_LANES;
-    while width > 1 {
-        width /= 2;
-        for l in 0..width {
-            sums[l] += sums[l + width];
+    let mut out = [0.0; GRID_POINTS];
+    for ((o, sums), &g) in out.iter_mut().zip(&mut sums).zip(g) {
+        for (sum, &s) in sums.iter_mut().zip(tail) {
+            *sum += kernel(g, s);
         }
+        let mut width = SUM_LANES;
+        while width > 1 {
+            width /= 2;
+            for l in 0..width {
+                sums[l] += sums[l + width];
+            }
+        }
+        *o = sums[0];
     }
-    sums[0]
+    out
 }
 
 #[cfg(test)]
@@ -175,6 +197,23 @@ mod tests {
         assert!(exp_nonpositive(f64::NAN).is_nan());
         // a subnormal result: exp(-740) = 4.2e-322
         assert!(ulps(exp_nonpositive(-740.0), (-740.0f64).exp()) <= 1);
+    }
+
+    /// Grid points summed side by side give each point's lone estimate, bit for bit,
+    /// whatever its neighbours and the thread count.
+    #[test]
+    fn each_point_is_its_lone_estimate() {
+        let samples: Vec<f64> = (0..1003)
+            .map(|i| (f64::from(i) * 0.37).sin() * 3.0)
+            .collect();
+        let grid: Vec<f64> = (0..41).map(|i| -4.0 + 0.2 * f64::from(i)).collect();
+        for threads in [1, 2, 3] {
+            let together = gaussian_kde(&samples, &grid, 0.3, threads).unwrap();
+            for (&g, d) in grid.iter().zip(&together) {
+                let alone = gaussian_kde(&samples, &[g], 0.3, 1).unwrap();
+                assert_eq!(d.to_bits(), alone[0].to_bits(), "at {g}");
+            }
+        }
     }
 
     #[test]
