@@ -83,7 +83,7 @@ def test_shipped_legendre_rules_are_scipys_and_exact(n):
 def test_truncated_normal_draws_are_scipys(lo, hi):
     """The germ's sampler without scipy.stats: the same draws, bit for bit, as
     scipy.stats.truncnorm.rvs from the same generator, in the body and the far tails."""
-    ours = pce.truncated_normal_ppf(np.random.default_rng(5).uniform(size=4000), lo, hi)
+    ours = pce._truncated_normal_ppf(np.random.default_rng(5).uniform(size=4000), lo, hi)
     theirs = stats.truncnorm.rvs(lo, hi, size=4000, random_state=np.random.default_rng(5))
     assert ours.tobytes() == theirs.tobytes()
     assert np.all((ours >= lo) & (ours <= hi))

@@ -440,11 +440,11 @@ class Germ:
         by column, bit for bit (tested)."""
         rng = np.random.default_rng(seed)
         return np.column_stack(
-            [truncated_normal_ppf(rng.uniform(size=n), lo, hi) for lo, hi in zip(self.lower, self.upper)]
+            [_truncated_normal_ppf(rng.uniform(size=n), lo, hi) for lo, hi in zip(self.lower, self.upper)]
         )
 
 
-def truncated_normal_ppf(q, a: float, b: float) -> np.ndarray:
+def _truncated_normal_ppf(q, a: float, b: float) -> np.ndarray:
     """The quantiles q of the standard normal truncated to [a, b], in log space so that
     far tails keep their accuracy: Phi(x) = Phi(a) + q (Phi(b) - Phi(a)) solved for x from
     the left tail when a < 0, else from the right. The operations, and so the bits, of
