@@ -153,14 +153,7 @@ fn block_percentiles(
     let mut out = vec![0.0; positions.len() * width];
     let mut order = vec![0.0; needed.len()];
     for (j, column) in columns.chunks_exact_mut(n_rows).enumerate() {
-        // each select leaves everything above its statistic after it, so the next one
-        // searches only the rest
-        let mut start = 0;
-        for (slot, &k) in order.iter_mut().zip(needed) {
-            let (_, kth, _) = column[start..].select_nth_unstable(k - start);
-            *slot = from_key(*kth);
-            start = k + 1;
-        }
+        select_order_statistics(column, 0, needed, &mut order);
         let statistic = |k: usize| order[needed.partition_point(|&m| m < k)];
         for (q, p) in positions.iter().enumerate() {
             out[q * width + j] = p.interpolate(statistic(p.lower), statistic(p.upper));
@@ -172,6 +165,28 @@ fn block_percentiles(
 /// An integer in the order of the finite `v`: the sign-magnitude bits made two's
 /// complement (integer selection is about twice as fast as through `partial_cmp`).
 /// -0.0 sorts just below +0.0, where numpy's selection may place either.
+/// The order statistics `needed` (ascending ranks, counted from `offset`, the rank of
+/// `column[0]`) into `out`: the middle one first, then the lower ones among the values
+/// below it and the upper ones among those above, so that each select searches only the
+/// part of the column its statistic can be in.
+fn select_order_statistics(column: &mut [i64], offset: usize, needed: &[usize], out: &mut [f64]) {
+    if needed.is_empty() {
+        return;
+    }
+    let mid = needed.len() / 2;
+    let k = needed[mid] - offset;
+    let (below, kth, above) = column.select_nth_unstable(k);
+    out[mid] = from_key(*kth);
+    let (out_below, out_above) = out.split_at_mut(mid);
+    select_order_statistics(below, offset, &needed[..mid], out_below);
+    select_order_statistics(
+        above,
+        offset + k + 1,
+        &needed[mid + 1..],
+        &mut out_above[1..],
+    );
+}
+
 fn order_key(v: f64) -> i64 {
     let bits = v.to_bits() as i64;
     bits ^ ((bits >> 63) & i64::MAX)
