@@ -98,35 +98,27 @@ fn bench(c: &mut Criterion) {
             .unwrap()
         })
     });
-    g.bench_function("2000 simulations, 2 threads, in groups of LANES", |b| {
-        b.iter(|| {
-            blh::parallel::with_threads(2, || {
-                use rayon::prelude::*;
-                oscillators
-                    .par_chunks(LANES)
-                    .map(|c| {
-                        simulate_group(c, &table, &lean)
-                            .into_iter()
-                            .map(|r| r.unwrap().summary.x_rms)
-                            .sum::<f64>()
-                    })
-                    .sum::<f64>()
-            })
-            .unwrap()
-        })
-    });
-    // every width on any processor (simulate_group takes this processor's, group_width())
-    fn grouped<const L: usize>(
+    // runs of LANES on 2 threads, each simulated by `simulate`
+    fn grouped<S>(
         oscillators: &[Oscillator<'_, BilinearHysteretic>],
         table: &TabulatedLoad<'_>,
         options: &IntegratorOptions,
-    ) -> f64 {
+        simulate: S,
+    ) -> f64
+    where
+        S: Fn(
+                &[Oscillator<'_, BilinearHysteretic>],
+                &TabulatedLoad<'_>,
+                &IntegratorOptions,
+            ) -> Vec<blh::error::Result<Record>>
+            + Sync,
+    {
         blh::parallel::with_threads(2, || {
             use rayon::prelude::*;
             oscillators
                 .par_chunks(LANES)
                 .map(|c| {
-                    simulate_group_of::<_, L>(c, table, options)
+                    simulate(c, table, options)
                         .into_iter()
                         .map(|r| r.unwrap().summary.x_rms)
                         .sum::<f64>()
@@ -135,11 +127,15 @@ fn bench(c: &mut Criterion) {
         })
         .unwrap()
     }
+    // this processor's width (group_width()), then every width on any processor
+    g.bench_function("2000 simulations, 2 threads, in groups of LANES", |b| {
+        b.iter(|| grouped(&oscillators, &table, &lean, simulate_group))
+    });
     g.bench_function("2000 simulations, 2 threads, in groups of 2", |b| {
-        b.iter(|| grouped::<2>(&oscillators, &table, &lean))
+        b.iter(|| grouped(&oscillators, &table, &lean, simulate_group_of::<_, 2>))
     });
     g.bench_function("2000 simulations, 2 threads, in groups of 4", |b| {
-        b.iter(|| grouped::<4>(&oscillators, &table, &lean))
+        b.iter(|| grouped(&oscillators, &table, &lean, simulate_group_of::<_, 4>))
     });
     let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()

@@ -162,9 +162,6 @@ fn block_percentiles(
     Some(out)
 }
 
-/// An integer in the order of the finite `v`: the sign-magnitude bits made two's
-/// complement (integer selection is about twice as fast as through `partial_cmp`).
-/// -0.0 sorts just below +0.0, where numpy's selection may place either.
 /// The order statistics `needed` (ascending ranks, counted from `offset`, the rank of
 /// `column[0]`) into `out`: the middle one first, then the lower ones among the values
 /// below it and the upper ones among those above, so that each select searches only the
@@ -187,6 +184,9 @@ fn select_order_statistics(column: &mut [i64], offset: usize, needed: &[usize], 
     );
 }
 
+/// An integer in the order of the finite `v`: the sign-magnitude bits made two's
+/// complement (integer selection is about twice as fast as through `partial_cmp`).
+/// -0.0 sorts just below +0.0, where numpy's selection may place either.
 fn order_key(v: f64) -> i64 {
     let bits = v.to_bits() as i64;
     bits ^ ((bits >> 63) & i64::MAX)
