@@ -12,8 +12,9 @@ Contenders:
   1. scipy solve_ivp (RK45, z as a state, switching right-hand side, rtol 1e-6,
      atol 1e-9, max_step dt) per sample, then numpy.linalg.lstsq per sample; timed on
      --ivp-samples samples per case and scaled to N (the per-sample cost is flat);
-  2. numba @njit(parallel=True): fixed-step RK4 with the same event location
-     (Illinois regula falsi on the step length) over samples, per-sample numpy lstsq;
+  2. numba @njit(parallel=True): fixed-step RK4 with the same event location (a cubic
+     Hermite first trial, then safeguarded secants on the step length) over samples,
+     per-sample numpy lstsq;
   2b. the strong numba contender: the same simulation kernel and the 3 x 3 Chebyshev fit
      compiled as well (normal equations accumulated point by point, Cholesky solve, all
      in one @njit(parallel=True) kernel over samples; no per-sample numpy call), both
@@ -192,33 +193,43 @@ def numba_kernel(fastmath: bool = False):
                     f_mid = mid_f[k] if on_node else load(t + 0.5 * hh)
                     xn, vn, zn = rk4(x, v, z, regime, hh, f_now, f_mid, f_end, m, k2, dk, c1, c2)
                     if guard(vn, zn, regime, xy) > 0.0:
-                        # Illinois regula falsi on the step length
-                        lo, g_lo = 0.0, min(guard(v, z, regime, xy), 0.0)
-                        hi, g_hi = hh, guard(vn, zn, regime, xy)
+                        # blh-rs's event location: a cubic Hermite first trial from the
+                        # guard's rates at both ends, then safeguarded secants
+                        lo, hi = 0.0, hh
+                        g0, g1 = min(guard(v, z, regime, xy), 0.0), guard(vn, zn, regime, xy)
                         yx, yv, yz, f_hi = xn, vn, zn, f_end
-                        side = 0
                         tol = 4.0 * 2.220446049250313e-16 * (abs(t) + hh)
-                        for _ in range(200):
+                        _, a0, e0 = deriv(x, v, z, regime, f_now, m, k2, dk, c1, c2)
+                        _, a1, e1 = deriv(xn, vn, zn, regime, f_end, m, k2, dk, c1, c2)
+                        d0 = hh * (math.copysign(1.0, z) * e0 if regime == 0 else -regime * a0)
+                        d1 = hh * (math.copysign(1.0, zn) * e1 if regime == 0 else -regime * a1)
+                        q2 = 3.0 * (g1 - g0) - 2.0 * d0 - d1
+                        q3 = 2.0 * (g0 - g1) + d0 + d1
+                        u = g0 / (g0 - g1)
+                        for _ in range(4):
+                            u -= (g0 + u * (d0 + u * (q2 + u * q3))) / (d0 + u * (2.0 * q2 + u * 3.0 * q3))
+                        first = u * hh if 0.0 < u < 1.0 else -1.0
+                        pa, pg, la, lg = 0.0, g0, hh, g1
+                        for it in range(200):
                             if hi - lo <= tol:
                                 break
-                            mm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
-                            if not (lo < mm < hi):
-                                mm = 0.5 * (lo + hi)
+                            if first > 0.0:
+                                mm, first = first, -1.0
+                            else:
+                                mm = la - lg * (la - pa) / (lg - pg)
+                                if not (lo < mm < hi and (abs(mm - la) <= 0.5 * abs(la - pa) or it == 0)):
+                                    mm = 0.5 * (lo + hi)
+                            mm = min(max(mm, lo + 0.25 * tol), hi - 0.25 * tol)
                             fm_ = load(t + mm)
                             tx, tv, tz = rk4(x, v, z, regime, mm, f_now, load(t + 0.5 * mm), fm_, m, k2, dk, c1, c2)
                             g = guard(tv, tz, regime, xy)
+                            pa, pg, la, lg = la, lg, mm, g
                             if g >= 0.0:
-                                hi, g_hi, yx, yv, yz, f_hi = mm, g, tx, tv, tz, fm_
-                                if side == 1:
-                                    g_lo *= 0.5
-                                side = 1
+                                hi, yx, yv, yz, f_hi = mm, tx, tv, tz, fm_
                                 if g == 0.0:
                                     break
                             else:
-                                lo, g_lo = mm, g
-                                if side == -1:
-                                    g_hi *= 0.5
-                                side = -1
+                                lo = mm
                         x, v, z = yx, yv, yz
                         t += hi
                         f_now = f_hi

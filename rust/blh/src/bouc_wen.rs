@@ -153,6 +153,24 @@ impl RestoringForce for BoucWen {
         (-f64::from(g.velocity) * v).max(-f64::from(g.z) * z)
     }
 
+    #[inline]
+    fn guard_rate(
+        &self,
+        _x: f64,
+        v: f64,
+        z: f64,
+        a: f64,
+        z_rate: f64,
+        g: SignRegime,
+    ) -> Option<f64> {
+        let (sv, sz) = (-f64::from(g.velocity), -f64::from(g.z));
+        Some(if sv * v >= sz * z {
+            sv * a
+        } else {
+            sz * z_rate
+        })
+    }
+
     fn switch(
         &self,
         _x: f64,

@@ -58,6 +58,25 @@ pub trait RestoringForce: Debug + Send + Sync {
     fn rates(&self, x: f64, v: f64, z: f64, regime: Self::Regime) -> ForceRates;
     /// Event function: <= 0 while the state belongs to `regime`, > 0 once it has left.
     fn guard(&self, x: f64, v: f64, z: f64, regime: Self::Regime) -> f64;
+    /// The guard's rate of change along the motion, at `(x, v, z)` with acceleration `a`
+    /// and internal rate `z_rate` (of the branch that is the guard there, for a guard
+    /// that is a maximum). The integrator's first trial for a switch comes from it
+    /// (default None: secants alone, as for a law whose guard has no simple rate).
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the state and its rates, unbundled"
+    )]
+    fn guard_rate(
+        &self,
+        _x: f64,
+        _v: f64,
+        _z: f64,
+        _a: f64,
+        _z_rate: f64,
+        _regime: Self::Regime,
+    ) -> Option<f64> {
+        None
+    }
     /// The regime after the guard crossed zero at `(x, v, *z)`; may project `z` onto the
     /// regime boundary. `force` is the load at that instant and `mass` the oscillator mass.
     /// Returns the new regime and the event kind (None when the regime does not change).
@@ -210,6 +229,22 @@ impl RestoringForce for BilinearHysteretic {
             BlhRegime::Elastic => z.abs() - self.yield_displacement,
             BlhRegime::Yielding(s) => -f64::from(s) * v,
         }
+    }
+
+    #[inline]
+    fn guard_rate(
+        &self,
+        _x: f64,
+        _v: f64,
+        z: f64,
+        a: f64,
+        z_rate: f64,
+        regime: BlhRegime,
+    ) -> Option<f64> {
+        Some(match regime {
+            BlhRegime::Elastic => z.signum() * z_rate,
+            BlhRegime::Yielding(s) => -f64::from(s) * a,
+        })
     }
 
     fn switch(

@@ -206,6 +206,41 @@ impl RestoringForce for PrandtlIshlinskii {
         }
     }
 
+    #[inline]
+    fn guard_rate(
+        &self,
+        x: f64,
+        v: f64,
+        _z: f64,
+        a: f64,
+        _z_rate: f64,
+        b: StopBranch,
+    ) -> Option<f64> {
+        Some(match b.sign {
+            0 => {
+                if x - b.x_up >= b.x_down - x {
+                    v
+                } else {
+                    -v
+                }
+            }
+            1 => {
+                if x - b.x_up >= -v {
+                    v
+                } else {
+                    -a
+                }
+            }
+            _ => {
+                if b.x_down - x >= v {
+                    -v
+                } else {
+                    a
+                }
+            }
+        })
+    }
+
     fn switch(
         &self,
         x: f64,

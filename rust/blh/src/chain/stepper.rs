@@ -1,5 +1,5 @@
 //! The chain's event-locating RK4, step for step the single oscillator's general path:
-//! the same node times, tabulated loads, breakpoint stops and Illinois event location,
+//! the same node times, tabulated loads, breakpoint stops and event location,
 //! on a state vector of all floors. Buffers are allocated once per record.
 //!
 //! State y = [x (n), v (n), z (n), input work, viscous (n), hysteretic (n)]; for n = 1
@@ -223,7 +223,7 @@ impl<M: RestoringForce> Chain<'_, M> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn story_guard(&self, y: &[f64], regimes: &[M::Regime], i: usize) -> f64 {
         let n = self.masses.len();
         let (d, dv) = Self::drift_of(y, n, i);
@@ -238,6 +238,26 @@ impl<M: RestoringForce> Chain<'_, M> {
             .iter()
             .map(|&i| self.story_guard(y, regimes, i))
             .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The rate of change of [`Self::joint_guard`] along the motion (the rate of its
+    /// largest story's guard), with `dy` the state's derivative; None where that law gives
+    /// no rate.
+    fn joint_guard_rate(
+        &self,
+        y: &[f64],
+        dy: &[f64],
+        regimes: &[M::Regime],
+        stories: &[usize],
+    ) -> Option<f64> {
+        let n = self.masses.len();
+        let (_, i) = stories
+            .iter()
+            .map(|&i| (self.story_guard(y, regimes, i), i))
+            .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+        let (d, dv) = Self::drift_of(y, n, i);
+        let (_, da) = Self::drift_of(dy, n, i);
+        self.stories[i].guard_rate(d, dv, y[2 * n + i], da, dy[2 * n + i], regimes[i])
     }
 
     /// Simulates the chain from rest over `table`'s grid at its substeps (an ensemble
@@ -349,7 +369,11 @@ impl<M: RestoringForce> Chain<'_, M> {
                 }
                 self.rk4(&y, &regimes, h, &p.now, &p.mid, &p.end, &mut st, &mut trial);
                 crossed.clear();
-                crossed.extend((0..n).filter(|&i| self.story_guard(&trial, &regimes, i) > 0.0));
+                for i in 0..n {
+                    if self.story_guard(&trial, &regimes, i) > 0.0 {
+                        crossed.push(i);
+                    }
+                }
                 if !crossed.is_empty() {
                     let h_ev = self.locate_event(
                         table, &y, &regimes, &crossed, t, h, &trial, &mut p, &mut st, &mut y_m,
@@ -405,9 +429,10 @@ impl<M: RestoringForce> Chain<'_, M> {
     }
 
     /// Root-finds the step length at which the first of the `crossed` stories switches
-    /// (Illinois variant of regula falsi with a bisection safeguard, as the oscillator):
+    /// (the oscillator's root-finder, on the largest of their guards):
     /// the state just past (or on) the switch goes to `y_hi`, the loads there to `p.hi`.
     #[allow(clippy::too_many_arguments, reason = "hot-path buffers")]
+    #[inline(never)]
     fn locate_event(
         &self,
         table: &ChainLoadTable<'_>,
@@ -432,6 +457,13 @@ impl<M: RestoringForce> Chain<'_, M> {
             p.hi.clone_from(&p.now);
             return 0.0;
         };
+        let mut guard_rate = |state: &[f64], l: &LoadPoint| {
+            self.derivative(state, regimes, l, &st.inv_masses, &mut st.r, &mut st.k1);
+            self.joint_guard_rate(state, &st.k1, regimes, crossed)
+        };
+        if let (Some(start), Some(end)) = (guard_rate(y, &p.now), guard_rate(trial, &p.end)) {
+            crossing = crossing.with_rates(start, end);
+        }
         y_hi.copy_from_slice(trial);
         p.hi.clone_from(&p.end);
         while let Some(m) = crossing.next_trial() {

@@ -1,18 +1,22 @@
-//! The root-finder of a regime switch inside a step: the Illinois variant of regula falsi
-//! on the step length, with a bisection safeguard. One implementation serves the
-//! oscillator and the chain; the caller evaluates the trial steps and keeps the state of
-//! the accepted ones, so each keeps its state its own way (registers, buffers).
+//! The root-finder of a regime switch inside a step, on the step length: a first trial
+//! from the cubic Hermite interpolant of the guard when its rates at both ends are known,
+//! then secants through the latest two trials, kept inside the bracket and away from its
+//! ends, with a bisection safeguard. One implementation serves the oscillator and the
+//! chain; the caller evaluates the trial steps and keeps the state of the accepted ones,
+//! so each keeps its state its own way (registers, buffers).
 
 /// The bracket of a guard's zero crossing on the step lengths [0, h].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Crossing {
     lo: f64,
-    g_lo: f64,
     hi: f64,
-    g_hi: f64,
+    /// the latest trial (step length, guard) and the one before it (the bracket's ends
+    /// before the first trial)
+    last: (f64, f64),
+    prev: (f64, f64),
+    /// the cubic Hermite estimate, tried first
+    first: Option<f64>,
     tol: f64,
-    /// which end moved last (+1 hi, -1 lo): twice in a row halves the other's guard
-    side: i8,
     trials_left: u32,
     exact: bool,
 }
@@ -29,14 +33,38 @@ impl Crossing {
         }
         Some(Self {
             lo: 0.0,
-            g_lo,
             hi: h,
-            g_hi: g_end,
+            last: (h, g_end),
+            prev: (0.0, g_lo),
+            first: None,
             tol: 4.0 * f64::EPSILON * (t.abs() + h),
-            side: 0,
             trials_left: 200,
             exact: false,
         })
+    }
+
+    /// Takes the guard's rates of change (per unit time) at the step's start and end: the
+    /// first trial is then the zero of the cubic that matches the guard and its rate at
+    /// both ends, off from the crossing by O(h^4) instead of the secant's O(h^2). Rates
+    /// that do not give a zero inside the step are ignored.
+    #[inline(always)]
+    pub(crate) fn with_rates(mut self, rate_start: f64, rate_end: f64) -> Self {
+        let ((h, g1), (_, g0)) = (self.last, self.prev);
+        let (d0, d1) = (rate_start * h, rate_end * h);
+        // the cubic in u = step / h: g0 + d0 u + c2 u^2 + c3 u^3, with g(1) = g1, g'(1) = d1
+        let c2 = 3.0 * (g1 - g0) - 2.0 * d0 - d1;
+        let c3 = 2.0 * (g0 - g1) + d0 + d1;
+        let cubic = |u: f64| g0 + u * (d0 + u * (c2 + u * c3));
+        let slope = |u: f64| d0 + u * (2.0 * c2 + u * 3.0 * c3);
+        // Newton on the cubic from the secant's zero: no load or state is evaluated here
+        let mut u = g0 / (g0 - g1);
+        for _ in 0..4 {
+            u -= cubic(u) / slope(u);
+        }
+        if u > 0.0 && u < 1.0 {
+            self.first = Some(u * h);
+        }
+        self
     }
 
     /// The next trial step length, or None once the bracket is as narrow as the step's
@@ -47,31 +75,39 @@ impl Crossing {
             return None;
         }
         self.trials_left -= 1;
-        let mut m = self.hi - self.g_hi * (self.hi - self.lo) / (self.g_hi - self.g_lo);
-        if !(m > self.lo && m < self.hi) {
-            m = 0.5 * (self.lo + self.hi);
-        }
-        Some(m)
+        let m = match self.first.take() {
+            Some(m) => m,
+            None => {
+                let ((b, gb), (a, ga)) = (self.last, self.prev);
+                let secant = b - gb * (b - a) / (gb - ga);
+                // bisect when the secant leaves the bracket (or is NaN), or when it moves
+                // more than half the previous step, as the iterates then do not converge
+                let converging =
+                    (secant - b).abs() <= 0.5 * (b - a).abs() || self.trials_left == 199;
+                if secant > self.lo && secant < self.hi && converging {
+                    secant
+                } else {
+                    0.5 * (self.lo + self.hi)
+                }
+            }
+        };
+        // a quarter of the tolerance from either end, so that a trial on the crossing's
+        // far side closes the bracket
+        let margin = 0.25 * self.tol;
+        Some(m.max(self.lo + margin).min(self.hi - margin))
     }
 
     /// Takes the guard `g` at the trial `m`; true when `m` becomes the upper end, whose
     /// state the caller keeps (the state just past, or on, the switch).
     #[inline(always)]
     pub(crate) fn update(&mut self, m: f64, g: f64) -> bool {
+        (self.prev, self.last) = (self.last, (m, g));
         if g >= 0.0 {
-            (self.hi, self.g_hi) = (m, g);
-            if self.side == 1 {
-                self.g_lo *= 0.5;
-            }
-            self.side = 1;
+            self.hi = m;
             self.exact = g == 0.0;
             true
         } else {
-            (self.lo, self.g_lo) = (m, g);
-            if self.side == -1 {
-                self.g_hi *= 0.5;
-            }
-            self.side = -1;
+            self.lo = m;
             false
         }
     }
@@ -80,5 +116,100 @@ impl Crossing {
     #[inline(always)]
     pub(crate) fn step(&self) -> f64 {
         self.hi
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The trials a guard takes to be located on [0, h] from t, and the located step.
+    fn locate(
+        g: impl Fn(f64) -> f64,
+        rates: Option<&dyn Fn(f64) -> f64>,
+        t: f64,
+        h: f64,
+    ) -> (u32, f64) {
+        let mut c = Crossing::new(g(0.0), g(h), t, h).expect("negative at the start");
+        if let Some(rate) = rates {
+            c = c.with_rates(rate(0.0), rate(h));
+        }
+        let mut n = 0;
+        while let Some(m) = c.next_trial() {
+            assert!(m > 0.0 && m < h, "trial {m} outside (0, {h})");
+            n += 1;
+            c.update(m, g(m));
+        }
+        (n, c.step())
+    }
+
+    /// The located step is past (or on) the zero and within the tolerance of it.
+    fn assert_located(g: &dyn Fn(f64) -> f64, step: f64, t: f64, h: f64) {
+        let tol = 4.0 * f64::EPSILON * (t.abs() + h);
+        assert!(g(step) >= 0.0, "guard {} < 0 at the located step", g(step));
+        assert!(
+            g(step - tol) < 0.0 || step <= tol,
+            "the crossing is more than tol before {step}"
+        );
+    }
+
+    #[test]
+    fn smooth_guards_are_located_to_the_rounding_in_few_trials() {
+        let (t, h) = (3.7, 0.005);
+        for root in [1e-9, 0.1 * h, 0.5 * h, 0.93 * h, h * (1.0 - 1e-9)] {
+            // a yield-like guard: z(s) - zy with z oscillating at 2 rad/s around the crossing
+            let g = move |s: f64| 0.02 * ((2.0 * (t + s)).sin() - (2.0 * (t + root)).sin());
+            let rate = move |s: f64| 0.04 * (2.0 * (t + s)).cos();
+            let (plain, step_plain) = locate(g, None, t, h);
+            let (hermite, step_hermite) = locate(g, Some(&rate), t, h);
+            assert_located(&g, step_plain, t, h);
+            assert_located(&g, step_hermite, t, h);
+            assert!(
+                plain <= 5 && hermite <= 3,
+                "root {root}: {plain} and {hermite} trials"
+            );
+        }
+    }
+
+    #[test]
+    fn wrong_rates_cost_trials_never_the_crossing() {
+        let (t, h) = (0.0, 0.01);
+        let g = |s: f64| s * s * s - 1e-7;
+        for (r0, r1) in [
+            (-1e3, 1e3),
+            (1e9, -1e9),
+            (0.0, 0.0),
+            (f64::NAN, 1.0),
+            (f64::INFINITY, 0.0),
+        ] {
+            let (n, step) = locate(g, Some(&|s| if s == 0.0 { r0 } else { r1 }), t, h);
+            assert_located(&g, step, t, h);
+            assert!(n <= 15, "rates ({r0}, {r1}): {n} trials");
+        }
+    }
+
+    #[test]
+    fn kinked_and_flat_guards_fall_back_to_bisection() {
+        let (t, h) = (10.0, 0.01);
+        // a step function: every secant is flat (NaN) and the bracket only halves
+        let step_guard = |s: f64| if s >= 0.004 { 1.0 } else { -1.0 };
+        let (n, step) = locate(step_guard, None, t, h);
+        assert_located(&step_guard, step, t, h);
+        assert!(n <= 60, "{n} trials");
+        // the max of two lines, as a Bouc-Wen or Prandtl-Ishlinskii guard
+        let kink = |s: f64| (s - 0.007).max(-1e-3 - 10.0 * s);
+        let (n, step) = locate(kink, None, t, h);
+        assert_located(&kink, step, t, h);
+        assert!(n <= 10, "{n} trials");
+    }
+
+    #[test]
+    fn an_exact_zero_ends_the_search() {
+        let (n, step) = locate(|s| s - 0.25, None, 0.0, 1.0);
+        assert_eq!((n, step), (1, 0.25));
+        assert!(
+            Crossing::new(0.5, 1.0, 0.0, 1.0).is_none(),
+            "positive at the start"
+        );
     }
 }

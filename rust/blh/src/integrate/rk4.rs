@@ -161,9 +161,10 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         self.model.guard(y[0], y[1], y[2], regime)
     }
 
-    /// Root-finds the step length at which the guard crosses zero (Illinois variant of
-    /// regula falsi with a bisection safeguard). Returns the step length, the state just
-    /// past (or on) the crossing and the load there.
+    /// Root-finds the step length at which the guard crosses zero (a cubic Hermite first
+    /// trial where the law gives the guard's rate, then safeguarded secants: see
+    /// [`Crossing`]). Returns the step length, the state just past (or on) the crossing
+    /// and the load there.
     #[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
     pub(super) fn locate_event(
         &self,
@@ -181,6 +182,13 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
         else {
             return (0.0, *y, f0);
         };
+        let guard_rate = |s: &State, f: f64| {
+            let d = self.derivative(s, regime, f);
+            self.model.guard_rate(s[0], s[1], s[2], d[1], d[2], regime)
+        };
+        if let (Some(start), Some(end)) = (guard_rate(y, f0), guard_rate(&trial, f_end)) {
+            crossing = crossing.with_rates(start, end);
+        }
         let (mut y_hi, mut f_hi) = (trial, f_end);
         while let Some(m) = crossing.next_trial() {
             let f_m = load.force(t + m);
