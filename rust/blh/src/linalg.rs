@@ -224,78 +224,116 @@ impl Cholesky {
 
     /// The solution of `a x = b`.
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        assert_eq!(b.len(), self.p, "Cholesky::solve: b has the wrong length");
+        let mut y = vec![0.0; self.p];
+        self.solve_pair([b, b], [&mut y, &mut []]);
+        y
+    }
+
+    /// `a y_k = b_k` for both k at once, each bit for bit [`Self::solve`]: the two
+    /// substitutions are independent chains, so the pipeline overlaps them. An empty
+    /// second output skips the second solve.
+    #[inline(always)]
+    fn solve_pair(&self, b: [&[f64]; 2], y: [&mut [f64]; 2]) {
         let (l, p) = (&self.l, self.p);
-        assert_eq!(b.len(), p, "Cholesky::solve: b has the wrong length");
+        let [y0, y1] = y;
+        let two = !y1.is_empty();
         // L y = b, then L^T x = y
-        let mut y = vec![0.0; p];
         for i in 0..p {
-            y[i] = (b[i] - dot(&l[i * p..i * p + i], &y[..i])) * self.inv_diag[i];
+            let row = &l[i * p..i * p + i];
+            y0[i] = (b[0][i] - dot(row, &y0[..i])) * self.inv_diag[i];
+            if two {
+                y1[i] = (b[1][i] - dot(row, &y1[..i])) * self.inv_diag[i];
+            }
         }
         for i in (0..p).rev() {
-            let s: f64 = (i + 1..p).map(|k| l[k * p + i] * y[k]).sum();
-            y[i] = (y[i] - s) * self.inv_diag[i];
+            let s0: f64 = (i + 1..p).map(|k| l[k * p + i] * y0[k]).sum();
+            y0[i] = (y0[i] - s0) * self.inv_diag[i];
+            if two {
+                let s1: f64 = (i + 1..p).map(|k| l[k * p + i] * y1[k]).sum();
+                y1[i] = (y1[i] - s1) * self.inv_diag[i];
+            }
         }
-        y
     }
 
     /// An estimate of `||a^-1||_1` in O(p^2) per iteration, the Hager-Higham estimator of
     /// LAPACK's `dlacn2` (as `dpocon` uses it) for a symmetric `a`, with `d^-1 a^-1 d^-1`
     /// in place of `a^-1` when `inv_scale` = `d^-1` is given (the unscaled matrix of an
     /// equilibrated factor). A lower bound of the norm, almost always equal to it; at
-    /// most five solves and a final check.
+    /// most five solves and a final check (solved beside the first).
     pub fn inverse_norm1_estimate(&self, inv_scale: Option<&[f64]>) -> f64 {
         let p = self.p;
-        let apply = |x: &[f64]| -> Vec<f64> {
-            match inv_scale {
-                None => self.solve(x),
-                Some(s) => {
-                    let b: Vec<f64> = x.iter().zip(s).map(|(xi, si)| xi * si).collect();
-                    self.solve(&b)
-                        .iter()
-                        .zip(s)
-                        .map(|(yi, si)| yi * si)
-                        .collect()
+        // d^-1 x into b (x itself without a scale), and d^-1 y in place after the solve
+        let scale_into = |x: &[f64], b: &mut [f64]| match inv_scale {
+            None => b.copy_from_slice(x),
+            Some(s) => {
+                for ((bi, xi), si) in b.iter_mut().zip(x).zip(s) {
+                    *bi = xi * si;
+                }
+            }
+        };
+        let unscale = |y: &mut [f64]| {
+            if let Some(s) = inv_scale {
+                for (yi, si) in y.iter_mut().zip(s) {
+                    *yi *= si;
                 }
             }
         };
         let norm1 = |y: &[f64]| y.iter().map(|v| v.abs()).sum::<f64>();
         let sign = |v: f64| if v >= 0.0 { 1.0 } else { -1.0 };
         let mut x = vec![1.0 / p as f64; p];
-        let mut y = apply(&x);
-        let mut est = norm1(&y);
+        // x, Higham's alternating vector (which defeats the iteration's rare traps), and
+        // their images, solved together
+        let mut work = vec![0.0; 4 * p];
+        let (b, rest) = work.split_at_mut(p);
+        let (y, rest) = rest.split_at_mut(p);
+        let (b_alt, y_alt) = rest.split_at_mut(p);
+        scale_into(&x, b);
         if p == 1 {
-            return est;
+            self.solve_pair([b, b], [y, &mut []]);
+            unscale(y);
+            return norm1(y);
         }
+        for (i, bi) in b_alt.iter_mut().enumerate() {
+            let m = 1.0 + i as f64 / (p - 1) as f64;
+            let alt = if i % 2 == 0 { m } else { -m };
+            *bi = inv_scale.map_or(alt, |s| alt * s[i]);
+        }
+        self.solve_pair([b, b_alt], [y, y_alt]);
+        unscale(y);
+        unscale(y_alt);
+        let alt_est = 2.0 * norm1(y_alt) / (3.0 * p as f64);
+        let mut est = norm1(y);
         let mut xi: Vec<f64> = y.iter().map(|&v| sign(v)).collect();
+        let z = y_alt;
         for _ in 0..5 {
             // a subgradient step; the symmetric matrix is its own transpose
-            let z = apply(&xi);
+            scale_into(&xi, b);
+            self.solve_pair([b, b], [z, &mut []]);
+            unscale(z);
             let j = (0..p)
                 .max_by(|&a, &b| z[a].abs().total_cmp(&z[b].abs()))
                 .expect("p > 1");
-            if z[j].abs() <= dot(&z, &x) {
+            if z[j].abs() <= dot(z, &x) {
                 break; // x is a local maximum of ||B x||_1 on the unit ball
             }
             x.fill(0.0);
             x[j] = 1.0;
-            y = apply(&x);
-            let new_est = norm1(&y);
-            let new_xi: Vec<f64> = y.iter().map(|&v| sign(v)).collect();
-            if new_xi == xi || new_est <= est {
+            scale_into(&x, b);
+            self.solve_pair([b, b], [y, &mut []]);
+            unscale(y);
+            let new_est = norm1(y);
+            let same_signs = y.iter().zip(&xi).all(|(&v, &s)| sign(v) == s);
+            if same_signs || new_est <= est {
                 est = est.max(new_est);
                 break;
             }
             est = new_est;
-            xi = new_xi;
+            for (s, &v) in xi.iter_mut().zip(y.iter()) {
+                *s = sign(v);
+            }
         }
-        // Higham's safeguard: an alternating vector that defeats the iteration's rare traps
-        let alt: Vec<f64> = (0..p)
-            .map(|i| {
-                let m = 1.0 + i as f64 / (p - 1) as f64;
-                if i % 2 == 0 { m } else { -m }
-            })
-            .collect();
-        est.max(2.0 * norm1(&apply(&alt)) / (3.0 * p as f64))
+        est.max(alt_est)
     }
 
     /// `a^-1` (row-major p x p) as `L^-T L^-1`.
@@ -626,6 +664,33 @@ mod tests {
             exact_hits * 10 >= cases * 8,
             "{exact_hits} of {cases} exact"
         );
+    }
+
+    /// Two right-hand sides solved together give each one's lone solution, bit for bit,
+    /// and solve the system (residual at rounding).
+    #[test]
+    fn paired_solves_are_the_lone_solves() {
+        let p = 16;
+        let a: Vec<f64> = (0..p * p)
+            .map(|k| {
+                let (i, j) = (k / p, k % p);
+                (i.min(j) + 1) as f64 / (i.max(j) + 1) as f64
+            })
+            .collect();
+        let chol = Cholesky::new(&a, p).unwrap();
+        let b0: Vec<f64> = (0..p).map(|i| (i as f64 * 0.9).cos()).collect();
+        let b1: Vec<f64> = (0..p).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let (mut y0, mut y1) = (vec![0.0; p], vec![0.0; p]);
+        chol.solve_pair([&b0, &b1], [&mut y0, &mut y1]);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&y0), bits(&chol.solve(&b0)));
+        assert_eq!(bits(&y1), bits(&chol.solve(&b1)));
+        for (y, b) in [(&y0, &b0), (&y1, &b1)] {
+            for i in 0..p {
+                let r = dot(&a[i * p..(i + 1) * p], y) - b[i];
+                assert!(r.abs() <= 1e-12, "row {i}: residual {r}");
+            }
+        }
     }
 
     #[test]
