@@ -709,8 +709,11 @@ pub fn accumulate_block(
 }
 
 /// Samples whose histories enter the x(t) sketches together (see
-/// [`EnsembleAccumulator::add_batch`]): their records take about 0.5 MB.
-const HISTORY_BATCH: usize = 64;
+/// [`EnsembleAccumulator::add_batch`]): a whole sub-block, so that each sketch's counts are
+/// fetched once per sub-block (a sketch's stores span thousands of keys, and the values of
+/// one output time across samples land in a few of their cache lines). Their records take
+/// about 6 MB per thread; 64 at a time took 2 % to 4 % longer.
+const HISTORY_BATCH: usize = SUB_BLOCK;
 
 /// One sub-block, sample by sample in index order on the calling thread; its x(t)
 /// sketches count into `bands` (the accumulator returned has empty ones).
