@@ -13,7 +13,7 @@
 //! its order.
 
 use crate::error::{BlhError, Result};
-use crate::model::{EventKind, ForceRates, RestoringForce};
+use crate::model::{EventKind, ForceRates, RestoringForce, rate_of_max};
 use crate::params::BlhParams;
 
 /// Parameters of a Bouc-Wen law.
@@ -164,11 +164,7 @@ impl RestoringForce for BoucWen {
         g: SignRegime,
     ) -> Option<f64> {
         let (sv, sz) = (-f64::from(g.velocity), -f64::from(g.z));
-        Some(if sv * v >= sz * z {
-            sv * a
-        } else {
-            sz * z_rate
-        })
+        Some(rate_of_max((sv * v, sv * a), (sz * z, sz * z_rate)))
     }
 
     fn switch(

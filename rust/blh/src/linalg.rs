@@ -279,6 +279,12 @@ impl Cholesky {
                 }
             }
         };
+        // y = d^-1 a^-1 d^-1 x, through the work vector b
+        let apply = |x: &[f64], b: &mut [f64], y: &mut [f64]| {
+            scale_into(x, b);
+            self.solve_pair([b, b], [y, &mut []]);
+            unscale(y);
+        };
         let norm1 = |y: &[f64]| y.iter().map(|v| v.abs()).sum::<f64>();
         let sign = |v: f64| if v >= 0.0 { 1.0 } else { -1.0 };
         let mut x = vec![1.0 / p as f64; p];
@@ -288,12 +294,11 @@ impl Cholesky {
         let (b, rest) = work.split_at_mut(p);
         let (y, rest) = rest.split_at_mut(p);
         let (b_alt, y_alt) = rest.split_at_mut(p);
-        scale_into(&x, b);
         if p == 1 {
-            self.solve_pair([b, b], [y, &mut []]);
-            unscale(y);
+            apply(&x, b, y);
             return norm1(y);
         }
+        scale_into(&x, b);
         for (i, bi) in b_alt.iter_mut().enumerate() {
             let m = 1.0 + i as f64 / (p - 1) as f64;
             let alt = if i % 2 == 0 { m } else { -m };
@@ -308,9 +313,7 @@ impl Cholesky {
         let z = y_alt;
         for _ in 0..5 {
             // a subgradient step; the symmetric matrix is its own transpose
-            scale_into(&xi, b);
-            self.solve_pair([b, b], [z, &mut []]);
-            unscale(z);
+            apply(&xi, b, z);
             let j = (0..p)
                 .max_by(|&a, &b| z[a].abs().total_cmp(&z[b].abs()))
                 .expect("p > 1");
@@ -319,9 +322,7 @@ impl Cholesky {
             }
             x.fill(0.0);
             x[j] = 1.0;
-            scale_into(&x, b);
-            self.solve_pair([b, b], [y, &mut []]);
-            unscale(y);
+            apply(&x, b, y);
             let new_est = norm1(y);
             let same_signs = y.iter().zip(&xi).all(|(&v, &s)| sign(v) == s);
             if same_signs || new_est <= est {

@@ -111,6 +111,13 @@ pub trait RestoringForce: Debug + Send + Sync {
     }
 }
 
+/// The rate of `max(a, b)` for two branches given as (value, rate): the rate of the larger
+/// (of the first on a tie), as the laws whose guard is such a maximum report it.
+#[inline]
+pub(crate) fn rate_of_max(a: (f64, f64), b: (f64, f64)) -> f64 {
+    if a.0 >= b.0 { a.1 } else { b.1 }
+}
+
 /// A regime in which the law is linear (see [`RestoringForce::linear_regime`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearRegime {

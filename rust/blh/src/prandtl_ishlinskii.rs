@@ -14,7 +14,7 @@
 //! are saturated, the velocity reversal that releases them; both are located inside the step.
 
 use crate::error::{BlhError, Result};
-use crate::model::{EventKind, ForceRates, RestoringForce};
+use crate::model::{EventKind, ForceRates, RestoringForce, rate_of_max};
 
 /// Parameters of a Prandtl-Ishlinskii law.
 #[derive(Debug, Clone, PartialEq)]
@@ -216,28 +216,12 @@ impl RestoringForce for PrandtlIshlinskii {
         _z_rate: f64,
         b: StopBranch,
     ) -> Option<f64> {
+        // the branches of `guard`, each with its rate
+        let (up, down) = ((x - b.x_up, v), (b.x_down - x, -v));
         Some(match b.sign {
-            0 => {
-                if x - b.x_up >= b.x_down - x {
-                    v
-                } else {
-                    -v
-                }
-            }
-            1 => {
-                if x - b.x_up >= -v {
-                    v
-                } else {
-                    -a
-                }
-            }
-            _ => {
-                if b.x_down - x >= v {
-                    -v
-                } else {
-                    a
-                }
-            }
+            0 => rate_of_max(up, down),
+            1 => rate_of_max(up, (-v, -a)),
+            _ => rate_of_max(down, (v, a)),
         })
     }
 

@@ -5,6 +5,10 @@
 //! chain; the caller evaluates the trial steps and keeps the state of the accepted ones,
 //! so each keeps its state its own way (registers, buffers).
 
+/// Trials before the search gives up (bisection alone narrows any step to its rounding in
+/// far fewer).
+const MAX_TRIALS: u32 = 200;
+
 /// The bracket of a guard's zero crossing on the step lengths [0, h].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Crossing {
@@ -38,7 +42,7 @@ impl Crossing {
             prev: (0.0, g_lo),
             first: None,
             tol: 4.0 * f64::EPSILON * (t.abs() + h),
-            trials_left: 200,
+            trials_left: MAX_TRIALS,
             exact: false,
         })
     }
@@ -68,7 +72,7 @@ impl Crossing {
     }
 
     /// The next trial step length, or None once the bracket is as narrow as the step's
-    /// rounding (or the guard was hit exactly, or 200 trials were made).
+    /// rounding (or the guard was hit exactly, or [`MAX_TRIALS`] were made).
     #[inline(always)]
     pub(crate) fn next_trial(&mut self) -> Option<f64> {
         if self.exact || self.trials_left == 0 || self.hi - self.lo <= self.tol {
@@ -82,8 +86,9 @@ impl Crossing {
                 let secant = b - gb * (b - a) / (gb - ga);
                 // bisect when the secant leaves the bracket (or is NaN), or when it moves
                 // more than half the previous step, as the iterates then do not converge
-                let converging =
-                    (secant - b).abs() <= 0.5 * (b - a).abs() || self.trials_left == 199;
+                // (the first trial, through the step's ends, has no previous step)
+                let first_trial = self.trials_left == MAX_TRIALS - 1;
+                let converging = (secant - b).abs() <= 0.5 * (b - a).abs() || first_trial;
                 if secant > self.lo && secant < self.hi && converging {
                     secant
                 } else {
