@@ -333,6 +333,29 @@ def test_a_filled_histogram_draws_the_pixels_of_matplotlibs_bar_histogram():
     assert pngs[0] == pngs[1]
 
 
+def test_a_figure_drawn_once_has_the_pixels_of_savefig(small_study):
+    """The report draws each figure once on an Agg canvas instead of through savefig (which
+    lays out and draws a constrained figure twice): the same pixels at the same size."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    from blh_rs.paper import figures
+    from PIL import Image
+
+    data = (small_study.arrays(), small_study.reference_fit, small_study.pce)
+    for stem in ("fig03_parameter_samples", "fig08_bands_x", "fig13_restoring_force_surface", "fig14_pce_pdfs"):
+        ours = Image.open(io.BytesIO(figures._png(figures.PAPER_FIGURES[stem](*data))))
+        buf = io.BytesIO()
+        fig = figures.PAPER_FIGURES[stem](*data)
+        fig.savefig(buf, format="png", dpi=figures.FIGURE_DPI)
+        matplotlib.pyplot.close(fig)
+        theirs = Image.open(buf)
+        assert ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
+        assert np.array_equal(np.asarray(ours), np.asarray(theirs)), stem
+
+
 def test_case_stage_includes_its_simulation(monkeypatch):
     """A case's stage time counts its ensembles, which run as the study draws each block."""
     import time

@@ -222,7 +222,9 @@ def eps_pdf(a, *, ax=None):
 
 def _hist_grid(a, columns: dict, fig, size_per=(2.9, 2.1)):
     cases = _cases(a)
-    fig, ax = _fig(fig, len(cases), len(columns), (size_per[0] * len(columns), size_per[1] * len(cases)))
+    # a column's panels share one range, so only the bottom row labels its ticks
+    shape = (size_per[0] * len(columns), size_per[1] * len(cases))
+    fig, ax = _fig(fig, len(cases), len(columns), shape, sharex="col")
     for c, (name, getter) in enumerate(columns.items()):
         values = {k: getter(k)[_ok(a, k)] for k in cases}
         allv = np.concatenate(list(values.values()))
@@ -416,11 +418,27 @@ FIGURE_COST = {
 WORKER_START_COST = 1.1
 
 
+#: zlib level of the PNG files: 3 writes files 6 % larger than the default 6 in 60 % of its
+#: time (the report's 15 figures: 1.83 MB in 0.35 s against 1.72 MB in 0.56 s)
+PNG_COMPRESSION = 3
+
+
 def _png(fig) -> bytes:
+    """The figure as PNG bytes at FIGURE_DPI, drawn once: the pixels of
+    ``fig.savefig(format="png")``, which lays out and draws a figure with a layout engine
+    twice (once with drawing disabled), about a tenth of the report's figure time."""
     import io
 
+    from matplotlib import image
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig.set_dpi(FIGURE_DPI)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+    image.imsave(
+        buf, canvas.buffer_rgba(), format="png", dpi=FIGURE_DPI, pil_kwargs={"compress_level": PNG_COMPRESSION}
+    )
     _plt().close(fig)
     return buf.getvalue()
 
