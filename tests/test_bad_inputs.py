@@ -578,6 +578,11 @@ def test_pce_entry_points_name_their_arguments():
         pce.OrthogonalFamily.hermite(max_degree=-5)
     with pytest.raises(E, match=r"invalid target 'a44': the fit's orders are \(3, 3\)"):
         pce.from_ensemble(case1(), ens(), "a44")
+    # fewer samples than terms: the degree is what to lower (the paper's error-vs-degree
+    # table then shows NaN there instead of failing)
+    with pytest.raises(E, match=r"invalid degree = 6: 6 usable samples for 7 expansion terms") as err:
+        pce.from_ensemble(case1(), ens(), "a10", degree=6)
+    assert err.value.parameter == "degree"
     # a one-name string is one predictor, not its letters
     with pytest.raises(E, match="'oracle' is not one of"):
         blh_rs.predict(case1(), blh_rs.ZeroLoad(), predictors="oracle")

@@ -129,6 +129,23 @@ def test_the_protocol_on_real_results():
     assert not bad.ok and bad.status_summary() == {"simulation": 1} and "diverged" in bad.messages[0]
 
 
+def test_the_paper_study_and_its_figures_do_not_load_scipy():
+    """The paper's path (the ensembles, the chaos section, the figures) needs no scipy, whose
+    import (0.2 s for scipy.special, in every figure process too) was a tenth of
+    ``blh-rs paper --no-figures``."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, blh_rs.paper.study as s, blh_rs.paper.figures as f\n"
+        "st = s.paper(n=60, seed=1)\n"
+        "f.render_paper_figures(st)\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')[:3])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 def test_importing_the_package_does_not_load_scipy():
     """scipy (0.2 s of imports) loads on first use, so ``import blh_rs`` and the CLI start fast."""
     import subprocess

@@ -81,12 +81,15 @@ def test_shipped_legendre_rules_are_scipys_and_exact(n):
     ],
 )
 def test_truncated_normal_draws_are_scipys(lo, hi):
-    """The germ's sampler without scipy.stats: the same draws, bit for bit, as
-    scipy.stats.truncnorm.rvs from the same generator, in the body and the far tails."""
+    """The germ's sampler without scipy: the draws of scipy.stats.truncnorm.rvs from the
+    same generator to rounding, in the body and the far tails. (At the top of a support
+    that starts below zero scipy's formula loses digits and ours does not: the Rust tests
+    check both against 40-digit values.)"""
     ours = pce._truncated_normal_ppf(np.random.default_rng(5).uniform(size=4000), lo, hi)
     theirs = stats.truncnorm.rvs(lo, hi, size=4000, random_state=np.random.default_rng(5))
-    assert ours.tobytes() == theirs.tobytes()
+    assert np.all(np.abs(ours - theirs) <= 1e-14 * np.maximum(np.abs(theirs), 1.0))
     assert np.all((ours >= lo) & (ours <= hi))
+    assert np.all(np.diff(ours[np.argsort(np.random.default_rng(5).uniform(size=4000))]) >= 0.0)
 
 
 def test_germ_draws_are_scipys():
@@ -95,7 +98,7 @@ def test_germ_draws_are_scipys():
     theirs = np.column_stack(
         [stats.truncnorm.rvs(lo, hi, size=500, random_state=rng) for lo, hi in zip(g.lower, g.upper)]
     )
-    assert g.sample(500, seed=3).tobytes() == theirs.tobytes()
+    np.testing.assert_allclose(g.sample(500, seed=3), theirs, rtol=1e-14, atol=1e-14)
 
 
 def test_gauss_rule_integrates_to_degree_2n_minus_1():

@@ -12,9 +12,9 @@ def test_normal_probability_is_scipys_probplot(n):
     x = np.random.default_rng(n).lognormal(size=n)
     (osm, osr), (slope, intercept, r) = scipy_stats.probplot(x, dist="norm")
     ours, ordered, line = stats.normal_probability(x)
-    # the same operations in the same order: the same bits
-    assert np.array_equal(ours, osm) and np.array_equal(ordered, osr)
-    assert line == (slope, intercept, r)
+    # the quantiles are the Rust core's, scipy.special.ndtri's to rounding
+    assert np.all(np.abs(ours - osm) <= 1e-15 * np.maximum(np.abs(osm), 1.0)) and np.array_equal(ordered, osr)
+    np.testing.assert_allclose(line, (slope, intercept, r), rtol=1e-13)
 
 
 def test_normal_probability_excludes_samples_not_ok_and_flags_constant_values():
@@ -77,7 +77,7 @@ def test_the_study_runs_its_blas_on_one_thread_and_restores_the_count():
     def blas_threads():
         return sorted({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
 
-    inside = single_blas_thread(load_scipy=True)(blas_threads)
+    inside = single_blas_thread(blas_threads)
     with threadpool_limits(limits=2, user_api="blas"):
         assert blas_threads() == [2]
         assert inside() == [1]

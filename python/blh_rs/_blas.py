@@ -11,17 +11,12 @@ from __future__ import annotations
 import functools
 
 
-def single_blas_thread(fn=None, *, load_scipy: bool = False):
+def single_blas_thread(fn):
     """Runs ``fn`` with every BLAS library loaded when it starts limited to one thread
-    (threadpoolctl), restored when it returns. With ``load_scipy`` scipy's own BLAS is
-    loaded first, so that the limit covers it too (numpy's is always loaded)."""
-    if fn is None:
-        return functools.partial(single_blas_thread, load_scipy=load_scipy)
+    (threadpoolctl), restored when it returns."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        if load_scipy:
-            import scipy.linalg  # noqa: F401
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1, user_api="blas"):

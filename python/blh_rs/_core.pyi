@@ -66,6 +66,7 @@ __all__ = [
     "simulate_surfaces",
     "surface_form",
     "threshold_grid",
+    "truncated_normal_quantiles",
     "validate_load",
     "validate_params",
 ]
@@ -293,6 +294,7 @@ class BlockReducer:
 
 def column_percentiles(histories: _F64, percents: list[float], *, n_threads: int) -> _F64: ...
 def gaussian_kde(samples: _F64, grid: _F64, *, bandwidth: float, n_threads: int) -> _F64: ...
+def truncated_normal_quantiles(q: _F64, a: float, b: float) -> _F64: ...
 
 @final
 class HistoryMoments:

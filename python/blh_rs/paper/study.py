@@ -9,12 +9,9 @@ time-history statistics and a JSON provenance record; :func:`load_study` reads i
 from __future__ import annotations
 
 import datetime as _dt
-import importlib
 import json
 import os
 import platform
-import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -286,11 +283,6 @@ class _HistoryAccumulator:
         return out
 
 
-def _import_modules(*names: str) -> None:
-    for name in names:
-        importlib.import_module(name)
-
-
 def _paper_block(
     k: int, a: int, b: int, spec: dict, *, n_threads: int = 1, chunk_size: int = 256, progress=None
 ) -> EnsembleResult:
@@ -348,7 +340,7 @@ def sensitivity_table(load, order) -> list[dict]:
     return rows
 
 
-@single_blas_thread(load_scipy=True)
+@single_blas_thread
 def _pce_section(
     cases: dict, *, load, duration: float, dt: float, order, n_threads: int, degree: int = 4, nisp_nodes: int = 8
 ) -> dict:
@@ -360,12 +352,14 @@ def _pce_section(
     for k, c in cases.items():
         case = paper_case(k)
         ens = c.ensemble
+        # the germ draws of p.sample(20_000, seed=k), once for every target
+        xi = pce.germ(case).sample(20_000, seed=k)
         for q in PCE_TARGETS:
             p = pce.from_ensemble(case, ens, q, degree=degree)
             v = pce.target_values(ens, q)[ens.ok]
             lo, hi = np.percentile(v, [0.5, 99.5])
             grid = np.linspace(lo, hi, 200)
-            pdf = pce.gaussian_kde(p.sample(20_000, seed=k), grid, n_threads=n_threads)
+            pdf = pce.gaussian_kde(p(xi), grid, n_threads=n_threads)
             out["pdf"][(k, q)] = {"grid": grid, "pdf": pdf, "mean": float(p.mean), "std": float(p.std)}
         for q in ("a10", "x_rms"):
             out["loo"][(k, q)] = np.array([_loo_error(case, ens, q, d) for d in PCE_DEGREES])
@@ -571,10 +565,6 @@ def paper(
     duration = as_finite_float("duration", duration)
     dt = as_finite_float("dt", dt)
     load = SweptSine.paper(sweep_phase)
-    if pce and "scipy.linalg" not in sys.modules:
-        # the PCE section needs scipy.linalg and scipy.special (not scipy.stats), about
-        # 0.4 s to import: import them while the ensembles run (they release the GIL)
-        threading.Thread(target=_import_modules, args=("scipy.linalg", "scipy.special"), daemon=True).start()
     options = dict(
         n=n,
         seed=seed,

@@ -118,9 +118,9 @@ class OrthogonalFamily:
         """The n-point Gauss rule of the measure (Golub-Welsch): nodes, weights (sum 1)."""
         if not 1 <= n <= self.max_degree + 1:
             raise InvalidArgumentError(f"invalid n = {n}: number of Gauss nodes must be in [1, {self.max_degree + 1}]")
-        from scipy.linalg import eigh_tridiagonal  # scipy on first use: `import blh_rs` stays light
-
-        nodes, vecs = eigh_tridiagonal(self.alpha[:n], np.sqrt(self.beta[1:n]))
+        off = np.sqrt(self.beta[1:n])
+        jacobi = np.diag(self.alpha[:n]) + np.diag(off, 1) + np.diag(off, -1)
+        nodes, vecs = np.linalg.eigh(jacobi)
         return nodes, vecs[0] ** 2
 
 
@@ -437,7 +437,7 @@ class Germ:
         """n draws of the germ from its (truncated) measure (numpy Generator, for
         resampling an expansion; the Monte Carlo ensembles use the Rust streams): the
         draws of ``scipy.stats.truncnorm.rvs(lo, hi, size=n, random_state=rng)``, column
-        by column, bit for bit (tested)."""
+        by column, to rounding (tested)."""
         rng = np.random.default_rng(seed)
         return np.column_stack(
             [_truncated_normal_ppf(rng.uniform(size=n), lo, hi) for lo, hi in zip(self.lower, self.upper)]
@@ -447,41 +447,11 @@ class Germ:
 def _truncated_normal_ppf(q, a: float, b: float) -> np.ndarray:
     """The quantiles q of the standard normal truncated to [a, b], in log space so that
     far tails keep their accuracy: Phi(x) = Phi(a) + q (Phi(b) - Phi(a)) solved for x from
-    the left tail when a < 0, else from the right. The operations, and so the bits, of
-    ``scipy.stats.truncnorm.ppf`` (tested), on scipy.special alone: scipy.stats takes
-    about 0.9 s more to import."""
-    from scipy import special
-
-    q, a, b = np.broadcast_arrays(np.asarray(q, dtype=float), float(a), float(b))
-
-    def log_diff(log_p, log_q):
-        return special.logsumexp([log_p, log_q + np.pi * 1j], axis=0)
-
-    def log_mass(a, b):
-        # log(Phi(b) - Phi(a)), from the left tail; 1 - the two tails when a < 0 < b
-        out = np.full_like(a, np.nan, dtype=np.complex128)
-        left, right = b <= 0, a > 0
-        central = ~(left | right)
-        if left.any():
-            out[left] = log_diff(special.log_ndtr(b[left]), special.log_ndtr(a[left]))
-        if right.any():
-            out[right] = log_diff(special.log_ndtr(-a[right]), special.log_ndtr(-b[right]))
-        if central.any():
-            out[central] = special.log1p(-special.ndtr(a[central]) - special.ndtr(-b[central]))
-        return np.real(out)
-
-    out = np.empty_like(q)
-    left = a < 0
-    right = ~left
-    if left.any():
-        ql, al, bl = q[left], a[left], b[left]
-        log_phi = special.logsumexp([special.log_ndtr(al), np.log(ql) + log_mass(al, bl)], axis=0)
-        out[left] = special.ndtri_exp(log_phi)
-    if right.any():
-        qr, ar, br = q[right], a[right], b[right]
-        log_phi = special.logsumexp([special.log_ndtr(-br), np.log1p(-qr) + log_mass(ar, br)], axis=0)
-        out[right] = -special.ndtri_exp(log_phi)
-    return out
+    the tail the quantile lies in; the formulas of ``scipy.stats.truncnorm.ppf``, in the
+    Rust core (``blh::normal_tails``): within 4e-16 of 40-digit values, and of scipy's to
+    rounding (1e-14 of max(|x|, 1), tested to bounds [-40, -38]), without importing scipy."""
+    q = np.ascontiguousarray(q, dtype=float)
+    return _core.truncated_normal_quantiles(q.ravel(), float(a), float(b)).reshape(q.shape)
 
 
 def germ(case: EnsembleCase) -> Germ:
@@ -578,23 +548,32 @@ def _factored_design(design: _Design) -> tuple[float, np.ndarray, np.ndarray]:
     """The normalized design's condition and the economic QR of Psi(xi), kept for the last
     few designs: a study regresses several targets, and several degrees, on the same
     samples (the same bits as computing them again)."""
-    from scipy.linalg import qr
-
     psi = design.basis.evaluate(design.xi)
     n, p = psi.shape
     if n <= p:
-        raise InvalidArgumentError(f"invalid values: {n} usable samples for {p} expansion terms (need more than {p})")
+        raise InvalidArgumentError(
+            f"invalid degree = {design.basis.degree}: {n} usable samples for {p} expansion terms (need more "
+            f"than {p}); lower the degree or use more samples",
+            parameter="degree",
+        )
     scale = np.sqrt(design.basis.norms())
     cond = float(np.linalg.cond((psi.T @ psi) / n / np.outer(scale, scale)))
-    q, r = qr(psi, mode="economic", overwrite_a=True, check_finite=False)
+    q, r = np.linalg.qr(psi, mode="reduced")
     for arr in (q, r):
         arr.setflags(write=False)
     return cond, q, r
 
 
-def _regress(xi, values, basis, germ_, loo):
-    from scipy.linalg import solve_triangular
+def _back_substitution(r: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x with r x = y for an upper-triangular r (p, p) and y (p,) or (p, m)."""
+    x = np.array(y, dtype=float)
+    for i in range(r.shape[0] - 1, -1, -1):
+        x[i] -= r[i, i + 1 :] @ x[i + 1 :]
+        x[i] /= r[i, i]
+    return x
 
+
+def _regress(xi, values, basis, germ_, loo):
     # the samples must resolve the basis: with too few for the degree the fit interpolates
     # while its implied variance (sum c^2 <psi^2>) is carried by terms the data never saw
     cond, q, r = _factored_design(_Design(xi, basis))
@@ -611,7 +590,7 @@ def _regress(xi, values, basis, germ_, loo):
             f"invalid basis: the {p}-term design is rank deficient for these samples; lower the degree"
         )
     qty = q.T @ values
-    coef = solve_triangular(r, qty, check_finite=False)
+    coef = _back_substitution(r, qty)
     loo_error = None
     if loo:
         resid = q @ qty

@@ -142,18 +142,16 @@ def normal_probability(values, ok=None):
     The theoretical quantiles are the standard normal quantiles of Filliben's estimate of
     the medians of the uniform order statistics; the line is the least-squares fit of the
     ordered values on them, with r its correlation coefficient (NaN when all values are
-    equal). Only scipy.special is needed: a figure process that imported scipy.stats
-    would spend most of a second on it.
+    equal). The normal quantiles are the Rust core's (scipy.special.ndtri's to 1e-15 of
+    max(|x|, 1)), so that a figure process does not import scipy (0.2 s).
     """
-    from scipy.special import ndtri
-
     x, _ = _select(values, ok)
     n = _require_samples(x, 2)
     medians = np.empty(n)
     medians[-1] = 0.5 ** (1.0 / n)
     medians[0] = 1.0 - medians[-1]
     medians[1:-1] = (np.arange(2, n) - 0.3175) / (n + 0.365)
-    osm, osr = ndtri(medians), np.sort(x)
+    osm, osr = _core.truncated_normal_quantiles(medians, -np.inf, np.inf), np.sort(x)
     sxx, sxy, _, syy = np.cov(osm, osr, bias=True).flat
     slope = sxy / sxx
     r = float(np.clip(sxy / np.sqrt(sxx * syy), -1.0, 1.0)) if syy > 0 else float("nan")

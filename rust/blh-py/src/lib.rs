@@ -86,6 +86,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<accumulate::HistoryMoments>()?;
     m.add_function(wrap_pyfunction!(statistics::column_percentiles, m)?)?;
     m.add_function(wrap_pyfunction!(statistics::gaussian_kde, m)?)?;
+    m.add_function(wrap_pyfunction!(statistics::truncated_normal_quantiles, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate_surfaces, m)?)?;
     m.add_function(wrap_pyfunction!(chain::simulate_chain, m)?)?;
     m.add_function(wrap_pyfunction!(chain::run_chain_ensemble, m)?)?;

@@ -1,4 +1,5 @@
-//! Statistics of arrays already in hand: percentile bands and kernel density estimates.
+//! Statistics of arrays already in hand: percentile bands, kernel density estimates and
+//! truncated-normal quantiles.
 
 use pyo3::prelude::*;
 
@@ -45,4 +46,22 @@ pub fn gaussian_kde<'py>(
         blh::density::gaussian_kde(&samples, &grid, bandwidth, n_threads)
     })?;
     Ok(numpy::PyArray1::from_vec(py, density))
+}
+
+/// The quantiles at probabilities `q` (n,) of the standard normal truncated to `[a, b]`
+/// (`blh::normal_tails`, accurate in far tails; `a = -inf, b = inf` for the plain normal):
+/// (n,).
+#[pyfunction]
+#[pyo3(signature = (q, a, b))]
+pub fn truncated_normal_quantiles<'py>(
+    py: Python<'py>,
+    q: numpy::PyReadonlyArray1<'py, f64>,
+    a: f64,
+    b: f64,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let q = q.as_array().to_vec();
+    let x = run_detached(py, || {
+        blh::normal_tails::truncated_normal_quantiles(&q, a, b)
+    })?;
+    Ok(numpy::PyArray1::from_vec(py, x))
 }

@@ -23,6 +23,7 @@ pub mod load;
 pub mod model;
 pub mod model_class;
 pub mod names;
+pub mod normal_tails;
 pub mod order_statistics;
 pub mod parallel;
 pub mod params;
