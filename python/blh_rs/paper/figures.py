@@ -393,29 +393,29 @@ def paper_figures(study) -> dict:
 FIGURE_DPI = 110
 
 #: Seconds each figure takes to draw and encode (2000 samples per case, one warm process on
-#: a 2.0 GHz Zen 1 core), for sharing the figures out among processes: only their ratios
-#: matter, and the output does not depend on them.
+#: a 2.45 GHz Zen 3 core, best of 3), for sharing the figures out among processes: only
+#: their ratios matter, and the output does not depend on them.
 FIGURE_COST = {
-    "fig02_excitation_response": 0.85,
-    "fig03_parameter_samples": 1.9,
-    "fig04_xrms_probability": 0.75,
-    "fig05_xrms_pdf": 0.3,
-    "fig06_mean_std_r": 0.4,
-    "fig07_mean_std_x": 0.4,
-    "fig08_bands_x": 0.75,
-    "fig09_identified_vs_exact": 0.5,
-    "fig10_eps_pdf": 0.35,
-    "fig11_coefficient_histograms": 1.1,
-    "fig12_rms_contributions": 1.75,
-    "fig13_restoring_force_surface": 0.8,
-    "fig14_pce_pdfs": 1.2,
-    "fig15_pce_error_vs_degree": 0.8,
-    "fig16_sobol_case4": 0.5,
+    "fig02_excitation_response": 0.37,
+    "fig03_parameter_samples": 0.84,
+    "fig04_xrms_probability": 0.37,
+    "fig05_xrms_pdf": 0.13,
+    "fig06_mean_std_r": 0.18,
+    "fig07_mean_std_x": 0.18,
+    "fig08_bands_x": 0.34,
+    "fig09_identified_vs_exact": 0.19,
+    "fig10_eps_pdf": 0.14,
+    "fig11_coefficient_histograms": 0.49,
+    "fig12_rms_contributions": 0.69,
+    "fig13_restoring_force_surface": 0.33,
+    "fig14_pce_pdfs": 0.56,
+    "fig15_pce_error_vs_degree": 0.36,
+    "fig16_sobol_case4": 0.17,
 }
 
 #: What a worker process costs before its first figure (interpreter, numpy, matplotlib),
 #: on the same core
-WORKER_START_COST = 1.1
+WORKER_START_COST = 0.65
 
 
 #: zlib level of the PNG files: 3 writes files 6 % larger than the default 6 in 60 % of its
@@ -542,7 +542,7 @@ class FigureWorkers:
 
 #: Seconds (same core as FIGURE_COST) this process spends after the Monte Carlo cases
 #: before it draws: the polynomial-chaos section and the report's files
-PCE_AND_REPORT_COST = 1.3
+PCE_AND_REPORT_COST = 0.5
 
 
 def start_paper_figures(
@@ -600,6 +600,7 @@ def render_paper_figures(study, *, processes: int = 1, workers: FigureWorkers | 
 
 def _figure_worker() -> None:
     """A figure process: (data, stems) pickled on stdin, {stem: PNG bytes} pickled to stdout."""
+    import os
     import pickle
     import sys
 
@@ -610,6 +611,10 @@ def _figure_worker() -> None:
 
     data, stems = pickle.load(sys.stdin.buffer)
     pickle.dump(_render(data, stems), sys.stdout.buffer, protocol=pickle.HIGHEST_PROTOCOL)
+    sys.stdout.buffer.flush()
+    # the reply is complete: skip the interpreter's teardown of numpy and matplotlib (about
+    # 0.1 s), which the study's process would wait for
+    os._exit(0)
 
 
 def prediction_bands(prediction, *, fig=None):
