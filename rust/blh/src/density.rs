@@ -18,8 +18,8 @@ const SUM_LANES: usize = 8;
 /// against the C library's `exp`); 0 below -745.2, where the exact value rounds to zero.
 ///
 /// Cody and Waite's reduction `x = n ln 2 + r`, `|r| <= ln(2) / 2`, the Taylor series of
-/// `exp(r)` to degree 13 (truncation below 1e-17), and the scaling by `2^n` in two steps
-/// so that results in the subnormal range round once.
+/// `exp(r)` to degree 13 (truncation below 1e-17) by Estrin's scheme, and the scaling by
+/// `2^n` in two steps so that results in the subnormal range round once.
 #[inline(always)]
 pub fn exp_nonpositive(x: f64) -> f64 {
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
@@ -33,18 +33,39 @@ pub fn exp_nonpositive(x: f64) -> f64 {
     let shifted = x * LOG2_E + ROUND;
     let n = shifted - ROUND;
     let r = (x - n * LN2_HI) - n * LN2_LO;
-    let mut p = 1.0 / 6_227_020_800.0;
-    for k in (0..13).rev() {
-        p = p * r + INVERSE_FACTORIALS[k];
-    }
+    let p = taylor_estrin(r);
     // the low bits of `shifted` hold n; 2^(n + 64) is a normal number for n >= -1087
     let n_bits = shifted.to_bits().wrapping_add(1023 + 64) << 52;
     let value = p * f64::from_bits(n_bits) * (1.0 / 18_446_744_073_709_551_616.0);
     if below { 0.0 } else { value }
 }
 
+/// `sum_k r^k / k!` for k = 0..13 by Estrin's scheme: pairs `c_2k + c_2k+1 r`, then pairs of
+/// pairs with r^2, r^4 and r^8, so that the longest chain of dependent operations is 8 deep
+/// instead of Horner's 26 (the exponentials of a pass overlap better).
+#[inline(always)]
+fn taylor_estrin(r: f64) -> f64 {
+    let c = &INVERSE_FACTORIALS;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let q0 = c[0] + c[1] * r;
+    let q1 = c[2] + c[3] * r;
+    let q2 = c[4] + c[5] * r;
+    let q3 = c[6] + c[7] * r;
+    let q4 = c[8] + c[9] * r;
+    let q5 = c[10] + c[11] * r;
+    let q6 = c[12] + c[13] * r;
+    let s0 = q0 + q1 * r2;
+    let s1 = q2 + q3 * r2;
+    let s2 = q4 + q5 * r2;
+    let t0 = s0 + s1 * r4;
+    let t1 = s2 + q6 * r4;
+    t0 + t1 * r8
+}
+
 /// 1/k! for k = 0..13.
-const INVERSE_FACTORIALS: [f64; 13] = [
+const INVERSE_FACTORIALS: [f64; 14] = [
     1.0,
     1.0,
     1.0 / 2.0,
@@ -58,6 +79,7 @@ const INVERSE_FACTORIALS: [f64; 13] = [
     1.0 / 3_628_800.0,
     1.0 / 39_916_800.0,
     1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
 ];
 
 /// The Gaussian kernel density estimate of `samples` at each point of `grid`, with the
@@ -116,7 +138,7 @@ pub fn gaussian_kde(
 }
 
 /// Grid points summed in one pass over the samples: their exponentials are independent,
-/// so they overlap in the pipeline (one point's polynomial is a chain of 26 operations).
+/// so they overlap in the pipeline.
 const GRID_POINTS: usize = 4;
 
 /// `sum_j exp(-((g - s_j) / h)^2 / 2)` for each of the points `g`, each in [`SUM_LANES`]
@@ -139,8 +161,9 @@ fn kernel_sums(samples: &[f64], g: &[f64; GRID_POINTS], h: f64) -> [f64; GRID_PO
 
 #[inline(always)]
 fn kernel_sums_lanes(samples: &[f64], g: &[f64; GRID_POINTS], h: f64) -> [f64; GRID_POINTS] {
+    let inverse_h = 1.0 / h;
     let kernel = |g: f64, s: f64| {
-        let z = (g - s) / h;
+        let z = (g - s) * inverse_h;
         exp_nonpositive(-0.5 * (z * z))
     };
     let mut sums = [[0.0; SUM_LANES]; GRID_POINTS];
