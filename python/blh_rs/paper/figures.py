@@ -541,8 +541,9 @@ class FigureWorkers:
 
 
 #: Seconds (same core as FIGURE_COST) this process spends after the Monte Carlo cases
-#: before it draws: the polynomial-chaos section and the report's files
-PCE_AND_REPORT_COST = 0.5
+#: before it draws: the polynomial-chaos section and the report's files (0.45 s), and
+#: importing pyplot, which the workers did while the study ran (0.35 s)
+PCE_AND_REPORT_COST = 0.8
 
 
 def start_paper_figures(
