@@ -188,6 +188,20 @@ def test_unwritable_directory(tmp_path, capsys):
         ro.chmod(0o700)
 
 
+def test_the_command_exits_without_teardown_but_with_everything_written(tmp_path):
+    """``blh-rs`` skips Python's teardown once its command returns: its last line of output,
+    its files and its exit code are all there, and an error still exits 2."""
+    out = tmp_path / "out"
+    argv = ["paper", "--n", "30", "--cases", "1", "--no-sensitivity", "--no-pce", "--no-figures", "--out", str(out)]
+    res = subprocess.run([sys.executable, "-m", "blh_rs.cli", *argv], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.rstrip().splitlines()[-1].startswith("  reference case: eps = ")
+    assert (out / "report.html").read_text().endswith("</body></html>")
+    assert study.load_study(out)["case1/params"].shape == (30, 6)
+    bad = subprocess.run([sys.executable, "-m", "blh_rs.cli", "paper", "--n", "-3"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.startswith("blh-rs: error:")
+
+
 def test_console_script_help():
     res = subprocess.run([sys.executable, "-m", "blh_rs.cli", "paper", "--help"], capture_output=True, text=True)
     assert res.returncode == 0

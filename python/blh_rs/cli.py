@@ -859,5 +859,18 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def run() -> None:
+    """The ``blh-rs`` command (and ``python -m blh_rs.cli``): :func:`main`, then an exit
+    that skips Python's teardown. Every file of the command is written and closed, and its
+    worker processes ended, when :func:`main` returns; the teardown of numpy, matplotlib and
+    the native threads would add about 0.13 s to every command. An exception that escapes
+    :func:`main` exits the usual way, with its traceback."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
