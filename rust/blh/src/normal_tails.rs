@@ -63,12 +63,13 @@ pub fn inverse_log_normal_cdf(y: f64) -> f64 {
         -libm::sqrt(t - libm::log(t))
     };
     for _ in 0..NEWTON_STEPS {
-        let residual = log_normal_cdf(x) - y;
+        let log_cdf = log_normal_cdf(x);
+        let residual = log_cdf - y;
         if residual == 0.0 {
             break;
         }
         // d ln Phi / dx = phi / Phi
-        let slope = libm::exp(-0.5 * x * x - LN_SQRT_2PI - log_normal_cdf(x));
+        let slope = libm::exp(-0.5 * x * x - LN_SQRT_2PI - log_cdf);
         let step = residual / slope;
         x -= step;
         if step.abs() <= f64::EPSILON * x.abs() {
@@ -139,6 +140,7 @@ pub fn truncated_normal_quantiles(q: &[f64], a: f64, b: f64) -> Result<Vec<f64>>
         });
     }
     let log_mass = log_truncated_mass(a, b);
+    let (log_cdf_a, log_sf_b) = (log_normal_cdf(a), log_normal_cdf(-b));
     let quantile = |u: f64| {
         if u == 0.0 {
             return a;
@@ -146,15 +148,11 @@ pub fn truncated_normal_quantiles(q: &[f64], a: f64, b: f64) -> Result<Vec<f64>>
         if u == 1.0 {
             return b;
         }
-        let lower = if a < 0.0 {
-            log_add_exp(log_normal_cdf(a), libm::log(u) + log_mass)
-        } else {
-            0.0
-        };
-        let x = if lower <= -std::f64::consts::LN_2 {
-            inverse_log_normal_cdf(lower)
-        } else {
-            -inverse_log_normal_cdf(log_add_exp(log_normal_cdf(-b), libm::log1p(-u) + log_mass))
+        // ln Phi(x) from below: only a support that starts below 0 has a lower half
+        let lower = (a < 0.0).then(|| log_add_exp(log_cdf_a, libm::log(u) + log_mass));
+        let x = match lower {
+            Some(lower) if lower <= -std::f64::consts::LN_2 => inverse_log_normal_cdf(lower),
+            _ => -inverse_log_normal_cdf(log_add_exp(log_sf_b, libm::log1p(-u) + log_mass)),
         };
         x.clamp(a, b)
     };
