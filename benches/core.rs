@@ -303,5 +303,52 @@ fn chains(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, memory_classes, chains);
+/// The accumulator's own work, apart from the simulations and fits that feed it: one
+/// sub-block of histories folded into the per-time moments, with and without the x(t)
+/// quantile sketches (as `accumulate_ensemble` does per 512 samples).
+fn accumulator(c: &mut Criterion) {
+    use blh::accumulate::{AccumulatorOptions, EnsembleAccumulator, SUB_BLOCK};
+    let load = SweptSine::paper(SweepPhase::Paper);
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let lean = IntegratorOptions {
+        arrays: RecordArrays::FitInputs,
+        ..Default::default()
+    };
+    let fit = FitOptions {
+        covariance: false,
+        condition_number: ConditionNumber::Estimate,
+        ..Default::default()
+    };
+    let samples = Ensemble::new(source(4), &load, grid, lean)
+        .unwrap()
+        .run(0..SUB_BLOCK, 0, None, |s| {
+            summarize_sample(s, Some(&fit), true)
+        })
+        .unwrap();
+    let batch: Vec<_> = samples
+        .iter()
+        .map(|s| (s, s.record.as_ref().map(|r| (&r.x[..], &r.r[..]))))
+        .collect();
+    let mut g = c.benchmark_group("accumulator");
+    for history_bands in [true, false] {
+        let options = AccumulatorOptions {
+            history_bands,
+            ..Default::default()
+        };
+        let mut acc = EnsembleAccumulator::new(grid.n_times(), Some(&fit), &options).unwrap();
+        let name = format!(
+            "fold {SUB_BLOCK} histories x {} times, {}",
+            grid.n_times(),
+            if history_bands {
+                "with x(t) sketches"
+            } else {
+                "moments only"
+            }
+        );
+        g.bench_function(name, |b| b.iter(|| acc.add_batch(black_box(&batch)).len()));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, memory_classes, chains, accumulator);
 criterion_main!(benches);

@@ -1,10 +1,13 @@
 //! Profiling driver for callgrind: one thread, 400 samples (env BLH_SAMPLES) of case 4 through the
 //! ensemble path (`BLH_PROFILE=sim` skips the fits; `BLH_CONDITION=exact` computes the
-//! exact condition numbers instead of the ensembles' estimate).
+//! exact condition numbers instead of the ensembles' estimate; `BLH_PROFILE=accumulate` and
+//! `accumulate_no_bands` fold the samples into an accumulator, with and without the x(t)
+//! sketches, as `blh_rs.accumulate_ensemble` does).
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
-    let fit = (std::env::var("BLH_PROFILE").as_deref() != Ok("sim")).then(|| FitOptions {
+    let profile = std::env::var("BLH_PROFILE").unwrap_or_default();
+    let fit = (profile != "sim").then(|| FitOptions {
         covariance: false,
         condition_number: if std::env::var("BLH_CONDITION").as_deref() == Ok("exact") {
             ConditionNumber::Exact
@@ -32,6 +35,21 @@ fn main() {
     )
     .unwrap();
     let n: usize = std::env::var("BLH_SAMPLES").map_or(400, |s| s.parse().unwrap());
+    if profile.starts_with("accumulate") {
+        let options = blh::accumulate::AccumulatorOptions {
+            history_bands: profile == "accumulate",
+            ..Default::default()
+        };
+        let (acc, _) =
+            blh::accumulate::accumulate_block(&ens, 0..n, fit.as_ref(), &options, 1, None, false)
+                .unwrap();
+        // a digest of the accumulator's bytes, to compare builds bit for bit
+        use std::hash::{DefaultHasher, Hasher};
+        let mut digest = DefaultHasher::new();
+        digest.write(&acc.to_bytes());
+        println!("{:016x}", digest.finish());
+        return;
+    }
     let out = ens
         .run(0..n, 1, None, |s| summarize_sample(s, fit.as_ref(), false))
         .unwrap();

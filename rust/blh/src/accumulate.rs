@@ -442,23 +442,13 @@ impl EnsembleAccumulator {
         batch: &[(&SampleSummary, Option<Histories<'_>>)],
     ) -> Vec<Option<Vec<f64>>> {
         let (nx, nr) = (self.x.len(), self.r.len());
-        let mut histories: Vec<&[f64]> = Vec::with_capacity(batch.len());
-        for &(xs, rs) in batch
+        let (histories, forces): (Vec<&[f64]>, Vec<&[f64]>) = batch
             .iter()
-            .filter_map(|(_, h)| h.as_ref())
+            .filter_map(|(_, h)| *h)
             .filter(|(x, r)| x.len() == nx && r.len() == nr)
-        {
-            for ((mx, mr), (&x, &r)) in self
-                .x
-                .iter_mut()
-                .zip(self.r.iter_mut())
-                .zip(xs.iter().zip(rs))
-            {
-                mx.add(x);
-                mr.add(r);
-            }
-            histories.push(xs);
-        }
+            .unzip();
+        fold_histories(&mut self.x, &histories);
+        fold_histories(&mut self.r, &forces);
         let mut column = Vec::with_capacity(histories.len());
         for (i, sk) in self.x_bands.iter_mut().enumerate() {
             column.clear();
@@ -513,6 +503,86 @@ impl EnsembleAccumulator {
             (&other.x_bands, &other.scalar_sketches),
         )
     }
+}
+
+/// Folds each history in turn into the per-time moments, exactly as [`Moments::add`] on
+/// every (time, value) pair, sample by sample. When every time has seen the same number of
+/// values (always, for an accumulator's histories) the moments are taken apart into one
+/// array per field, so that a history updates all times in vector arithmetic (the AoS
+/// layout left the compiler to gather them two at a time).
+fn fold_histories(moments: &mut [Moments], histories: &[&[f64]]) {
+    let Some(first) = moments.first() else {
+        return;
+    };
+    let count = first.count;
+    if histories.is_empty() {
+        return;
+    }
+    if moments.iter().any(|m| m.count != count) {
+        for history in histories {
+            for (m, &x) in moments.iter_mut().zip(history.iter()) {
+                m.add(x);
+            }
+        }
+        return;
+    }
+    let field = |f: fn(&Moments) -> f64| moments.iter().map(f).collect::<Vec<f64>>();
+    let mut columns = [
+        field(|m| m.mean),
+        field(|m| m.m2),
+        field(|m| m.min),
+        field(|m| m.max),
+    ];
+    fold_columns(&mut columns, histories, count);
+    let [mean, m2, min, max] = &columns;
+    for (i, m) in moments.iter_mut().enumerate() {
+        *m = Moments {
+            count: count + histories.len() as u64,
+            mean: mean[i],
+            m2: m2[i],
+            min: min[i],
+            max: max[i],
+        };
+    }
+}
+
+/// [`fold_histories`] on the fields' arrays (mean, m2, min, max), compiled for AVX2 where
+/// the processor has it (no FMA: both builds round as [`Moments::add`]).
+fn fold_columns(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
+    #[inline(always)]
+    fn fold(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
+        let [mean, m2, min, max] = columns;
+        let n = mean.len();
+        let (m2, min, max) = (&mut m2[..n], &mut min[..n], &mut max[..n]);
+        for (k, history) in histories.iter().enumerate() {
+            let count = (count + k as u64 + 1) as f64;
+            for ((((x, mean), m2), min), max) in history[..n]
+                .iter()
+                .zip(mean.iter_mut())
+                .zip(m2.iter_mut())
+                .zip(min.iter_mut())
+                .zip(max.iter_mut())
+            {
+                let delta = x - *mean;
+                *mean += delta / count;
+                *m2 += delta * (x - *mean);
+                *min = min.min(*x);
+                *max = max.max(*x);
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn fold_avx2(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
+            fold(columns, histories, count)
+        }
+        if crate::simd::has_avx2() {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { fold_avx2(columns, histories, count) };
+        }
+    }
+    fold(columns, histories, count)
 }
 
 fn incompatible() -> BlhError {

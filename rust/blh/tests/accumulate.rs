@@ -122,6 +122,65 @@ fn sketch_batch_insertion_equals_one_at_a_time() {
     }
 }
 
+/// The histories' moments, folded a batch at a time in vector arithmetic, are Welford's
+/// update of every (time, value) pair in sample order, bit for bit: an odd number of
+/// times, non-finite values and signed zeros, and times that have seen different counts.
+#[test]
+fn history_moments_fold_as_one_value_at_a_time() {
+    use blh::ensemble::{SampleStatus, SampleSummary};
+    let mut u = lcg(5);
+    let n_times = 37;
+    let histories: Vec<(Vec<f64>, Vec<f64>)> = (0..70)
+        .map(|k| {
+            let mut x: Vec<f64> = (0..n_times)
+                .map(|_| (u() - 0.5) * 10f64.powf(6.0 * u() - 4.0))
+                .collect();
+            let r: Vec<f64> = (0..n_times).map(|_| 1e3 + u()).collect();
+            if k == 9 {
+                (x[3], x[4], x[5], x[6]) = (f64::NAN, f64::INFINITY, -0.0, 0.0);
+            }
+            (x, r)
+        })
+        .collect();
+    let summary = SampleSummary {
+        index: 0,
+        params: BlhParams::default(),
+        summary: Some(Summary::default()),
+        fit: None,
+        status: SampleStatus::Ok,
+        record: None,
+    };
+    let options = AccumulatorOptions {
+        history_bands: false,
+        ..Default::default()
+    };
+    for uneven in [false, true] {
+        let mut acc = EnsembleAccumulator::new(n_times, None, &options).unwrap();
+        if uneven {
+            acc.x[2].add(0.25);
+            acc.r[30].add(-1.0);
+        }
+        let (mut x, mut r) = (acc.x.clone(), acc.r.clone());
+        for (xs, rs) in &histories {
+            for i in 0..n_times {
+                x[i].add(xs[i]);
+                r[i].add(rs[i]);
+            }
+        }
+        let batch: Vec<_> = histories
+            .iter()
+            .map(|(x, r)| (&summary, Some((&x[..], &r[..]))))
+            .collect();
+        acc.add_batch(&batch[..41]);
+        acc.add_batch(&batch[41..]);
+        // Debug prints the shortest round-trip form: the same text means the same bits,
+        // and NaN is equal to itself
+        assert_eq!(format!("{:?}", acc.x), format!("{x:?}"), "uneven: {uneven}");
+        assert_eq!(format!("{:?}", acc.r), format!("{r:?}"), "uneven: {uneven}");
+        assert_eq!(acc.n_samples, 70);
+    }
+}
+
 /// The key is ceil(ln|x| / ln gamma): a lone value's quantile is its key's representative,
 /// at exact powers of gamma (where the ceiling is an integer already) and beside them.
 #[test]
