@@ -2,7 +2,7 @@
 //! ensemble path (`BLH_PROFILE=sim` skips the fits; `BLH_CONDITION=exact` computes the
 //! exact condition numbers instead of the ensembles' estimate; `BLH_PROFILE=accumulate` and
 //! `accumulate_no_bands` fold the samples into an accumulator, with and without the x(t)
-//! sketches, as `blh_rs.accumulate_ensemble` does).
+//! sketches, as `blh_rs.accumulate_ensemble` does, on BLH_THREADS threads).
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
@@ -40,9 +40,17 @@ fn main() {
             history_bands: profile == "accumulate",
             ..Default::default()
         };
-        let (acc, _) =
-            blh::accumulate::accumulate_block(&ens, 0..n, fit.as_ref(), &options, 1, None, false)
-                .unwrap();
+        let threads = std::env::var("BLH_THREADS").map_or(1, |s| s.parse().unwrap());
+        let (acc, _) = blh::accumulate::accumulate_block(
+            &ens,
+            0..n,
+            fit.as_ref(),
+            &options,
+            threads,
+            None,
+            false,
+        )
+        .unwrap();
         // a digest of the accumulator's bytes, to compare builds bit for bit
         use std::hash::{DefaultHasher, Hasher};
         let mut digest = DefaultHasher::new();

@@ -441,21 +441,27 @@ impl EnsembleAccumulator {
         &mut self,
         batch: &[(&SampleSummary, Option<Histories<'_>>)],
     ) -> Vec<Option<Vec<f64>>> {
-        let (nx, nr) = (self.x.len(), self.r.len());
-        let (histories, forces): (Vec<&[f64]>, Vec<&[f64]>) = batch
-            .iter()
-            .filter_map(|(_, h)| *h)
-            .filter(|(x, r)| x.len() == nx && r.len() == nr)
-            .unzip();
+        let (histories, forces): (Vec<&[f64]>, Vec<&[f64]>) =
+            batch.iter().filter_map(|(_, h)| self.usable(*h)).unzip();
         fold_histories(&mut self.x, &histories);
         fold_histories(&mut self.r, &forces);
+        self.add_bands(&histories);
+        batch.iter().map(|(s, _)| self.add_scalars(s)).collect()
+    }
+
+    /// The histories that enter the per-time statistics: those on the accumulator's grid.
+    fn usable<'a>(&self, history: Option<Histories<'a>>) -> Option<Histories<'a>> {
+        history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len())
+    }
+
+    /// The x(t) histories into the sketches, one output time at a time.
+    fn add_bands(&mut self, histories: &[&[f64]]) {
         let mut column = Vec::with_capacity(histories.len());
         for (i, sk) in self.x_bands.iter_mut().enumerate() {
             column.clear();
             column.extend(histories.iter().map(|x| x[i]));
             sk.add_all(column.iter().copied());
         }
-        batch.iter().map(|(s, _)| self.add_scalars(s)).collect()
     }
 
     /// The sample's count, status and scalars (everything but its histories).
@@ -506,56 +512,76 @@ impl EnsembleAccumulator {
 }
 
 /// Folds each history in turn into the per-time moments, exactly as [`Moments::add`] on
-/// every (time, value) pair, sample by sample. When every time has seen the same number of
-/// values (always, for an accumulator's histories) the moments are taken apart into one
-/// array per field, so that a history updates all times in vector arithmetic (the AoS
-/// layout left the compiler to gather them two at a time).
+/// every (time, value) pair, sample by sample.
 fn fold_histories(moments: &mut [Moments], histories: &[&[f64]]) {
-    let Some(first) = moments.first() else {
-        return;
-    };
-    let count = first.count;
     if histories.is_empty() {
         return;
     }
-    if moments.iter().any(|m| m.count != count) {
-        for history in histories {
-            for (m, &x) in moments.iter_mut().zip(history.iter()) {
-                m.add(x);
+    match MomentColumns::take(moments) {
+        Some(mut columns) => {
+            histories.iter().for_each(|h| columns.fold(h));
+            columns.put(moments);
+        }
+        None => {
+            for history in histories {
+                for (m, &x) in moments.iter_mut().zip(history.iter()) {
+                    m.add(x);
+                }
             }
         }
-        return;
-    }
-    let field = |f: fn(&Moments) -> f64| moments.iter().map(f).collect::<Vec<f64>>();
-    let mut columns = [
-        field(|m| m.mean),
-        field(|m| m.m2),
-        field(|m| m.min),
-        field(|m| m.max),
-    ];
-    fold_columns(&mut columns, histories, count);
-    let [mean, m2, min, max] = &columns;
-    for (i, m) in moments.iter_mut().enumerate() {
-        *m = Moments {
-            count: count + histories.len() as u64,
-            mean: mean[i],
-            m2: m2[i],
-            min: min[i],
-            max: max[i],
-        };
     }
 }
 
-/// [`fold_histories`] on the fields' arrays (mean, m2, min, max), compiled for AVX2 where
-/// the processor has it (no FMA: both builds round as [`Moments::add`]).
-fn fold_columns(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
-    #[inline(always)]
-    fn fold(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
-        let [mean, m2, min, max] = columns;
-        let n = mean.len();
-        let (m2, min, max) = (&mut m2[..n], &mut min[..n], &mut max[..n]);
-        for (k, history) in histories.iter().enumerate() {
-            let count = (count + k as u64 + 1) as f64;
+/// Per-time moments taken apart into one array per field, so that a history updates
+/// every time in vector arithmetic (as `[Moments]` the compiler gathered them two at a
+/// time); for times that have all seen the same count, as an accumulator's always have.
+struct MomentColumns {
+    count: u64,
+    /// mean, m2, min and max of each time
+    fields: [Vec<f64>; 4],
+}
+
+impl MomentColumns {
+    /// None when the times' counts differ.
+    fn take(moments: &[Moments]) -> Option<Self> {
+        let count = moments.first().map_or(0, |m| m.count);
+        if moments.iter().any(|m| m.count != count) {
+            return None;
+        }
+        let field = |f: fn(&Moments) -> f64| moments.iter().map(f).collect::<Vec<f64>>();
+        Some(Self {
+            count,
+            fields: [
+                field(|m| m.mean),
+                field(|m| m.m2),
+                field(|m| m.min),
+                field(|m| m.max),
+            ],
+        })
+    }
+
+    /// `moments` (those it was taken from) become the columns' moments.
+    fn put(&self, moments: &mut [Moments]) {
+        let [mean, m2, min, max] = &self.fields;
+        for (i, m) in moments.iter_mut().enumerate() {
+            *m = Moments {
+                count: self.count,
+                mean: mean[i],
+                m2: m2[i],
+                min: min[i],
+                max: max[i],
+            };
+        }
+    }
+
+    /// One history (a value per time) folded in: [`Moments::add`] at every time, compiled
+    /// for AVX2 where the processor has it (no FMA: both builds round alike).
+    fn fold(&mut self, history: &[f64]) {
+        #[inline(always)]
+        fn fold_lanes(fields: &mut [Vec<f64>; 4], history: &[f64], count: f64) {
+            let [mean, m2, min, max] = fields;
+            let n = mean.len();
+            let (m2, min, max) = (&mut m2[..n], &mut min[..n], &mut max[..n]);
             for ((((x, mean), m2), min), max) in history[..n]
                 .iter()
                 .zip(mean.iter_mut())
@@ -570,19 +596,21 @@ fn fold_columns(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
                 *max = max.max(*x);
             }
         }
-    }
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn fold_avx2(columns: &mut [Vec<f64>; 4], histories: &[&[f64]], count: u64) {
-            fold(columns, histories, count)
+        self.count += 1;
+        let count = self.count as f64;
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2")]
+            fn fold_avx2(fields: &mut [Vec<f64>; 4], history: &[f64], count: f64) {
+                fold_lanes(fields, history, count)
+            }
+            if crate::simd::has_avx2() {
+                // SAFETY: the processor supports AVX2 (checked just above).
+                return unsafe { fold_avx2(&mut self.fields, history, count) };
+            }
         }
-        if crate::simd::has_avx2() {
-            // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { fold_avx2(columns, histories, count) };
-        }
+        fold_lanes(&mut self.fields, history, count)
     }
-    fold(columns, histories, count)
 }
 
 fn incompatible() -> BlhError {
@@ -814,7 +842,17 @@ fn fill_sub_block(
 ) -> Result<Option<BlockSamples>> {
     use std::panic::{AssertUnwindSafe, catch_unwind};
     let mut out = keep_samples.then(BlockSamples::default);
-    let mut pending: Vec<SampleSummary> = Vec::with_capacity(HISTORY_BATCH + crate::LANES);
+    // each group's histories enter the moments as soon as it is simulated (its records
+    // are still in cache), and only x(t) waits for the batch of the sketches
+    let (Some(mut x_moments), Some(mut r_moments)) =
+        (MomentColumns::take(&acc.x), MomentColumns::take(&acc.r))
+    else {
+        return Err(BlhError::Internal(
+            "a fresh accumulator has uneven counts".into(),
+        ));
+    };
+    let mut pending: Vec<(SampleSummary, Option<Vec<f64>>)> =
+        Vec::with_capacity(HISTORY_BATCH + crate::LANES);
     let mut groups = crate::ensemble::lane_groups(range).peekable();
     while let Some(group) = groups.next() {
         if cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
@@ -828,22 +866,25 @@ fn fill_sub_block(
                 .collect()
         }))
         .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&*p)))?;
-        pending.extend(summaries);
+        for mut s in summaries {
+            let record = s.record.take();
+            let history = record
+                .as_ref()
+                .and_then(|rec| acc.usable(Some((&rec.x[..], &rec.r[..]))));
+            let x = history.map(|(x, r)| {
+                x_moments.fold(x);
+                r_moments.fold(r);
+            });
+            pending.push((s, x.and(record.map(|rec| rec.x))));
+        }
         if pending.len() < HISTORY_BATCH && groups.peek().is_some() {
             continue;
         }
-        let histories: Vec<Option<(Vec<f64>, Vec<f64>)>> = pending
-            .iter_mut()
-            .map(|s| s.record.take().map(|rec| (rec.x, rec.r)))
-            .collect();
-        let batch: Vec<_> = pending
-            .iter()
-            .zip(&histories)
-            .map(|(s, h)| (s, h.as_ref().map(|(x, r)| (x.as_slice(), r.as_slice()))))
-            .collect();
-        let scalars = acc.add_batch(&batch);
-        if let Some(out) = out.as_mut() {
-            for (s, scalars) in pending.iter().zip(scalars) {
+        let histories: Vec<&[f64]> = pending.iter().filter_map(|(_, x)| x.as_deref()).collect();
+        acc.add_bands(&histories);
+        for (s, _) in &pending {
+            let scalars = acc.add_scalars(s);
+            if let Some(out) = out.as_mut() {
                 out.params.push(s.params.to_array());
                 out.status.push(s.status.code());
                 match scalars {
@@ -856,6 +897,8 @@ fn fill_sub_block(
         }
         pending.clear();
     }
+    x_moments.put(&mut acc.x);
+    r_moments.put(&mut acc.r);
     Ok(out)
 }
 
