@@ -13,21 +13,30 @@ fn source(case: u32) -> ParameterSource {
     }
 }
 
-fn bench(c: &mut Criterion) {
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let grid = TimeGrid::new(5.0, 0.01).unwrap();
-    let opts = IntegratorOptions::default();
-    // the study's ensembles keep summaries and fits, not records
+/// The reference workload's load and grid, with the integrator options of the study's
+/// ensembles (records of x, v and r only: they keep summaries and fits, not records).
+fn reference() -> (SweptSine, TimeGrid, IntegratorOptions) {
     let lean = IntegratorOptions {
         arrays: RecordArrays::FitInputs,
-        ..opts
+        ..Default::default()
     };
-    // as the study's ensembles: no per-sample covariance, the condition estimated
-    let fit = FitOptions {
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    (SweptSine::paper(SweepPhase::Paper), grid, lean)
+}
+
+/// The fit of the study's ensembles: no per-sample covariance, the condition estimated.
+fn ensemble_fit() -> FitOptions {
+    FitOptions {
         covariance: false,
         condition_number: ConditionNumber::Estimate,
         ..Default::default()
-    };
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let (load, grid, lean) = reference();
+    let opts = IntegratorOptions::default();
+    let fit = ensemble_fit();
     // as identify_batch: one exact fit per record, without the covariance
     let exact_fit = FitOptions {
         condition_number: ConditionNumber::Exact,
@@ -183,12 +192,7 @@ fn bench(c: &mut Criterion) {
 fn memory_classes(c: &mut Criterion) {
     use blh::law_fit::threshold_grid;
     use blh::model_class::{LawFitOptions, ModelClass, fit_law_batch};
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let grid = TimeGrid::new(5.0, 0.01).unwrap();
-    let lean = IntegratorOptions {
-        arrays: RecordArrays::FitInputs,
-        ..Default::default()
-    };
+    let (load, grid, lean) = reference();
     let records: Vec<Record> = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()
         .run(0..2000, 0, None, |s| s.record.unwrap())
@@ -308,17 +312,8 @@ fn chains(c: &mut Criterion) {
 /// quantile sketches (as `accumulate_ensemble` does per 512 samples).
 fn accumulator(c: &mut Criterion) {
     use blh::accumulate::{AccumulatorOptions, EnsembleAccumulator, SUB_BLOCK};
-    let load = SweptSine::paper(SweepPhase::Paper);
-    let grid = TimeGrid::new(5.0, 0.01).unwrap();
-    let lean = IntegratorOptions {
-        arrays: RecordArrays::FitInputs,
-        ..Default::default()
-    };
-    let fit = FitOptions {
-        covariance: false,
-        condition_number: ConditionNumber::Estimate,
-        ..Default::default()
-    };
+    let (load, grid, lean) = reference();
+    let fit = ensemble_fit();
     let samples = Ensemble::new(source(4), &load, grid, lean)
         .unwrap()
         .run(0..SUB_BLOCK, 0, None, |s| {

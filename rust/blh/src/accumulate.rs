@@ -441,17 +441,19 @@ impl EnsembleAccumulator {
         &mut self,
         batch: &[(&SampleSummary, Option<Histories<'_>>)],
     ) -> Vec<Option<Vec<f64>>> {
-        let (histories, forces): (Vec<&[f64]>, Vec<&[f64]>) =
-            batch.iter().filter_map(|(_, h)| self.usable(*h)).unzip();
+        let (histories, forces): (Vec<&[f64]>, Vec<&[f64]>) = batch
+            .iter()
+            .filter_map(|(_, h)| h.filter(|h| self.on_grid(h)))
+            .unzip();
         fold_histories(&mut self.x, &histories);
         fold_histories(&mut self.r, &forces);
         self.add_bands(&histories);
         batch.iter().map(|(s, _)| self.add_scalars(s)).collect()
     }
 
-    /// The histories that enter the per-time statistics: those on the accumulator's grid.
-    fn usable<'a>(&self, history: Option<Histories<'a>>) -> Option<Histories<'a>> {
-        history.filter(|(x, r)| x.len() == self.x.len() && r.len() == self.r.len())
+    /// Whether the histories enter the per-time statistics: only on the accumulator's grid.
+    fn on_grid(&self, (x, r): &Histories<'_>) -> bool {
+        x.len() == self.x.len() && r.len() == self.r.len()
     }
 
     /// The x(t) histories into the sketches, one output time at a time.
@@ -867,15 +869,12 @@ fn fill_sub_block(
         }))
         .map_err(|p| BlhError::Internal(crate::parallel::panic_message(&*p)))?;
         for mut s in summaries {
-            let record = s.record.take();
-            let history = record
-                .as_ref()
-                .and_then(|rec| acc.usable(Some((&rec.x[..], &rec.r[..]))));
-            let x = history.map(|(x, r)| {
-                x_moments.fold(x);
-                r_moments.fold(r);
-            });
-            pending.push((s, x.and(record.map(|rec| rec.x))));
+            let record = s.record.take().filter(|rec| acc.on_grid(&(&rec.x, &rec.r)));
+            if let Some(rec) = &record {
+                x_moments.fold(&rec.x);
+                r_moments.fold(&rec.r);
+            }
+            pending.push((s, record.map(|rec| rec.x)));
         }
         if pending.len() < HISTORY_BATCH && groups.peek().is_some() {
             continue;
