@@ -201,7 +201,10 @@ def accumulate_ensemble(
 
     block_size : int
         Samples per block; part of the result's identity (with the seed), never of its
-        accuracy. Memory is about ``block_size x 8 kB`` per running block.
+        accuracy. Memory does not grow with it: each thread holds the x(t) histories of one
+        512-sample sub-block (8 bytes per output time and sample) and one set of the x(t)
+        sketches; with ``summaries_path``, a block's per-sample values (about 0.2 kB a
+        sample) wait for the writer.
     quantiles : sequence of float
         Quantile levels in [0, 1] reported for x(t) and the scalars.
     alpha, min_value : float

@@ -227,7 +227,7 @@ impl QuantileSketch {
         }
     }
 
-    /// Folds one value in (a value at or below the sketch's minimum counts in its zero bucket).
+    /// Folds one value in (a magnitude below the sketch's minimum counts in its zero bucket).
     pub fn add(&mut self, x: f64) {
         match self.bin(x) {
             Some((true, k)) => self.positive.add(k, 1),
