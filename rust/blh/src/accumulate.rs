@@ -83,32 +83,60 @@ impl Moments {
     }
 }
 
-/// Counts on consecutive integer keys starting at `offset`, grown on demand.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct DenseStore {
-    offset: i64,
-    counts: Vec<u64>,
+/// The integer type of a sketch's counts: `u64` for the sketches an accumulator keeps and
+/// merges, `u32` for the x(t) sketches a thread counts into within one block (half the
+/// memory to walk; a block counts at most its length per key, checked where it starts).
+pub trait Count:
+    Copy
+    + Default
+    + PartialEq
+    + std::fmt::Debug
+    + std::ops::AddAssign
+    + Into<u64>
+    + Send
+    + Sync
+    + 'static
+{
+    /// one value counted
+    const ONE: Self;
 }
 
-impl DenseStore {
+impl Count for u32 {
+    const ONE: Self = 1;
+}
+
+impl Count for u64 {
+    const ONE: Self = 1;
+}
+
+/// Counts on consecutive integer keys starting at `offset`, grown on demand.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct DenseStore<C = u64> {
+    offset: i64,
+    counts: Vec<C>,
+}
+
+impl<C: Count> DenseStore<C> {
     /// Grows (with zero counts) to cover keys `lo..hi`.
     fn cover(&mut self, lo: i64, hi: i64) {
         if self.counts.is_empty() {
             self.offset = lo;
         } else if lo < self.offset {
-            self.counts
-                .splice(0..0, std::iter::repeat_n(0, (self.offset - lo) as usize));
+            self.counts.splice(
+                0..0,
+                std::iter::repeat_n(C::default(), (self.offset - lo) as usize),
+            );
             self.offset = lo;
         }
         let len = (hi - self.offset) as usize;
         if len > self.counts.len() {
-            self.counts.resize(len, 0);
+            self.counts.resize(len, C::default());
         }
     }
 
-    fn add(&mut self, key: i64, count: u64) {
+    fn add(&mut self, key: i64) {
         self.cover(key, key + 1);
-        self.counts[(key - self.offset) as usize] += count;
+        self.counts[(key - self.offset) as usize] += C::ONE;
     }
 
     /// One count at each key: the store grows once, to the bounds it would reach one key
@@ -119,26 +147,29 @@ impl DenseStore {
         };
         self.cover(lo, hi + 1);
         for &k in keys {
-            self.counts[(k - self.offset) as usize] += 1;
+            self.counts[(k - self.offset) as usize] += C::ONE;
         }
     }
 
-    fn merge(&mut self, other: &DenseStore) {
+    fn merge<D: Count>(&mut self, other: &DenseStore<D>)
+    where
+        C: From<D>,
+    {
         if other.counts.is_empty() {
             return;
         }
         self.cover(other.offset, other.offset + other.counts.len() as i64);
         let start = (other.offset - self.offset) as usize;
-        for (a, b) in self.counts[start..start + other.counts.len()]
+        for (a, &b) in self.counts[start..start + other.counts.len()]
             .iter_mut()
             .zip(&other.counts)
         {
-            *a += b;
+            *a += C::from(b);
         }
     }
 
     fn total(&self) -> u64 {
-        self.counts.iter().sum()
+        self.counts.iter().map(|&c| c.into()).sum()
     }
 }
 
@@ -148,13 +179,15 @@ impl DenseStore {
 /// returns is within `alpha |x_q|` of the exact order statistic `x_q` at rank
 /// `floor(q (n - 1))` (within `min_value` for |x_q| < `min_value`). Merging adds integer
 /// counts, so it is exact and independent of the order.
+///
+/// Counts are `u64` unless the sketch is made with [`Self::counting_in`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct QuantileSketch {
+pub struct QuantileSketch<C = u64> {
     alpha: f64,
     min_value: f64,
     ln_gamma: f64,
-    positive: DenseStore,
-    negative: DenseStore,
+    positive: DenseStore<C>,
+    negative: DenseStore<C>,
     zero: u64,
     /// non-finite values are counted here and never binned
     pub non_finite: u64,
@@ -184,6 +217,21 @@ impl QuantileSketch {
             zero: 0,
             non_finite: 0,
         })
+    }
+}
+
+impl<C: Count> QuantileSketch<C> {
+    /// An empty sketch of the same accuracy and minimum, counting in `D`.
+    pub fn counting_in<D: Count>(&self) -> QuantileSketch<D> {
+        QuantileSketch {
+            alpha: self.alpha,
+            min_value: self.min_value,
+            ln_gamma: self.ln_gamma,
+            positive: DenseStore::default(),
+            negative: DenseStore::default(),
+            zero: 0,
+            non_finite: 0,
+        }
     }
 
     /// The relative accuracy of the quantiles.
@@ -230,8 +278,8 @@ impl QuantileSketch {
     /// Folds one value in (a magnitude below the sketch's minimum counts in its zero bucket).
     pub fn add(&mut self, x: f64) {
         match self.bin(x) {
-            Some((true, k)) => self.positive.add(k, 1),
-            Some((false, k)) => self.negative.add(k, 1),
+            Some((true, k)) => self.positive.add(k),
+            Some((false, k)) => self.negative.add(k),
             None => {}
         }
     }
@@ -275,7 +323,10 @@ impl QuantileSketch {
     ///
     /// # Errors
     /// [`BlhError::InvalidInput`] when the sketches differ in accuracy or minimum.
-    pub fn merge(&mut self, other: &QuantileSketch) -> Result<()> {
+    pub fn merge<D: Count>(&mut self, other: &QuantileSketch<D>) -> Result<()>
+    where
+        C: From<D>,
+    {
         if other.alpha != self.alpha || other.min_value != self.min_value {
             return Err(BlhError::InvalidInput {
                 name: "sketch",
@@ -300,7 +351,7 @@ impl QuantileSketch {
         let mut seen = 0u64;
         // most negative first: negative keys from the largest magnitude down
         for (i, &c) in self.negative.counts.iter().enumerate().rev() {
-            seen += c;
+            seen += c.into();
             if seen > rank {
                 return Ok(-self.value(self.negative.offset + i as i64));
             }
@@ -310,7 +361,7 @@ impl QuantileSketch {
             return Ok(0.0);
         }
         for (i, &c) in self.positive.counts.iter().enumerate() {
-            seen += c;
+            seen += c.into();
             if seen > rank {
                 return Ok(self.value(self.positive.offset + i as i64));
             }
@@ -447,23 +498,13 @@ impl EnsembleAccumulator {
             .unzip();
         fold_histories(&mut self.x, &histories);
         fold_histories(&mut self.r, &forces);
-        self.add_bands(&histories);
+        add_bands(&mut self.x_bands, &histories);
         batch.iter().map(|(s, _)| self.add_scalars(s)).collect()
     }
 
     /// Whether the histories enter the per-time statistics: only on the accumulator's grid.
     fn on_grid(&self, (x, r): &Histories<'_>) -> bool {
         x.len() == self.x.len() && r.len() == self.r.len()
-    }
-
-    /// The x(t) histories into the sketches, one output time at a time.
-    fn add_bands(&mut self, histories: &[&[f64]]) {
-        let mut column = Vec::with_capacity(histories.len());
-        for (i, sk) in self.x_bands.iter_mut().enumerate() {
-            column.clear();
-            column.extend(histories.iter().map(|x| x[i]));
-            sk.add_all(column.iter().copied());
-        }
     }
 
     /// The sample's count, status and scalars (everything but its histories).
@@ -510,6 +551,16 @@ impl EnsembleAccumulator {
             (&mut self.x_bands, &mut self.scalar_sketches),
             (&other.x_bands, &other.scalar_sketches),
         )
+    }
+}
+
+/// The x(t) histories into the per-time sketches, one output time at a time.
+fn add_bands<C: Count>(sketches: &mut [QuantileSketch<C>], histories: &[&[f64]]) {
+    let mut column = Vec::with_capacity(histories.len());
+    for (i, sk) in sketches.iter_mut().enumerate() {
+        column.clear();
+        column.extend(histories.iter().map(|x| x[i]));
+        sk.add_all(column.iter().copied());
     }
 }
 
@@ -624,20 +675,21 @@ fn incompatible() -> BlhError {
 }
 
 /// Adds the x(t) and scalar sketches `from` to `into` (integer counts: exact, in any order).
-fn merge_sketches(
+fn merge_sketches<C: Count>(
     into: (&mut [QuantileSketch], &mut [QuantileSketch]),
-    from: (&[QuantileSketch], &[QuantileSketch]),
-) -> Result<()> {
+    from: (&[QuantileSketch<C>], &[QuantileSketch]),
+) -> Result<()>
+where
+    u64: From<C>,
+{
     if into.0.len() != from.0.len() || into.1.len() != from.1.len() {
         return Err(incompatible());
     }
-    for (a, b) in into
-        .0
-        .iter_mut()
-        .zip(from.0)
-        .chain(into.1.iter_mut().zip(from.1))
-    {
+    for (a, b) in into.0.iter_mut().zip(from.0) {
         a.merge(b)?;
+    }
+    for (a, b) in into.1.iter_mut().zip(from.1) {
+        a.merge::<u64>(b)?;
     }
     Ok(())
 }
@@ -752,8 +804,38 @@ pub fn accumulate_block(
     cancel: Option<&AtomicBool>,
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
-    use rayon::prelude::*;
     ensemble.check_range(&range)?;
+    // a thread's x(t) sketches count at most the block's length per key
+    let run = if u32::try_from(range.len()).is_ok() {
+        accumulate_block_counting::<u32>
+    } else {
+        accumulate_block_counting::<u64>
+    };
+    run(
+        ensemble,
+        range,
+        fit,
+        options,
+        n_threads,
+        cancel,
+        keep_samples,
+    )
+}
+
+/// [`accumulate_block`] with each thread's x(t) sketches counting in `C`.
+fn accumulate_block_counting<C: Count>(
+    ensemble: &Ensemble<'_>,
+    range: Range<usize>,
+    fit: Option<&FitOptions>,
+    options: &AccumulatorOptions,
+    n_threads: usize,
+    cancel: Option<&AtomicBool>,
+    keep_samples: bool,
+) -> Result<(EnsembleAccumulator, Option<BlockSamples>)>
+where
+    u64: From<C>,
+{
+    use rayon::prelude::*;
     let n_times = ensemble.grid().n_times();
     let empty = EnsembleAccumulator::new(n_times, fit, options)?;
     let subs: Vec<Range<usize>> = range
@@ -766,16 +848,20 @@ pub fn accumulate_block(
     // The x(t) sketches count into one set per thread, taken from a pool for each
     // sub-block and merged at the end: they add integer counts, exact in any grouping, and
     // a set spans thousands of keys per store (|x| from min_value up), so a fresh set per
-    // sub-block spent its time zeroing and merging stores
+    // sub-block spent its time zeroing and merging stores. Within the block a set needs
+    // no more than u32 counts: half the memory its increments walk
     let reducer = std::sync::Mutex::new(TreeReducer::new());
-    let band_sets: std::sync::Mutex<Vec<Vec<QuantileSketch>>> = std::sync::Mutex::new(Vec::new());
+    let band_sets: std::sync::Mutex<Vec<Vec<QuantileSketch<C>>>> =
+        std::sync::Mutex::new(Vec::new());
+    let fresh_set =
+        || -> Vec<QuantileSketch<C>> { empty.x_bands.iter().map(|s| s.counting_in()).collect() };
     let poisoned = || BlhError::Internal("the block reducer was poisoned".into());
     let samples = crate::parallel::with_threads(n_threads, || {
         subs.par_iter()
             .enumerate()
             .map(|(i, sub)| {
                 let pooled = band_sets.lock().map_err(|_| poisoned())?.pop();
-                let mut bands = pooled.unwrap_or_else(|| empty.x_bands.clone());
+                let mut bands = pooled.unwrap_or_else(fresh_set);
                 let (acc, samples) = accumulate_sub_block(
                     ensemble,
                     sub.clone(),
@@ -811,31 +897,34 @@ pub fn accumulate_block(
 /// Samples whose histories enter the x(t) sketches together (see
 /// [`EnsembleAccumulator::add_batch`]): a whole sub-block, so that each sketch's counts are
 /// fetched once per sub-block (a sketch's stores span thousands of keys, and the values of
-/// one output time across samples land in a few of their cache lines). Their records take
-/// about 6 MB per thread; 64 at a time took 2 % to 4 % longer.
+/// one output time across samples land in a few of their cache lines). Their x(t) take
+/// about 2 MB per thread; 64 at a time took 2 % to 4 % longer.
 const HISTORY_BATCH: usize = SUB_BLOCK;
 
 /// One sub-block, sample by sample in index order on the calling thread; its x(t)
 /// sketches count into `bands` (the accumulator returned has empty ones).
-fn accumulate_sub_block(
+fn accumulate_sub_block<C: Count>(
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
     fit: Option<&FitOptions>,
     empty: &EnsembleAccumulator,
-    bands: &mut Vec<QuantileSketch>,
+    bands: &mut [QuantileSketch<C>],
     cancel: Option<&AtomicBool>,
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
     let mut acc = empty.clone();
-    std::mem::swap(&mut acc.x_bands, bands);
-    let out = fill_sub_block(&mut acc, ensemble, range, fit, cancel, keep_samples);
-    std::mem::swap(&mut acc.x_bands, bands);
-    Ok((acc, out?))
+    let out = fill_sub_block(&mut acc, bands, ensemble, range, fit, cancel, keep_samples)?;
+    Ok((acc, out))
 }
 
-/// The samples of [`accumulate_sub_block`] into `acc`.
-fn fill_sub_block(
+/// The samples of [`accumulate_sub_block`] into `acc`, their x(t) into `bands`.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the sub-block's inputs, passed through"
+)]
+fn fill_sub_block<C: Count>(
     acc: &mut EnsembleAccumulator,
+    bands: &mut [QuantileSketch<C>],
     ensemble: &Ensemble<'_>,
     range: Range<usize>,
     fit: Option<&FitOptions>,
@@ -880,7 +969,7 @@ fn fill_sub_block(
             continue;
         }
         let histories: Vec<&[f64]> = pending.iter().filter_map(|(_, x)| x.as_deref()).collect();
-        acc.add_bands(&histories);
+        add_bands(bands, &histories);
         for (s, _) in &pending {
             let scalars = acc.add_scalars(s);
             if let Some(out) = out.as_mut() {
@@ -1120,5 +1209,56 @@ impl EnsembleAccumulator {
             scalars,
             scalar_sketches,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ensemble::{ParameterSource, paper_case};
+    use crate::*;
+
+    /// A thread's x(t) sketches count in u32 within a block (u64 past u32's range): the
+    /// same accumulator either way, and the same sketches as the samples added one by one.
+    #[test]
+    fn thread_sketches_count_alike_in_u32_and_u64() {
+        let load = SweptSine::paper(SweepPhase::Paper);
+        let base = BlhParams::default();
+        let source = ParameterSource::Random {
+            base,
+            random: paper_case(4, &base, TruncationMethod::InverseCdf).unwrap(),
+            seed: 3,
+        };
+        let grid = TimeGrid::new(2.0, 0.01).unwrap();
+        let ens = Ensemble::new(source, &load, grid, IntegratorOptions::default()).unwrap();
+        let options = AccumulatorOptions::default();
+        let range = 0..SUB_BLOCK + 100;
+        let block = |wide: bool| {
+            let run = if wide {
+                accumulate_block_counting::<u64>
+            } else {
+                accumulate_block_counting::<u32>
+            };
+            run(&ens, range.clone(), None, &options, 2, None, false)
+                .unwrap()
+                .0
+        };
+        let (narrow, wide) = (block(false), block(true));
+        assert_eq!(narrow.to_bytes(), wide.to_bytes());
+        let mut lone = EnsembleAccumulator::new(grid.n_times(), None, &options).unwrap();
+        let samples = ens
+            .run(range.clone(), 1, None, |s| summarize_sample(s, None, true))
+            .unwrap();
+        for s in &samples {
+            lone.add(s, s.record.as_ref().map(|r| (&r.x[..], &r.r[..])));
+        }
+        assert_eq!(lone.x_bands, narrow.x_bands);
+        assert_eq!(lone.scalar_sketches, narrow.scalar_sketches);
+        assert!(
+            narrow
+                .x_bands
+                .iter()
+                .all(|s| s.count() == range.len() as u64)
+        );
     }
 }
