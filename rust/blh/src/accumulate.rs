@@ -208,30 +208,26 @@ impl QuantileSketch {
         crate::error::check("alpha", alpha, |a| a > 0.0 && a < 0.5, "in (0, 0.5)")?;
         crate::error::positive("min_value", min_value)?;
         let gamma = (1.0 + alpha) / (1.0 - alpha);
-        Ok(Self {
-            alpha,
-            min_value,
-            ln_gamma: gamma.ln(),
-            positive: DenseStore::default(),
-            negative: DenseStore::default(),
-            zero: 0,
-            non_finite: 0,
-        })
+        Ok(Self::empty(alpha, min_value, gamma.ln()))
     }
 }
 
 impl<C: Count> QuantileSketch<C> {
-    /// An empty sketch of the same accuracy and minimum, counting in `D`.
-    pub fn counting_in<D: Count>(&self) -> QuantileSketch<D> {
-        QuantileSketch {
-            alpha: self.alpha,
-            min_value: self.min_value,
-            ln_gamma: self.ln_gamma,
+    fn empty(alpha: f64, min_value: f64, ln_gamma: f64) -> Self {
+        Self {
+            alpha,
+            min_value,
+            ln_gamma,
             positive: DenseStore::default(),
             negative: DenseStore::default(),
             zero: 0,
             non_finite: 0,
         }
+    }
+
+    /// An empty sketch of the same accuracy and minimum, counting in `D`.
+    pub fn counting_in<D: Count>(&self) -> QuantileSketch<D> {
+        QuantileSketch::empty(self.alpha, self.min_value, self.ln_gamma)
     }
 
     /// The relative accuracy of the quantiles.
@@ -595,6 +591,15 @@ struct MomentColumns {
 }
 
 impl MomentColumns {
+    /// The moments of `n_times` times that have seen no value.
+    fn empty(n_times: usize) -> Self {
+        let m = Moments::default();
+        Self {
+            count: 0,
+            fields: [m.mean, m.m2, m.min, m.max].map(|v| vec![v; n_times]),
+        }
+    }
+
     /// None when the times' counts differ.
     fn take(moments: &[Moments]) -> Option<Self> {
         let count = moments.first().map_or(0, |m| m.count);
@@ -912,36 +917,13 @@ fn accumulate_sub_block<C: Count>(
     cancel: Option<&AtomicBool>,
     keep_samples: bool,
 ) -> Result<(EnsembleAccumulator, Option<BlockSamples>)> {
-    let mut acc = empty.clone();
-    let out = fill_sub_block(&mut acc, bands, ensemble, range, fit, cancel, keep_samples)?;
-    Ok((acc, out))
-}
-
-/// The samples of [`accumulate_sub_block`] into `acc`, their x(t) into `bands`.
-#[allow(
-    clippy::too_many_arguments,
-    reason = "the sub-block's inputs, passed through"
-)]
-fn fill_sub_block<C: Count>(
-    acc: &mut EnsembleAccumulator,
-    bands: &mut [QuantileSketch<C>],
-    ensemble: &Ensemble<'_>,
-    range: Range<usize>,
-    fit: Option<&FitOptions>,
-    cancel: Option<&AtomicBool>,
-    keep_samples: bool,
-) -> Result<Option<BlockSamples>> {
     use std::panic::{AssertUnwindSafe, catch_unwind};
+    let mut acc = empty.clone();
     let mut out = keep_samples.then(BlockSamples::default);
     // each group's histories enter the moments as soon as it is simulated (its records
     // are still in cache), and only x(t) waits for the batch of the sketches
-    let (Some(mut x_moments), Some(mut r_moments)) =
-        (MomentColumns::take(&acc.x), MomentColumns::take(&acc.r))
-    else {
-        return Err(BlhError::Internal(
-            "a fresh accumulator has uneven counts".into(),
-        ));
-    };
+    let mut x_moments = MomentColumns::empty(acc.x.len());
+    let mut r_moments = MomentColumns::empty(acc.r.len());
     let mut pending: Vec<(SampleSummary, Option<Vec<f64>>)> =
         Vec::with_capacity(HISTORY_BATCH + crate::LANES);
     let mut groups = crate::ensemble::lane_groups(range).peekable();
@@ -987,7 +969,7 @@ fn fill_sub_block<C: Count>(
     }
     x_moments.put(&mut acc.x);
     r_moments.put(&mut acc.r);
-    Ok(out)
+    Ok((acc, out))
 }
 
 /// Accumulates samples `range` in fixed blocks of `block_size` (block k covers
