@@ -599,8 +599,9 @@ fn blh_inner(
 
 /// Fits the BLH element `r = k2 x + (k1 - k2) S_{x_y}\[x\] + c(regime) v` by separable least
 /// squares: for each x_y the force is linear in (k2, k1 - k2, c1, c2), solved with
-/// `k2 >= 0`, `k1 >= k2`, `c1, c2 >= 0`; x_y is searched on a grid over (0, max |x|] and
-/// refined by Brent's method (the objective has kinks where a sample changes regime).
+/// `k2 >= 0`, `k1 >= k2`, `c1, c2 >= 0`; x_y is searched on a grid over (0, max |x|]
+/// (zoomed towards 0 while its first point is the best) and refined by Brent's method
+/// (the objective has kinks where a sample changes regime).
 ///
 /// # Errors
 /// As [`fit_prandtl_ishlinskii`], and [`BlhError::InvalidParameter`] for `grid_points` < 4,
@@ -639,24 +640,37 @@ pub fn fit_bilinear(
     let mut columns = vec![0.0; 4 * n];
     let mut z = vec![0.0; n];
     let m = options.grid_points;
-    let grid: Vec<f64> = (1..=m).map(|i| extent * i as f64 / m as f64).collect();
-    let values: Vec<f64> = grid
-        .iter()
-        .map(|&xy| blh_objective(&data, xy, &mut z))
-        .collect();
-    let best = (0..m)
-        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
-        .expect("grid is not empty");
-    let mut evaluations = m;
+    // The grid spans (0, top]. A best first point leaves (0, top / m) unsearched, so the
+    // grid zooms into (0, 2 top / m] until the best point has a grid neighbour below it, or
+    // the spacing is below the tolerance: a yield displacement under a grid step of a
+    // strongly yielding record is then found, not clipped to the first cell.
+    let mut top = extent;
+    let mut evaluations = 0;
+    let (best, grid) = loop {
+        let grid: Vec<f64> = (1..=m).map(|i| top * i as f64 / m as f64).collect();
+        let values: Vec<f64> = grid
+            .iter()
+            .map(|&xy| blh_objective(&data, xy, &mut z))
+            .collect();
+        evaluations += m;
+        let best = (0..m)
+            .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+            .expect("grid is not empty");
+        if best > 0 || grid[0] <= options.xtol * extent {
+            break (best, grid);
+        }
+        top = grid[1];
+    };
     let mut xy = extent;
-    let mut censored = best == m - 1;
+    let mut censored = top == extent && best == m - 1;
     if !censored {
         let lo = if best == 0 {
             0.25 * grid[0]
         } else {
             grid[best - 1]
         };
-        let hi = grid[best + 1];
+        // a zoomed grid's last point ties the coarser grid's best: the bracket ends there
+        let hi = grid[(best + 1).min(m - 1)];
         let (found, _, evals) = minimize_scalar(
             |xy| blh_objective(&data, xy, &mut z),
             lo,

@@ -8,8 +8,13 @@ use blh::prandtl_ishlinskii::PrandtlIshlinskii;
 use blh::*;
 
 fn reference_record() -> Record {
+    reference_record_of(&BlhParams::default())
+}
+
+/// The element's record under the paper's sweep (5 s, dt 0.01 s, default substeps).
+fn reference_record_of(params: &BlhParams) -> Record {
     simulate(
-        &BlhParams::default(),
+        params,
         &SweptSine::paper(SweepPhase::Paper),
         5.0,
         0.01,
@@ -61,6 +66,30 @@ fn parametric_blh_recovers_the_reference_element() {
         "{:?}",
         fit.standard_errors
     );
+}
+
+#[test]
+fn a_yield_displacement_below_one_grid_step_is_found() {
+    // strongly yielding: x_y a few thousandths of the excursion, below the first of the
+    // 24 grid points and below a quarter of it, where a single grid's search would start
+    for xy in [6.4e-4, 3.2e-4, 1e-4] {
+        let p = BlhParams {
+            yield_displacement: xy,
+            ..BlhParams::default()
+        };
+        let rec = reference_record_of(&p);
+        let extent = rec.x.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(xy < 0.25 * extent / 24.0, "x_y {xy}, max |x| {extent}");
+        let fit = fit_bilinear(&rec.x, &rec.v, &rec.r, 0.01, &BlhFitOptions::default()).unwrap();
+        assert!(!fit.censored);
+        let got = fit.params.yield_displacement;
+        assert!(
+            rel(got, xy) <= 1e-3,
+            "x_y {got} vs {xy} ({:e})",
+            rel(got, xy)
+        );
+        assert!(fit.nmse <= 1e-6, "nmse {:e}", fit.nmse);
+    }
 }
 
 #[test]
