@@ -23,16 +23,43 @@ impl NormalEquations {
     pub fn from_columns(a: &[f64], p: usize, b: &[f64]) -> Self {
         let n = b.len();
         assert_eq!(a.len(), n * p, "design is not n x p");
+        // Each sum runs row by row from the neutral element of `f64: Sum` (the order of
+        // `iter().sum()`), four sums to a pass over the rows: independent chains, bound by
+        // throughput rather than by one chain's add latency.
         let col = |j: usize| &a[j * n..(j + 1) * n];
-        let mut gram = vec![0.0; p * p];
+        let mut pairs: Vec<(&[f64], &[f64])> = Vec::with_capacity(p * (p + 3) / 2);
         for i in 0..p {
             for j in i..p {
-                let g = crate::linalg::dot(col(i), col(j));
-                gram[i * p + j] = g;
-                gram[j * p + i] = g;
+                pairs.push((col(i), col(j)));
             }
+            pairs.push((col(i), b));
         }
-        let rhs = (0..p).map(|j| crate::linalg::dot(col(j), b)).collect();
+        let mut sums = Vec::with_capacity(pairs.len());
+        for group in pairs.chunks(4) {
+            let pick = |l: usize| group.get(l).copied().unwrap_or(group[0]);
+            let [(a0, b0), (a1, b1), (a2, b2), (a3, b3)] =
+                [pick(0), pick(1), pick(2), pick(3)].map(|(x, y)| (&x[..n], &y[..n]));
+            let mut acc = [std::iter::empty::<f64>().sum::<f64>(); 4];
+            for row in 0..n {
+                acc[0] += a0[row] * b0[row];
+                acc[1] += a1[row] * b1[row];
+                acc[2] += a2[row] * b2[row];
+                acc[3] += a3[row] * b3[row];
+            }
+            sums.extend_from_slice(&acc[..group.len()]);
+        }
+        let mut gram = vec![0.0; p * p];
+        let mut rhs = vec![0.0; p];
+        let mut k = 0;
+        for i in 0..p {
+            for j in i..p {
+                gram[i * p + j] = sums[k];
+                gram[j * p + i] = sums[k];
+                k += 1;
+            }
+            rhs[i] = sums[k];
+            k += 1;
+        }
         Self { gram, rhs, p }
     }
 }
@@ -51,43 +78,80 @@ pub struct BoundedSolution {
 /// Minimizes ||A x - b||^2 subject to `x >= lower` from the normal equations.
 /// Columns with zero norm are held at their bound.
 pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSolution {
+    solve_lower_bounded_in(eq, lower, &mut BoundedWorkspace::default())
+}
+
+/// The storage [`solve_lower_bounded_in`] works in. A search that solves many small
+/// problems keeps one and allocates only its results; the solutions do not depend on
+/// what it held before.
+#[derive(Debug, Clone, Default)]
+pub struct BoundedWorkspace {
+    inv_scale: Vec<f64>,
+    g: Vec<f64>,
+    c: Vec<f64>,
+    y: Vec<f64>,
+    w: Vec<f64>,
+    free: Vec<bool>,
+    idx: Vec<usize>,
+    sub: Vec<f64>,
+    c_free: Vec<f64>,
+    s_free: Vec<f64>,
+    factor: Cholesky,
+}
+
+/// [`solve_lower_bounded`] in the storage of `ws`.
+pub fn solve_lower_bounded_in(
+    eq: &NormalEquations,
+    lower: &[f64],
+    ws: &mut BoundedWorkspace,
+) -> BoundedSolution {
     let p = eq.p;
     assert_eq!(lower.len(), p, "one bound per variable");
-    let scale: Vec<f64> = (0..p)
-        .map(|j| {
-            let d = eq.gram[j * p + j];
-            if d > 0.0 && d.is_finite() {
-                d.sqrt()
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let BoundedWorkspace {
+        inv_scale,
+        g,
+        c,
+        y,
+        w,
+        free,
+        idx,
+        sub,
+        c_free,
+        s_free,
+        factor,
+    } = ws;
+    // D^-1, 0 for a column of zero norm (held at its bound)
+    inv_scale.clear();
+    inv_scale.extend((0..p).map(|j| {
+        let d = eq.gram[j * p + j];
+        if d > 0.0 && d.is_finite() {
+            1.0 / d.sqrt()
+        } else {
+            0.0
+        }
+    }));
+    let inv = &*inv_scale;
     // y = D (x - lower) >= 0: G_s = D^-1 G D^-1, c = D^-1 (A^T b - G lower)
-    let g_lower: Vec<f64> = (0..p)
-        .map(|i| (0..p).map(|j| eq.gram[i * p + j] * lower[j]).sum::<f64>())
-        .collect();
-    let inv = |j: usize| if scale[j] > 0.0 { 1.0 / scale[j] } else { 0.0 };
-    let g: Vec<f64> = (0..p * p)
-        .map(|k| eq.gram[k] * inv(k / p) * inv(k % p))
-        .collect();
-    let c: Vec<f64> = (0..p).map(|i| (eq.rhs[i] - g_lower[i]) * inv(i)).collect();
-    let usable: Vec<bool> = scale.iter().map(|s| *s > 0.0).collect();
-
-    let mut y = vec![0.0; p];
-    let mut free = vec![false; p];
-    let gradient = |y: &[f64]| -> Vec<f64> {
-        (0..p)
-            .map(|i| c[i] - (0..p).map(|j| g[i * p + j] * y[j]).sum::<f64>())
-            .collect()
-    };
+    g.clear();
+    g.extend((0..p * p).map(|k| eq.gram[k] * inv[k / p] * inv[k % p]));
+    c.clear();
+    c.extend((0..p).map(|i| {
+        let g_lower = (0..p).map(|j| eq.gram[i * p + j] * lower[j]).sum::<f64>();
+        (eq.rhs[i] - g_lower) * inv[i]
+    }));
+    let (g, c) = (&*g, &*c);
+    y.clear();
+    y.resize(p, 0.0);
+    free.clear();
+    free.resize(p, false);
     let tol = 1e-12 * c.iter().fold(1.0f64, |m, v| m.max(v.abs()));
     let max_outer = 3 * p + 10;
     let mut converged = false;
     for _ in 0..max_outer {
-        let w = gradient(&y);
+        w.clear();
+        w.extend((0..p).map(|i| c[i] - (0..p).map(|j| g[i * p + j] * y[j]).sum::<f64>()));
         let candidate = (0..p)
-            .filter(|&j| !free[j] && usable[j] && w[j] > tol)
+            .filter(|&j| !free[j] && inv[j] > 0.0 && w[j] > tol)
             .max_by(|&a, &b| w[a].total_cmp(&w[b]));
         let Some(j) = candidate else {
             converged = true;
@@ -97,23 +161,28 @@ pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSoluti
         // inner loop: the unconstrained solution on the free set, stepped back to feasibility
         let mut inner_ok = false;
         for _ in 0..=p {
-            let idx: Vec<usize> = (0..p).filter(|&k| free[k]).collect();
+            idx.clear();
+            idx.extend((0..p).filter(|&k| free[k]));
             let m = idx.len();
-            let sub: Vec<f64> = idx
-                .iter()
-                .flat_map(|&a| idx.iter().map(move |&b| (a, b)))
-                .map(|(a, b)| g[a * p + b])
-                .collect();
-            let Some(factor) = Cholesky::new(&sub, m) else {
+            sub.clear();
+            sub.extend(
+                idx.iter()
+                    .flat_map(|&a| idx.iter().map(move |&b| g[a * p + b])),
+            );
+            if !factor.refactor(sub, m) {
                 // the new column is dependent on the free ones: keep it at its bound
                 free[j] = false;
                 inner_ok = true;
                 break;
-            };
-            let s_free = factor.solve(&idx.iter().map(|&k| c[k]).collect::<Vec<_>>());
+            }
+            c_free.clear();
+            c_free.extend(idx.iter().map(|&k| c[k]));
+            s_free.clear();
+            s_free.resize(m, 0.0);
+            factor.solve_into(c_free, s_free);
             if s_free.iter().all(|v| *v > 0.0) {
                 y.iter_mut().for_each(|v| *v = 0.0);
-                for (&k, &s) in idx.iter().zip(&s_free) {
+                for (&k, &s) in idx.iter().zip(s_free.iter()) {
                     y[k] = s;
                 }
                 inner_ok = true;
@@ -121,7 +190,7 @@ pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSoluti
             }
             // step back along s - y to the first bound reached; that variable leaves the free set
             let (mut alpha, mut leaving) = (f64::INFINITY, idx[0]);
-            for (&k, &s) in idx.iter().zip(&s_free) {
+            for (&k, &s) in idx.iter().zip(s_free.iter()) {
                 if s <= 0.0 {
                     let a = y[k] / (y[k] - s);
                     if a < alpha {
@@ -129,7 +198,7 @@ pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSoluti
                     }
                 }
             }
-            for (&k, &s) in idx.iter().zip(&s_free) {
+            for (&k, &s) in idx.iter().zip(s_free.iter()) {
                 y[k] += alpha * (s - y[k]);
                 if k == leaving || y[k] <= 0.0 {
                     y[k] = 0.0;
@@ -141,8 +210,12 @@ pub fn solve_lower_bounded(eq: &NormalEquations, lower: &[f64]) -> BoundedSoluti
             break;
         }
     }
-    let x = (0..p).map(|j| lower[j] + y[j] * inv(j)).collect();
-    BoundedSolution { x, free, converged }
+    let x = (0..p).map(|j| lower[j] + y[j] * inv[j]).collect();
+    BoundedSolution {
+        x,
+        free: free.clone(),
+        converged,
+    }
 }
 
 /// Brent's minimization of a function of one variable on `[a, b]` (golden sections with
@@ -230,6 +303,66 @@ pub fn minimize_scalar(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A workspace that solved other problems, of other sizes, gives the bits of a fresh one.
+    #[test]
+    fn a_reused_workspace_gives_the_fresh_solution() {
+        let mut state = 11u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut ws = BoundedWorkspace::default();
+        for trial in 0..60 {
+            let (n, p) = (25, 1 + trial % 7);
+            let mut a: Vec<f64> = (0..n * p).map(|_| rnd()).collect();
+            if trial % 5 == 0 {
+                a[..n].iter_mut().for_each(|x| *x = 0.0); // a zero column, held at its bound
+            }
+            let b: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let lower: Vec<f64> = (0..p).map(|_| 0.2 * rnd()).collect();
+            let eq = NormalEquations::from_columns(&a, p, &b);
+            let fresh = solve_lower_bounded(&eq, &lower);
+            let reused = solve_lower_bounded_in(&eq, &lower, &mut ws);
+            assert_eq!(fresh.free, reused.free, "trial {trial}");
+            assert_eq!(fresh.converged, reused.converged);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fresh.x), bits(&reused.x), "trial {trial}");
+        }
+    }
+
+    /// Every entry is the sum of its products in row order, as a dot product of two
+    /// columns would be summed alone, bit for bit (signed zeros included).
+    #[test]
+    fn normal_equations_sum_each_entry_in_row_order() {
+        let dot = |x: &[f64], y: &[f64]| -> f64 { x.iter().zip(y).map(|(a, b)| a * b).sum() };
+        for (n, p) in [(0, 3), (1, 1), (7, 4), (501, 5), (64, 18)] {
+            let mut a: Vec<f64> = (0..n * p)
+                .map(|k| ((k as f64 * 0.754_877_666).fract() - 0.5) * 10f64.powi(k as i32 % 7 - 3))
+                .collect();
+            if n > 0 {
+                a[..n].iter_mut().for_each(|x| *x = -0.0); // a column of negative zeros
+            }
+            let b: Vec<f64> = (0..n)
+                .map(|k| (k as f64 * 0.569_840_291).fract() - 0.3)
+                .collect();
+            let eq = NormalEquations::from_columns(&a, p, &b);
+            let col = |j: usize| &a[j * n..(j + 1) * n];
+            for i in 0..p {
+                assert_eq!(
+                    eq.rhs[i].to_bits(),
+                    dot(col(i), &b).to_bits(),
+                    "n {n}, rhs {i}"
+                );
+                for j in 0..p {
+                    let want = dot(col(i), col(j)).to_bits();
+                    assert_eq!(eq.gram[i * p + j].to_bits(), want, "n {n}, gram ({i}, {j})");
+                }
+            }
+        }
+    }
 
     /// Against a brute-force enumeration of the free sets (the KKT solution is the best
     /// feasible unconstrained solution over all subsets).

@@ -4,7 +4,9 @@
 //! Both evaluate their stop operators on the record's continuous interpolant
 //! ([`crate::stop::TurningPath`]). See docs/theory/memory.md.
 
-use crate::bounded_lsq::{NormalEquations, minimize_scalar, solve_lower_bounded};
+use crate::bounded_lsq::{
+    BoundedWorkspace, NormalEquations, minimize_scalar, solve_lower_bounded, solve_lower_bounded_in,
+};
 use crate::error::{BlhError, Result, check};
 use crate::linalg::Cholesky;
 use crate::params::BlhParams;
@@ -540,7 +542,7 @@ fn blh_columns(data: &Data<'_>, xy: f64, columns: &mut [f64]) {
 /// stored), the bounded solve, and the residual from r^T r - 2 b^T beta + beta^T G beta.
 /// That form cancels for a close fit (about 1e-16 r^T r of noise), which the search
 /// tolerates; the chosen point is evaluated again with explicit residuals.
-fn blh_objective(data: &Data<'_>, xy: f64, z: &mut [f64]) -> f64 {
+fn blh_objective(data: &Data<'_>, xy: f64, z: &mut [f64], ws: &mut BoundedWorkspace) -> f64 {
     data.path.stop(xy, 0.0, z);
     // Gram entries over (x, z, ve, vy); ve * vy = 0
     let (mut xx, mut xz, mut xe, mut xv, mut zz, mut ze, mut zv, mut ee, mut vv) =
@@ -572,7 +574,7 @@ fn blh_objective(data: &Data<'_>, xy: f64, z: &mut [f64]) -> f64 {
         rhs: vec![xr, zr, er, vr],
         p: 4,
     };
-    let beta = solve_lower_bounded(&eq, &[0.0; 4]).x;
+    let beta = solve_lower_bounded_in(&eq, &[0.0; 4], ws).x;
     let quad: f64 = (0..4)
         .map(|i| beta[i] * (0..4).map(|j| eq.gram[i * 4 + j] * beta[j]).sum::<f64>())
         .sum();
@@ -639,6 +641,7 @@ pub fn fit_bilinear(
     let extent = data.extent();
     let mut columns = vec![0.0; 4 * n];
     let mut z = vec![0.0; n];
+    let mut ws = BoundedWorkspace::default();
     let m = options.grid_points;
     // The grid spans (0, top]. A best first point leaves (0, top / m) unsearched, so the
     // grid zooms into (0, 2 top / m] until the best point has a grid neighbour below it, or
@@ -650,7 +653,7 @@ pub fn fit_bilinear(
         let grid: Vec<f64> = (1..=m).map(|i| top * i as f64 / m as f64).collect();
         let values: Vec<f64> = grid
             .iter()
-            .map(|&xy| blh_objective(&data, xy, &mut z))
+            .map(|&xy| blh_objective(&data, xy, &mut z, &mut ws))
             .collect();
         evaluations += m;
         let best = (0..m)
@@ -672,7 +675,7 @@ pub fn fit_bilinear(
         // a zoomed grid's last point ties the coarser grid's best: the bracket ends there
         let hi = grid[(best + 1).min(m - 1)];
         let (found, _, evals) = minimize_scalar(
-            |xy| blh_objective(&data, xy, &mut z),
+            |xy| blh_objective(&data, xy, &mut z, &mut ws),
             lo,
             hi,
             options.xtol * extent,

@@ -175,12 +175,14 @@ fn eigenvalues_2x2(a: f64, b: f64, c: f64) -> (f64, f64) {
 }
 
 /// The Cholesky factor `L` (`a = L L^T`) of a symmetric positive definite matrix.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Cholesky {
     /// row-major p x p, in the lower triangle (the upper one is not used)
     l: Vec<f64>,
     /// 1 / L_ii (the substitutions multiply: a division is a long dependency)
     inv_diag: Vec<f64>,
+    /// the column being eliminated (scratch)
+    col: Vec<f64>,
     p: usize,
 }
 
@@ -189,17 +191,31 @@ impl Cholesky {
     /// is not positive.
     #[inline(always)] // so that the fit's AVX2 build vectorizes the updates
     pub fn new(a: &[f64], p: usize) -> Option<Self> {
+        let mut factor = Self::default();
+        factor.refactor(a, p).then_some(factor)
+    }
+
+    /// [`Self::new`] in this factor's storage, which a loop of small factorizations
+    /// reuses instead of allocating; false if a pivot is not positive (the factor is then
+    /// not usable until the next successful call).
+    #[inline(always)]
+    pub(crate) fn refactor(&mut self, a: &[f64], p: usize) -> bool {
         assert_eq!(a.len(), p * p, "Cholesky: a is not p x p");
         // right-looking: after column k is final, the trailing lower triangle is updated
         // at once (independent entries, where the row-by-row order chains its dot products)
         // (the strict upper triangle is carried along unread)
-        let mut l = a.to_vec();
-        let mut inv_diag = vec![0.0; p];
-        let mut col = vec![0.0; p];
+        self.p = p;
+        let (l, inv_diag, col) = (&mut self.l, &mut self.inv_diag, &mut self.col);
+        l.clear();
+        l.extend_from_slice(a);
+        inv_diag.clear();
+        inv_diag.resize(p, 0.0);
+        col.clear();
+        col.resize(p, 0.0);
         for k in 0..p {
             let pivot = l[k * p + k];
             if !(pivot > 0.0) {
-                return None;
+                return false;
             }
             let lkk = pivot.sqrt();
             l[k * p + k] = lkk;
@@ -219,15 +235,21 @@ impl Cholesky {
                 }
             }
         }
-        Some(Self { l, inv_diag, p })
+        true
     }
 
     /// The solution of `a x = b`.
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
-        assert_eq!(b.len(), self.p, "Cholesky::solve: b has the wrong length");
         let mut y = vec![0.0; self.p];
-        self.solve_pair([b, b], [&mut y, &mut []]);
+        self.solve_into(b, &mut y);
         y
+    }
+
+    /// [`Self::solve`] into `y` (length p).
+    pub(crate) fn solve_into(&self, b: &[f64], y: &mut [f64]) {
+        assert_eq!(b.len(), self.p, "Cholesky::solve: b has the wrong length");
+        assert_eq!(y.len(), self.p, "Cholesky::solve: y has the wrong length");
+        self.solve_pair([b, b], [y, &mut []]);
     }
 
     /// `a y_k = b_k` for both k at once, each bit for bit [`Self::solve`]: the two
@@ -389,7 +411,7 @@ pub fn lower_triangular_inverse(t: &[f64], m: usize) -> Vec<f64> {
 }
 
 #[inline]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
