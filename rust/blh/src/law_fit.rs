@@ -268,12 +268,24 @@ fn pi_design(data: &Data<'_>, options: &PiFitOptions) -> Result<(Vec<f64>, Vec<f
     let n = x.len();
     let mut columns = vec![0.0; n * p];
     columns[..n].copy_from_slice(x);
-    let mut unsaturated = vec![false; k];
-    for (j, &rho) in options.thresholds.iter().enumerate() {
-        let saturated = data
-            .path
-            .stop(rho, 0.0, &mut columns[(j + 1) * n..(j + 2) * n]);
-        unsaturated[j] = !saturated;
+    // the stops four at a time (independent chains), the rest one by one
+    let mut unsaturated = Vec::with_capacity(k);
+    let stop_columns = &mut columns[n..(k + 1) * n];
+    let mut groups = stop_columns.chunks_exact_mut(4 * n);
+    let mut thresholds = options.thresholds.chunks_exact(4);
+    for (group, rho) in (&mut groups).zip(&mut thresholds) {
+        let mut cols = group.chunks_exact_mut(n);
+        let out: [&mut [f64]; 4] = std::array::from_fn(|_| cols.next().expect("4 columns"));
+        let rho: [f64; 4] = rho.try_into().expect("chunks_exact");
+        let saturated = data.path.stops(rho, [0.0; 4], out);
+        unsaturated.extend(saturated.map(|s| !s));
+    }
+    for (column, &rho) in groups
+        .into_remainder()
+        .chunks_exact_mut(n)
+        .zip(thresholds.remainder())
+    {
+        unsaturated.push(!data.path.stop(rho, 0.0, column));
     }
     columns[(k + 1) * n..].copy_from_slice(v);
     let [rx, rv, rr] = crate::integrate::rms_of([x, v, r]);

@@ -83,20 +83,53 @@ impl TurningPath {
     /// saturated (|S| reached rho) anywhere on the path.
     ///
     /// # Panics
-    /// If `out` has the wrong length.
+    /// If `out` has the wrong length, or `rho` is negative or NaN.
     pub fn stop(&self, rho: f64, s0: f64, out: &mut [f64]) -> bool {
-        assert_eq!(out.len(), self.n_samples(), "one output per sample");
-        let mut s = s0.clamp(-rho, rho);
-        let mut saturated = s.abs() >= rho;
+        let [saturated] = self.stops([rho], [s0], [out]);
+        saturated
+    }
+
+    /// [`Self::stop`] for L thresholds side by side, lane l from `s0[l]` into `out[l]`:
+    /// the operations of L calls of [`Self::stop`], so the same bits. A stop is a serial
+    /// chain of clips, one per path point; L independent chains keep the pipelines busy
+    /// where one leaves them waiting on each clip.
+    ///
+    /// # Panics
+    /// As [`Self::stop`], for any lane.
+    #[inline]
+    pub fn stops<const L: usize>(
+        &self,
+        rho: [f64; L],
+        s0: [f64; L],
+        out: [&mut [f64]; L],
+    ) -> [bool; L] {
+        for o in &out {
+            assert_eq!(o.len(), self.n_samples(), "one output per sample");
+        }
+        assert!(
+            rho.iter().all(|r| *r >= 0.0),
+            "thresholds {rho:?} must be >= 0"
+        );
+        // f64::clamp(-r, r), its bounds checked once above rather than at every clip
+        let clamp = |t: f64, r: f64| {
+            let t = if t < -r { -r } else { t };
+            if t > r { r } else { t }
+        };
+        let mut s: [f64; L] = std::array::from_fn(|l| clamp(s0[l], rho[l]));
+        let mut saturated: [bool; L] = std::array::from_fn(|l| s[l].abs() >= rho[l]);
         let mut prev = self.values[0];
         let mut next_sample = 0;
         for (j, &xj) in self.values.iter().enumerate() {
-            let trial = s + (xj - prev);
-            s = trial.clamp(-rho, rho);
-            saturated |= trial.abs() >= rho;
+            for l in 0..L {
+                let trial = s[l] + (xj - prev);
+                s[l] = clamp(trial, rho[l]);
+                saturated[l] |= trial.abs() >= rho[l];
+            }
             prev = xj;
             if self.sample_index[next_sample] == j {
-                out[next_sample] = s;
+                for l in 0..L {
+                    out[l][next_sample] = s[l];
+                }
                 next_sample += 1;
             }
         }
@@ -154,6 +187,49 @@ fn interior_extrema(x0: f64, v0: f64, x1: f64, v1: f64, dt: f64) -> [Option<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Four stops side by side are four stops alone, bit for bit and in their saturation,
+    /// and each is the plain recursion with `f64::clamp`.
+    #[test]
+    fn stops_side_by_side_are_stops_alone() {
+        let dt = 0.05;
+        let t: Vec<f64> = (0..300).map(|i| i as f64 * dt).collect();
+        let x: Vec<f64> = t
+            .iter()
+            .map(|t| (1.3 * t).sin() + 0.4 * (3.1 * t).cos())
+            .collect();
+        let v: Vec<f64> = t
+            .iter()
+            .map(|t| 1.3 * (1.3 * t).cos() - 1.24 * (3.1 * t).sin())
+            .collect();
+        let path = TurningPath::new(&x, &v, dt).unwrap();
+        let plain = |rho: f64, s0: f64| -> (Vec<u64>, bool) {
+            let (mut s, mut saturated) = (s0.clamp(-rho, rho), s0.abs() >= rho);
+            let (mut prev, mut out) = (path.values[0], Vec::new());
+            for (j, &xj) in path.values.iter().enumerate() {
+                let trial = s + (xj - prev);
+                s = trial.clamp(-rho, rho);
+                saturated |= trial.abs() >= rho;
+                prev = xj;
+                if path.sample_index.contains(&j) {
+                    out.push(s.to_bits());
+                }
+            }
+            (out, saturated)
+        };
+        let rho = [0.0, 0.3, 0.9, 5.0];
+        let s0 = [0.1, -0.2, 2.0, -0.0];
+        let mut cols = vec![vec![0.0; x.len()]; 4];
+        let [c0, c1, c2, c3] = &mut cols[..] else {
+            unreachable!()
+        };
+        let saturated = path.stops(rho, s0, [c0, c1, c2, c3]);
+        for l in 0..4 {
+            let bits: Vec<u64> = cols[l].iter().map(|s| s.to_bits()).collect();
+            assert_eq!((bits, saturated[l]), plain(rho[l], s0[l]), "lane {l}");
+        }
+        assert_eq!(saturated, [true, true, true, false]);
+    }
 
     /// On a record sampled so coarsely that its peaks fall between samples, the
     /// interpolant's turning points are found: S of a sine matches the closed form.
