@@ -24,29 +24,29 @@ impl NormalEquations {
         let n = b.len();
         assert_eq!(a.len(), n * p, "design is not n x p");
         // Each sum runs row by row from the neutral element of `f64: Sum` (the order of
-        // `iter().sum()`), four sums to a pass over the rows: independent chains, bound by
-        // throughput rather than by one chain's add latency.
+        // `iter().sum()`), four sums to a pass over the rows, all four with one column
+        // (its load shared): independent chains, bound by throughput rather than by one
+        // chain's add latency. A group short of four repeats its last partner.
         let col = |j: usize| &a[j * n..(j + 1) * n];
-        let mut pairs: Vec<(&[f64], &[f64])> = Vec::with_capacity(p * (p + 3) / 2);
+        let mut sums = Vec::with_capacity(p * (p + 3) / 2);
+        let mut partners: Vec<&[f64]> = Vec::with_capacity(p + 1);
         for i in 0..p {
-            for j in i..p {
-                pairs.push((col(i), col(j)));
+            let ai = col(i);
+            partners.clear();
+            partners.extend((i..p).map(col));
+            partners.push(b);
+            for group in partners.chunks(4) {
+                let pick = |l: usize| &group[l.min(group.len() - 1)][..n];
+                let [b0, b1, b2, b3] = [pick(0), pick(1), pick(2), pick(3)];
+                let mut acc = [std::iter::empty::<f64>().sum::<f64>(); 4];
+                for (row, &x) in ai.iter().enumerate() {
+                    acc[0] += x * b0[row];
+                    acc[1] += x * b1[row];
+                    acc[2] += x * b2[row];
+                    acc[3] += x * b3[row];
+                }
+                sums.extend_from_slice(&acc[..group.len()]);
             }
-            pairs.push((col(i), b));
-        }
-        let mut sums = Vec::with_capacity(pairs.len());
-        for group in pairs.chunks(4) {
-            let pick = |l: usize| group.get(l).copied().unwrap_or(group[0]);
-            let [(a0, b0), (a1, b1), (a2, b2), (a3, b3)] =
-                [pick(0), pick(1), pick(2), pick(3)].map(|(x, y)| (&x[..n], &y[..n]));
-            let mut acc = [std::iter::empty::<f64>().sum::<f64>(); 4];
-            for row in 0..n {
-                acc[0] += a0[row] * b0[row];
-                acc[1] += a1[row] * b1[row];
-                acc[2] += a2[row] * b2[row];
-                acc[3] += a3[row] * b3[row];
-            }
-            sums.extend_from_slice(&acc[..group.len()]);
         }
         let mut gram = vec![0.0; p * p];
         let mut rhs = vec![0.0; p];
