@@ -21,7 +21,12 @@ weight and a are not identifiable apart, and the two solvers may split them
 differently), and for BLH on the standard errors per unit residual (the records are
 noise-free, so the residual itself is rounding).
 
-The Bouc-Wen class (Nelder-Mead over an ODE solution) has no numba counterpart here.
+Bouc-Wen (A = 1): r = alpha k x + (1 - alpha) k z + c v, z by RK4 in x along the path
+(4 steps a monotone piece), the nonlinear parameters by Nelder-Mead from three starts in
+the constraint-keeping coordinates, the linear ones by the bounded solve at each trial;
+blh-rs ``identify_batch(..., model="bouc_wen")`` on the first ``--n-bouc-wen`` records (a
+search costs about 0.1 s a record). The numba kernel runs the same simplex moves and tests;
+the two are checked to agree on nmse and on the parameters.
 
 Run:  OPENBLAS_NUM_THREADS=1 python benches/compare_memory_fits.py [--n 2000] [--repeats 5]
 Writes docs/results/compare_memory_fits.json. Not a test: nothing asserts a time.
@@ -439,10 +444,155 @@ def blh_fit_batch(xs, vs, rs, dt, grid_points, xtol):
     return params, errors, nmse, censored
 
 
+@njit(cache=True, fastmath=True)
+def _bouc_wen_z(values, index, beta, gamma, n_exp, substeps, out):
+    """z of the Bouc-Wen law (A = 1) along the path: dz/dx = 1 - (beta sgn(dx) sgn(z) + gamma)
+    |z|^n by RK4 in x, ``substeps`` steps over each monotone piece."""
+    z, prev, nxt = 0.0, values[0], 0
+    m = out.shape[0]
+    for j in range(values.shape[0]):
+        dx = values[j] - prev
+        if dx != 0.0:
+            s = 1.0 if dx > 0.0 else -1.0
+            h = dx / substeps
+            for _ in range(substeps):
+                k1 = 1.0 - (beta * s * np.sign(z) + gamma) * abs(z) ** n_exp
+                za = z + 0.5 * h * k1
+                k2 = 1.0 - (beta * s * np.sign(za) + gamma) * abs(za) ** n_exp
+                zb = z + 0.5 * h * k2
+                k3 = 1.0 - (beta * s * np.sign(zb) + gamma) * abs(zb) ** n_exp
+                zc = z + h * k3
+                k4 = 1.0 - (beta * s * np.sign(zc) + gamma) * abs(zc) ** n_exp
+                z += h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+        prev = values[j]
+        if nxt < m and index[nxt] == j:
+            out[nxt] = z
+            nxt += 1
+
+
+@njit(cache=True, fastmath=True)
+def _bouc_wen_unpack(t, extent):
+    exponent = 1.0 + min(np.exp(min(max(t[2], -30.0), 3.0)), 19.0)
+    zu = extent * np.exp(min(max(t[0], -30.0), 30.0))
+    ratio = min(max(np.tanh(t[1]), -0.999999), 0.999999)
+    total = zu ** (-exponent)
+    beta = total / (1.0 + ratio)
+    return beta, total - beta, exponent
+
+
+@njit(cache=True, fastmath=True)
+def _bouc_wen_inner(t, x, v, r, values, index, extent, substeps, z):
+    """(alpha k, (1 - alpha) k, c) >= 0 at the nonlinear parameters t, and the ssr."""
+    beta, gamma, exponent = _bouc_wen_unpack(t, extent)
+    _bouc_wen_z(values, index, beta, gamma, exponent, substeps, z)
+    g = np.zeros((3, 3))
+    b = np.zeros(3)
+    for i in range(x.shape[0]):
+        row = (x[i], z[i], v[i])
+        for a in range(3):
+            b[a] += row[a] * r[i]
+            for c in range(a, 3):
+                g[a, c] += row[a] * row[c]
+    for a in range(3):
+        for c in range(a):
+            g[a, c] = g[c, a]
+    lin, _ = _nonnegative(g, b)
+    ssr = 0.0
+    for i in range(x.shape[0]):
+        ssr += (r[i] - (lin[0] * x[i] + lin[1] * z[i] + lin[2] * v[i])) ** 2
+    return lin, (ssr if np.isfinite(ssr) else np.inf)
+
+
+@njit(cache=True, fastmath=True)
+def _bouc_wen_search(x0, x, v, r, values, index, extent, substeps, z, max_eval):
+    """Nelder-Mead as the Rust fit runs it: step 0.5, ftol 1e-10, the same moves and tests."""
+    d = 3
+    simplex = np.empty((d + 1, d))
+    vals = np.empty(d + 1)
+    for i in range(d + 1):
+        simplex[i] = x0
+        if i > 0:
+            simplex[i, i - 1] += 0.5
+        vals[i] = _bouc_wen_inner(simplex[i], x, v, r, values, index, extent, substeps, z)[1]
+    evals = d + 1
+    while True:
+        order = np.argsort(vals, kind="mergesort")
+        simplex, vals = simplex[order].copy(), vals[order].copy()
+        spread = vals[d] - vals[0]
+        size = 0.0
+        for i in range(1, d + 1):
+            size = max(size, np.max(np.abs(simplex[i] - simplex[0])))
+        if spread <= 1e-10 * max(abs(vals[0]), 2.2250738585072014e-308) and size <= 1e-7:
+            return simplex[0].copy(), vals[0], evals, True
+        if size <= 1e-12 or spread <= 1e-300:
+            return simplex[0].copy(), vals[0], evals, True
+        if evals >= max_eval:
+            return simplex[0].copy(), vals[0], evals, False
+        centroid = np.zeros(d)
+        for i in range(d):
+            centroid += simplex[i]
+        centroid /= d
+        worst = simplex[d].copy()
+        reflected = centroid - (worst - centroid)
+        fr = _bouc_wen_inner(reflected, x, v, r, values, index, extent, substeps, z)[1]
+        evals += 1
+        if fr < vals[0]:
+            expanded = centroid - 2.0 * (worst - centroid)
+            fe = _bouc_wen_inner(expanded, x, v, r, values, index, extent, substeps, z)[1]
+            evals += 1
+            if fe < fr:
+                simplex[d], vals[d] = expanded, fe
+            else:
+                simplex[d], vals[d] = reflected, fr
+        elif fr < vals[d - 1]:
+            simplex[d], vals[d] = reflected, fr
+        else:
+            tc = -0.5 if fr < vals[d] else 0.5
+            contracted = centroid + tc * (worst - centroid)
+            fc = _bouc_wen_inner(contracted, x, v, r, values, index, extent, substeps, z)[1]
+            evals += 1
+            if fc < min(vals[d], fr):
+                simplex[d], vals[d] = contracted, fc
+            else:
+                for i in range(1, d + 1):
+                    simplex[i] = simplex[0] + 0.5 * (simplex[i] - simplex[0])
+                    vals[i] = _bouc_wen_inner(simplex[i], x, v, r, values, index, extent, substeps, z)[1]
+                    evals += 1
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def bouc_wen_fit_batch(xs, vs, rs, dt, starts, substeps, max_eval):
+    """(k, alpha, beta, gamma, n, c), nmse and convergence of every record."""
+    n_rec, n = xs.shape
+    params = np.empty((n_rec, 6))
+    nmse = np.empty(n_rec)
+    converged = np.empty(n_rec, np.bool_)
+    for rec in prange(n_rec):
+        x, v, r = xs[rec], vs[rec], rs[rec]
+        values, index = _turning_path(x, v, dt)
+        extent = np.max(np.abs(values))
+        z = np.empty(n)
+        best_t, best_f, best_ok = np.zeros(3), np.inf, False
+        for k in range(starts.shape[0]):
+            x0 = np.array([np.log(starts[k]), 0.0, 0.0])
+            t, ft, _, ok = _bouc_wen_search(x0, x, v, r, values, index, extent, substeps, z, max_eval)
+            if k == 0 or ft < best_f:
+                best_t, best_f, best_ok = t, ft, ok
+        beta, gamma, exponent = _bouc_wen_unpack(best_t, extent)
+        lin, ssr = _bouc_wen_inner(best_t, x, v, r, values, index, extent, substeps, z)
+        k_total = lin[0] + lin[1]
+        params[rec] = (k_total, lin[0] / k_total, beta, gamma, exponent, lin[2])
+        nmse[rec] = ssr / np.sum((r - np.mean(r)) ** 2)
+        converged[rec] = best_ok
+    return params, nmse, converged
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--n-bouc-wen", type=int, default=200, help="records of the Bouc-Wen fits (the first ones)")
+    ap.add_argument("--bouc-wen-repeats", type=int, default=2)
     args = ap.parse_args()
     ens = blh_rs.run_ensemble(blh_rs.paper_case(1), n=args.n, seed=0, sink="records", fit=False)
     x, v, r = (np.ascontiguousarray(ens.records[q]) for q in ("x", "v", "r"))
@@ -462,9 +612,19 @@ def main() -> int:
     def blh_numba():
         return blh_fit_batch(x, v, r, dt, options.grid_points, options.xtol)
 
+    bw = blh_rs.identification.LawFitOptions(model="bouc_wen", dt=dt)
+    xb, vb, rb = (np.ascontiguousarray(q[: args.n_bouc_wen]) for q in (x, v, r))
+
+    def bw_blh():
+        return blh_rs.identify_batch(xb, vb, rb, model="bouc_wen", dt=dt)
+
+    def bw_numba():
+        return bouc_wen_fit_batch(xb, vb, rb, dt, np.array(bw.starts), bw.z_substeps, bw.max_evaluations)
+
     # compile outside the timing
     pi_fit_batch(x[:4], v[:4], r[:4], dt, thresholds)
     blh_fit_batch(x[:4], v[:4], r[:4], dt, options.grid_points, options.xtol)
+    bouc_wen_fit_batch(x[:2], v[:2], r[:2], dt, np.array(bw.starts), bw.z_substeps, bw.max_evaluations)
 
     ours = pi_blh()
     theirs, their_nmse = pi_numba()
@@ -489,15 +649,33 @@ def main() -> int:
     true_xy = ens.params[:, blh_rs.PARAMETER_NAMES.index("yield_displacement")]
     blh_xy_error = float(np.max(np.abs(ours_blh.parameters[:, 0] / true_xy - 1.0)))
 
+    ours_bw = bw_blh()
+    their_bw, their_bw_nmse, their_bw_converged = bw_numba()
+    # a simplex search may take another path from bits that differ (fastmath, the libm
+    # pow): records are compared where both reach the same nmse, and the others counted
+    bw_rel_nmse = (their_bw_nmse - ours_bw.nmse) / ours_bw.nmse
+    bw_same = np.abs(bw_rel_nmse) <= 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bw_rel = np.abs(their_bw - ours_bw.parameters) / np.abs(ours_bw.parameters)
+    bw_rel[ours_bw.parameters == their_bw] = 0.0  # c = 0 at its bound on some records
+    bw_nmse_diff = float(np.max(np.abs(bw_rel_nmse[bw_same])))
+    bw_param_diff = np.max(bw_rel[bw_same], axis=0)
+    bw_converged_alike = int(np.sum(their_bw_converged == (ours_bw.status == 0)))
+
     # the contenders in turn, round after round: the machine's drift reaches all alike
     contenders = {"pi_blh": pi_blh, "pi_numba": pi_numba, "blh_blh": blh_blh, "blh_numba": blh_numba}
     times = {name: [] for name in contenders}
     for _ in range(args.repeats):
         for name, fn in contenders.items():
             times[name].append(best_of(fn, 1)[0])
+    times |= {"bw_blh": [], "bw_numba": []}
+    for _ in range(args.bouc_wen_repeats):
+        for name, fn in (("bw_blh", bw_blh), ("bw_numba", bw_numba)):
+            times[name].append(best_of(fn, 1)[0])
     timings = {name: (min(t), float(np.median(t))) for name, t in times.items()}
     (t_pi, med_pi), (t_pi_nb, med_pi_nb) = timings["pi_blh"], timings["pi_numba"]
     (t_blh, med_blh), (t_blh_nb, med_blh_nb) = timings["blh_blh"], timings["blh_numba"]
+    (t_bw, med_bw), (t_bw_nb, med_bw_nb) = timings["bw_blh"], timings["bw_numba"]
     print(f"{args.n} records of case 1 ({os.cpu_count()} threads):")
     print(f"  Prandtl-Ishlinskii, {N_STOPS} stops: blh-rs {t_pi:.3f} s (median {med_pi:.3f} s)")
     print(f"    numba, the same fit {t_pi_nb:.3f} s (median {med_pi_nb:.3f} s), {t_pi_nb / t_pi:.1f}x blh-rs")
@@ -512,6 +690,14 @@ def main() -> int:
         f"(x_y, k1, k2, c1, c2); nmse {blh_nmse_diff:.1e}; standard errors per unit residual "
         f"{blh_error_diff:.1e}; x_y within {blh_xy_error:.1e} of the truth"
     )
+    print(f"  Bouc-Wen, the first {args.n_bouc_wen} records: blh-rs {t_bw:.3f} s (median {med_bw:.3f} s)")
+    print(f"    numba, the same fit {t_bw_nb:.3f} s (median {med_bw_nb:.3f} s), {t_bw_nb / t_bw:.1f}x blh-rs")
+    print(
+        f"    agreement: the same nmse (within 1e-9) on {bw_same.sum()} records, there to {bw_nmse_diff:.1e} "
+        f"and the parameters to {np.array2string(bw_param_diff, precision=1)} relative (k, alpha, beta, gamma, "
+        f"n, c); elsewhere numba's search ends lower on {np.sum(bw_rel_nmse < -1e-9)}, blh-rs's on "
+        f"{np.sum(bw_rel_nmse > 1e-9)}; converged alike on {bw_converged_alike}"
+    )
     path = write_results(
         "compare_memory_fits",
         dict(
@@ -523,6 +709,8 @@ def main() -> int:
                 dict(name="numba, the same Prandtl-Ishlinskii fit", seconds=t_pi_nb, median_seconds=med_pi_nb),
                 dict(name="blh-rs identify_batch(model='blh')", seconds=t_blh, median_seconds=med_blh),
                 dict(name="numba, the same BLH fit", seconds=t_blh_nb, median_seconds=med_blh_nb),
+                dict(name="blh-rs identify_batch(model='bouc_wen')", seconds=t_bw, median_seconds=med_bw),
+                dict(name="numba, the same Bouc-Wen fit", seconds=t_bw_nb, median_seconds=med_bw_nb),
             ],
             numba_over_blh=t_pi_nb / t_pi,
             max_parameter_difference=pi_param_diff,
@@ -536,6 +724,17 @@ def main() -> int:
                 max_standard_error_difference=blh_error_diff,
                 max_yield_displacement_error=blh_xy_error,
                 censored=int(ours_blh.censored.sum()),
+            ),
+            bouc_wen=dict(
+                n_records=args.n_bouc_wen,
+                numba_over_blh=t_bw_nb / t_bw,
+                same_nmse=int(bw_same.sum()),
+                numba_lower=int(np.sum(bw_rel_nmse < -1e-9)),
+                blh_lower=int(np.sum(bw_rel_nmse > 1e-9)),
+                max_nmse_difference=bw_nmse_diff,
+                max_parameter_difference=dict(zip(ours_bw.parameter_names, map(float, bw_param_diff))),
+                converged=int((ours_bw.status == 0).sum()),
+                converged_alike=bw_converged_alike,
             ),
         ),
     )
