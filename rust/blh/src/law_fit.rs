@@ -268,25 +268,12 @@ fn pi_design(data: &Data<'_>, options: &PiFitOptions) -> Result<(Vec<f64>, Vec<f
     let n = x.len();
     let mut columns = vec![0.0; n * p];
     columns[..n].copy_from_slice(x);
-    // the stops four at a time (independent chains), the rest one by one
-    let mut unsaturated = Vec::with_capacity(k);
-    let stop_columns = &mut columns[n..(k + 1) * n];
-    let mut groups = stop_columns.chunks_exact_mut(4 * n);
-    let mut thresholds = options.thresholds.chunks_exact(4);
-    for (group, rho) in (&mut groups).zip(&mut thresholds) {
-        let mut cols = group.chunks_exact_mut(n);
-        let out: [&mut [f64]; 4] = std::array::from_fn(|_| cols.next().expect("4 columns"));
-        let rho: [f64; 4] = rho.try_into().expect("chunks_exact");
-        let saturated = data.path.stops(rho, [0.0; 4], out);
-        unsaturated.extend(saturated.map(|s| !s));
-    }
-    for (column, &rho) in groups
-        .into_remainder()
-        .chunks_exact_mut(n)
-        .zip(thresholds.remainder())
-    {
-        unsaturated.push(!data.path.stop(rho, 0.0, column));
-    }
+    let unsaturated = data
+        .path
+        .stop_columns(&options.thresholds, &mut columns[n..(k + 1) * n])
+        .into_iter()
+        .map(|saturated| !saturated)
+        .collect();
     columns[(k + 1) * n..].copy_from_slice(v);
     let [rx, rv, rr] = crate::integrate::rms_of([x, v, r]);
     let mut lower = vec![0.0; p];
@@ -1008,7 +995,7 @@ pub fn fit_bouc_wen(
         let beta = total / (1.0 + ratio);
         (beta, total - beta, exponent)
     };
-    let inner = |t: &[f64], columns: &mut [f64]| -> (Vec<f64>, f64) {
+    let inner = |t: &[f64], columns: &mut [f64], ws: &mut BoundedWorkspace| -> (Vec<f64>, f64) {
         let (beta, gamma, exponent) = unpack(t);
         bouc_wen_z(
             &data.path,
@@ -1019,16 +1006,17 @@ pub fn fit_bouc_wen(
             &mut columns[n..2 * n],
         );
         let eq = NormalEquations::from_columns(columns, 3, data.r);
-        let sol = solve_lower_bounded(&eq, &[0.0; 3]);
+        let sol = solve_lower_bounded_in(&eq, &[0.0; 3], ws);
         let ssr = data.ssr(columns, &sol.x);
         (sol.x, if ssr.is_finite() { ssr } else { f64::INFINITY })
     };
+    let mut ws = BoundedWorkspace::default();
     let mut best: Option<(Vec<f64>, f64, bool)> = None;
     let mut evaluations = 0;
     for &start in &options.starts {
         let x0 = [start.ln(), 0.0, 0.0];
         let (t, ft, evals, converged) = nelder_mead(
-            |t| inner(t, &mut columns).1,
+            |t| inner(t, &mut columns, &mut ws).1,
             &x0,
             0.5,
             options.max_evaluations,
@@ -1041,7 +1029,7 @@ pub fn fit_bouc_wen(
     }
     let (t, _, converged) = best.expect("at least one start");
     let (beta, gamma, exponent) = unpack(&t);
-    let (lin, ssr) = inner(&t, &mut columns);
+    let (lin, ssr) = inner(&t, &mut columns, &mut ws);
     let (ka, kh, c) = (lin[0], lin[1], lin[2]);
     let stiffness = ka + kh;
     if !(stiffness > 0.0) {

@@ -89,6 +89,34 @@ impl TurningPath {
         saturated
     }
 
+    /// S from rest for each threshold of `rho`, threshold k into column k of `out`
+    /// (column-major, [`Self::n_samples`] rows): four at a time with [`Self::stops`], the
+    /// rest one by one. Returns whether each saturated.
+    ///
+    /// # Panics
+    /// As [`Self::stop`], and if `out` is not `rho.len()` columns.
+    pub fn stop_columns(&self, rho: &[f64], out: &mut [f64]) -> Vec<bool> {
+        let n = self.n_samples();
+        assert_eq!(out.len(), n * rho.len(), "one column per threshold");
+        let mut saturated = Vec::with_capacity(rho.len());
+        let mut groups = out.chunks_exact_mut(4 * n);
+        let mut thresholds = rho.chunks_exact(4);
+        for (group, rho) in (&mut groups).zip(&mut thresholds) {
+            let mut columns = group.chunks_exact_mut(n);
+            let out: [&mut [f64]; 4] = std::array::from_fn(|_| columns.next().expect("4 columns"));
+            let rho: [f64; 4] = rho.try_into().expect("chunks_exact");
+            saturated.extend(self.stops(rho, [0.0; 4], out));
+        }
+        for (column, &rho) in groups
+            .into_remainder()
+            .chunks_exact_mut(n)
+            .zip(thresholds.remainder())
+        {
+            saturated.push(self.stop(rho, 0.0, column));
+        }
+        saturated
+    }
+
     /// [`Self::stop`] for L thresholds side by side, lane l from `s0[l]` into `out[l]`:
     /// the operations of L calls of [`Self::stop`], so the same bits. A stop is a serial
     /// chain of clips, one per path point; L independent chains keep the pipelines busy
