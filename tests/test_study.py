@@ -349,7 +349,8 @@ def test_a_filled_histogram_draws_the_pixels_of_matplotlibs_bar_histogram():
 
 def test_a_figure_drawn_once_has_the_pixels_of_savefig(small_study):
     """The report draws each figure once on an Agg canvas instead of through savefig (which
-    lays out and draws a constrained figure twice): the same pixels at the same size."""
+    lays out and draws a constrained figure twice): the same pixels at the same size, on
+    matplotlib's layout and on the report's fixed geometry."""
     import io
 
     import matplotlib
@@ -360,14 +361,83 @@ def test_a_figure_drawn_once_has_the_pixels_of_savefig(small_study):
 
     data = (small_study.arrays(), small_study.reference_fit, small_study.pce)
     for stem in ("fig03_parameter_samples", "fig08_bands_x", "fig13_restoring_force_surface", "fig14_pce_pdfs"):
-        ours = Image.open(io.BytesIO(figures._png(figures.PAPER_FIGURES[stem](*data))))
-        buf = io.BytesIO()
+        for geometry in (None, figures.REPORT_GEOMETRY[stem]):
+            ours = Image.open(io.BytesIO(figures._png(figures.PAPER_FIGURES[stem](*data), geometry)))
+            buf = io.BytesIO()
+            fig = figures.PAPER_FIGURES[stem](*data)
+            if geometry is not None:
+                figures._place_panels(fig, geometry)
+            fig.savefig(buf, format="png", dpi=figures.FIGURE_DPI)
+            matplotlib.pyplot.close(fig)
+            theirs = Image.open(buf)
+            assert ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
+            assert np.array_equal(np.asarray(ours), np.asarray(theirs)), (stem, geometry)
+
+
+def _ink_on_border(png: bytes) -> bool:
+    """Whether a PNG has anything but the white background on its outermost pixels (where
+    something would be cut off)."""
+    import io
+
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    border = np.concatenate([rgb[0], rgb[-1], rgb[:, 0], rgb[:, -1]])
+    return bool((border != 255).any())
+
+
+@pytest.mark.parametrize(
+    "options",
+    [dict(n=200, seed=5, sensitivity=True), dict(n=60, seed=1, cases=(4,), sensitivity=False)],
+    ids=["four cases", "case 4, n=60"],
+)
+def test_report_figures_keep_every_label_on_the_canvas_and_apart(options, small_study):
+    """The report's figures sit on fixed geometries (matplotlib's layout costs a third of a
+    figure's time). Where a panel's ticks, labels or legend would leave the canvas or meet
+    another's, the figure is laid out by matplotlib instead: no drawing is ever cut off."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    from blh_rs.paper import figures
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    st = small_study if options["n"] == 200 else study.paper(**options)
+    data = (st.arrays(), st.reference_fit, st.pce)
+    fixed = []
+    for stem in figures._paper_stems(st):
+        png = figures._png(figures.PAPER_FIGURES[stem](*data), figures.REPORT_GEOMETRY[stem])
+        assert not _ink_on_border(png), stem
         fig = figures.PAPER_FIGURES[stem](*data)
-        fig.savefig(buf, format="png", dpi=figures.FIGURE_DPI)
+        fig.set_dpi(figures.FIGURE_DPI)
+        figures._place_panels(fig, figures.REPORT_GEOMETRY[stem])
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        if figures._panels_fit(fig, canvas.get_renderer()):
+            fixed.append(stem)
+            assert png == figures._png(fig), stem
         matplotlib.pyplot.close(fig)
-        theirs = Image.open(buf)
-        assert ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
-        assert np.array_equal(np.asarray(ours), np.asarray(theirs)), stem
+    if options["n"] == 200:
+        # the geometries are made for the paper study's figures: they all fit them
+        assert fixed == figures._paper_stems(st)
+    else:
+        # a single case of 60 samples has tick labels the geometries were not made for
+        # (log-axis minor labels, wide ranges) in some figures, and not in others
+        assert 0 < len(fixed) < len(figures._paper_stems(st))
+
+
+def test_a_figure_that_does_not_fit_its_geometry_is_laid_out_by_matplotlib(small_study):
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    from blh_rs.paper import figures
+
+    data = (small_study.arrays(), small_study.reference_fit, small_study.pce)
+    no_margins = figures.PanelGeometry(0.0, 0.0, 0.0, 0.0)
+    for stem in ("fig02_excitation_response", "fig12_rms_contributions", "fig15_pce_error_vs_degree"):
+        placed = figures.PAPER_FIGURES[stem](*data)
+        figures._place_panels(placed, no_margins)
+        assert _ink_on_border(figures._png(placed)), stem  # tick labels cut off
+        assert not _ink_on_border(figures._png(figures.PAPER_FIGURES[stem](*data), no_margins)), stem
 
 
 def test_case_stage_includes_its_simulation(monkeypatch):

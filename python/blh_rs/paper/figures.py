@@ -8,6 +8,7 @@ notebooks. Rows are cases where the paper's layout has them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -392,26 +393,104 @@ def paper_figures(study) -> dict:
 #: PNG resolution of the report's figures
 FIGURE_DPI = 110
 
-#: Seconds each figure takes to draw and encode (2000 samples per case, one warm process on
-#: a 2.45 GHz Zen 3 core, best of 3), for sharing the figures out among processes: only
-#: their ratios matter, and the output does not depend on them.
+#: Seconds each figure takes to draw on its report geometry and encode (2000 samples per
+#: case, one warm process on a 2.45 GHz Zen 3 core, best of 3), for sharing the figures out
+#: among processes: only their ratios matter, and the output does not depend on them.
 FIGURE_COST = {
-    "fig02_excitation_response": 0.37,
-    "fig03_parameter_samples": 0.84,
-    "fig04_xrms_probability": 0.37,
-    "fig05_xrms_pdf": 0.13,
-    "fig06_mean_std_r": 0.18,
-    "fig07_mean_std_x": 0.18,
-    "fig08_bands_x": 0.34,
-    "fig09_identified_vs_exact": 0.19,
+    "fig02_excitation_response": 0.33,
+    "fig03_parameter_samples": 0.70,
+    "fig04_xrms_probability": 0.32,
+    "fig05_xrms_pdf": 0.11,
+    "fig06_mean_std_r": 0.16,
+    "fig07_mean_std_x": 0.16,
+    "fig08_bands_x": 0.31,
+    "fig09_identified_vs_exact": 0.17,
     "fig10_eps_pdf": 0.14,
-    "fig11_coefficient_histograms": 0.49,
-    "fig12_rms_contributions": 0.69,
-    "fig13_restoring_force_surface": 0.33,
-    "fig14_pce_pdfs": 0.56,
-    "fig15_pce_error_vs_degree": 0.36,
-    "fig16_sobol_case4": 0.17,
+    "fig11_coefficient_histograms": 0.38,
+    "fig12_rms_contributions": 0.61,
+    "fig13_restoring_force_surface": 0.32,
+    "fig14_pce_pdfs": 0.48,
+    "fig15_pce_error_vs_degree": 0.30,
+    "fig16_sobol_case4": 0.16,
 }
+
+
+@dataclass(frozen=True)
+class PanelGeometry:
+    """A report figure's fixed layout, in inches: the margins around its grid of panels and
+    the gaps between the panels."""
+
+    left: float
+    right: float
+    bottom: float
+    top: float
+    wspace: float = 0.0
+    hspace: float = 0.0
+
+
+#: The report's figures on fixed geometries: matplotlib's constrained layout of the paper
+#: study's figures with some room to spare. That layout took a third of a figure's drawing
+#: time (two passes over every label); checking a drawn figure is one pass, and the
+#: report's figures take about 14 % less CPU. A figure whose labels do not fit there
+#: (other data, wider tick labels) is laid out by matplotlib after all.
+REPORT_GEOMETRY = {
+    "fig02_excitation_response": PanelGeometry(0.80, 0.10, 0.52, 0.30, wspace=0.85, hspace=0.75),
+    "fig03_parameter_samples": PanelGeometry(0.80, 0.10, 0.52, 0.30, wspace=0.85, hspace=0.75),
+    "fig04_xrms_probability": PanelGeometry(0.85, 0.10, 0.52, 0.30, wspace=0.60),
+    "fig05_xrms_pdf": PanelGeometry(0.80, 0.10, 0.52, 0.30),
+    "fig06_mean_std_r": PanelGeometry(0.85, 0.10, 0.52, 0.58, hspace=0.15),
+    "fig07_mean_std_x": PanelGeometry(0.85, 0.10, 0.52, 0.58, hspace=0.15),
+    "fig08_bands_x": PanelGeometry(0.95, 0.10, 0.52, 0.58, hspace=0.38),
+    "fig09_identified_vs_exact": PanelGeometry(0.85, 0.10, 0.52, 0.30, hspace=0.15),
+    "fig10_eps_pdf": PanelGeometry(0.75, 0.20, 0.52, 0.30),
+    "fig11_coefficient_histograms": PanelGeometry(0.32, 0.12, 0.55, 0.30, wspace=0.15, hspace=0.15),
+    "fig12_rms_contributions": PanelGeometry(0.32, 0.12, 0.55, 0.30, wspace=0.15, hspace=0.15),
+    "fig13_restoring_force_surface": PanelGeometry(1.16, 1.16, 0.06, 0.30),
+    "fig14_pce_pdfs": PanelGeometry(0.32, 0.28, 0.52, 0.30, wspace=0.25, hspace=0.52),
+    "fig15_pce_error_vs_degree": PanelGeometry(0.80, 0.10, 0.52, 0.30, wspace=0.80),
+    "fig16_sobol_case4": PanelGeometry(0.65, 0.10, 0.36, 0.30),
+}
+
+
+def _place_panels(fig, geometry: PanelGeometry) -> None:
+    """Puts the figure's panels on ``geometry`` and turns its layout engine off."""
+    fig.set_layout_engine("none")
+    width, height = fig.get_size_inches()
+    g = geometry
+    for gs in {ax.get_subplotspec().get_topmost_subplotspec().get_gridspec() for ax in fig.axes}:
+        nrows, ncols = gs.get_geometry()
+        # matplotlib's gaps are fractions of the mean panel size
+        panel_w = (width - g.left - g.right - (ncols - 1) * g.wspace) / ncols
+        panel_h = (height - g.bottom - g.top - (nrows - 1) * g.hspace) / nrows
+        gs.update(
+            left=g.left / width,
+            right=1 - g.right / width,
+            bottom=g.bottom / height,
+            top=1 - g.top / height,
+            wspace=g.wspace / panel_w,
+            hspace=g.hspace / panel_h,
+        )
+    for ax in fig.axes:
+        ax.set_position(ax.get_subplotspec().get_position(fig))
+
+
+def _panels_fit(fig, renderer) -> bool:
+    """Whether every panel, with its ticks, labels and legend, and every text of the figure
+    lies inside the canvas and clear of the others (as drawn with ``renderer``)."""
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes] + [t.get_window_extent(renderer) for t in fig.texts]
+    width, height = fig.bbox.width, fig.bbox.height
+    if any(b.x0 < 0 or b.y0 < 0 or b.x1 > width or b.y1 > height for b in boxes):
+        return False
+    return not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+
+
+def _constrained_again(fig) -> None:
+    """Hands the panels back to matplotlib's constrained layout."""
+    for ax in fig.axes:
+        # set_position took the panel out of the layout
+        ax.set_in_layout(True)
+    fig.set_layout_engine("constrained")
+
 
 #: What a worker process costs before its first figure (interpreter, numpy, matplotlib),
 #: on the same core
@@ -423,18 +502,26 @@ WORKER_START_COST = 0.65
 PNG_COMPRESSION = 3
 
 
-def _png(fig) -> bytes:
+def _png(fig, geometry: PanelGeometry | None = None) -> bytes:
     """The figure as PNG bytes at FIGURE_DPI, drawn once: the pixels of
     ``fig.savefig(format="png")``, which lays out and draws a figure with a layout engine
-    twice (once with drawing disabled), about a tenth of the report's figure time."""
+    twice (once with drawing disabled). With ``geometry`` the panels are placed there
+    instead of by the figure's layout engine, unless they do not fit there
+    (:func:`_panels_fit`): matplotlib's constrained layout then places them, and the
+    figure is drawn again."""
     import io
 
     from matplotlib import image
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig.set_dpi(FIGURE_DPI)
+    if geometry is not None:
+        _place_panels(fig, geometry)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
+    if geometry is not None and not _panels_fit(fig, canvas.get_renderer()):
+        _constrained_again(fig)
+        canvas.draw()
     buf = io.BytesIO()
     image.imsave(
         buf, canvas.buffer_rgba(), format="png", dpi=FIGURE_DPI, pil_kwargs={"compress_level": PNG_COMPRESSION}
@@ -447,7 +534,7 @@ def _render(data, stems) -> dict:
     import matplotlib
 
     matplotlib.use("Agg", force=True)
-    return {stem: _png(PAPER_FIGURES[stem](*data)) for stem in stems}
+    return {stem: _png(PAPER_FIGURES[stem](*data), REPORT_GEOMETRY.get(stem)) for stem in stems}
 
 
 def _share_out(
