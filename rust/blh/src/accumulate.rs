@@ -237,16 +237,7 @@ impl<C: Count> QuantileSketch<C> {
 
     #[inline]
     fn key(&self, magnitude: f64) -> i64 {
-        // ceil by hand (without SSE4.1 `f64::ceil` is a libm call); it agrees with
-        // `y.ceil() as i64` for every y: past 2^53 doubles are integers already, and both
-        // saturate past the range of i64
-        let y = magnitude.ln() / self.ln_gamma;
-        let t = y as i64;
-        if (t as f64) < y {
-            t.saturating_add(1)
-        } else {
-            t
-        }
+        crate::log_keys::exact_key(magnitude, self.ln_gamma)
     }
 
     /// Representative value of a key: within alpha of every value binned there.
@@ -281,25 +272,37 @@ impl<C: Count> QuantileSketch<C> {
     }
 
     /// Folds values in, exactly as [`Self::add`] on each (counts are integers, so the
-    /// order leaves no trace); the stores grow once per chunk of values, not once per key.
+    /// order leaves no trace); the stores grow once per chunk of values, not once per key,
+    /// and a chunk's keys are computed together (`log_keys`: `ln` itself only where a
+    /// quotient is within rounding of a bin edge).
     pub fn add_all(&mut self, values: impl IntoIterator<Item = f64>) {
         const CHUNK: usize = 64;
         let mut values = values.into_iter();
+        let mut chunk = [0.0; CHUNK];
+        let (mut keys, mut decided) = ([0i64; CHUNK], [false; CHUNK]);
         let (mut positive, mut negative) = ([0i64; CHUNK], [0i64; CHUNK]);
         loop {
-            let (mut n_pos, mut n_neg, mut taken) = (0, 0, 0);
-            for x in values.by_ref().take(CHUNK) {
+            let mut taken = 0;
+            for (slot, x) in chunk.iter_mut().zip(values.by_ref()) {
+                *slot = x;
                 taken += 1;
-                match self.bin(x) {
-                    Some((true, k)) => {
+            }
+            crate::log_keys::keys_of(&chunk[..taken], self.ln_gamma, &mut keys, &mut decided);
+            let (mut n_pos, mut n_neg) = (0, 0);
+            for ((&x, &key), &ok) in chunk[..taken].iter().zip(&keys).zip(&decided) {
+                if !x.is_finite() {
+                    self.non_finite += 1;
+                } else if x.abs() < self.min_value {
+                    self.zero += 1;
+                } else {
+                    let k = if ok { key } else { self.key(x.abs()) };
+                    if x > 0.0 {
                         positive[n_pos] = k;
                         n_pos += 1;
-                    }
-                    Some((false, k)) => {
+                    } else {
                         negative[n_neg] = k;
                         n_neg += 1;
                     }
-                    None => {}
                 }
             }
             self.positive.add_keys(&positive[..n_pos]);

@@ -20,6 +20,7 @@ pub mod integrate;
 pub mod law_fit;
 pub mod linalg;
 pub mod load;
+mod log_keys;
 pub mod model;
 pub mod model_class;
 pub mod names;
