@@ -438,6 +438,13 @@ def test_a_figure_that_does_not_fit_its_geometry_is_laid_out_by_matplotlib(small
         figures._place_panels(placed, no_margins)
         assert _ink_on_border(figures._png(placed)), stem  # tick labels cut off
         assert not _ink_on_border(figures._png(figures.PAPER_FIGURES[stem](*data), no_margins)), stem
+    # a panel off the grid of subplots (an inset) leaves the figure to its layout engine
+    with_inset = []
+    for _ in range(2):
+        fig = figures.PAPER_FIGURES["fig05_xrms_pdf"](*data)
+        fig.add_axes((0.6, 0.6, 0.2, 0.2))
+        with_inset.append(fig)
+    assert figures._png(with_inset[0], no_margins) == figures._png(with_inset[1])
 
 
 def test_case_stage_includes_its_simulation(monkeypatch):

@@ -452,8 +452,11 @@ REPORT_GEOMETRY = {
 }
 
 
-def _place_panels(fig, geometry: PanelGeometry) -> None:
-    """Puts the figure's panels on ``geometry`` and turns its layout engine off."""
+def _place_panels(fig, geometry: PanelGeometry) -> bool:
+    """Puts the figure's panels on ``geometry`` and turns its layout engine off; False (and
+    nothing changed) when some panel is not on a grid of subplots."""
+    if any(ax.get_subplotspec() is None for ax in fig.axes):
+        return False
     fig.set_layout_engine("none")
     width, height = fig.get_size_inches()
     g = geometry
@@ -472,6 +475,7 @@ def _place_panels(fig, geometry: PanelGeometry) -> None:
         )
     for ax in fig.axes:
         ax.set_position(ax.get_subplotspec().get_position(fig))
+    return True
 
 
 def _panels_fit(fig, renderer) -> bool:
@@ -515,11 +519,10 @@ def _png(fig, geometry: PanelGeometry | None = None) -> bytes:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig.set_dpi(FIGURE_DPI)
-    if geometry is not None:
-        _place_panels(fig, geometry)
+    placed = geometry is not None and _place_panels(fig, geometry)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
-    if geometry is not None and not _panels_fit(fig, canvas.get_renderer()):
+    if placed and not _panels_fit(fig, canvas.get_renderer()):
         _constrained_again(fig)
         canvas.draw()
     buf = io.BytesIO()

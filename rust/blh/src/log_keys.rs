@@ -2,9 +2,10 @@
 //! of `f64::ln`: a logarithm accurate to 2e-13 in plain vector arithmetic decides every key
 //! whose quotient is not within that accuracy of an integer, and `f64::ln` the few others.
 
-/// Bound on |[`approximate_ln`] (m) - ln m| for normal m > 0, with room: the reduction to
-/// [sqrt(1/2), sqrt(2)) and the series add ~1e-15, `e ln 2` and the sum round to within
-/// 6e-14 each (|ln m| < 745), `f64::ln` is within an ulp (1.2e-13), so 4e-13 in all.
+/// Bound on |[`approximate_ln`] (m) - `m.ln()`| for normal m > 0, with room: the reduction
+/// to [sqrt(1/2), sqrt(2)) and the series add ~1e-15, the rounding of ln 2 times |e| <= 1074
+/// 3e-14, `e ln 2` and the sum round to within 6e-14 each (|ln m| < 745), and `f64::ln` is
+/// within an ulp (1.2e-13): under 3e-13 in all.
 const LN_MARGIN: f64 = 1e-11;
 
 /// 1.5 * 2^52: adding it to |y| < 2^51 rounds y to an integer held in the low mantissa bits.
@@ -55,7 +56,7 @@ pub(crate) fn exact_key(magnitude: f64, ln_gamma: f64) -> i64 {
 
 /// [`exact_key`] of each `|values[i]|` into `keys[i]` where `decided[i]`; elsewhere (the
 /// quotient within the logarithm's accuracy of an integer, a subnormal, zero or non-finite
-/// value, |quotient| >= 2^50) `decided[i]` is false and the caller computes it exactly.
+/// value, |quotient| >= 1e15) `decided[i]` is false and the caller computes it exactly.
 #[inline(always)]
 #[allow(
     clippy::manual_range_contains,
