@@ -248,9 +248,10 @@ impl<C: Count> QuantileSketch<C> {
     }
 
     /// Counts a non-finite or near-zero value in its own bin; any other value's sign
-    /// (true: positive) and key, for the caller to count in that store.
+    /// (true: positive) and key (`known`, when the caller has it already), for the caller
+    /// to count in that store.
     #[inline]
-    fn bin(&mut self, x: f64) -> Option<(bool, i64)> {
+    fn bin(&mut self, x: f64, known: Option<i64>) -> Option<(bool, i64)> {
         if !x.is_finite() {
             self.non_finite += 1;
             None
@@ -258,13 +259,13 @@ impl<C: Count> QuantileSketch<C> {
             self.zero += 1;
             None
         } else {
-            Some((x > 0.0, self.key(x.abs())))
+            Some((x > 0.0, known.unwrap_or_else(|| self.key(x.abs()))))
         }
     }
 
     /// Folds one value in (a magnitude below the sketch's minimum counts in its zero bucket).
     pub fn add(&mut self, x: f64) {
-        match self.bin(x) {
+        match self.bin(x, None) {
             Some((true, k)) => self.positive.add(k),
             Some((false, k)) => self.negative.add(k),
             None => {}
@@ -290,19 +291,16 @@ impl<C: Count> QuantileSketch<C> {
             crate::log_keys::keys_of(&chunk[..taken], self.ln_gamma, &mut keys, &mut decided);
             let (mut n_pos, mut n_neg) = (0, 0);
             for ((&x, &key), &ok) in chunk[..taken].iter().zip(&keys).zip(&decided) {
-                if !x.is_finite() {
-                    self.non_finite += 1;
-                } else if x.abs() < self.min_value {
-                    self.zero += 1;
-                } else {
-                    let k = if ok { key } else { self.key(x.abs()) };
-                    if x > 0.0 {
+                match self.bin(x, ok.then_some(key)) {
+                    Some((true, k)) => {
                         positive[n_pos] = k;
                         n_pos += 1;
-                    } else {
+                    }
+                    Some((false, k)) => {
                         negative[n_neg] = k;
                         n_neg += 1;
                     }
+                    None => {}
                 }
             }
             self.positive.add_keys(&positive[..n_pos]);

@@ -307,13 +307,8 @@ mod tests {
     /// A workspace that solved other problems, of other sizes, gives the bits of a fresh one.
     #[test]
     fn a_reused_workspace_gives_the_fresh_solution() {
-        let mut state = 11u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut uniform = crate::sampling::test_uniforms(11);
+        let mut rnd = || uniform() - 0.5;
         let mut ws = BoundedWorkspace::default();
         for trial in 0..60 {
             let (n, p) = (25, 1 + trial % 7);
@@ -368,13 +363,8 @@ mod tests {
     /// feasible unconstrained solution over all subsets).
     #[test]
     fn bounded_solution_matches_enumeration() {
-        let mut state = 7u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut uniform = crate::sampling::test_uniforms(7);
+        let mut rnd = || uniform() - 0.5;
         for _trial in 0..50 {
             let (n, p) = (30, 5);
             let a: Vec<f64> = (0..n * p).map(|_| rnd()).collect();

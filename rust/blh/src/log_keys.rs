@@ -18,7 +18,7 @@ const SQRT_2_MANTISSA: u64 = 0x6_a09e_667f_3bcd;
 /// [sqrt(1/2), sqrt(2)), ln x = 2 atanh(s) with s = (x - 1) / (x + 1), |s| <= 0.172, by its
 /// series to s^17 (truncation below 4e-16). Branch-free, so that a loop of it vectorizes.
 #[inline(always)]
-pub(crate) fn approximate_ln(m: f64) -> f64 {
+fn approximate_ln(m: f64) -> f64 {
     const MANTISSA: u64 = (1 << 52) - 1;
     let bits = m.to_bits();
     let high = (bits & MANTISSA) > SQRT_2_MANTISSA;
@@ -99,15 +99,9 @@ pub(crate) fn keys_of(values: &[f64], ln_gamma: f64, keys: &mut [i64], decided: 
 mod tests {
     use super::*;
 
-    /// Uniforms in (0, 1) from the crate's own streams.
-    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
-        let mut rng = crate::sampling::stream(seed, "log_keys", 0);
-        move || crate::sampling::open_uniform(&mut rng)
-    }
-
     #[test]
     fn the_approximate_logarithm_is_within_its_margin_everywhere() {
-        let mut u = uniforms(3);
+        let mut u = crate::sampling::test_uniforms(3);
         let mut worst = 0.0f64;
         for _ in 0..200_000 {
             // log-uniform over the normal doubles
@@ -133,7 +127,7 @@ mod tests {
     /// them take the exact path.
     #[test]
     fn keys_are_those_of_the_exact_logarithm() {
-        let mut u = uniforms(7);
+        let mut u = crate::sampling::test_uniforms(7);
         for alpha in [0.005f64, 0.01, 1e-4] {
             let ln_gamma = ((1.0 + alpha) / (1.0 - alpha)).ln();
             let mut values: Vec<f64> = (0..100_000)
