@@ -27,7 +27,11 @@ Contenders:
 
 The flop model is frozen at its count for this workload (FLOP_MODEL, 2.08 GFLOP for 4 x
 2000 samples at 2 substeps), so that the ratio of blh-rs's time to the flop-bound time
-stays comparable across changes.
+stays comparable across changes. The peak it is divided by is measured in the same run
+(`cargo run --release -p blh-benches --example peak_flops`: every core at once runs
+independent 256-bit fused multiply-add chains), because a VM's /proc/cpuinfo clock need
+not be the clock the cores run at; the nominal peak from that clock (2 FMA pipes x 4
+doubles x 2 flops a cycle a core) is reported beside it for comparison with older runs.
 
 Run:  OPENBLAS_NUM_THREADS=1 python benches/compare.py [--n 2000] [--ivp-samples 25]
 Writes docs/results/compare.json (benches/provenance.py) and prints the table. Not a test:
@@ -37,6 +41,7 @@ nothing asserts a time.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import platform
@@ -499,6 +504,20 @@ def flop_estimate(n_samples, substeps, n_points=501, p=16):
     return n_samples * (simulate + fit)
 
 
+def measured_peak():
+    """The cores' FMA peak measured by the ``peak_flops`` example, as its JSON dict
+    (``threads``, ``fma_256_gflops``, ``fma_128_gflops``), or None when it cannot run."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    command = ["cargo", "run", "--release", "--quiet", "-p", "blh-benches", "--example", "peak_flops"]
+    try:
+        done = subprocess.run(command, cwd=root, capture_output=True, text=True, check=True)
+    except (OSError, subprocess.CalledProcessError) as err:
+        print(f"peak_flops did not run ({err}); the flop bound uses the nominal peak")
+        return None
+    peak = json.loads(done.stdout.strip().splitlines()[-1])
+    return peak if peak["fma_256_gflops"] is not None else None
+
+
 def cpu_ghz():
     try:
         for line in open("/proc/cpuinfo"):
@@ -633,11 +652,17 @@ def main() -> int:
 
     # the flop model frozen at its count for 4 x 2000 samples: the ratio stays comparable
     flops = FLOP_MODEL * (n / 2000)
-    peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
+    nominal_peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
+    fma_peak = measured_peak()
+    peak_gflops = nominal_peak_gflops if fma_peak is None else fma_peak["fma_256_gflops"]
+    flop_bound = flops / (peak_gflops * 1e9)
+    nominal_flop_bound = flops / (nominal_peak_gflops * 1e9)
     print(
-        f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the {peak_gflops:.0f} GFLOP/s AVX2-FMA peak of the cores "
-        f"that is {flops / (peak_gflops * 1e9) * 1e3:.1f} ms; blh-rs takes {blh_time / (flops / (peak_gflops * 1e9)):.0f}x that "
-        f"({flops / blh_time / 1e9:.1f} GFLOP/s)"
+        f"floating-point work at 2 substeps: {flops / 1e9:.2f} GFLOP; at the cores' "
+        f"{'measured' if fma_peak else 'nominal'} AVX2-FMA peak of {peak_gflops:.0f} GFLOP/s that is "
+        f"{flop_bound * 1e3:.1f} ms; blh-rs takes {blh_time / flop_bound:.1f}x that "
+        f"({flops / blh_time / 1e9:.1f} GFLOP/s); the nominal peak from the cpuinfo clock, "
+        f"{nominal_peak_gflops:.0f} GFLOP/s, gives {nominal_flop_bound * 1e3:.1f} ms and {blh_time / nominal_flop_bound:.1f}x"
     )
     memory = None
     if "memory" not in args.skip:
@@ -654,7 +679,6 @@ def main() -> int:
         print(
             f"| {r['name']} | {r['seconds']:.3f} | {r['seconds'] / blh_time:.1f}x | {r['x_rms_max_rel_err']:.1e} | {r['a10_max_rel_err']:.1e} | {r['note']} |"
         )
-    flop_bound = flops / (peak_gflops * 1e9)
     for r in rows:
         r["vs_blh"] = r["seconds"] / blh_time
     strong = next((r for r in rows if r["name"].startswith("numba strong")), None)
@@ -672,8 +696,14 @@ def main() -> int:
             blh_seconds=blh_time,
             flops=flops,
             peak_gflops=peak_gflops,
+            peak_measured=fma_peak is not None,
+            fma_128_gflops=None if fma_peak is None else fma_peak["fma_128_gflops"],
             flop_bound_seconds=flop_bound,
             blh_over_flop_bound=blh_time / flop_bound,
+            implied_ghz=peak_gflops / (n_cores * 16),
+            nominal_peak_gflops=nominal_peak_gflops,
+            nominal_flop_bound_seconds=nominal_flop_bound,
+            blh_over_nominal_flop_bound=blh_time / nominal_flop_bound,
             strong_numba_over_blh=None if strong is None else strong["seconds"] / blh_time,
             memory_100k=memory,
         ),
