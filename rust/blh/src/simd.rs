@@ -20,9 +20,12 @@ pub fn has_avx2() -> bool {
     }
 }
 
-/// Whether the processor runs AVX2's 256-bit arithmetic as two 128-bit halves: AMD's
-/// Zen and Zen+ (family 17h, models below 30h) and Hygon's Dhyana (family 18h), whose
-/// floating-point units are 128 bits wide. Read once (CPUID is slow in a virtual machine).
+/// Whether CPUID names a processor that runs AVX2's 256-bit arithmetic as two 128-bit
+/// halves: AMD's Zen and Zen+ (family 17h, models below 30h) and Hygon's Dhyana (family
+/// 18h), whose floating-point units are 128 bits wide. A virtual machine may present such
+/// a signature (QEMU's generic "EPYC" model is family 17h model 01h) over a newer host
+/// with full-width units, so this reads the signature, not the hardware. Read once (CPUID
+/// is slow in a virtual machine).
 pub fn has_split_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {

@@ -15,9 +15,12 @@ use crate::model::RestoringForce;
 pub const LANES: usize = 4;
 
 /// How many samples [`simulate_group`] advances side by side on this processor:
-/// [`LANES`], or 2 where AVX2 runs on 128-bit units ([`crate::simd::has_split_avx2`]):
-/// on such a processor (AMD EPYC, Zen) the reference ensemble simulated about 6 % faster
-/// in pairs (`cargo bench -- "groups of"`). The width changes the speed, never the records.
+/// [`LANES`], or 2 where CPUID names an AMD Zen or Zen+ ([`crate::simd::has_split_avx2`]).
+/// On this project's VM, which presents that signature, the reference ensemble simulates
+/// 3-6 % faster in pairs, though its host runs 256-bit FMA at full width
+/// (`benches/peak_flops.rs`), so 128-bit units are not the whole reason; four lanes
+/// execute about 6 % fewer instructions. Measure with `cargo bench -- "groups of"` before
+/// changing it. The width changes the speed, never the records.
 pub fn group_width() -> usize {
     if crate::simd::has_split_avx2() {
         2
