@@ -74,20 +74,24 @@ pub(super) fn to_power_matrix(basis: Basis, order: usize) -> Vec<f64> {
 
 /// `out[k][l] = sum_ij c[i][j] tx[i][k] tv[j][l]` for row-major square-per-axis matrices.
 pub(super) fn transform_2d(c: &[f64], tx: &[f64], tv: &[f64], ix: usize, iv: usize) -> Vec<f64> {
+    assert!(
+        c.len() == ix * iv && tx.len() == ix * ix && tv.len() == iv * iv,
+        "transform_2d: coefficient and transform shapes disagree"
+    );
     let mut out = vec![0.0; ix * iv];
-    for i in 0..ix {
-        for j in 0..iv {
-            let cij = c[i * iv + j];
+    // rows as slices: the same operations in the same order, without an index check each
+    for (c_row, tx_row) in c.chunks_exact(iv).zip(tx.chunks_exact(ix)) {
+        for (&cij, tv_row) in c_row.iter().zip(tv.chunks_exact(iv)) {
             if cij == 0.0 {
                 continue;
             }
-            for k in 0..ix {
-                let a = cij * tx[i * ix + k];
+            for (out_row, &t) in out.chunks_exact_mut(iv).zip(tx_row) {
+                let a = cij * t;
                 if a == 0.0 {
                     continue;
                 }
-                for l in 0..iv {
-                    out[k * iv + l] += a * tv[j * iv + l];
+                for (o, &b) in out_row.iter_mut().zip(tv_row) {
+                    *o += a * b;
                 }
             }
         }
