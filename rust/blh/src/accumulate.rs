@@ -139,12 +139,13 @@ impl<C: Count> DenseStore<C> {
         self.counts[(key - self.offset) as usize] += C::ONE;
     }
 
-    /// One count at each key: the store grows once, to the bounds it would reach one key
-    /// at a time.
-    fn add_keys(&mut self, keys: &[i64]) {
-        let (Some(&lo), Some(&hi)) = (keys.iter().min(), keys.iter().max()) else {
+    /// One count at each key of `keys`, all within `lo..=hi` (the caller's bounds): the
+    /// store grows once, to the bounds it would reach one key at a time.
+    fn add_keys(&mut self, keys: &[i64], (lo, hi): (i64, i64)) {
+        if keys.is_empty() {
             return;
-        };
+        }
+        debug_assert!(keys.iter().all(|k| (lo..=hi).contains(k)));
         self.cover(lo, hi + 1);
         for &k in keys {
             self.counts[(k - self.offset) as usize] += C::ONE;
@@ -170,6 +171,29 @@ impl<C: Count> DenseStore<C> {
 
     fn total(&self) -> u64 {
         self.counts.iter().map(|&c| c.into()).sum()
+    }
+}
+
+/// Values whose keys [`QuantileSketch`] computes together (`log_keys` vectorizes across them).
+const KEY_CHUNK: usize = 64;
+
+/// A chunk's keys, whether each was decided, and the keys split by sign: set up once per
+/// call, not once per chunk (zeroing them was a memset a chunk).
+struct KeyScratch {
+    keys: [i64; KEY_CHUNK],
+    decided: [bool; KEY_CHUNK],
+    positive: [i64; KEY_CHUNK],
+    negative: [i64; KEY_CHUNK],
+}
+
+impl KeyScratch {
+    fn new() -> Self {
+        Self {
+            keys: [0; KEY_CHUNK],
+            decided: [false; KEY_CHUNK],
+            positive: [0; KEY_CHUNK],
+            negative: [0; KEY_CHUNK],
+        }
     }
 }
 
@@ -277,38 +301,60 @@ impl<C: Count> QuantileSketch<C> {
     /// and a chunk's keys are computed together (`log_keys`: `ln` itself only where a
     /// quotient is within rounding of a bin edge).
     pub fn add_all(&mut self, values: impl IntoIterator<Item = f64>) {
-        const CHUNK: usize = 64;
         let mut values = values.into_iter();
-        let mut chunk = [0.0; CHUNK];
-        let (mut keys, mut decided) = ([0i64; CHUNK], [false; CHUNK]);
-        let (mut positive, mut negative) = ([0i64; CHUNK], [0i64; CHUNK]);
+        let mut chunk = [0.0; KEY_CHUNK];
+        let mut scratch = KeyScratch::new();
         loop {
             let mut taken = 0;
             for (slot, x) in chunk.iter_mut().zip(values.by_ref()) {
                 *slot = x;
                 taken += 1;
             }
-            crate::log_keys::keys_of(&chunk[..taken], self.ln_gamma, &mut keys, &mut decided);
-            let (mut n_pos, mut n_neg) = (0, 0);
-            for ((&x, &key), &ok) in chunk[..taken].iter().zip(&keys).zip(&decided) {
-                match self.bin(x, ok.then_some(key)) {
-                    Some((true, k)) => {
-                        positive[n_pos] = k;
-                        n_pos += 1;
-                    }
-                    Some((false, k)) => {
-                        negative[n_neg] = k;
-                        n_neg += 1;
-                    }
-                    None => {}
-                }
-            }
-            self.positive.add_keys(&positive[..n_pos]);
-            self.negative.add_keys(&negative[..n_neg]);
-            if taken < CHUNK {
+            self.add_chunk(&chunk[..taken], &mut scratch);
+            if taken < KEY_CHUNK {
                 return;
             }
         }
+    }
+
+    /// [`Self::add_all`] of a slice, without copying it chunk by chunk.
+    pub fn add_slice(&mut self, values: &[f64]) {
+        let mut scratch = KeyScratch::new();
+        for chunk in values.chunks(KEY_CHUNK) {
+            self.add_chunk(chunk, &mut scratch);
+        }
+    }
+
+    /// At most [`KEY_CHUNK`] values: their keys together, then each store's counts, the
+    /// keys' bounds taken along.
+    fn add_chunk(&mut self, chunk: &[f64], scratch: &mut KeyScratch) {
+        let KeyScratch {
+            keys,
+            decided,
+            positive,
+            negative,
+        } = scratch;
+        crate::log_keys::keys_of(chunk, self.ln_gamma, keys, decided);
+        let (mut n_pos, mut n_neg) = (0, 0);
+        let widen = |(lo, hi): (i64, i64), k: i64| (lo.min(k), hi.max(k));
+        let (mut bounds_pos, mut bounds_neg) = ((i64::MAX, i64::MIN), (i64::MAX, i64::MIN));
+        for ((&x, &key), &ok) in chunk.iter().zip(keys.iter()).zip(decided.iter()) {
+            match self.bin(x, ok.then_some(key)) {
+                Some((true, k)) => {
+                    positive[n_pos] = k;
+                    n_pos += 1;
+                    bounds_pos = widen(bounds_pos, k);
+                }
+                Some((false, k)) => {
+                    negative[n_neg] = k;
+                    n_neg += 1;
+                    bounds_neg = widen(bounds_neg, k);
+                }
+                None => {}
+            }
+        }
+        self.positive.add_keys(&positive[..n_pos], bounds_pos);
+        self.negative.add_keys(&negative[..n_neg], bounds_neg);
     }
 
     /// Values folded so far.
@@ -557,7 +603,7 @@ fn add_bands<C: Count>(sketches: &mut [QuantileSketch<C>], histories: &[&[f64]])
     for (i, sk) in sketches.iter_mut().enumerate() {
         column.clear();
         column.extend(histories.iter().map(|x| x[i]));
-        sk.add_all(column.iter().copied());
+        sk.add_slice(&column);
     }
 }
 

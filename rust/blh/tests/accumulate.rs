@@ -119,6 +119,17 @@ fn sketch_batch_insertion_equals_one_at_a_time() {
         batch.add_all(xs[..len].iter().copied());
         assert_eq!(one, batch, "{len} values");
         assert_eq!(one.count() + one.non_finite, len as u64);
+        let mut slice = QuantileSketch::new(0.01, 1e-12).unwrap();
+        slice.add_slice(&xs[..len]);
+        assert_eq!(one, slice, "{len} values as a slice");
+        // into stores that exist already: they grow down and up from their bounds
+        for sketch in [&mut one, &mut slice] {
+            sketch.add(0.5);
+            sketch.add(-0.5);
+        }
+        xs[..len].iter().for_each(|&x| one.add(x));
+        slice.add_slice(&xs[..len]);
+        assert_eq!(one, slice, "{len} values into filled stores");
     }
 }
 
