@@ -518,6 +518,10 @@ def measured_peak():
     return peak if peak["fma_256_gflops"] is not None else None
 
 
+#: flops a cycle a core at the nominal AVX2-FMA peak: 2 FMA pipes x 4 doubles x 2 flops
+NOMINAL_FLOPS_PER_CYCLE = 16
+
+
 def cpu_ghz():
     try:
         for line in open("/proc/cpuinfo"):
@@ -652,7 +656,7 @@ def main() -> int:
 
     # the flop model frozen at its count for 4 x 2000 samples: the ratio stays comparable
     flops = FLOP_MODEL * (n / 2000)
-    nominal_peak_gflops = n_cores * 16 * cpu_ghz()  # 2 FMA pipes x 4 doubles x 2 flops a cycle (AVX2)
+    nominal_peak_gflops = n_cores * NOMINAL_FLOPS_PER_CYCLE * cpu_ghz()
     fma_peak = measured_peak()
     peak_gflops = nominal_peak_gflops if fma_peak is None else fma_peak["fma_256_gflops"]
     flop_bound = flops / (peak_gflops * 1e9)
@@ -700,7 +704,7 @@ def main() -> int:
             fma_128_gflops=None if fma_peak is None else fma_peak["fma_128_gflops"],
             flop_bound_seconds=flop_bound,
             blh_over_flop_bound=blh_time / flop_bound,
-            implied_ghz=peak_gflops / (n_cores * 16),
+            implied_ghz=peak_gflops / (n_cores * NOMINAL_FLOPS_PER_CYCLE),
             nominal_peak_gflops=nominal_peak_gflops,
             nominal_flop_bound_seconds=nominal_flop_bound,
             blh_over_nominal_flop_bound=blh_time / nominal_flop_bound,

@@ -26,7 +26,7 @@ mod kernels {
     /// # Safety
     /// The processor must support AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn fma_256() -> f64 {
+    pub unsafe fn fma_256() {
         let (m, c) = (_mm256_set1_pd(0.999_999_9), _mm256_set1_pd(1e-9));
         let mut acc = [_mm256_set1_pd(1.0); CHAINS];
         for _ in 0..ITERATIONS {
@@ -34,20 +34,14 @@ mod kernels {
                 *a = _mm256_fmadd_pd(*a, m, c);
             }
         }
-        // the sum keeps every chain live
-        let mut out = [0.0; 4];
-        let total = acc
-            .iter()
-            .fold(_mm256_setzero_pd(), |s, a| _mm256_add_pd(s, *a));
-        // SAFETY: `out` holds the 4 doubles stored.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), total) };
-        out.iter().sum()
+        // observed, so that no chain is optimized away
+        std::hint::black_box(acc);
     }
 
     /// # Safety
-    /// The processor must support FMA.
+    /// The processor must support AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn fma_128() -> f64 {
+    pub unsafe fn fma_128() {
         let (m, c) = (_mm_set1_pd(0.999_999_9), _mm_set1_pd(1e-9));
         let mut acc = [_mm_set1_pd(1.0); CHAINS];
         for _ in 0..ITERATIONS {
@@ -55,23 +49,19 @@ mod kernels {
                 *a = _mm_fmadd_pd(*a, m, c);
             }
         }
-        let mut out = [0.0; 2];
-        let total = acc.iter().fold(_mm_setzero_pd(), |s, a| _mm_add_pd(s, *a));
-        // SAFETY: `out` holds the 2 doubles stored.
-        unsafe { _mm_storeu_pd(out.as_mut_ptr(), total) };
-        out.iter().sum()
+        std::hint::black_box(acc);
     }
 }
 
 /// GFLOP/s of `threads` cores running `kernel` at once (the slowest core's time counts).
-fn all_cores(threads: usize, doubles: usize, kernel: fn() -> f64) -> f64 {
+fn all_cores(threads: usize, doubles: usize, kernel: fn()) -> f64 {
     let barrier = Barrier::new(threads + 1);
     let seconds = std::thread::scope(|s| {
         let workers: Vec<_> = (0..threads)
             .map(|_| {
                 s.spawn(|| {
                     barrier.wait();
-                    std::hint::black_box(kernel())
+                    kernel()
                 })
             })
             .collect();
@@ -91,9 +81,9 @@ fn main() {
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: AVX2 and FMA were detected just above.
-        let wide: fn() -> f64 = || unsafe { kernels::fma_256() };
+        let wide: fn() = || unsafe { kernels::fma_256() };
         // SAFETY: as above.
-        let narrow: fn() -> f64 = || unsafe { kernels::fma_128() };
+        let narrow: fn() = || unsafe { kernels::fma_128() };
         let best = |kernel, doubles| {
             (0..ROUNDS)
                 .map(|_| all_cores(threads, doubles, kernel))
