@@ -230,9 +230,13 @@ pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
     h_regular: f64,
     limits: &Limits,
 ) -> Result<State> {
+    let before = sample.linear;
     let y = sample.finish_interval(load, y, t, k, t_target, first, h_regular, limits);
-    if let Some(map) = &sample.linear {
-        maps.set(l, map);
+    // the lane keeps the map of its last linear regime, so only a new one is copied in
+    if sample.linear != before {
+        if let Some(map) = sample.linear_map() {
+            maps.set(l, map);
+        }
     }
     y
 }
@@ -302,7 +306,7 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
         }
         let (mut sample, y0) = Sample::new(*osc, grid.n_times(), h_regular, options.arrays);
         sample.write_sample(0, 0.0, &y0, load.node[0]);
-        if let Some(map) = &sample.linear {
+        if let Some(map) = sample.linear_map() {
             maps.set(l, map);
         }
         set_lane(&mut ys, l, &y0);

@@ -107,9 +107,10 @@ pub(super) struct Sample<'m, M: RestoringForce> {
     pub(super) osc: Oscillator<'m, M>,
     pub(super) regime: M::Regime,
     pub(super) memory: M::Memory,
-    pub(super) linear: Option<LinearStep>,
-    /// the linear maps of the regimes met so far (a switch back reuses its map)
-    pub(super) maps: Vec<(M::Regime, Option<LinearStep>)>,
+    /// the current regime's entry in `maps`, if the regime is linear
+    pub(super) linear: Option<usize>,
+    /// the linear maps of the linear regimes met so far (a switch back reuses its map)
+    pub(super) maps: Vec<(M::Regime, LinearStep)>,
     /// first breakpoint not yet passed
     pub(super) next_bp: usize,
     pub(super) n_steps: usize,
@@ -276,22 +277,25 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
     /// Switches to `regime` and its linear map (built once per regime met).
     pub(super) fn enter(&mut self, regime: M::Regime, h: f64) {
         self.regime = regime;
-        self.linear = match self.maps.iter().find(|(r, _)| *r == regime) {
-            Some((_, map)) => *map,
+        self.linear = match self.maps.iter().position(|(r, _)| *r == regime) {
+            Some(index) => Some(index),
             None => {
-                let map = self
-                    .osc
-                    .model
-                    .linear_regime(regime)
-                    .map(|law| LinearStep::new(&law, self.osc.mass, h));
                 // only maps are cached: a law without them (a new branch at every event)
                 // would otherwise grow the list with each event
-                if map.is_some() {
+                let law = self.osc.model.linear_regime(regime);
+                law.map(|law| {
+                    let map = LinearStep::new(&law, self.osc.mass, h);
                     self.maps.push((regime, map));
-                }
-                map
+                    self.maps.len() - 1
+                })
             }
         };
+    }
+
+    /// The current regime's linear map, if it has one.
+    #[inline(always)]
+    pub(super) fn linear_map(&self) -> Option<&LinearStep> {
+        self.linear.map(|index| &self.maps[index].1)
     }
 
     #[inline(always)]
