@@ -426,7 +426,8 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
         }
     }
 
-    #[inline]
+    /// Writes output node `i` (inlined: it runs for every lane on every output node).
+    #[inline(always)]
     pub(super) fn write_sample(&mut self, i: usize, t: f64, y: &State, f: f64) {
         let (osc, rec) = (self.osc, &mut self.rec);
         let r = osc.model.rates(y[0], y[1], y[2], self.regime).force;
