@@ -1,7 +1,7 @@
 //! Lanes: LANES samples advanced side by side through their regular steps, each lane
 //! doing exactly the operations of a lone sample.
 
-use super::grid::IntegratorOptions;
+use super::grid::{IntegratorOptions, TimeGrid};
 use super::record::Record;
 use super::rk4::{Limits, LinearStep, Oscillator, Sample};
 use super::tabulated::{TabulatedLoad, substep_time};
@@ -233,10 +233,10 @@ pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
     let before = sample.linear;
     let y = sample.finish_interval(load, y, t, k, t_target, first, h_regular, limits);
     // the lane keeps the map of its last linear regime, so only a new one is copied in
-    if sample.linear != before {
-        if let Some(map) = sample.linear_map() {
-            maps.set(l, map);
-        }
+    if sample.linear != before
+        && let Some(map) = sample.linear_map()
+    {
+        maps.set(l, map);
     }
     y
 }
@@ -266,6 +266,91 @@ fn quiet_step<M: RestoringForce, const L: usize>(
             .flatten()
             .enumerate()
             .all(|(l, s)| s.osc.model.divergence(trials[0][l], trials[1][l]).is_none())
+}
+
+/// Where the lanes are: node `k` at time `t`, substep `j_sub` of output interval `i_out`.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    k: usize,
+    i_out: usize,
+    j_sub: usize,
+    t: f64,
+}
+
+impl Node {
+    /// Node k + 1 (its interval and substep kept incrementally: no division a step).
+    #[inline(always)]
+    fn next(&self, grid: &TimeGrid, substeps: usize) -> Self {
+        let (i_out, j_sub) = if self.j_sub + 1 == substeps {
+            (self.i_out + 1, 0)
+        } else {
+            (self.i_out, self.j_sub + 1)
+        };
+        Self {
+            k: self.k + 1,
+            i_out,
+            j_sub,
+            t: substep_time(grid, substeps, i_out, j_sub),
+        }
+    }
+}
+
+/// Each lane's finiteness test as one sum (finite iff every component is).
+#[inline(always)]
+fn lane_sums<const L: usize>(y: &Lanes<L>) -> [f64; L] {
+    let mut sums = [0.0; L];
+    for l in 0..L {
+        sums[l] = y[0][l] + y[1][l] + y[2][l] + y[3][l] + y[4][l] + y[5][l];
+    }
+    sums
+}
+
+/// The common steps: from `node`, every lane linear and regular, none leaving its regime,
+/// all finite and within their limits ([`quiet_step`]). The lanes then need no more than
+/// their step count and, on output nodes, their record. The state stays in registers
+/// through the run (kept in memory across the other paths, it was stored and reloaded
+/// every step). Returns the state at the first step that is not quiet (or at the end), with
+/// that step's trials and their sums when the step is regular.
+#[inline(always)]
+#[allow(clippy::type_complexity, reason = "the state and the pending trials")]
+fn quiet_run<M: RestoringForce, const L: usize>(
+    samples: &mut [Option<Sample<'_, M>>; L],
+    maps: &LaneMaps<L>,
+    load: &TabulatedLoad<'_>,
+    limits: &Limits,
+    h6: f64,
+    node: &mut Node,
+    mut y: Lanes<L>,
+) -> (Lanes<L>, Option<(Lanes<L>, [f64; L])>) {
+    let (grid, s) = (load.grid, load.substeps);
+    let n_regular = grid.n_intervals() * s;
+    while node.k < n_regular {
+        let k = node.k;
+        if !load.regular[k] {
+            return (y, None);
+        }
+        let f_end = load.node[k + 1];
+        let trials = maps.apply(&y, load.node[k], load.mid[k], f_end, h6);
+        let sums = lane_sums(&trials);
+        if !quiet_step(samples, &trials, &sums, limits) {
+            return (y, Some((trials, sums)));
+        }
+        let next = node.next(&grid, s);
+        for sample in samples.iter_mut().flatten() {
+            sample.n_steps += 1;
+        }
+        if next.j_sub == 0 {
+            let time = grid.time(next.i_out);
+            for (l, slot) in samples.iter_mut().enumerate() {
+                if let Some(sample) = slot {
+                    sample.write_sample(next.i_out, time, &lane(&trials, l), f_end);
+                }
+            }
+        }
+        y = trials;
+        *node = next;
+    }
+    (y, None)
 }
 
 /// The integrator proper: L samples node by node. A sample in a linear regime takes its
@@ -313,50 +398,26 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
         samples[l] = Some(sample);
     }
 
-    // node k + 1 is substep j of output interval i (kept incrementally: no division a step)
-    let (mut i_out, mut j_sub) = (0usize, 0usize);
-    let mut t = 0.0;
-    for k in 0..n_regular {
-        j_sub += 1;
-        if j_sub == s {
-            (i_out, j_sub) = (i_out + 1, 0);
+    let mut node = Node {
+        k: 0,
+        i_out: 0,
+        j_sub: 0,
+        t: 0.0,
+    };
+    while node.k < n_regular {
+        let (y, pending) = quiet_run(&mut samples, &maps, load, &limits, h6, &mut node, ys);
+        ys = y;
+        if node.k == n_regular {
+            break;
         }
-        let t_target = substep_time(&grid, s, i_out, j_sub);
+        // Step k is not quiet: the loop below repeats the tests of `quiet_step` lane by
+        // lane and acts on them.
+        let k = node.k;
+        let next_node = node.next(&grid, s);
+        let (t, t_target, i_out, j_sub) = (node.t, next_node.t, next_node.i_out, next_node.j_sub);
         let regular = load.regular[k];
         let f_end = load.node[k + 1];
-        let trials = if regular {
-            maps.apply(&ys, load.node[k], load.mid[k], f_end, h6)
-        } else {
-            ys
-        };
-        // each lane's finiteness test as one vector sum (finite iff every component is)
-        let mut sums = [0.0; L];
-        for l in 0..L {
-            sums[l] = trials[0][l]
-                + trials[1][l]
-                + trials[2][l]
-                + trials[3][l]
-                + trials[4][l]
-                + trials[5][l];
-        }
-        // The common step: every lane linear and regular, none leaving its regime, all
-        // finite and within their limits. The lanes then need no more than their step
-        // count and, on output nodes, their record; any other step takes the loop below,
-        // which repeats these tests lane by lane and acts on them.
-        if regular && quiet_step(&samples, &trials, &sums, &limits) {
-            for sample in samples.iter_mut().flatten() {
-                sample.n_steps += 1;
-            }
-            if j_sub == 0 {
-                let time = grid.time(i_out);
-                for (l, sample) in samples.iter_mut().flatten().enumerate() {
-                    sample.write_sample(i_out, time, &lane(&trials, l), f_end);
-                }
-            }
-            ys = trials;
-            t = t_target;
-            continue;
-        }
+        let (trials, sums) = pending.unwrap_or_else(|| (ys, lane_sums(&ys)));
         let mut next = trials;
         for (l, slot) in samples.iter_mut().enumerate() {
             let Some(sample) = slot else { continue };
@@ -419,7 +480,7 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
             }
         }
         ys = next;
-        t = t_target;
+        node = next_node;
     }
     for (l, slot) in samples.into_iter().enumerate() {
         if let Some(sample) = slot {
