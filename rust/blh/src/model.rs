@@ -109,6 +109,12 @@ pub trait RestoringForce: Debug + Send + Sync {
     fn linear_regime(&self, _regime: Self::Regime) -> Option<LinearRegime> {
         None
     }
+    /// For a linear regime whose guard is affine in |z| and v: its coefficients (see
+    /// [`LinearGuard`]). The integrator then tests the regular steps of several samples at
+    /// once (default None: [`Self::guard`] sample by sample).
+    fn linear_guard(&self, _regime: Self::Regime) -> Option<LinearGuard> {
+        None
+    }
 }
 
 /// The rate of `max(a, b)` for two branches given as (value, rate): the rate of the larger
@@ -116,6 +122,27 @@ pub trait RestoringForce: Debug + Send + Sync {
 #[inline]
 pub(crate) fn rate_of_max(a: (f64, f64), b: (f64, f64)) -> f64 {
     if a.0 >= b.0 { a.1 } else { b.1 }
+}
+
+/// A guard `(abs_z |z| + v_coef v) + constant`, evaluated in that order, whose value is
+/// positive exactly where [`RestoringForce::guard`] is, at every finite state of its regime
+/// (see [`RestoringForce::linear_guard`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearGuard {
+    /// coefficient of |z|
+    pub abs_z: f64,
+    /// coefficient of v \[s/m\]
+    pub v_coef: f64,
+    /// constant term \[m\]
+    pub constant: f64,
+}
+
+impl LinearGuard {
+    /// The guard's value at velocity `v` and internal variable `z`.
+    #[inline(always)]
+    pub fn value(&self, v: f64, z: f64) -> f64 {
+        (self.abs_z * z.abs() + self.v_coef * v) + self.constant
+    }
 }
 
 /// A regime in which the law is linear (see [`RestoringForce::linear_regime`]).
@@ -316,5 +343,55 @@ impl RestoringForce for BilinearHysteretic {
                 ph: dk,
             },
         })
+    }
+
+    /// [`Self::guard`] as a linear form: `1 |z| + 0 v - zy` is `|z| - zy` exactly (|z| + 0
+    /// is |z|), and `0 |z| - s v + 0` is `-s v` up to the sign of a zero.
+    fn linear_guard(&self, regime: BlhRegime) -> Option<LinearGuard> {
+        Some(match regime {
+            BlhRegime::Elastic => LinearGuard {
+                abs_z: 1.0,
+                v_coef: 0.0,
+                constant: -self.yield_displacement,
+            },
+            BlhRegime::Yielding(s) => LinearGuard {
+                abs_z: 0.0,
+                v_coef: -f64::from(s),
+                constant: 0.0,
+            },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The BLH law's linear guards have its guards' values, up to the sign of a zero, so
+    /// they are positive at the same states: around and on the yield surface, at zeros of
+    /// either sign, subnormals and the largest magnitudes.
+    #[test]
+    fn linear_guards_have_the_values_of_the_guards() {
+        let law = BilinearHysteretic::from_params(&crate::BlhParams::default());
+        let zy = law.yield_displacement;
+        let mut values = vec![0.0, 5e-324, 1e-300, 0.3, 1.0, 7.5, 1e300, f64::MAX];
+        values.extend([zy, zy.next_up(), zy.next_down(), 0.5 * zy, 2.0 * zy]);
+        let values: Vec<f64> = values.iter().flat_map(|&a| [a, -a]).collect();
+        for regime in [
+            BlhRegime::Elastic,
+            BlhRegime::Yielding(1),
+            BlhRegime::Yielding(-1),
+        ] {
+            let form = law.linear_guard(regime).expect("every BLH regime");
+            for &v in &values {
+                for &z in &values {
+                    let (g, linear) = (law.guard(0.0, v, z, regime), form.value(v, z));
+                    assert!(
+                        g == linear && (g > 0.0) == (linear > 0.0),
+                        "{regime:?} at v {v:e}, z {z:e}: guard {g:e}, linear {linear:e}"
+                    );
+                }
+            }
+        }
     }
 }

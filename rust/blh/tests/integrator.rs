@@ -512,6 +512,106 @@ fn lanes_reproduce_lone_simulations_bit_for_bit() {
     assert!(mid_run >= 2, "lanes must fail mid-run ({mid_run})");
 }
 
+/// The BLH law without its linear guards: every regular step is then tested lane by lane
+/// with the law's own guard, not in the lanes' quiet runs.
+#[derive(Debug)]
+struct ScalarGuards(BilinearHysteretic);
+
+impl RestoringForce for ScalarGuards {
+    type Regime = BlhRegime;
+    type Memory = ();
+    fn initial(&self) -> (BlhRegime, f64) {
+        self.0.initial()
+    }
+    fn initial_memory(&self) {}
+    fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
+        self.0.rates(x, v, z, regime)
+    }
+    fn guard(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> f64 {
+        self.0.guard(x, v, z, regime)
+    }
+    fn guard_rate(&self, x: f64, v: f64, z: f64, a: f64, rate: f64, r: BlhRegime) -> Option<f64> {
+        self.0.guard_rate(x, v, z, a, rate, r)
+    }
+    fn switch(
+        &self,
+        x: f64,
+        v: f64,
+        z: &mut f64,
+        regime: BlhRegime,
+        force: f64,
+        mass: f64,
+        memory: &mut (),
+    ) -> (BlhRegime, Option<EventKind>) {
+        self.0.switch(x, v, z, regime, force, mass, memory)
+    }
+    fn stored_energy(&self, x: f64, z: f64, memory: &()) -> f64 {
+        self.0.stored_energy(x, z, memory)
+    }
+    fn regime_code(&self, regime: BlhRegime) -> i8 {
+        self.0.regime_code(regime)
+    }
+    fn linear_regime(&self, regime: BlhRegime) -> Option<blh::model::LinearRegime> {
+        self.0.linear_regime(regime)
+    }
+}
+
+/// The lanes' quiet runs, which test regime exits by the linear guards of all lanes at
+/// once, give the records of the law's own guard tested lane by lane, bit for bit.
+#[test]
+fn linear_guards_give_the_records_of_the_laws_guard() {
+    let base = BlhParams::default();
+    let params: Vec<BlhParams> = (0..2 * LANES + 1)
+        .map(|i| BlhParams {
+            yield_displacement: base.yield_displacement * (0.3 + 0.2 * i as f64),
+            c1: 0.01 + 0.05 * i as f64,
+            ..base
+        })
+        .collect();
+    let fast: Vec<BilinearHysteretic> =
+        params.iter().map(BilinearHysteretic::from_params).collect();
+    let slow: Vec<ScalarGuards> = params
+        .iter()
+        .map(|p| ScalarGuards(BilinearHysteretic::from_params(p)))
+        .collect();
+    let grid = TimeGrid::new(5.0, 0.01).unwrap();
+    let options = IntegratorOptions::default();
+    let load = reference_load();
+    let table = TabulatedLoad::new(&load, grid, options.substeps).unwrap();
+    let fast: Vec<_> = fast
+        .iter()
+        .map(|model| Oscillator { mass: 1.0, model })
+        .collect();
+    // this processor's width, and four lanes
+    let fast = [
+        simulate_group(&fast, &table, &options),
+        simulate_group_of::<_, 4>(&fast, &table, &options),
+    ];
+    let slow = simulate_group(
+        &slow
+            .iter()
+            .map(|model| Oscillator { mass: 1.0, model })
+            .collect::<Vec<_>>(),
+        &table,
+        &options,
+    );
+    let mut n_events = 0;
+    for (f, s) in fast.iter().flatten().zip(slow.iter().cycle()) {
+        let (f, s) = (f.as_ref().unwrap(), s.as_ref().unwrap());
+        let bits = |r: &Record| {
+            [&r.x, &r.v, &r.r, &r.z, &r.input_work, &r.hysteretic_energy]
+                .map(|c| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        };
+        assert_eq!(bits(f), bits(s));
+        assert_eq!((&f.events, f.summary), (&s.events, s.summary));
+        n_events += f.events.len();
+    }
+    assert!(
+        n_events > 200,
+        "the samples must switch regimes ({n_events} events)"
+    );
+}
+
 /// A record that fills only the fit's inputs has the full record's x, v, r, events and
 /// summary, bit for bit, and empty other arrays.
 #[test]

@@ -7,7 +7,7 @@ use super::rk4::{Limits, LinearStep, Oscillator, Sample};
 use super::tabulated::{TabulatedLoad, substep_time};
 use super::{NSTATE, State};
 use crate::error::{Result, positive};
-use crate::model::RestoringForce;
+use crate::model::{LinearGuard, RestoringForce};
 
 /// The most samples [`simulate_group`] advances side by side: one AVX2 register of f64 (8
 /// lanes run the reference ensemble no faster, and leave larger remainders to run alone).
@@ -41,6 +41,8 @@ pub(super) struct LaneMaps<const L: usize> {
     pub(super) c: [f64; L],
     pub(super) ph: [f64; L],
     pub(super) general: [bool; L],
+    /// each lane's [`LinearGuard`] (zero where its regime has none)
+    guard: [[f64; L]; 3],
 }
 
 impl<const L: usize> LaneMaps<L> {
@@ -50,6 +52,7 @@ impl<const L: usize> LaneMaps<L> {
             c: [0.0; L],
             ph: [0.0; L],
             general: [false; L],
+            guard: [[0.0; L]; 3],
         }
     }
 
@@ -62,6 +65,36 @@ impl<const L: usize> LaneMaps<L> {
         self.c[lane] = step.c;
         self.ph[lane] = step.ph;
         self.general[lane] = step.general;
+        let guard = step.guard.unwrap_or(LinearGuard {
+            abs_z: 0.0,
+            v_coef: 0.0,
+            constant: 0.0,
+        });
+        for (g, value) in self
+            .guard
+            .iter_mut()
+            .zip([guard.abs_z, guard.v_coef, guard.constant])
+        {
+            g[lane] = value;
+        }
+    }
+
+    /// Whether some lane's trial step leaves its regime, by the lanes' linear guards (every
+    /// lane's regime has one).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
+    fn any_leaving(&self, trials: &Lanes<L>) -> bool {
+        let [abs_z, v_coef, constant] = &self.guard;
+        let mut leaving = [false; L];
+        for l in 0..L {
+            let guard = LinearGuard {
+                abs_z: abs_z[l],
+                v_coef: v_coef[l],
+                constant: constant[l],
+            };
+            leaving[l] = guard.value(trials[1][l], trials[2][l]) > 0.0;
+        }
+        leaving.iter().any(|x| *x)
     }
 
     /// An all-zero map for a lane that has stopped (its state is then zero too, so no
@@ -74,6 +107,7 @@ impl<const L: usize> LaneMaps<L> {
                 c: 0.0,
                 ph: 0.0,
                 general: false,
+                guard: None,
             },
         );
     }
@@ -241,31 +275,22 @@ pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
     y
 }
 
-/// Whether every lane is alive and in a linear regime, and its trial step stays in that
-/// regime, is finite (by its component sum), keeps the law valid and is within the step
-/// limit: the tests of the per-lane loop of [`simulate_lanes`], all passing.
+/// Whether every lane's trial step is finite (by its component sum), stays in its regime
+/// (by the lanes' linear guards) and keeps the law valid: with the run's invariants of
+/// [`quiet_run`], the tests of the per-lane loop of [`simulate_lanes`], all passing.
 #[inline(always)]
-fn quiet_step<M: RestoringForce, const L: usize>(
+fn quiet_trials<M: RestoringForce, const L: usize>(
     samples: &[Option<Sample<'_, M>>; L],
+    maps: &LaneMaps<L>,
     trials: &Lanes<L>,
     sums: &[f64; L],
-    limits: &Limits,
 ) -> bool {
-    let mut quiet = true;
-    for (l, slot) in samples.iter().enumerate() {
-        let Some(sample) = slot else { return false };
-        let (x, v, z) = (trials[0][l], trials[1][l], trials[2][l]);
-        quiet &= sample.linear.is_some()
-            & (sample.n_steps < limits.max_steps)
-            & sums[l].is_finite()
-            & !(sample.osc.model.guard(x, v, z, sample.regime) > 0.0);
-    }
-    quiet
-        && samples
-            .iter()
-            .flatten()
-            .enumerate()
-            .all(|(l, s)| s.osc.model.divergence(trials[0][l], trials[1][l]).is_none())
+    sums.iter().all(|s| s.is_finite())
+        && !maps.any_leaving(trials)
+        && samples.iter().enumerate().all(|(l, slot)| {
+            slot.as_ref()
+                .is_none_or(|s| s.osc.model.divergence(trials[0][l], trials[1][l]).is_none())
+        })
 }
 
 /// Where the lanes are: node `k` at time `t`, substep `j_sub` of output interval `i_out`.
@@ -305,12 +330,14 @@ fn lane_sums<const L: usize>(y: &Lanes<L>) -> [f64; L] {
     sums
 }
 
-/// The common steps: from `node`, every lane linear and regular, none leaving its regime,
-/// all finite and within their limits ([`quiet_step`]). The lanes then need no more than
-/// their step count and, on output nodes, their record. The state stays in registers
-/// through the run (kept in memory across the other paths, it was stored and reloaded
-/// every step). Returns the state at the first step that is not quiet (or at the end), with
-/// that step's trials and their sums when the step is regular.
+/// The common steps: from `node`, every lane alive, in a linear regime with a linear guard,
+/// regular and within its step limit (tested once for the run: regimes change only off
+/// it), and its trial steps quiet
+/// ([`quiet_trials`]). The lanes then need no more than their step count and, on output
+/// nodes, their record. The state stays in registers through the run (kept in memory
+/// across the other paths, it was stored and reloaded every step). Returns the state at
+/// the first step that is not quiet (or at the end), with that step's trials and their
+/// sums when the step is regular.
 #[inline(always)]
 #[allow(clippy::type_complexity, reason = "the state and the pending trials")]
 fn quiet_run<M: RestoringForce, const L: usize>(
@@ -324,21 +351,29 @@ fn quiet_run<M: RestoringForce, const L: usize>(
 ) -> (Lanes<L>, Option<(Lanes<L>, [f64; L])>) {
     let (grid, s) = (load.grid, load.substeps);
     let n_regular = grid.n_intervals() * s;
-    while node.k < n_regular {
+    // the steps every lane may still take (none if one has stopped, or its regime has no
+    // linear map and guard: its steps are then all taken by the per-lane loop)
+    let mut budget = usize::MAX;
+    for slot in samples.iter() {
+        budget = match slot {
+            Some(sample) if sample.linear_map().is_some_and(|m| m.guard.is_some()) => {
+                budget.min(limits.max_steps.saturating_sub(sample.n_steps))
+            }
+            _ => 0,
+        };
+    }
+    let (mut taken, mut pending) = (0, None);
+    while node.k < n_regular && load.regular[node.k] {
         let k = node.k;
-        if !load.regular[k] {
-            return (y, None);
-        }
         let f_end = load.node[k + 1];
         let trials = maps.apply(&y, load.node[k], load.mid[k], f_end, h6);
         let sums = lane_sums(&trials);
-        if !quiet_step(samples, &trials, &sums, limits) {
-            return (y, Some((trials, sums)));
+        if !(taken < budget && quiet_trials(samples, maps, &trials, &sums)) {
+            pending = Some((trials, sums));
+            break;
         }
+        taken += 1;
         let next = node.next(&grid, s);
-        for sample in samples.iter_mut().flatten() {
-            sample.n_steps += 1;
-        }
         if next.j_sub == 0 {
             let time = grid.time(next.i_out);
             for (l, slot) in samples.iter_mut().enumerate() {
@@ -350,7 +385,10 @@ fn quiet_run<M: RestoringForce, const L: usize>(
         y = trials;
         *node = next;
     }
-    (y, None)
+    for sample in samples.iter_mut().flatten() {
+        sample.n_steps += taken;
+    }
+    (y, pending)
 }
 
 /// The integrator proper: L samples node by node. A sample in a linear regime takes its

@@ -6,7 +6,7 @@ use super::record::{Event, Record, Summary, rms_of};
 use super::tabulated::{TabulatedLoad, stop_point};
 use super::{Crossing, NSTATE, State};
 use crate::error::{BlhError, Result};
-use crate::model::{EventKind, LinearRegime, RestoringForce};
+use crate::model::{EventKind, LinearGuard, LinearRegime, RestoringForce};
 
 /// The RK4 step of length h of a linear regime as an affine map of
 /// `u = (x, v, z, f(t), f(t + h/2), f(t + h))`: the rows giving the new x, v, z, then the
@@ -21,10 +21,12 @@ pub(super) struct LinearStep {
     pub(super) ph: f64,
     /// the stages' z differ from the state's (z' != 0 and ph != 0): the z rows are needed
     pub(super) general: bool,
+    /// the regime's guard as a linear form, if the law gives one
+    pub(super) guard: Option<LinearGuard>,
 }
 
 impl LinearStep {
-    pub(super) fn new(law: &LinearRegime, mass: f64, h: f64) -> Self {
+    pub(super) fn new(law: &LinearRegime, guard: Option<LinearGuard>, mass: f64, h: f64) -> Self {
         // y' = A y + b f with y = (x, v, z)
         let a = [
             [0.0, 1.0, 0.0],
@@ -73,6 +75,7 @@ impl LinearStep {
             c: law.c,
             ph: law.ph,
             general: law.zv != 0.0 && law.ph != 0.0,
+            guard,
         }
     }
 }
@@ -282,9 +285,10 @@ impl<'m, M: RestoringForce> Sample<'m, M> {
             None => {
                 // only maps are cached: a law without them (a new branch at every event)
                 // would otherwise grow the list with each event
-                let law = self.osc.model.linear_regime(regime);
-                law.map(|law| {
-                    let map = LinearStep::new(&law, self.osc.mass, h);
+                let model = self.osc.model;
+                model.linear_regime(regime).map(|law| {
+                    let guard = model.linear_guard(regime);
+                    let map = LinearStep::new(&law, guard, self.osc.mass, h);
                     self.maps.push((regime, map));
                     self.maps.len() - 1
                 })
