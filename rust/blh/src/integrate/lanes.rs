@@ -79,22 +79,17 @@ impl<const L: usize> LaneMaps<L> {
         }
     }
 
-    /// Whether some lane's trial step leaves its regime, by the lanes' linear guards (every
-    /// lane's regime has one).
+    /// Whether lane `l`'s trial step leaves its regime, by its linear guard (its regime has
+    /// one).
     #[inline(always)]
-    #[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
-    fn any_leaving(&self, trials: &Lanes<L>) -> bool {
+    fn leaves(&self, l: usize, trials: &Lanes<L>) -> bool {
         let [abs_z, v_coef, constant] = &self.guard;
-        let mut leaving = [false; L];
-        for l in 0..L {
-            let guard = LinearGuard {
-                abs_z: abs_z[l],
-                v_coef: v_coef[l],
-                constant: constant[l],
-            };
-            leaving[l] = guard.value(trials[1][l], trials[2][l]) > 0.0;
-        }
-        leaving.iter().any(|x| *x)
+        let guard = LinearGuard {
+            abs_z: abs_z[l],
+            v_coef: v_coef[l],
+            constant: constant[l],
+        };
+        guard.value(trials[1][l], trials[2][l]) > 0.0
     }
 
     /// An all-zero map for a lane that has stopped (its state is then zero too, so no
@@ -112,11 +107,26 @@ impl<const L: usize> LaneMaps<L> {
         );
     }
 
-    /// One regular step of every lane with the shared load values at t, t + h/2, t + h.
-    /// (Plain index loops, not `array::from_fn`: its closures were left as calls at 8 lanes.)
+    /// Whether some lane needs its stages' z rows (`general`): the `GENERAL` of [`Self::apply`].
+    fn any_general(&self) -> bool {
+        self.general.iter().any(|g| *g)
+    }
+
+    /// One regular step of every lane with the shared load values at t, t + h/2, t + h;
+    /// `GENERAL` is [`Self::any_general`], fixed for a run of steps so that the common
+    /// case compiles without the stages' z rows. (Plain index loops, not `array::from_fn`:
+    /// its closures were left as calls at 8 lanes.)
     #[inline(always)]
     #[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
-    pub(super) fn apply(&self, y: &Lanes<L>, f0: f64, fm: f64, f1: f64, h6: f64) -> Lanes<L> {
+    pub(super) fn apply<const GENERAL: bool>(
+        &self,
+        y: &Lanes<L>,
+        f0: f64,
+        fm: f64,
+        f1: f64,
+        h6: f64,
+    ) -> Lanes<L> {
+        debug_assert_eq!(GENERAL, self.any_general());
         let dot = |r: usize| -> [f64; L] {
             let row = &self.rows[r];
             // the state part and the load part in two independent chains
@@ -131,7 +141,7 @@ impl<const L: usize> LaneMaps<L> {
         let (v2, v3, v4) = (dot(3), dot(4), dot(5));
         // the stages' z only where some lane's law needs them (never for the BLH element)
         let constant_z = |l: usize| y[2][l] * (y[1][l] + 2.0 * (v2[l] + v3[l]) + v4[l]);
-        let hyst: [f64; L] = if self.general.iter().any(|g| *g) {
+        let hyst: [f64; L] = if GENERAL {
             let (z2, z3, z4) = (dot(6), dot(7), dot(8));
             let mut out = [0.0; L];
             for l in 0..L {
@@ -279,14 +289,19 @@ pub(super) fn finish_lane<M: RestoringForce, const L: usize>(
 /// (by the lanes' linear guards) and keeps the law valid: with the run's invariants of
 /// [`quiet_run`], the tests of the per-lane loop of [`simulate_lanes`], all passing.
 #[inline(always)]
+#[allow(clippy::needless_range_loop, reason = "straight-line lane code")]
 fn quiet_trials<M: RestoringForce, const L: usize>(
     samples: &[Option<Sample<'_, M>>; L],
     maps: &LaneMaps<L>,
     trials: &Lanes<L>,
     sums: &[f64; L],
 ) -> bool {
-    sums.iter().all(|s| s.is_finite())
-        && !maps.any_leaving(trials)
+    // every lane's tests, combined without a branch per lane
+    let mut quiet = [true; L];
+    for l in 0..L {
+        quiet[l] = sums[l].is_finite() & !maps.leaves(l, trials);
+    }
+    quiet.iter().fold(true, |all, q| all & q)
         && samples.iter().enumerate().all(|(l, slot)| {
             slot.as_ref()
                 .is_none_or(|s| s.osc.model.divergence(trials[0][l], trials[1][l]).is_none())
@@ -347,10 +362,8 @@ fn quiet_run<M: RestoringForce, const L: usize>(
     limits: &Limits,
     h6: f64,
     node: &mut Node,
-    mut y: Lanes<L>,
+    y: Lanes<L>,
 ) -> (Lanes<L>, Option<(Lanes<L>, [f64; L])>) {
-    let (grid, s) = (load.grid, load.substeps);
-    let n_regular = grid.n_intervals() * s;
     // the steps every lane may still take (none if one has stopped, or its regime has no
     // linear map and guard: its steps are then all taken by the per-lane loop)
     let mut budget = usize::MAX;
@@ -362,11 +375,37 @@ fn quiet_run<M: RestoringForce, const L: usize>(
             _ => 0,
         };
     }
+    let (y, taken, pending) = if maps.any_general() {
+        quiet_steps::<M, L, true>(samples, maps, load, h6, node, y, budget)
+    } else {
+        quiet_steps::<M, L, false>(samples, maps, load, h6, node, y, budget)
+    };
+    for sample in samples.iter_mut().flatten() {
+        sample.n_steps += taken;
+    }
+    (y, pending)
+}
+
+/// The steps of [`quiet_run`], at most `budget`, with [`LaneMaps::apply`]'s `GENERAL`
+/// fixed for the run: the state after them, their number, and the pending step's trials.
+#[inline(always)]
+#[allow(clippy::type_complexity, reason = "the state and the pending trials")]
+fn quiet_steps<M: RestoringForce, const L: usize, const GENERAL: bool>(
+    samples: &mut [Option<Sample<'_, M>>; L],
+    maps: &LaneMaps<L>,
+    load: &TabulatedLoad<'_>,
+    h6: f64,
+    node: &mut Node,
+    mut y: Lanes<L>,
+    budget: usize,
+) -> (Lanes<L>, usize, Option<(Lanes<L>, [f64; L])>) {
+    let (grid, s) = (load.grid, load.substeps);
+    let n_regular = grid.n_intervals() * s;
     let (mut taken, mut pending) = (0, None);
     while node.k < n_regular && load.regular[node.k] {
         let k = node.k;
         let f_end = load.node[k + 1];
-        let trials = maps.apply(&y, load.node[k], load.mid[k], f_end, h6);
+        let trials = maps.apply::<GENERAL>(&y, load.node[k], load.mid[k], f_end, h6);
         let sums = lane_sums(&trials);
         if !(taken < budget && quiet_trials(samples, maps, &trials, &sums)) {
             pending = Some((trials, sums));
@@ -385,10 +424,7 @@ fn quiet_run<M: RestoringForce, const L: usize>(
         y = trials;
         *node = next;
     }
-    for sample in samples.iter_mut().flatten() {
-        sample.n_steps += taken;
-    }
-    (y, pending)
+    (y, taken, pending)
 }
 
 /// The integrator proper: L samples node by node. A sample in a linear regime takes its
