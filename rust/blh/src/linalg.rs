@@ -424,6 +424,23 @@ fn combine(acc: [f64; LANES], tail: f64) -> f64 {
     ((acc[0] + acc[2]) + (acc[1] + acc[3])) + tail
 }
 
+/// `sum_k f(a_k)` in the order of [`column_products`]: value k into lane k % LANES, the
+/// values past the last whole group of lanes added in order, then the fixed tree. The
+/// lanes' sums are independent chains, so a long sum does not wait on one addition
+/// after another.
+#[inline(always)]
+pub(crate) fn interleaved_sum(a: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0; LANES];
+    let groups = a.chunks_exact(LANES);
+    let tail = groups.remainder().iter().fold(0.0, |s, &x| s + f(x));
+    for group in groups {
+        for (sum, &x) in acc.iter_mut().zip(group) {
+            *sum += f(x);
+        }
+    }
+    combine(acc, tail)
+}
+
 /// All products `out[i * nb + j] = sum_k a_i[k] b_j[k]` of the columns of `a` (n x na) and
 /// `b` (n x nb), both column-major: the Gram-like product `A^T B` of the fit.
 ///
@@ -631,6 +648,47 @@ fn products_block_avx2<const P: usize, const Q: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The interleaved sum is the column products' sum against a column of ones, bit for
+    /// bit, and within the error bound of a recursive sum of its length (n eps sum |a|) of
+    /// the compensated sum, for lengths with and without a remainder of lanes.
+    #[test]
+    fn interleaved_sum_is_the_column_products_order() {
+        for n in [0usize, 1, 3, 4, 7, 501, 1000] {
+            let a: Vec<f64> = (0..n)
+                .map(|k| (k as f64 * 0.71).sin() * 1e3 + 0.1)
+                .collect();
+            let ones = vec![1.0; n];
+            let sum = interleaved_sum(&a, |x| x);
+            if n > 0 {
+                assert_eq!(
+                    sum.to_bits(),
+                    column_products(&a, 1, &ones, 1, n)[0].to_bits()
+                );
+            }
+            // Neumaier's compensated sum as the reference
+            let (mut s, mut c) = (0.0f64, 0.0f64);
+            for &x in &a {
+                let t = s + x;
+                c += if s.abs() >= x.abs() {
+                    (s - t) + x
+                } else {
+                    (x - t) + s
+                };
+                s = t;
+            }
+            let bound = n as f64 * f64::EPSILON * a.iter().map(|x| x.abs()).sum::<f64>();
+            assert!((sum - (s + c)).abs() <= bound, "n {n}: {sum} vs {}", s + c);
+            // the terms as f gives them: both sums within n eps sum x^2 of the exact one
+            let squares = interleaved_sum(&a, |x| x * x);
+            let sequential: f64 = a.iter().map(|x| x * x).sum();
+            let bound = 2.0 * n as f64 * f64::EPSILON * sequential;
+            assert!(
+                (squares - sequential).abs() <= bound,
+                "n {n}: {squares} vs {sequential}"
+            );
+        }
+    }
 
     /// The 1-norm estimate never exceeds the exact ||a^-1||_1 (it is the norm of a^-1 x
     /// for a vector of unit 1-norm), reaches it on most of these matrices, scaled or not,

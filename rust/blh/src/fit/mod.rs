@@ -285,8 +285,8 @@ pub fn fit_surface(x: &[f64], v: &[f64], r: &[f64], options: &FitOptions) -> Res
     }
     let r_owned: Vec<f64> = r.iter().map(|ri| ri / r_scale).collect();
     let r = r_owned.as_slice();
-    let r_mean = r.iter().sum::<f64>() / n as f64;
-    let r_var = r.iter().map(|ri| (ri - r_mean).powi(2)).sum::<f64>() / n as f64;
+    let r_mean = crate::linalg::interleaved_sum(r, |ri| ri) / n as f64;
+    let r_var = crate::linalg::interleaved_sum(r, |ri| (ri - r_mean) * (ri - r_mean)) / n as f64;
     if !(r_var > 0.0) {
         return Err(BlhError::ZeroRange {
             name: "r",
