@@ -375,6 +375,10 @@ fn quiet_run<M: RestoringForce, const L: usize>(
             _ => 0,
         };
     }
+    if budget == 0 && samples.iter().flatten().all(|s| s.linear.is_none()) {
+        // no lane has a regular step to share: the per-lane loop takes this one
+        return (y, None);
+    }
     let (y, taken, pending) = if maps.any_general() {
         quiet_steps::<M, L, true>(samples, maps, load, h6, node, y, budget)
     } else {
