@@ -16,10 +16,10 @@ pub const LANES: usize = 4;
 
 /// How many samples [`simulate_group`] advances side by side on this processor:
 /// [`LANES`], or 2 where CPUID names an AMD Zen or Zen+ ([`crate::simd::has_split_avx2`]).
-/// On this project's VM, which presents that signature, the reference ensemble simulates
-/// 3-6 % faster in pairs, though its host runs 256-bit FMA at full width
-/// (`benches/peak_flops.rs`), so 128-bit units are not the whole reason; four lanes
-/// execute about 6 % fewer instructions. Measure with `cargo bench -- "groups of"` before
+/// On a VM that presented that signature (family 17h model 01h), pairs simulated the
+/// reference ensemble 3-6 % faster, though its host ran 256-bit FMA at full width
+/// (`benches/peak_flops.rs`); on one that presents a Zen 2 (model 31h), four lanes take
+/// about 6 % less time than pairs. Measure with `cargo bench -- "groups of"` before
 /// changing it. The width changes the speed, never the records.
 pub fn group_width() -> usize {
     if crate::simd::has_split_avx2() {
