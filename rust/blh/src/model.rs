@@ -129,11 +129,11 @@ pub(crate) fn rate_of_max(a: (f64, f64), b: (f64, f64)) -> f64 {
 /// (see [`RestoringForce::linear_guard`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearGuard {
-    /// coefficient of |z|
+    /// coefficient of |z| (the guard's units per metre)
     pub abs_z: f64,
-    /// coefficient of v \[s/m\]
+    /// coefficient of v (the guard's units per m/s)
     pub v_coef: f64,
-    /// constant term \[m\]
+    /// constant term (the guard's units: m for the BLH elastic guard, m/s while yielding)
     pub constant: f64,
 }
 
