@@ -5,48 +5,24 @@
 //! Chains: one story is the single oscillator; a linear chain follows its modal closed
 //! form; the energy balance closes; events of every story are located.
 
+mod common;
+
 use blh::chain::{Chain, ChainLoad, ChainOptions};
 use blh::*;
+use common::WithheldBlh;
 
 fn blh(p: &BlhParams) -> BilinearHysteretic {
     BilinearHysteretic::from_params(p)
 }
 
-/// The BLH law without its linear regimes: the oscillator then takes its general RK4
-/// path in every regime, the chain's own path.
-#[derive(Debug)]
-struct General(BilinearHysteretic);
-
-impl RestoringForce for General {
-    type Regime = BlhRegime;
-    type Memory = ();
-    fn initial(&self) -> (BlhRegime, f64) {
-        self.0.initial()
-    }
-    fn initial_memory(&self) {}
-    fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
-        self.0.rates(x, v, z, regime)
-    }
-    fn guard(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> f64 {
-        self.0.guard(x, v, z, regime)
-    }
-    fn switch(
-        &self,
-        x: f64,
-        v: f64,
-        z: &mut f64,
-        regime: BlhRegime,
-        force: f64,
-        mass: f64,
-        memory: &mut (),
-    ) -> (BlhRegime, Option<EventKind>) {
-        self.0.switch(x, v, z, regime, force, mass, memory)
-    }
-    fn stored_energy(&self, x: f64, z: f64, memory: &()) -> f64 {
-        self.0.stored_energy(x, z, memory)
-    }
-    fn regime_code(&self, regime: BlhRegime) -> i8 {
-        self.0.regime_code(regime)
+/// The BLH law without its linear regimes (and the guard's rate): the oscillator then
+/// takes its general RK4 path in every regime, the chain's own path.
+fn general(p: &BlhParams) -> WithheldBlh {
+    WithheldBlh {
+        law: blh(p),
+        linear_regimes: false,
+        guard_rate: false,
+        linear_guards: false,
     }
 }
 
@@ -74,7 +50,7 @@ fn one_story<M: RestoringForce>(law: &M, mass: f64, load: &dyn Load) -> blh::cha
 fn one_story_is_the_single_oscillator_bit_for_bit() {
     let p = BlhParams::default();
     let load = SweptSine::paper(SweepPhase::Paper);
-    let law = General(blh(&p));
+    let law = general(&p);
     let grid = TimeGrid::new(5.0, 0.01).unwrap();
     let table = TabulatedLoad::new(&load, grid, 2).unwrap();
     let sdof = Oscillator {

@@ -1,7 +1,10 @@
 //! Accuracy of the event-locating integrator: closed forms, convergence order, an
 //! independent hysteresis replay, and the energy balance.
 
+mod common;
+
 use blh::*;
+use common::WithheldBlh;
 
 fn reference_load() -> SweptSine {
     SweptSine::paper(SweepPhase::Paper)
@@ -512,50 +515,6 @@ fn lanes_reproduce_lone_simulations_bit_for_bit() {
     assert!(mid_run >= 2, "lanes must fail mid-run ({mid_run})");
 }
 
-/// The BLH law without its linear guards: every regular step is then tested lane by lane
-/// with the law's own guard, not in the lanes' quiet runs.
-#[derive(Debug)]
-struct ScalarGuards(BilinearHysteretic);
-
-impl RestoringForce for ScalarGuards {
-    type Regime = BlhRegime;
-    type Memory = ();
-    fn initial(&self) -> (BlhRegime, f64) {
-        self.0.initial()
-    }
-    fn initial_memory(&self) {}
-    fn rates(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> ForceRates {
-        self.0.rates(x, v, z, regime)
-    }
-    fn guard(&self, x: f64, v: f64, z: f64, regime: BlhRegime) -> f64 {
-        self.0.guard(x, v, z, regime)
-    }
-    fn guard_rate(&self, x: f64, v: f64, z: f64, a: f64, rate: f64, r: BlhRegime) -> Option<f64> {
-        self.0.guard_rate(x, v, z, a, rate, r)
-    }
-    fn switch(
-        &self,
-        x: f64,
-        v: f64,
-        z: &mut f64,
-        regime: BlhRegime,
-        force: f64,
-        mass: f64,
-        memory: &mut (),
-    ) -> (BlhRegime, Option<EventKind>) {
-        self.0.switch(x, v, z, regime, force, mass, memory)
-    }
-    fn stored_energy(&self, x: f64, z: f64, memory: &()) -> f64 {
-        self.0.stored_energy(x, z, memory)
-    }
-    fn regime_code(&self, regime: BlhRegime) -> i8 {
-        self.0.regime_code(regime)
-    }
-    fn linear_regime(&self, regime: BlhRegime) -> Option<blh::model::LinearRegime> {
-        self.0.linear_regime(regime)
-    }
-}
-
 /// The lanes' quiet runs, which test regime exits by the linear guards of all lanes at
 /// once, give the records of the law's own guard tested lane by lane, bit for bit.
 #[test]
@@ -570,9 +529,15 @@ fn linear_guards_give_the_records_of_the_laws_guard() {
         .collect();
     let fast: Vec<BilinearHysteretic> =
         params.iter().map(BilinearHysteretic::from_params).collect();
-    let slow: Vec<ScalarGuards> = params
+    // without its linear guards, every regular step is tested lane by lane
+    let slow: Vec<WithheldBlh> = params
         .iter()
-        .map(|p| ScalarGuards(BilinearHysteretic::from_params(p)))
+        .map(|p| WithheldBlh {
+            law: BilinearHysteretic::from_params(p),
+            linear_regimes: true,
+            guard_rate: true,
+            linear_guards: false,
+        })
         .collect();
     let grid = TimeGrid::new(5.0, 0.01).unwrap();
     let options = IntegratorOptions::default();
