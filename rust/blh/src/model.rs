@@ -127,7 +127,7 @@ pub(crate) fn rate_of_max(a: (f64, f64), b: (f64, f64)) -> f64 {
 /// A guard `(abs_z |z| + v_coef v) + constant`, evaluated in that order, whose value is
 /// positive exactly where [`RestoringForce::guard`] is, at every finite state of its regime
 /// (see [`RestoringForce::linear_guard`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinearGuard {
     /// coefficient of |z| (the guard's units per metre)
     pub abs_z: f64,

@@ -65,11 +65,7 @@ impl<const L: usize> LaneMaps<L> {
         self.c[lane] = step.c;
         self.ph[lane] = step.ph;
         self.general[lane] = step.general;
-        let guard = step.guard.unwrap_or(LinearGuard {
-            abs_z: 0.0,
-            v_coef: 0.0,
-            constant: 0.0,
-        });
+        let guard = step.guard.unwrap_or_default();
         for (g, value) in self
             .guard
             .iter_mut()
@@ -488,14 +484,16 @@ pub(super) fn simulate_lanes<M: RestoringForce, const L: usize>(
         if node.k == n_regular {
             break;
         }
-        // Step k is not quiet: the loop below repeats the tests of `quiet_step` lane by
+        // Step k is not quiet: the loop below repeats the tests of `quiet_run` lane by
         // lane and acts on them.
         let k = node.k;
         let next_node = node.next(&grid, s);
         let (t, t_target, i_out, j_sub) = (node.t, next_node.t, next_node.i_out, next_node.j_sub);
         let regular = load.regular[k];
         let f_end = load.node[k + 1];
-        let (trials, sums) = pending.unwrap_or_else(|| (ys, lane_sums(&ys)));
+        // without pending trials (a step that is not regular, or no lane linear) no lane
+        // takes the inline path below, the only reader of the sums
+        let (trials, sums) = pending.unwrap_or((ys, [0.0; L]));
         let mut next = trials;
         for (l, slot) in samples.iter_mut().enumerate() {
             let Some(sample) = slot else { continue };
