@@ -2,7 +2,9 @@
 //! ensemble path (`BLH_PROFILE=sim` skips the fits; `BLH_CONDITION=exact` computes the
 //! exact condition numbers instead of the ensembles' estimate; `BLH_PROFILE=accumulate` and
 //! `accumulate_no_bands` fold the samples into an accumulator, with and without the x(t)
-//! sketches, as `blh_rs.accumulate_ensemble` does, on BLH_THREADS threads).
+//! sketches, as `blh_rs.accumulate_ensemble` does, on BLH_THREADS threads;
+//! `BLH_PROFILE=records` prints every sample's summary, fit, event times and x(t), r(t) in
+//! full, to compare builds whose results are not bit-identical).
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
@@ -56,6 +58,32 @@ fn main() {
         let mut digest = DefaultHasher::new();
         digest.write(&acc.to_bytes());
         println!("{:016x}", digest.finish());
+        return;
+    }
+    if profile == "records" {
+        // every sample's numbers in full, a line each, to compare builds that are not
+        // bit-identical: summary, fit (coefficients, condition), event times, x(t), r(t)
+        let out = ens
+            .run(0..n, 1, None, |s| summarize_sample(s, fit.as_ref(), true))
+            .unwrap();
+        for s in &out {
+            let mut line: Vec<f64> = Vec::new();
+            if let Some(m) = &s.summary {
+                line.extend([m.x_rms, m.v_rms, m.r_rms, m.peak_x, m.input_work]);
+                line.extend([m.viscous_energy, m.hysteretic_energy, m.n_events as f64]);
+            }
+            if let Some(f) = &s.fit {
+                line.extend(&f.surface.coefficients);
+                line.extend([f.condition, f.nmse]);
+            }
+            if let Some(rec) = &s.record {
+                line.extend(rec.events.iter().map(|e| e.t));
+                line.extend(&rec.x);
+                line.extend(&rec.r);
+            }
+            let text: Vec<String> = line.iter().map(f64::to_string).collect();
+            println!("{}", text.join(" "));
+        }
         return;
     }
     let out = ens

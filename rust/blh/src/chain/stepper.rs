@@ -457,11 +457,12 @@ impl<M: RestoringForce> Chain<'_, M> {
             p.hi.clone_from(&p.now);
             return 0.0;
         };
-        let mut guard_rate = |state: &[f64], l: &LoadPoint| {
+        let guard_rate = |state: &[f64], l: &LoadPoint, st: &mut Stages| {
             self.derivative(state, regimes, l, &st.inv_masses, &mut st.r, &mut st.k1);
             self.joint_guard_rate(state, &st.k1, regimes, crossed)
         };
-        if let (Some(start), Some(end)) = (guard_rate(y, &p.now), guard_rate(trial, &p.end)) {
+        if let (Some(start), Some(end)) = (guard_rate(y, &p.now, st), guard_rate(trial, &p.end, st))
+        {
             crossing = crossing.with_rates(start, end);
         }
         y_hi.copy_from_slice(trial);
@@ -470,9 +471,20 @@ impl<M: RestoringForce> Chain<'_, M> {
             table.at(t + m, &mut p.probe_end);
             table.at(t + 0.5 * m, &mut p.probe_mid);
             self.rk4(y, regimes, m, &p.now, &p.probe_mid, &p.probe_end, st, y_m);
-            if crossing.update(m, self.joint_guard(y_m, regimes, crossed)) {
+            let upper = crossing.update(m, self.joint_guard(y_m, regimes, crossed));
+            if upper {
                 std::mem::swap(y_hi, y_m);
                 std::mem::swap(&mut p.hi, &mut p.probe_end);
+            }
+            if crossing.wants_rate() {
+                let (state, load) = if upper {
+                    (&y_hi[..], &p.hi)
+                } else {
+                    (&y_m[..], &p.probe_end)
+                };
+                if let Some(rate) = guard_rate(state, load, st) {
+                    crossing.with_rate_at_last(rate);
+                }
             }
         }
         crossing.step()

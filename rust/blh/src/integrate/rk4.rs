@@ -166,7 +166,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
     }
 
     /// Root-finds the step length at which the guard crosses zero (a cubic Hermite first
-    /// trial where the law gives the guard's rate, then safeguarded secants: see
+    /// trial and a Newton step from it where the law gives the guard's rate, then
+    /// safeguarded secants: see
     /// [`Crossing`]). Returns the step length, the state just past (or on) the crossing
     /// and the load there.
     #[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
@@ -199,6 +200,11 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
             let y_m = self.rk4(y, regime, m, f0, load.force(t + 0.5 * m), f_m);
             if crossing.update(m, self.guard(&y_m, regime)) {
                 (y_hi, f_hi) = (y_m, f_m);
+            }
+            if crossing.wants_rate()
+                && let Some(rate) = guard_rate(&y_m, f_m)
+            {
+                crossing.with_rate_at_last(rate);
             }
         }
         (crossing.step(), y_hi, f_hi)
