@@ -64,9 +64,12 @@ impl Crossing {
         let c3 = 2.0 * (g0 - g1) + d0 + d1;
         let cubic = |u: f64| g0 + u * (d0 + u * (c2 + u * c3));
         let slope = |u: f64| d0 + u * (2.0 * c2 + u * 3.0 * c3);
-        // Newton on the cubic from the secant's zero: no load or state is evaluated here
+        // Newton on the cubic from the secant's zero: no load or state is evaluated here.
+        // Two iterations leave u within ~1 ulp of the cubic's zero (the first brings the
+        // secant's O(h^2) down to ~1e-8), far inside the Hermite error that the Newton
+        // trial after it squares
         let mut u = g0 / (g0 - g1);
-        for _ in 0..4 {
+        for _ in 0..2 {
             u -= cubic(u) / slope(u);
         }
         if u > 0.0 && u < 1.0 {
