@@ -124,12 +124,16 @@ pub(super) struct Sample<'m, M: RestoringForce> {
 }
 
 impl<'m, M: RestoringForce> Oscillator<'m, M> {
+    /// The state's rate of change under the load `f`. The acceleration multiplies by
+    /// 1 / m (as the chain's does): it depends on the mass alone, so it is computed off
+    /// the chain of an RK4 step's stages, where a division in every stage was a long
+    /// dependency of each event's root-finding trials.
     #[inline]
     pub(super) fn derivative(&self, y: &State, regime: M::Regime, f: f64) -> State {
         let fr = self.model.rates(y[0], y[1], y[2], regime);
         [
             y[1],
-            (f - fr.force) / self.mass,
+            (f - fr.force) * (1.0 / self.mass),
             fr.internal_rate,
             f * y[1],
             fr.viscous_power,
