@@ -4,7 +4,8 @@
 //! `accumulate_no_bands` fold the samples into an accumulator, with and without the x(t)
 //! sketches, as `blh_rs.accumulate_ensemble` does, on BLH_THREADS threads;
 //! `BLH_PROFILE=records` prints every sample's summary, fit, event times and x(t), r(t) in
-//! full, to compare builds whose results are not bit-identical).
+//! full, to compare builds whose results are not bit-identical with
+//! `benches/compare_records.py`).
 use blh::ensemble::{Ensemble, ParameterSource, paper_case, summarize_sample};
 use blh::*;
 fn main() {
