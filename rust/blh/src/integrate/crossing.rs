@@ -1,7 +1,8 @@
 //! The root-finder of a regime switch inside a step, on the step length: a first trial
 //! from the cubic Hermite interpolant of the guard when its rates at both ends are known,
-//! then secants through the latest two trials, kept inside the bracket and away from its
-//! ends, with a bisection safeguard. One implementation serves the oscillator and the
+//! and the Newton step from it when the rate at that trial is known too, then secants
+//! through the latest two trials, kept inside the bracket and away from its ends, with a
+//! bisection safeguard. One implementation serves the oscillator and the
 //! chain; the caller evaluates the trial steps and keeps the state of the accepted ones,
 //! so each keeps its state its own way (registers, buffers).
 
