@@ -2,9 +2,9 @@
 //! from the cubic Hermite interpolant of the guard when its rates at both ends are known,
 //! and the Newton step from it when the rate at that trial is known too, then secants
 //! through the latest two trials, kept inside the bracket and away from its ends, with a
-//! bisection safeguard. One implementation serves the oscillator and the
-//! chain; the caller evaluates the trial steps and keeps the state of the accepted ones,
-//! so each keeps its state its own way (registers, buffers).
+//! bisection safeguard. One implementation serves the oscillator and the chain; the caller
+//! evaluates the trial steps and keeps the state of the accepted ones, so each keeps its
+//! state its own way (registers, buffers).
 
 /// Trials before the search gives up (bisection alone narrows any step to its rounding in
 /// far fewer).
@@ -91,9 +91,9 @@ impl Crossing {
     /// the next trial is the Newton step from it, if that is inside the bracket. The
     /// Hermite trial is off from the crossing by O(h^4), and the Newton step squares
     /// that, where the secant through the step's far end shrank it by about h |g''| / g'
-    /// (for the reference case: the Newton step lands within the tolerance, where the
-    /// secant took two more trials). Later trials lie close on both sides of the crossing,
-    /// and the secant through them is as good.
+    /// (in the reference case the Newton step lands within the tolerance, where the far-end
+    /// secant needed a secant more to get there). Later trials lie close on both sides of
+    /// the crossing, and the secant through them is as good.
     #[inline(always)]
     pub(crate) fn with_rate_at_last(&mut self, rate: f64) {
         if !self.wants_rate() {
@@ -237,8 +237,8 @@ mod tests {
 
     /// The Newton step from the Hermite trial lands about on the crossing, so the trials
     /// after it mostly just close the bracket: over many crossings of a guard that turns
-    /// by 0.1 rad in a step, a fifth fewer trials than the secants after the Hermite
-    /// trial (about 3.1 against 3.9 a crossing), and never more than four.
+    /// by 0.1 rad in a step, over a fifth fewer trials than the secants after the Hermite
+    /// trial (594 against 832 for 199 crossings), and never more than four.
     #[test]
     fn the_newton_step_from_the_hermite_trial_saves_a_trial() {
         let (t, h) = (3.7, 0.005);

@@ -171,9 +171,8 @@ impl<'m, M: RestoringForce> Oscillator<'m, M> {
 
     /// Root-finds the step length at which the guard crosses zero (a cubic Hermite first
     /// trial and a Newton step from it where the law gives the guard's rate, then
-    /// safeguarded secants: see
-    /// [`Crossing`]). Returns the step length, the state just past (or on) the crossing
-    /// and the load there.
+    /// safeguarded secants: see [`Crossing`]). Returns the step length, the state just
+    /// past (or on) the crossing and the load there.
     #[allow(clippy::too_many_arguments, reason = "hot-path state in registers")]
     pub(super) fn locate_event(
         &self,
