@@ -400,9 +400,9 @@ fn quiet_steps<M: RestoringForce, const L: usize, const GENERAL: bool>(
     budget: usize,
 ) -> (Lanes<L>, usize, Option<(Lanes<L>, [f64; L])>) {
     let (grid, s) = (load.grid, load.substeps);
-    let n_regular = grid.n_intervals() * s;
     let (mut taken, mut pending) = (0, None);
-    while node.k < n_regular && load.regular[node.k] {
+    // one flag per step of the grid: past its end there is no step to take
+    while load.regular.get(node.k) == Some(&true) {
         let k = node.k;
         let f_end = load.node[k + 1];
         let trials = maps.apply::<GENERAL>(&y, load.node[k], load.mid[k], f_end, h6);
